@@ -521,6 +521,8 @@ SIM_CASES = {
     "far_can": tiny_spec("tfar", support={"kind": "floor", "size": [6.0, 6.0], "texture": "checker",
                                           "origin": [1.0e4, -2.0e4, 5.0e3], "tilt_deg": 15.0},
                          objects=[{"name": "can", "shape": "cylinder", "radius": 0.06, "height": 0.15}]),
+    # a ball: its NSA is ~3 px across at 256 x 192 (22 % area error at 128 x 96, where it is 1.5 px)
+    "ball": tiny_spec("tball", image={"width": 256, "height": 192, "fov_deg": 60}, objects=[{"name": "ball", "shape": "sphere", "radius": 0.07, "texture": "noise"}]),
 }
 
 

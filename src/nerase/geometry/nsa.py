@@ -14,8 +14,9 @@ pixel: the box over-approximates round objects (a can's box has 27 % more footpr
 ball's box hides far more than the ball), the silhouettes do not. The masks must show everything
 that can hide the support near the object, i.e. the union of all objects' masks (``scene.mask``),
 not the object's alone, which leaves out its parts hidden behind other objects. A pixel position
-is covered when any of the 2 x 2 pixels around it is masked (bilinear weight > 0): with exact masks
-a truly hidden cell is then never called seen, and the overshoot is a fraction of a pixel.
+is covered when the bilinear mask value there exceeds ``MASK_COVER`` (0.05: almost any overlap with
+the 2 x 2 pixels around it): with exact masks a truly hidden cell is then (almost) never called
+seen, and the overshoot is a fraction of a pixel.
 ``mask_margin_px`` dilates the masks further, for masks that may be too tight.
 
 The NSA is the set of never-seen cells whose 8-connected region touches the footprint, returned as
@@ -43,9 +44,13 @@ from nerase.scene import Scene
 #: grid's edge, up to MARGIN_LIMIT x max(footprint radius, box height).
 CELLS_PER_RADIUS, MAX_CELLS = 60, 1500
 MARGIN_START, MARGIN_GROWTH, MARGIN_LIMIT = 0.25, 2.5, 1.5
-#: A pixel position is covered when the bilinear mask value there exceeds this (0: any of the 2 x 2
-#: pixels around it is masked).
-MASK_COVER = 0.0
+#: A pixel position is covered when the bilinear mask value there exceeds this. 0 (any of the 2 x 2
+#: pixels around it masked) is strictly conservative but overshoots by up to a pixel, which is 18 % of
+#: the area of a 3-pixel NSA (the multi scene's ball); 0.05 ignores positions ~1 px from the nearest
+#: masked pixel centre: ball 13 % with 0.997 of the true NSA inside, and 0.97-0.999 inside on every
+#: built-in scene; 0.1 already drops grazing and small_object below 0.95 inside. Measured by
+#: benchmarks/geometry_bench.py.
+MASK_COVER = 0.05
 #: A ray entering the box less than this (relative to its length) before the cell is not blocked.
 BLOCK_EPS = 1e-9
 
