@@ -8,8 +8,9 @@ Simulator scenes (``config/sim/NAME.yaml``) are simulated and imported into
 ``benchmarks/out/masks/NAME/{capture,gt,scene}`` once. For every object of the spec, the prompt is
 ONE click in the first frame where the object covers at least 20 pixels: the most interior pixel
 of its true mask (distance-transform maximum). The truth is ``gt/masks/<object>/``, undistorted
-like the capture's images when the lens_distortion effect is on. Each object runs twice: with
-depth (method ``auto``, i.e. ``depth``) and without (``flow``, first frame from colour alone).
+like the capture's images when the lens_distortion effect is on. Each object runs three times: with
+depth (method ``auto``, i.e. ``depth``), without (``flow``, first frame from colour alone, then
+re-anchored on the poses: ``no depth``) and flow without re-anchoring (``flow only``).
 
 Shared real data (``../shared/data``, skipped when absent): ``statue`` (imported with
 ``{"downscale": 2}``, no depth: flow) and ``labelfusion`` (``{"sequence": "masks", "depth":
@@ -99,10 +100,10 @@ def sim_truth(root: Path, scene: Scene, obj: str) -> list[np.ndarray]:
     return out
 
 
-def evaluate(scene: Scene, truth: list[np.ndarray], prompt: dict, method: str, sheet: Path) -> dict:
+def evaluate(scene: Scene, truth: list[np.ndarray], prompt: dict, method: str, sheet: Path, reanchor: bool = True) -> dict:
     t0 = time.perf_counter()
     try:
-        res = object_masks(scene, prompt, method=method)
+        res = object_masks(scene, prompt, method=method, reanchor=reanchor)
     except InputError as exc:
         return {"error": str(exc)}
     seconds = time.perf_counter() - t0
@@ -138,17 +139,9 @@ def run_sim(name: str, rebuild: bool) -> list[dict]:
         if first is None:
             continue
         prompt = {"frame": scene.names[first], "points": [interior_click(truth[first])], "object": obj}
-        for method in ("auto", "flow"):
-            r = evaluate(scene, truth, prompt, method, root / f"sheet_{obj}_{method}.png")
-            rows.append(
-                {
-                    "scene": name,
-                    "object": obj,
-                    "input": "click",
-                    "run": "depth" if method == "auto" else "no depth",
-                    **r,
-                }
-            )
+        for method, reanchor, run in (("auto", True, "depth"), ("flow", True, "no depth"), ("flow", False, "flow only")):
+            r = evaluate(scene, truth, prompt, method, root / f"sheet_{obj}_{run.replace(' ', '_')}.png", reanchor)
+            rows.append({"scene": name, "object": obj, "input": "click", "run": run, **r})
     return rows
 
 
@@ -166,8 +159,9 @@ def run_real(name: str) -> list[dict]:
         ("click", {"frame": scene.names[0], "points": [interior_click(truth[0])]}),
         ("provided", {"frame": scene.names[0], "provided": True}),
     ]:
-        r = evaluate(scene, truth, prompt, "auto", WORK / name / f"sheet_{kind}.png")
-        rows.append({"scene": name, "object": "given", "input": kind, "run": "auto", **r})
+        for reanchor, run in ((True, "auto"), (False, "flow only")):
+            r = evaluate(scene, truth, prompt, "auto", WORK / name / f"sheet_{kind}_{run.replace(' ', '_')}.png", reanchor)
+            rows.append({"scene": name, "object": "given", "input": kind, "run": run, **r})
     return rows
 
 

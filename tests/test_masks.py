@@ -351,3 +351,26 @@ def test_contact_sheet_size_and_overlay(scene: Scene, tmp_path: Path) -> None:
     assert np.array_equal(cell3, cv2.resize(images[3], (48, 36), interpolation=cv2.INTER_AREA).astype(int))
     with pytest.raises(ValueError, match="got 8 images, 7 masks"):
         contact_sheet(images, masks[:-1], scene.names, out)
+
+
+def test_reanchoring_on_the_poses_cuts_drift_off(no_depth: Scene) -> None:
+    """Masks that leaked onto the floor in a few frames are cut back to the pose-consistent hull;
+    masks that agree with the hull are kept as they are, and a too-short sequence is left alone."""
+    from nerase.masks.reanchor import reanchor, refine_on_colour
+
+    gts = true_masks(no_depth)
+    drifted = [g.copy() for g in gts]
+    bad = (2, 5)
+    for i in bad:
+        vs, us = np.nonzero(gts[i])
+        drifted[i][vs.max() : vs.max() + 20, max(us.min() - 25, 0) : us.max() + 25] = True  # a floor patch below
+        assert iou(drifted[i], gts[i]) < 0.7
+    res = reanchor(no_depth, drifted, refine_on_colour(), protect=(0,))
+    assert sorted(res.replaced) == list(bad)
+    for i in bad:
+        assert iou(res.masks[i], gts[i]) > 0.85, (i, iou(res.masks[i], gts[i]))
+    for i in set(range(len(gts))) - set(bad):
+        assert np.array_equal(res.masks[i], drifted[i])
+    assert all(a is not None and a >= 0.8 for i, a in enumerate(res.agreement) if i not in bad)
+    few = reanchor(no_depth, [m if i < 3 else np.zeros_like(m) for i, m in enumerate(drifted)], refine_on_colour())
+    assert few.replaced == [] and few.voxels == 0

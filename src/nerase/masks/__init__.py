@@ -59,6 +59,7 @@ def object_masks(
     dilation_px: int = 0,
     segmenter: OnnxSegmenter | None = None,
     base_dir: str | os.PathLike | None = None,
+    reanchor: bool = True,
 ) -> ObjectMasks:
     """Parse ``prompt``, segment its frame and propagate the mask to every frame of ``scene``.
 
@@ -73,5 +74,7 @@ def object_masks(
     depth = scene.depth(p.index, normalized=True) if use_depth else None
     first = first_frame_mask(scene.image(p.index), p, depth=depth, K=f.K, c2w=f.c2w, segmenter=segmenter)
     used = propagate_module.resolve_method(scene, p.index, first, method)
-    masks = propagate_module.propagate(scene, p.index, first, method=used, dilation_px=dilation_px, segmenter=segmenter)
+    masks = propagate_module.propagate(
+        scene, p.index, first, method=used, dilation_px=dilation_px, segmenter=segmenter, reanchor=reanchor
+    )
     return ObjectMasks(prompt=p, first=first, masks=masks, method=used, seconds=time.perf_counter() - t0)

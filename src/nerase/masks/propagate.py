@@ -534,6 +534,7 @@ def propagate(
     method: str = "auto",
     dilation_px: int = 0,
     segmenter=None,
+    reanchor: bool = True,
 ) -> list[np.ndarray]:
     """The object's bool mask in every frame of ``scene``, from its mask in frame ``first_index``.
 
@@ -544,6 +545,8 @@ def propagate(
         method: ``"auto"``, ``"depth"`` or ``"flow"`` (module docstring).
         dilation_px: radius of the disk every returned mask is dilated by (>= 0).
         segmenter: optional refinement backend with ``predict(image, prior) -> probabilities``.
+        reanchor: flow method: re-anchor the masks on the poses afterwards
+            (:func:`nerase.masks.reanchor.reanchor`).
 
     Returns:
         one bool mask per frame, in scene order (empty where the object is not seen).
@@ -567,4 +570,9 @@ def propagate(
                 masks[i] = tracker.frame(i)
     else:
         masks = _flow_propagate(scene, first_index, first_mask, segmenter=segmenter)
+        if reanchor:
+            from nerase.masks.reanchor import reanchor as reanchor_masks
+            from nerase.masks.reanchor import refine_on_colour
+
+            masks = reanchor_masks(scene, masks, refine_on_colour(segmenter), protect=(first_index,)).masks
     return [dilate(m, dilation_px) if dilation_px else m.copy() for m in masks]
