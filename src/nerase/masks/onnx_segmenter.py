@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from nerase.io import InputError
+from nerase.onnxrt import open_session
 
 SCORES = ("auto", "probabilities", "logits")
 
@@ -43,21 +44,11 @@ class OnnxSegmenter:
     """
 
     def __init__(self, path: str | os.PathLike, scores: str = "auto", threads: int = 0):
-        import onnxruntime as ort
-
         self.path = Path(path)
         if scores not in SCORES:
             raise ValueError(f"scores must be one of {', '.join(SCORES)}, got {scores!r}")
         self.scores = scores
-        if not self.path.is_file():
-            raise InputError(f"{self.path}: segmentation model not found")
-        opts = ort.SessionOptions()
-        if threads:
-            opts.intra_op_num_threads = int(threads)
-        try:
-            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types
-            raise InputError(f"{self.path}: not a loadable ONNX model ({exc})") from None
+        self.session = open_session(self.path, "segmentation model", threads)
         inputs = self.session.get_inputs()
         if not 1 <= len(inputs) <= 2:
             raise InputError(f"{self.path}: the model must take 1 or 2 inputs (image[, prior]), it takes {len(inputs)}")

@@ -1,0 +1,138 @@
+"""2D inpainting backends: OpenCV's classical methods, and a user-supplied ONNX model (e.g. a LaMa export).
+
+Every backend fills ``image`` (HxWx3, float in [0, 1] or uint8) where ``hole`` (HxW bool) is True
+and returns a float32 image in [0, 1] equal to the input outside the hole.
+
+``telea`` / ``ns``
+    ``cv2.inpaint`` (fast marching, Navier-Stokes), radius ``radius`` px. Smooth fills: right for
+    small holes in plain surfaces.
+``fsr_fast`` / ``fsr_best``
+    ``cv2.xphoto.inpaint`` frequency-selective reconstruction: continues texture (a floor's pattern)
+    into the hole. Note its mask convention: non-zero = VALID pixel (the reverse of ``cv2.inpaint``),
+    and it needs a preallocated ``dst``.
+``shiftmap``
+    ``cv2.xphoto.inpaint`` shift-map: copies patches from elsewhere in the image.
+``onnx``
+    :class:`OnnxInpainter`: a model with inputs ``image [1, 3, H, W]`` (RGB, [0, 1]) and
+    ``mask [1, 1, H, W]`` (1 = hole), output ``[1, 3, H, W]`` in [0, 1] (LaMa's export contract).
+    Inputs are padded to a multiple of ``pad_to`` (8) by reflection, or resized to the model's fixed
+    size when it has one.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from nerase.io import InputError
+from nerase.onnxrt import open_session
+
+METHODS = ("telea", "ns", "fsr_fast", "fsr_best", "shiftmap", "onnx")
+
+
+def _as_float(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.dtype == np.uint8:
+        return img.astype(np.float32) / 255.0
+    return np.clip(img.astype(np.float32), 0.0, 1.0)
+
+
+def _check(image: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    img = _as_float(image)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"inpaint: image must be HxWx3, got {img.shape}")
+    h = np.asarray(hole, bool)
+    if h.shape != img.shape[:2]:
+        raise ValueError(f"inpaint: hole is {h.shape} but the image is {img.shape[:2]}")
+    return img, h
+
+
+def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: int = 5, model=None) -> np.ndarray:
+    """Fill ``hole`` in ``image`` with ``method`` (see the module docstring); ``model`` for ``onnx``."""
+    if method not in METHODS:
+        raise ValueError(f"inpaint method must be one of {', '.join(METHODS)}, got {method!r}")
+    img, h = _check(image, hole)
+    if not h.any():
+        return img.copy()
+    if h.all():
+        raise ValueError("inpaint: the hole covers the whole image; nothing to fill it from")
+    if method == "onnx":
+        if model is None:
+            raise ValueError("inpaint method 'onnx' needs a model (OnnxInpainter)")
+        out = model(img, h)
+    elif method in ("telea", "ns"):
+        flag = cv2.INPAINT_TELEA if method == "telea" else cv2.INPAINT_NS
+        u8 = np.round(img * 255).astype(np.uint8)
+        out = cv2.inpaint(u8, h.astype(np.uint8) * 255, int(radius), flag).astype(np.float32) / 255.0
+    else:
+        kind = {
+            "fsr_fast": cv2.xphoto.INPAINT_FSR_FAST,
+            "fsr_best": cv2.xphoto.INPAINT_FSR_BEST,
+            "shiftmap": cv2.xphoto.INPAINT_SHIFTMAP,
+        }[method]
+        valid = (~h).astype(np.uint8) * 255  # xphoto: non-zero = VALID
+        src = np.round(img * 255).astype(np.uint8)  # xphoto reads 8-bit images (float input is misread)
+        if method == "shiftmap":  # shift-map works in Lab
+            src = cv2.cvtColor(src, cv2.COLOR_RGB2Lab)
+        dst = np.zeros_like(src)  # xphoto needs the output preallocated
+        cv2.xphoto.inpaint(src, valid, dst, kind)
+        if method == "shiftmap":
+            dst = cv2.cvtColor(dst, cv2.COLOR_Lab2RGB)
+        out = dst.astype(np.float32) / 255.0
+    out = np.where(h[..., None], out, img).astype(np.float32)
+    if not np.isfinite(out).all():
+        raise FloatingPointError(f"inpaint ({method}) returned NaN/inf")
+    return out
+
+
+class OnnxInpainter:
+    """An ONNX inpainting model: ``(image [1,3,H,W] in [0,1], mask [1,1,H,W], 1 = hole) -> [1,3,H,W]``.
+
+    Args:
+        path: the ``.onnx`` file (user-supplied; nothing is downloaded).
+        pad_to: dynamic-size models get inputs padded (reflect) to a multiple of this.
+        output_scale: ``"auto"`` (outputs above 1.5 are read as 0-255), ``"unit"`` or ``"255"``.
+        threads: onnxruntime intra-op threads (0: its default).
+    """
+
+    def __init__(self, path: str | os.PathLike, pad_to: int = 8, output_scale: str = "auto", threads: int = 0):
+        self.path = Path(path)
+        if output_scale not in ("auto", "unit", "255"):
+            raise ValueError(f"output_scale must be auto, unit or 255, got {output_scale!r}")
+        self.session = open_session(self.path, "inpainting model", threads)
+        inputs = self.session.get_inputs()
+        if len(inputs) != 2:
+            raise InputError(f"{self.path}: an inpainting model takes 2 inputs (image, mask), this one takes {len(inputs)}")
+        shapes = [list(i.shape) for i in inputs]
+        if len(shapes[0]) != 4 or shapes[0][1] != 3 or len(shapes[1]) != 4 or shapes[1][1] != 1:
+            raise InputError(f"{self.path}: inputs must be image [1, 3, H, W] and mask [1, 1, H, W], got {shapes}")
+        self.names = [i.name for i in inputs]
+        hw = shapes[0][2:]
+        self.fixed = tuple(hw) if all(isinstance(x, int) and x > 0 for x in hw) else None
+        self.pad_to = int(pad_to)
+        self.output_scale = output_scale
+
+    def __call__(self, image: np.ndarray, hole: np.ndarray) -> np.ndarray:
+        img, h = _check(image, hole)
+        H, W = h.shape
+        if self.fixed:
+            fh, fw = self.fixed
+            x = cv2.resize(img, (fw, fh), interpolation=cv2.INTER_AREA)
+            m = cv2.resize(h.astype(np.float32), (fw, fh), interpolation=cv2.INTER_NEAREST)
+        else:
+            ph, pw = (-H) % self.pad_to, (-W) % self.pad_to
+            x = np.pad(img, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else img
+            m = np.pad(h.astype(np.float32), ((0, ph), (0, pw)), mode="reflect") if ph or pw else h.astype(np.float32)
+        x = np.ascontiguousarray(x.transpose(2, 0, 1)[None], np.float32)
+        m = (m > 0.5).astype(np.float32)[None, None]
+        y = np.asarray(self.session.run(None, {self.names[0]: x, self.names[1]: m})[0], np.float32)
+        if y.ndim != 4 or y.shape[:2] != (1, 3):
+            raise InputError(f"{self.path}: the output must be [1, 3, H, W], got {list(y.shape)}")
+        if self.output_scale == "255" or (self.output_scale == "auto" and float(np.nanmax(y)) > 1.5):
+            y = y / 255.0
+        y = y[0].transpose(1, 2, 0)
+        y = cv2.resize(y, (W, H), interpolation=cv2.INTER_LINEAR) if self.fixed else y[:H, :W]
+        return np.clip(y, 0.0, 1.0)

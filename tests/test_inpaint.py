@@ -1,0 +1,258 @@
+"""Inpainting backends, the plane homography, Poisson blending and the reference-frame choice."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nerase.inpaint import (
+    METHODS,
+    OnnxInpainter,
+    choose_reference,
+    inpaint,
+    plane_homography,
+    poisson_blend,
+    polygon_mask,
+    warp_patch,
+)
+from nerase.io import InputError
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """OpenCV camera-to-world: z forward, y down."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross(z, (0.0, 1.0, 0.0))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, eye
+    return m
+
+
+K = np.array([[80.0, 0, 47.5], [0, 80.0, 35.5], [0, 0, 1]])
+
+
+def project(K, c2w, pts):
+    r, t = c2w[:3, :3].T, -c2w[:3, :3].T @ c2w[:3, 3]
+    cam = pts @ r.T + t
+    return (cam @ K.T)[:, :2] / cam[:, 2:]
+
+
+def plane_points(normal, offset, n=50, seed=0):
+    normal = np.asarray(normal, float) / np.linalg.norm(normal)
+    a = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
+    a /= np.linalg.norm(a)
+    b = np.cross(normal, a)
+    st = np.random.default_rng(seed).uniform(-0.3, 0.3, (n, 2))
+    return -offset * normal + st[:, :1] * a + st[:, 1:] * b
+
+
+def apply(H, uv):
+    p = np.c_[uv, np.ones(len(uv))] @ H.T
+    return p[:, :2] / p[:, 2:]
+
+
+@pytest.mark.parametrize(
+    ("normal", "offset", "eye1", "eye2"),
+    [
+        ((0, 0, 1), 0.0, (0.8, 0.1, 0.6), (-0.5, 0.7, 0.9)),  # the ground through the origin
+        ((0, 0, 1), 0.2, (0.8, 0.1, 0.6), (0.1, -0.9, 0.3)),
+        ((1, 0, 0), -0.1, (1.2, 0.3, 0.2), (1.0, -0.6, 0.1)),  # a vertical plane
+        ((0.3, -0.2, 0.9), 0.05, (0.5, 0.5, 1.0), (-0.7, 0.2, 0.8)),
+    ],
+)
+def test_plane_homography_maps_plane_points_between_cameras(normal, offset, eye1, eye2) -> None:
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    pts = plane_points(n, offset)
+    centre = -offset * n
+    c1, c2 = look_at(eye1, centre), look_at(eye2, centre)
+    H = plane_homography(K, c1, K, c2, normal, offset)  # an unnormalized normal is accepted
+    assert np.isfinite(H).all()
+    assert np.abs(apply(H, project(K, c1, pts)) - project(K, c2, pts)).max() < 1e-6
+    # a point off the plane does not follow the homography
+    off = pts[:1] + 0.2 * n
+    assert np.abs(apply(H, project(K, c1, off)) - project(K, c2, off)).max() > 0.5
+
+
+def test_plane_homography_same_camera_is_identity_and_plane_through_camera_fails() -> None:
+    c = look_at((0.5, 0.2, 0.7), (0, 0, 0))
+    assert np.allclose(plane_homography(K, c, K, c, (0, 0, 1), 0.0), np.eye(3), atol=1e-12)
+    with pytest.raises(ValueError, match="through the first camera"):
+        plane_homography(K, c, K, c, (0, 0, 1), -0.7)
+
+
+def test_warp_patch_moves_a_texture_by_the_homography() -> None:
+    img = np.zeros((72, 96, 3), np.float32)
+    img[30:40, 40:50] = 1.0
+    H = np.array([[1.0, 0, 7.0], [0, 1.0, -3.0], [0, 0, 1.0]])
+    out = warp_patch(img, H, (96, 72))
+    assert np.allclose(out[27:37, 47:57], 1.0) and out[30:40, 40:46].max() == 0.0
+
+
+def test_poisson_blend_keeps_gradients_and_matches_the_boundary() -> None:
+    rng = np.random.default_rng(0)
+    target = rng.uniform(0.2, 0.8, (40, 50, 3))
+    texture = 0.1 * rng.uniform(-1, 1, (40, 50, 3))
+    region = np.zeros((40, 50), bool)
+    region[10:30, 15:40] = True
+    # a source that differs from the target by a constant: the blend gives back the target
+    assert np.allclose(poisson_blend(target, target + 0.3, region), target, atol=1e-6)
+    # a source with a new texture under a different brightness: the texture comes in, the offset goes
+    out = poisson_blend(target, np.clip(0.5 + texture + 0.25, 0, 1), region)
+    assert np.allclose(out[~region], target[~region])
+    inner = np.zeros_like(region)
+    inner[14:26, 19:36] = True
+    lap_src = _laplacian(0.5 + texture + 0.25)
+    assert np.abs(_laplacian(out) - lap_src)[inner[1:-1, 1:-1]].max() < 1e-6
+
+
+def _laplacian(x):
+    return 4 * x[1:-1, 1:-1] - x[:-2, 1:-1] - x[2:, 1:-1] - x[1:-1, :-2] - x[1:-1, 2:]
+
+
+def test_poisson_blend_region_on_the_border_and_hard_cases() -> None:
+    target = np.full((20, 30, 3), 0.4)
+    source = np.tile(np.linspace(0, 1, 30)[None, :, None], (20, 1, 3))
+    region = np.zeros((20, 30), bool)
+    region[:8, :10] = True  # touches two image borders
+    out = poisson_blend(target, source, region)
+    assert np.isfinite(out).all() and out.shape == target.shape
+    # the source's horizontal slope survives inside (bent towards the target's flat edge values)
+    assert (np.diff(out[2, :10, 0]) > 0).all() and np.allclose(out[~region], 0.4)
+    assert np.array_equal(poisson_blend(target, source, np.zeros((20, 30), bool)), target.astype(np.float32))
+    whole = poisson_blend(target, source, np.ones((20, 30), bool))
+    assert np.allclose(whole, source)  # nothing to match: the source as it is
+    with pytest.raises(ValueError, match="shapes differ"):
+        poisson_blend(target, source[:10], region)
+
+
+def smooth_image(h=48, w=64):
+    yy, xx = np.mgrid[0:h, 0:w] / max(h, w)
+    return np.stack([0.2 + 0.5 * xx, 0.3 + 0.4 * yy, 0.6 - 0.3 * xx * yy], axis=2).astype(np.float32)
+
+
+@pytest.mark.parametrize("method", [m for m in METHODS if m != "onnx"])
+def test_classical_backends_fill_a_smooth_image(method: str) -> None:
+    img = smooth_image()
+    hole = np.zeros(img.shape[:2], bool)
+    hole[18:30, 25:40] = True
+    damaged = img.copy()
+    damaged[hole] = (1.0, 0.0, 1.0)
+    out = inpaint(damaged, hole, method)
+    assert out.dtype == np.float32 and np.isfinite(out).all()
+    assert np.array_equal(out[~hole], damaged[~hole])
+    assert np.abs(out[hole] - img[hole]).mean() < 0.06, np.abs(out[hole] - img[hole]).mean()
+    # uint8 input works the same
+    u8 = inpaint(np.round(damaged * 255).astype(np.uint8), hole, method)
+    assert np.abs(u8[hole] - img[hole]).mean() < 0.07
+
+
+def test_inpaint_bad_input() -> None:
+    img = smooth_image()
+    with pytest.raises(ValueError, match="method"):
+        inpaint(img, np.zeros(img.shape[:2], bool), "lama")
+    with pytest.raises(ValueError, match="hole is"):
+        inpaint(img, np.zeros((3, 3), bool))
+    with pytest.raises(ValueError, match="whole image"):
+        inpaint(img, np.ones(img.shape[:2], bool))
+    with pytest.raises(ValueError, match="needs a model"):
+        inpaint(img, np.eye(48, 64, dtype=bool), "onnx")
+    assert np.array_equal(inpaint(img, np.zeros(img.shape[:2], bool)), img)
+
+
+def fill_model(path: Path, value: float = 0.5, fixed: tuple[int, int] | None = None, scale: float = 1.0) -> Path:
+    """out = scale * (image * (1 - mask) + value * mask): a 'model' with LaMa's contract."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    h, w = fixed if fixed else ("H", "W")
+    consts = [numpy_helper.from_array(np.array(v, np.float32), name) for name, v in
+              (("one", 1.0), ("value", value), ("scale", scale))]
+    nodes = [
+        helper.make_node("Sub", ["one", "mask"], ["keep"]),
+        helper.make_node("Mul", ["image", "keep"], ["kept"]),
+        helper.make_node("Mul", ["mask", "value"], ["filled"]),
+        helper.make_node("Add", ["kept", "filled"], ["sum"]),
+        helper.make_node("Mul", ["sum", "scale"], ["out"]),
+    ]
+    graph = helper.make_graph(
+        nodes, "fill",
+        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, h, w]),
+         helper.make_tensor_value_info("mask", TensorProto.FLOAT, [1, 1, h, w])],
+        [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, h, w])],
+        initializer=consts,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path
+
+
+def test_onnx_inpainter_contract(tmp_path: Path) -> None:
+    img = smooth_image(45, 61)  # not multiples of 8: padded and cropped back
+    hole = np.zeros(img.shape[:2], bool)
+    hole[10:20, 30:50] = True
+    out = inpaint(img, hole, "onnx", model=OnnxInpainter(fill_model(tmp_path / "fill.onnx", 0.25)))
+    assert np.allclose(out[hole], 0.25) and np.array_equal(out[~hole], img[~hole])
+    # a model that answers in 0-255 is read as such
+    out = inpaint(img, hole, "onnx", model=OnnxInpainter(fill_model(tmp_path / "f255.onnx", 0.25, scale=255.0)))
+    assert np.allclose(out[hole], 0.25, atol=1e-5)
+    # a fixed-size model gets the image resized to it and back
+    out = inpaint(img, hole, "onnx", model=OnnxInpainter(fill_model(tmp_path / "fix.onnx", 0.75, fixed=(32, 32))))
+    core = np.zeros_like(hole)
+    core[12:18, 33:47] = True
+    assert np.allclose(out[core], 0.75, atol=1e-5) and out.shape == img.shape
+
+
+def test_onnx_inpainter_bad_models(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="not found"):
+        OnnxInpainter(tmp_path / "missing.onnx")
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"not a model")
+    with pytest.raises(InputError, match="not a loadable ONNX model"):
+        OnnxInpainter(junk)
+    from tests.test_masks import red_model
+
+    with pytest.raises(InputError, match="2 inputs"):
+        OnnxInpainter(red_model(tmp_path / "red.onnx"))
+
+
+class _Frame:
+    def __init__(self, c2w, w=96, h=72):
+        self.K, self.c2w, self.width, self.height = K, c2w, w, h
+
+
+class _Scene:
+    def __init__(self, frames):
+        self.frames = frames
+
+    def __len__(self):
+        return len(self.frames)
+
+
+def test_reference_frame_is_the_most_frontal_large_view() -> None:
+    square = np.array([[-0.05, -0.05, 0], [0.05, -0.05, 0], [0.05, 0.05, 0], [-0.05, 0.05, 0]])
+    scene = _Scene([
+        _Frame(look_at((0.9, 0.0, 0.15), (0, 0, 0))),  # grazing
+        _Frame(look_at((0.05, 0.02, 0.6), (0, 0, 0), up=(0, 1, 0))),  # from above, near
+        _Frame(look_at((0.1, 0.0, 1.5), (0, 0, 0), up=(0, 1, 0))),  # from above, far: smaller
+        _Frame(look_at((0.3, 0.0, -0.5), (0, 0, 0))),  # below the plane
+        _Frame(look_at((0.5, 0.5, 0.5), (2, 2, 0.5))),  # looking away
+    ])
+    best, scores = choose_reference(scene, square, (0, 0, 1))
+    assert best == 1
+    assert scores[1] > scores[2] > scores[0] > 0 and scores[3] == 0 and scores[4] == 0
+    with pytest.raises(ValueError, match="no frame sees"):
+        choose_reference(_Scene(scene.frames[3:]), square, (0, 0, 1))
+
+
+def test_polygon_mask_pixel_centres() -> None:
+    m = polygon_mask([[1.5, 1.5], [5.5, 1.5], [5.5, 3.5], [1.5, 3.5]], 8, 6)
+    assert m.sum() == 8 and m[2:4, 2:6].all()
+    assert not polygon_mask([[0, 0], [1, 1]], 8, 6).any()
