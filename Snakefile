@@ -12,6 +12,7 @@ include: "rules/import.smk"
 include: "rules/field.smk"
 include: "rules/masks.smk"
 include: "rules/geometry.smk"
+include: "rules/removal.smk"
 
 
 rule all:

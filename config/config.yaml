@@ -22,9 +22,18 @@ scenes:
     holdout: {every: 10}   # 6 views for the held-out accuracy-versus-time curve
 
 # Radiance field training (stage one and two): a preset plus any knob of
-# config/schemas/field.schema.yaml. balanced: 5 minutes on 2 CPU cores.
+# config/schemas/field.schema.yaml. balanced is a 5-minute budget; the demo trains 4 minutes
+# so that the whole chain (both stages) stays within 15 minutes on 2 cores.
 field:
   preset: balanced
+  max_time_s: 240
+
+# Erasing the object: NSA inpainting, stage two, and the baselines scored next to it
+# (see the removal section of config/schemas/config.schema.yaml).
+removal:
+  inpaint: {method: telea, radius: 5, box_margin: auto}
+  stage2: {max_time_s: 180}
+  baselines: [skip, per_frame]
 
 colmap:
   matcher: exhaustive

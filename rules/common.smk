@@ -64,6 +64,31 @@ def geometry_inputs(wildcards):
     return inputs
 
 
+def removal_methods(wildcards):
+    """(label, folder of object-free images) per scored method: stage two of the full method, its
+    erased frames, and the baselines' erased frames."""
+    base = f"{RESULTS}/{wildcards.scene}"
+    methods = [
+        ("nerase (stage two)", f"{base}/stage2/nsa/renders/rgb"),
+        ("nerase (erased frames)", f"{base}/erased/nsa/images"),
+    ]
+    names = {"skip": "skip render, no inpainting (b)", "per_frame": "per-frame 2D inpainting (a)"}
+    methods += [(names[b], f"{base}/erased/{b}/images") for b in config["removal"]["baselines"]]
+    return methods
+
+
+def removal_metric_inputs(wildcards):
+    base = f"{RESULTS}/{wildcards.scene}"
+    methods = removal_methods(wildcards)
+    return {
+        "scene": f"{base}/scene",
+        "masks": f"{base}/masks",
+        "geometry": f"{base}/geometry",
+        "truth": f"{RESULTS}/sim/{wildcards.scene}/gt",
+        "methods": [m[1].rsplit("/", 1)[0] for m in methods],
+    }
+
+
 def all_targets():
     targets = [f"{RESULTS}/{name}/scene" for name in SCENES]
     targets += [f"{RESULTS}/{name}/stage1/render_metrics.json" for name in SCENES]
@@ -71,6 +96,11 @@ def all_targets():
     masked = [s.name for s in SCENES.values() if s.options.get("prompt") or s.simulate]
     targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
     targets += [f"{RESULTS}/{name}/geometry_report.json" for name in masked]
+    if config["removal"]["enabled"]:
+        targets += [f"{RESULTS}/{name}/stage2/nsa/render_metrics.json" for name in masked]
+        targets += [
+            f"{RESULTS}/{s.name}/removal/metrics.json" for s in SCENES.values() if s.simulate
+        ]
     targets += [
         f"{RESULTS}/{s.name}/colmap/accuracy.json"
         for s in SCENES.values()

@@ -1,4 +1,4 @@
-"""Snakemake entry point: train a radiance field on a normalized scene."""
+"""Snakemake entry point: train a radiance field on a normalized scene (stage two: skipping the box)."""
 
 from nerase.field.train import make_config, train
 from nerase.io import logged_step, write_json
@@ -9,6 +9,13 @@ with logged_step(sm.log[0]) as log:
     opts = dict(sm.params.field)
     preset = opts.pop("preset", "balanced")
     cfg = make_config(preset, seed=sm.params.seed, threads=sm.threads, device=sm.params.device, **opts)
-    fld, report = train(Scene(sm.input.scene), cfg, checkpoint=sm.output.checkpoint, curve_csv=sm.output.curve)
+    boxes = None
+    if sm.input.get("geometry"):
+        from nerase.inpaint.pipeline import load_box
+
+        boxes = [load_box(f"{sm.input.geometry}/box.json")]
+    fld, report = train(
+        Scene(sm.input.scene), cfg, checkpoint=sm.output.checkpoint, curve_csv=sm.output.curve, skip_boxes=boxes
+    )
     write_json(sm.output.report, report)
-    log.info("trained %d steps in %.1f s; final curve point %s", report["steps"], report["train_time_s"], report["curve"][-1:] )
+    log.info("trained %d steps in %.1f s; final curve point %s", report["steps"], report["train_time_s"], report["curve"][-1:])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -256,3 +257,67 @@ def test_polygon_mask_pixel_centres() -> None:
     m = polygon_mask([[1.5, 1.5], [5.5, 1.5], [5.5, 3.5], [1.5, 3.5]], 8, 6)
     assert m.sum() == 8 and m[2:4, 2:6].all()
     assert not polygon_mask([[0, 0], [1, 1]], 8, 6).any()
+
+
+# --------------------------------------------------------------------------------------------
+# the erase step's pieces on a tiny simulated capture
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sim_capture(tmp_path_factory):
+    from nerase.importers import import_scene
+    from nerase.scene import Scene
+    from nerase.sim.render import simulate
+    from tests.test_masks import mask_spec
+
+    root = tmp_path_factory.mktemp("erase")
+    simulate(mask_spec(frames=12, path={"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003}),
+             root / "capture", root / "gt", progress=False)
+    import_scene(root / "capture", root / "scene", "tinyerase", {})
+    return Scene(root / "scene"), root
+
+
+def test_grow_box_keeps_its_bottom_face_on_the_plane() -> None:
+    from nerase.inpaint.pipeline import grow_box
+    from nerase.rays import Box
+
+    c = 0.3
+    yaw = np.array([[c, np.sqrt(1 - c * c), 0], [-np.sqrt(1 - c * c), c, 0], [0, 0, 1.0]])
+    for axes in (yaw, yaw[[2, 0, 1]], -yaw):  # the vertical axis in any slot, either sign
+        box = Box(np.array([0.1, 0.2, 0.5]), axes, np.array([0.2, 0.3, 0.4])[np.argsort(np.argsort(np.abs(axes[:, 2])))])
+        k = int(np.argmax(np.abs(axes[:, 2])))
+        bottom = box.center[2] - box.half_extents[k]
+        g = grow_box(box, (0, 0, 1), 0.05)
+        assert np.isclose(g.center[2] - g.half_extents[k], bottom)  # the face on the plane stays
+        assert np.isclose(g.center[2] + g.half_extents[k], bottom + 2 * box.half_extents[k] + 0.05)
+        assert np.allclose(np.delete(g.half_extents - box.half_extents, k), 0.05)
+
+
+def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_capture) -> None:
+    """With the depth of the support behind the object (what a skip render gives), each masked
+    pixel takes its colour from the photos that saw that spot: close to the true object-free view,
+    far better than the blank 'field colours' it started from; the never-seen spots stay unfilled."""
+    from nerase.inpaint.pipeline import reproject_fill
+    from nerase.removal import load_images
+
+    scene, root = sim_capture
+    truth = json.loads((root / "gt" / "scene.json").read_text())
+    masks = [scene.mask(i) for i in range(len(scene))]
+    removed = load_images(root / "gt" / "removed_all", scene.names)
+    n = np.asarray(truth["plane"]["normal"], float)
+    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)  # normalized
+    i = 6
+    f = scene.frames[i]
+    vv, uu = np.mgrid[0 : f.height, 0 : f.width]
+    rays = np.stack([(uu - f.K[0, 2]) / f.K[0, 0], (vv - f.K[1, 2]) / f.K[1, 1], np.ones(uu.shape)], axis=2)
+    t = ((p0 - f.c2w[:3, 3]) @ n) / ((rays @ f.c2w[:3, :3].T) @ n)
+    render = {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": t.astype(np.float32),
+              "acc": np.ones((f.height, f.width), np.float32)}
+    rgb, filled = reproject_fill(scene, i, render, masks, plane=(n, -float(n @ p0)))
+    m = masks[i]
+    assert filled[m].mean() > 0.3 and not filled[~m].any()
+    err = np.abs(rgb - removed[i]).mean(axis=2)
+    assert err[filled].mean() < 0.06, err[filled].mean()
+    assert np.abs(render["rgb"] - removed[i]).mean(axis=2)[filled].mean() > 0.3  # what it replaced
+    assert np.array_equal(rgb[m & ~filled], render["rgb"][m & ~filled])

@@ -164,6 +164,20 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     metrics = json.loads((res / "demo" / "stage1" / "render_metrics.json").read_text())
     assert len(metrics["views"]) == 60 and metrics["summary"]["train"]["psnr"] > 12
     assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 60
+    # the removal chain: erased frames of the method and the baselines, stage two, the metrics table
+    for kind in ("nsa", "skip", "per_frame"):
+        assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 60, kind
+    erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
+    assert erased["reference"] and erased["carried_frames"] > 30 and erased["reprojected_share"] > 0.2
+    s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
+    assert s2["steps"] > 0
+    assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 60
+    summary = json.loads((res / "demo" / "removal" / "metrics.json").read_text())["methods"]
+    assert len(summary) == 4 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
+    # even with a tiny stage one, the photos carried in beat the field's own colours inside the mask
+    assert summary["nerase (erased frames)"]["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 3
+    rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 * 60
     meta = json.loads((res / "demo" / "scene" / "cameras.json").read_text())
     assert meta["format"] == "rgbd" and meta["has_depth"] and meta["has_masks"]
     assert len(meta["frames"]) == 60 and meta["frames"][0]["width"] == 256

@@ -38,6 +38,42 @@ properties:
     $ref: "field.schema.yaml"
     default: {preset: balanced}
     description: radiance field training for every scene (a scene's own field options win)
+  removal:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: erasing the object (NeRaser 3.7) and stage two
+    properties:
+      enabled:
+        type: boolean
+        default: true
+        description: run the removal chain for scenes with masks and geometry
+      inpaint:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          method:
+            type: string
+            enum: [telea, ns, fsr_fast, fsr_best, shiftmap]
+            default: telea
+          radius: {type: integer, minimum: 1, default: 5}
+          model: {type: [string, "null"], default: null, description: "user-supplied ONNX inpainting model (e.g. a LaMa export)"}
+          box_margin:
+            description: growth of the skipped box on its sides and top (normalized units), or auto (two stage-one voxels)
+            default: auto
+            oneOf:
+              - {type: number, minimum: 0}
+              - {type: string, enum: [auto]}
+      stage2:
+        $ref: "field.schema.yaml"
+        default: {}
+        description: stage-two field options (over the field section)
+      baselines:
+        type: array
+        default: [skip, per_frame]
+        items: {type: string, enum: [skip, per_frame]}
+        description: baselines whose erased frames are scored next to the full method
   colmap:
     type: object
     default: {}

@@ -28,6 +28,7 @@ properties:
   step_ratio: {type: number, exclusiveMinimum: 0}
   occupancy_tau: {type: number, minimum: 0}
   near: {type: number, minimum: 0}
+  jitter: {type: boolean, description: "random start per training ray within one march step"}
   depth_weight: {type: number, minimum: 0, description: "0 turns depth supervision off"}
   depth_sigma: {type: number, exclusiveMinimum: 0, description: "depth loss scale, normalized units"}
   exclude_mask: {type: boolean, description: "leave the object's pixels out of the loss"}

@@ -51,6 +51,11 @@ def default_threads() -> int:
     return max(1, min(nb.config.NUMBA_NUM_THREADS, len(os.sched_getaffinity(0))))
 
 
+def march_step(spec: FieldSpec, n: int) -> float:
+    """The march step in contracted space (the [-2, 2] cube) for ``n`` vertices per axis."""
+    return 4.0 / (n - 1) * spec.step_ratio
+
+
 @dataclass
 class VoxelField:
     spec: FieldSpec
@@ -76,7 +81,7 @@ class VoxelField:
 
     @property
     def step(self) -> float:
-        return 4.0 / (self.n - 1) * self.spec.step_ratio
+        return march_step(self.spec, self.n)
 
     @property
     def nb_basis(self) -> int:

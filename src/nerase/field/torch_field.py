@@ -13,7 +13,7 @@ from dataclasses import asdict
 
 import torch
 
-from nerase.field.grid import SH_BASIS, FieldSpec
+from nerase.field.grid import SH_BASIS, FieldSpec, march_step
 from nerase.field.kernels import SH_C0, SH_C1, SH_C2
 from nerase.volume import composite
 
@@ -64,7 +64,7 @@ def render_torch(params: torch.Tensor, spec: FieldSpec, origins, dirs, near, far
     (uint8 [m,m,m]); samples in empty cells are dropped as in the kernels."""
     n, c = spec.resolution, spec.channels
     nb_basis = SH_BASIS[spec.sh_degree]
-    step = 4.0 / (n - 1) * spec.step_ratio
+    step = march_step(spec, n)
     t_mid, delta = march(origins, dirs, near, far, step, spec.r_max, spec.max_samples)
     pts = origins[:, None, :] + t_mid[..., None] * dirs[:, None, :]
     xc = contract(pts)
@@ -172,7 +172,7 @@ class TorchVoxelField:
             dens = torch.nn.functional.softplus(self.tparams.reshape(n, n, n, c)[..., 0] + s.density_shift)
             m = self.occ_t.shape[0]
             pooled = torch.nn.functional.adaptive_max_pool3d(dens[None, None], m)[0, 0]
-            step = 4.0 / (n - 1) * s.step_ratio
+            step = march_step(s, n)
             centres = (torch.arange(m, device=self.device) + 1.0) * 4.0 / m - 2.0  # outer edge per cell
             rc = torch.maximum(centres.abs(), (centres - 4.0 / m).abs())
             r_axis = torch.where(rc <= 1.0, torch.ones_like(rc), 1.0 / (2.0 - rc).clamp_min(1.0 / s.r_max))

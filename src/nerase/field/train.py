@@ -13,10 +13,10 @@ import numpy as np
 from tqdm import tqdm
 
 from nerase.field.appearance import AppearanceCodes
-from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, save_checkpoint
+from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, march_step, save_checkpoint
 from nerase.field.render import render_view
 from nerase.io import InputError
-from nerase.rays import camera_rays
+from nerase.rays import camera_rays, skip_box_near
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.field")
@@ -43,6 +43,7 @@ class TrainConfig:
     occupancy_tau: float = 1e-4  # cells whose optical depth per step stays below this are skipped
     near: float = 0.05
     far: float = 1e4
+    jitter: bool = True  # start each training ray a random fraction of a march step late (no aliasing rings)
     depth_weight: float = 0.1  # used only when the scene has depth
     depth_sigma: float = 0.02  # normalized units: Huber loss on (D - D*) / sigma, D the expected ray depth
     exclude_mask: bool = False  # leave the masked pixels (the object) out of the loss
@@ -138,12 +139,12 @@ def scene_background(scene: Scene, choice: str) -> list[float] | None:
     raise ValueError(f"background must be auto, white or black, got {choice!r}")
 
 
-def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig) -> dict[str, float]:
+def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None) -> dict[str, float]:
     from nerase.metrics import psnr, ssim
 
     ps, ss = [], []
     for i in indices:
-        out = render_view(fld, scene, i, cfg.near, cfg.far)
+        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)
         gt = scene.image(i).astype(np.float32) / 255.0
         ps.append(psnr(out["rgb"], gt))
         ss.append(ssim(out["rgb"], gt))
@@ -200,8 +201,13 @@ def train(
     checkpoint: str | Path | None = None,
     curve_csv: str | Path | None = None,
     progress: bool = True,
+    skip_boxes: list | None = None,
 ) -> tuple[VoxelField, dict]:
-    """Train a field on the scene's train split; log held-out PSNR/SSIM against training time."""
+    """Train a field on the scene's train split; log held-out PSNR/SSIM against training time.
+
+    ``skip_boxes`` (normalized :class:`~nerase.rays.Box` es): every training ray starts past them
+    (NeRaser's stage two), so nothing is learned inside and the images supervise what lies behind.
+    """
     train_idx = scene.indices("train")
     eval_idx = scene.indices("eval")[: cfg.eval_max_views]
     if not train_idx:
@@ -224,6 +230,10 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     near = np.full(cfg.batch_rays, cfg.near, np.float32)
     far = np.full(cfg.batch_rays, cfg.far, np.float32)
+    ray_near = None
+    if skip_boxes:
+        ray_near = skip_box_near(cfg.near, cfg.far, bank.origins, bank.dirs, skip_boxes)
+        log.info("skip rendering: %d of %d training rays start past the box", int(np.sum(ray_near > cfg.near)), len(bank))
     log.info(
         "training on %d rays from %d frames (%d held out), depth supervision %s, background %s",
         len(bank), len(train_idx), len(eval_idx), "on" if use_depth else "off", spec.background,
@@ -231,6 +241,9 @@ def train(
     curve: list[dict] = []
     last_good = f"{checkpoint}.last_good" if checkpoint else None
     extra = {"train_config": asdict(cfg), "normalization": scene.meta["normalization"], "scene": scene.meta.get("scene")}
+    if skip_boxes:
+        extra["skip_boxes"] = [{"center": list(map(float, b[0])), "axes": np.asarray(b[1], float).tolist(),
+                                "half_extents": list(map(float, b[2]))} for b in skip_boxes]
     train_time = 0.0
     eval_times = sorted(cfg.eval_at_s) if cfg.eval_at_s else None
     next_eval = eval_times.pop(0) if eval_times else cfg.eval_every_s
@@ -245,6 +258,14 @@ def train(
             fld.upsample(res)
         idx = rng.integers(0, len(bank), cfg.batch_rays)
         o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
+        base = cfg.near if ray_near is None else ray_near[idx]
+        if cfg.jitter:
+            # every ray of a fixed-step march from one camera samples the same distances, so the field
+            # can hide density between them (rings of depth around each camera); a random start per
+            # ray and step samples every distance
+            near = (base + rng.random(cfg.batch_rays) * march_step(spec, fld.n)).astype(np.float32)
+        elif ray_near is not None:
+            near = base.astype(np.float32)
         fwd = fld.render_for_training(o, d, near, far)
         pred = codes.apply(fwd["rgb"], bank.image[idx]) if codes else fwd["rgb"]
         diff = pred - gt
@@ -283,7 +304,7 @@ def train(
             bar.set_postfix(loss=f"{loss:.4f}", psnr=f"{-10 * math.log10(max(np.mean(diff**2), 1e-10)):.2f}",
                             res=fld.n, occ=f"{fld.occ.mean():.3f}", spp=f"{fwd['samples'].mean():.1f}")
         if eval_idx and train_time >= next_eval:
-            curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg), "loss": loss})
+            curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": loss})
             log.info("eval at %.0f s (step %d): PSNR %.2f dB, SSIM %.3f", train_time, step, curve[-1]["psnr"], curve[-1]["ssim"])
             if eval_times is not None:
                 next_eval = eval_times.pop(0) if eval_times else math.inf
@@ -295,7 +316,7 @@ def train(
                 save_checkpoint(last_good, fld, {**extra, "step": step})
     bar.close()
     if eval_idx and (not curve or curve[-1]["step"] != step):
-        curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg), "loss": last_loss})
+        curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": last_loss})
     if curve_csv:
         _write_curve(curve_csv, curve)
     report = {

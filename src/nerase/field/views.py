@@ -23,6 +23,10 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     cfg = extra.get("train_config", {})
     near, far = cfg.get("near", 0.05), cfg.get("far", 1e4)
+    if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
+        from nerase.rays import Box
+
+        boxes = [Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in extra["skip_boxes"]]
     views = []
     with atomic_dir(out_dir) as tmp:
         for sub in ("rgb", "depth", "acc"):

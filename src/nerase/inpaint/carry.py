@@ -53,12 +53,11 @@ def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
     return h / h[2, 2] if abs(h[2, 2]) > 1e-12 else h
 
 
-def warp_patch(image: np.ndarray, H: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """``image`` (float HxWxC) warped by ``H`` into a ``size = (width, height)`` frame (bilinear)."""
-    return cv2.warpPerspective(
-        np.asarray(image, np.float32), np.asarray(H, np.float64), size, flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
+def warp_patch(image: np.ndarray, H: np.ndarray, size: tuple[int, int], border: float | None = None) -> np.ndarray:
+    """``image`` (float HxW[xC]) warped by ``H`` into a ``size = (width, height)`` frame (bilinear);
+    outside the source: its edge replicated, or the constant ``border``."""
+    mode = {"borderMode": cv2.BORDER_REPLICATE} if border is None else {"borderMode": cv2.BORDER_CONSTANT, "borderValue": border}
+    return cv2.warpPerspective(np.asarray(image, np.float32), np.asarray(H, np.float64), size, flags=cv2.INTER_LINEAR, **mode)
 
 
 def poisson_blend(target: np.ndarray, source: np.ndarray, region: np.ndarray) -> np.ndarray:

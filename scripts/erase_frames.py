@@ -1,0 +1,63 @@
+"""Snakemake entry point: every frame with the object erased, as a scene folder (one method)."""
+
+from nerase.inpaint import OnnxInpainter
+from nerase.inpaint.pipeline import (
+    carry_nsa,
+    load_box,
+    load_masks_dir,
+    per_frame_inpaint,
+    skip_box_for,
+    skip_render_frames,
+    write_erased_scene,
+)
+from nerase.io import logged_step, read_json
+from nerase.scene import Scene
+
+sm = snakemake  # noqa: F821 - provided by Snakemake
+with logged_step(sm.log[0]) as log:
+    scene = Scene(sm.input.scene)
+    masks = load_masks_dir(scene, sm.input.masks)
+    opts = dict(sm.params.inpaint)
+    model = OnnxInpainter(opts["model"]) if opts.get("model") else None
+    method = "onnx" if model else opts["method"]
+    kind = sm.params.kind
+    report = {"kind": kind}
+    renders = None
+    if kind == "per_frame":
+        images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
+    else:
+        from nerase.field.grid import load_checkpoint
+        from nerase.field.render import render_view
+
+        geo = sm.input.geometry
+        plane = read_json(f"{geo}/plane.json")
+        fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
+        box, margin = skip_box_for(load_box(f"{geo}/box.json"), plane, fld, opts["box_margin"])
+        report.update(skip_box={"center": box.center.tolist(), "axes": box.axes.tolist(),
+                                "half_extents": box.half_extents.tolist(), "margin": margin})
+        if kind == "skip":
+            near, far = extra["train_config"]["near"], extra["train_config"]["far"]
+            renders = {}
+
+            def render(i, b):
+                renders[scene.names[i]] = render_view(fld, scene, i, near, far, b)
+                return renders[scene.names[i]]
+        else:  # the skip baseline's renders of the same field and box
+            import numpy as np
+
+            def render(i, b):
+                with np.load(f"{sm.input.skipped}/field/{scene.names[i]}.npz") as z:
+                    return {k: z[k] for k in ("rgb", "depth", "acc")}
+
+        skipped, rep = skip_render_frames(scene, masks, render, box, reproject=kind == "nsa", plane=plane)
+        report.update(rep)
+        if kind == "skip":
+            images = skipped
+        else:
+            images, rep = carry_nsa(
+                scene, skipped, masks, plane, read_json(f"{geo}/nsa.json"), box.center, method, model, opts["radius"],
+                grow=margin,
+            )
+            report.update(rep)
+    write_erased_scene(scene, images, masks, sm.output.scene, report, extra=renders if kind == "skip" else None)
+    log.info("erased %d frames (%s): %s", len(images), kind, {k: v for k, v in report.items() if k != "carried_px"})

@@ -1,0 +1,29 @@
+"""Snakemake entry point: removal metrics of every method against the true object-free views."""
+
+import csv
+
+from nerase.inpaint.pipeline import load_masks_dir
+from nerase.io import logged_step, read_json, write_json
+from nerase.removal import load_images, removal_table
+from nerase.scene import Scene
+
+sm = snakemake  # noqa: F821 - provided by Snakemake
+with logged_step(sm.log[0]) as log:
+    scene = Scene(sm.input.scene)
+    names = scene.names
+    # the object's own masks (undilated truth of where it was) decide the scored region
+    masks = load_masks_dir(scene, sm.input.masks)
+    truth = load_images(f"{sm.input.truth}/removed_all", names)
+    methods = {}
+    for label, folder in zip(sm.params.labels, sm.params.folders, strict=True):
+        methods[label] = load_images(folder, names)
+    plane = read_json(f"{sm.input.geometry}/plane.json")
+    rows, summary = removal_table(scene, truth, masks, methods, plane=(plane["normal"], plane["offset"]))
+    with open(sm.output.csv, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    write_json(sm.output.summary, {"methods": summary, "truth": str(sm.input.truth)})
+    for k, v in summary.items():
+        log.info("%-22s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  flicker %.4f", k, v["psnr"], v["ssim"],
+                 v["masked_psnr"], v.get("flicker", float("nan")))

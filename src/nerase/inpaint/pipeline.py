@@ -1,0 +1,296 @@
+"""The inpainting step: every frame with the object erased, written as a scene stage two trains on.
+
+Three ways to fill the object's pixels (the full method and the issue's baselines):
+
+:func:`carry_nsa` (NeRaser, ``erased/nsa``)
+    Every frame is rendered from the stage-one field with the object box skipped (rays start past
+    the box), so what other views saw behind the object is already filled. The never-seen area
+    (NSA) is then painted ONCE in a reference frame (:func:`~nerase.inpaint.carry.choose_reference`:
+    the most frontal, largest view of the NSA) and carried into every other frame by the plane's
+    homography, Poisson-blended into that frame's skip render.
+:func:`skip_render_frames` (baseline b, ``erased/skip``)
+    The skip render alone, no inpainting: the NSA keeps whatever the field guesses there.
+:func:`per_frame_inpaint` (baseline a, ``erased/per_frame``)
+    Each photo's whole object mask inpainted in 2D, frame by frame, without the field (what video
+    inpainting does): nothing ties the frames together.
+
+The skip box is the geometry step's box grown by a margin on its sides and top
+(:func:`grow_box`; default two voxels of the stage-one grid: the field's surfaces are that blurred).
+In every variant the pixels outside the object's (dilated) mask keep the photo. The output is a copy
+of the scene folder with the images replaced and the depth inside the mask dropped (the sensor saw
+the object there), plus ``inpaint_report.json``.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from tqdm import tqdm
+
+from nerase.inpaint.backends import inpaint
+from nerase.inpaint.carry import choose_reference, plane_homography, poisson_blend, polygon_mask, warp_patch
+from nerase.io import InputError, atomic_dir, read_json, write_json
+from nerase.rays import Box
+from nerase.scene import Scene
+
+log = logging.getLogger("nerase.inpaint")
+
+
+
+def load_box(path: str | Path, margin: float = 0.0) -> Box:
+    d = read_json(path)
+    return Box(np.asarray(d["center"], float), np.asarray(d["axes"], float), np.asarray(d["half_extents"], float) + margin)
+
+
+def load_masks_dir(scene: Scene, folder: str | Path) -> list[np.ndarray]:
+    out = []
+    for f in scene.frames:
+        p = Path(folder) / f"{f.name}.png"
+        if not p.is_file():
+            raise InputError(f"{p}: mask missing for frame {f.name}")
+        m = np.asarray(Image.open(p)) > 0
+        if m.shape != (f.height, f.width):
+            raise InputError(f"{p}: mask is {m.shape[::-1]}, frame {f.name} is {f.width}x{f.height}")
+        out.append(m)
+    return out
+
+
+def grow_box(box: Box, normal, margin: float) -> Box:
+    """``box`` grown by ``margin`` on its sides and top, not below: the face on the plane stays.
+
+    The stage-one field's surfaces are blurred over about a voxel, so the object's density reaches
+    past the tight box fitted to the masks; the skip box must cover that, without cutting into the
+    support under it.
+    """
+    c, a, h = (np.asarray(x, float) for x in box)
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    k = int(np.argmax(np.abs(a @ n)))  # the box axis closest to the plane normal
+    grow = np.full(3, float(margin))
+    grow[k] = 0.5 * margin
+    up = a[k] if a[k] @ n > 0 else -a[k]
+    return Box(c + 0.5 * margin * up, a, h + grow)
+
+
+def skip_box_for(box: Box, plane: dict, fld, margin: float | str = "auto") -> tuple[Box, float]:
+    """The skip box for a stage-one field: ``box`` grown by ``margin`` (``"auto"``: two voxels of
+    the field's grid, which is the identity-contracted unit cube inside)."""
+    m = 2.0 * 4.0 / (fld.n - 1) if margin == "auto" else float(margin)
+    return grow_box(box, plane["normal"], m), m
+
+
+def per_frame_inpaint(scene: Scene, masks: list[np.ndarray], method: str = "telea", model=None, radius: int = 5,
+                      progress: bool = True) -> list[np.ndarray]:
+    """Baseline (a): each photo's whole object mask inpainted in 2D, frame by frame."""
+    out = []
+    for i in tqdm(range(len(scene)), desc="inpaint", disable=not progress, mininterval=5.0):
+        photo = scene.image(i).astype(np.float32) / 255.0
+        out.append(inpaint(photo, masks[i], method, radius, model) if masks[i].any() else photo)
+    return out
+
+
+def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, reproject: bool = False,
+                       plane: dict | None = None, progress: bool = True) -> tuple[list[np.ndarray], dict]:
+    """Inside each mask the scene behind the object, the photo elsewhere.
+
+    ``render(i, boxes) -> {"rgb", "depth", "acc"}`` renders frame ``i`` from the stage-one field with
+    ``box`` skipped. With ``reproject`` (the full method), each masked pixel whose surface behind
+    the object another photo saw takes that photo's colour (:func:`reproject_fill`): the field's
+    geometry is good where its colours are blurred; ``plane`` (``plane.json``) bounds that geometry.
+    Without it (baseline b), the field's colours.
+    Returns the images and a report (share of masked pixels filled from photos).
+    """
+    out, filled, total = [], 0, 0
+    cache: dict[int, np.ndarray] = {}
+    for i in tqdm(range(len(scene)), desc="skip render", disable=not progress, mininterval=5.0):
+        photo = scene.image(i).astype(np.float32) / 255.0
+        if masks[i].any():
+            r = render(i, [box])
+            rgb = r["rgb"]
+            if reproject:
+                pl = (plane["normal"], plane["offset"]) if plane else None
+                rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
+                filled += int(ok.sum())
+            total += int(masks[i].sum())
+            photo = np.where(masks[i][..., None], rgb, photo).astype(np.float32)
+        out.append(photo)
+    return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}
+
+
+#: Reprojection: the most source frames tried (nearest cameras first; the surface behind an object is
+#: often seen only from the other side of it), the relative depth agreement a source must show (when
+#: it has depth), and the mask margin (px) a source pixel must keep.
+REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
+
+
+def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], cache: dict | None = None,
+                   plane: tuple[np.ndarray, float] | None = None):
+    """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
+
+    Each masked pixel with opacity > 0.5 is lifted to 3D with the skip render's depth (normalized
+    by the opacity) and projected into the :data:`REPROJECT_SOURCES` nearest other cameras; a source
+    counts when the point is in front of it, inside its image, off its object mask (dilated by
+    :data:`REPROJECT_MASK_MARGIN`) and, when the source has depth, within
+    :data:`REPROJECT_DEPTH_REL` of it (not hidden behind something else there). The colour is the
+    median over the counting sources (bilinear samples). With ``plane`` (normal, offset) the depth
+    is clipped to the support plane: the support is solid, and under the object the field has
+    learned nothing (a ray leaving the box through its bottom face runs on into the void).
+    Returns ``(rgb, filled)``.
+    """
+    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+    from nerase.masks.first_frame import dilate
+
+    cache = {} if cache is None else cache
+    f = scene.frames[i]
+    rgb = render["rgb"].copy()
+    acc = render["acc"]
+    sel = masks[i] & (acc > 0.5)
+    filled = np.zeros_like(masks[i])
+    if not sel.any():
+        return rgb, filled
+    vs, us = np.nonzero(sel)
+    z = render["depth"][vs, us] / acc[vs, us]
+    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
+    if plane is not None:
+        n, off = np.asarray(plane[0], float), float(plane[1])
+        denom = (rays @ f.c2w[:3, :3].T) @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -(f.c2w[:3, 3] @ n + off) / denom
+        hit = np.isfinite(t) & (t > 0)
+        z = np.where(hit, np.minimum(z, t), z)
+    pts = (rays * z[:, None]) @ f.c2w[:3, :3].T + f.c2w[:3, 3]
+    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
+    order = [j for j in np.argsort(np.linalg.norm(centres - f.c2w[:3, 3], axis=1)) if j != i][:REPROJECT_SOURCES]
+    samples = np.full((len(order), len(pts), 3), np.nan, np.float32)
+    for k, j in enumerate(order):
+        g = scene.frames[j]
+        uv, zj = project_points(pts, g.K, g.c2w)
+        ok = (zj > 1e-6) & in_image(uv, g.width, g.height)
+        if not ok.any():
+            continue
+        if j not in cache:
+            cache[j] = (scene.image(j).astype(np.float32) / 255.0,
+                        dilate(masks[j], REPROJECT_MASK_MARGIN).astype(np.float32), scene.depth(j, normalized=True))
+        img, mask_j, depth_j = cache[j]
+        idx = np.flatnonzero(ok)
+        ok_idx = idx[sample_bilinear(mask_j, uv[idx]) == 0]
+        if depth_j is not None and ok_idx.size:
+            dj = sample_bilinear(depth_j, uv[ok_idx])
+            ok_idx = ok_idx[(dj > 0) & (np.abs(dj - zj[ok_idx]) < REPROJECT_DEPTH_REL * zj[ok_idx])]
+        if ok_idx.size:
+            samples[k, ok_idx] = np.stack([sample_bilinear(img[..., c], uv[ok_idx]) for c in range(3)], axis=1)
+    good = np.isfinite(samples[..., 0]).any(axis=0)
+    if good.any():
+        rgb[vs[good], us[good]] = np.nanmedian(samples[:, good], axis=0)
+        filled[vs[good], us[good]] = True
+    return rgb, filled
+
+
+def carry_nsa(
+    scene: Scene,
+    skipped: list[np.ndarray],
+    masks: list[np.ndarray],
+    plane: dict,
+    nsa: dict,
+    object_center: np.ndarray,
+    method: str = "telea",
+    model=None,
+    radius: int = 5,
+    grow: float = 0.0,
+    progress: bool = True,
+) -> tuple[list[np.ndarray], dict]:
+    """The full method: the NSA painted once in the reference frame, carried to all frames by the
+    plane homography and Poisson-blended into their skip renders. Returns the images and a report."""
+    t0 = time.perf_counter()
+    report: dict = {"method": method}
+    poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
+    frame_polys = nsa.get("frame_polygons", {})
+    if len(poly3d) < 3 or not frame_polys:
+        log.warning("no never-seen area: the skip renders are the result")
+        report.update(reference=None, seconds=time.perf_counter() - t0)
+        return list(skipped), report
+    normal = np.asarray(plane["normal"], float)
+    if (np.asarray(object_center, float) - poly3d.mean(axis=0)) @ normal < 0:
+        normal = -normal  # the side the object (and the cameras) are on
+    names = [f.name for f in scene.frames]
+    ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
+    fr = scene.frames[ref]
+    # the hole: the NSA grown by the field's blur (``grow``, normalized units, in pixels at the NSA's
+    # depth in the reference frame), inside the object's mask
+    z = float((poly3d.mean(axis=0) - fr.c2w[:3, 3]) @ fr.c2w[:3, 2])
+    grow_px = int(np.ceil(grow * fr.K[0, 0] / max(z, 1e-6))) if grow > 0 else 0
+    nsa_ref = polygon_mask(frame_polys[names[ref]], fr.width, fr.height)
+    hole = _grow(nsa_ref, grow_px) & _grow(masks[ref], 1)
+    t1 = time.perf_counter()
+    painted = inpaint(skipped[ref], hole, method, radius, model) if hole.any() else skipped[ref]
+    report.update(reference=names[ref], reference_score=float(scores[ref]), reference_hole_px=int(hole.sum()),
+                  hole_grow_px=grow_px, inpaint_seconds=time.perf_counter() - t1)
+    out = list(skipped)
+    out[ref] = painted
+    carried = {}
+    offset = _offset(plane, normal)
+    hole_f = hole.astype(np.float32)
+    for i in tqdm(range(len(scene)), desc="carry", disable=not progress, mininterval=5.0):
+        if i == ref:
+            continue
+        f = scene.frames[i]
+        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
+        if not _in_front(poly3d, f.c2w):
+            continue
+        # the reference hole carried into this frame by the same homography, inside its mask
+        region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & _grow(masks[i], 1)
+        if not region.any():
+            continue
+        out[i] = poisson_blend(skipped[i], warp_patch(painted, H, (f.width, f.height)), region)
+        carried[names[i]] = int(region.sum())
+    report.update(carried_frames=len(carried), carried_px=carried, seconds=time.perf_counter() - t0)
+    return out, report
+
+
+def _in_front(points: np.ndarray, c2w: np.ndarray) -> bool:
+    """Whether all ``points`` are in front of the camera (a plane homography is valid there)."""
+    return bool((((points - c2w[:3, 3]) @ c2w[:3, 2]) > 1e-6).all())
+
+
+def _offset(plane: dict, normal: np.ndarray) -> float:
+    n0 = np.asarray(plane["normal"], float)
+    return float(plane["offset"]) * (1.0 if n0 @ normal > 0 else -1.0)
+
+
+def _grow(mask: np.ndarray, r: int) -> np.ndarray:
+    from nerase.masks.first_frame import dilate
+
+    return dilate(mask, r)
+
+
+def write_erased_scene(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], out_dir: str | Path,
+                       report: dict, extra: dict | None = None) -> None:
+    """A copy of the scene folder with ``images`` and the depth inside ``masks`` dropped; ``extra``
+    (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
+    with atomic_dir(out_dir) as tmp:
+        if extra:
+            (tmp / "field").mkdir()
+            for name, r in extra.items():
+                np.savez_compressed(tmp / "field" / f"{name}.npz", **{k: r[k] for k in ("rgb", "depth", "acc")})
+        for name in ("cameras.json", "import_report.json"):
+            if (scene.root / name).is_file():
+                shutil.copy2(scene.root / name, tmp / name)
+        cams = read_json(scene.root / "cameras.json")
+        for fr, img, m in zip(cams["frames"], images, masks, strict=True):
+            p = tmp / fr["image"]
+            p.parent.mkdir(parents=True, exist_ok=True)
+            Image.fromarray(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(p)
+            if fr.get("depth"):
+                d = np.load(scene.root / fr["depth"]).copy()
+                d[m] = 0.0
+                (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
+                np.save(tmp / fr["depth"], d)
+            for key in ("mask", "segm"):
+                if fr.get(key) and (scene.root / fr[key]).is_file():
+                    (tmp / fr[key]).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy2(scene.root / fr[key], tmp / fr[key])
+        write_json(tmp / "inpaint_report.json", report)

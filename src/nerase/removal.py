@@ -1,0 +1,86 @@
+"""Removal metrics: object-free images against the truth, in the SPIn-NeRF protocol.
+
+For every frame that has a true object-free view (the simulator's ``gt/removed_all``; a real
+benchmark's views captured without the object): PSNR and SSIM of the whole image, and PSNR inside
+the object's mask (the filled region, where the methods differ). Rows per method and frame, and a
+summary per method (means over frames; ``masked_psnr`` pools the squared error of all masked pixels
+of all frames, so frames where the object is small do not weigh as much as the rest).
+
+Temporal consistency of the fill (``flicker``): between consecutive frames i, i+1 the filled region
+of frame i is warped into frame i+1 by the true support plane's homography (the fill lies on the
+plane where the object stood) and the mean absolute colour difference inside both masks is taken,
+minus the same measure for the true object-free views (which is not zero: shading, resampling).
+Lower is steadier; per-frame 2D inpainting flickers because nothing ties its frames together.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from nerase.inpaint.carry import plane_homography, warp_patch
+from nerase.io import InputError
+from nerase.metrics import psnr, ssim
+from nerase.scene import Scene
+
+
+def load_images(folder: str | Path, names: list[str]) -> list[np.ndarray]:
+    out = []
+    for n in names:
+        p = Path(folder) / f"{n}.png"
+        if not p.is_file():
+            raise InputError(f"{p}: image missing for frame {n}")
+        out.append(np.asarray(Image.open(p).convert("RGB"), np.float32) / 255.0)
+    return out
+
+
+def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
+    err = (pred.astype(np.float64) - truth.astype(np.float64)) ** 2
+    return {
+        "psnr": psnr(pred, truth),
+        "ssim": ssim(pred, truth),
+        "masked_psnr": psnr(pred, truth, mask) if mask.any() else float("nan"),
+        "masked_se": float(err[mask].sum()),
+        "masked_n": int(mask.sum()) * pred.shape[2],
+    }
+
+
+def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float) -> list[float]:
+    """Mean |I_{i+1} - H_i(I_i)| inside both masks, per consecutive pair (NaN where they do not overlap)."""
+    out = []
+    for i in range(len(scene) - 1):
+        a, b = scene.frames[i], scene.frames[i + 1]
+        H = plane_homography(a.K, a.c2w, b.K, b.c2w, normal, offset)
+        warped = warp_patch(images[i], H, (b.width, b.height))
+        wm = warp_patch(masks[i].astype(np.float32)[..., None].repeat(3, 2), H, (b.width, b.height))[..., 0] > 0.99
+        both = wm & masks[i + 1]
+        out.append(float(np.abs(warped[both] - images[i + 1][both]).mean()) if both.sum() >= 10 else float("nan"))
+    return out
+
+
+def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray], methods: dict[str, list[np.ndarray]],
+                  plane: tuple[np.ndarray, float] | None = None) -> tuple[list[dict], dict]:
+    """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables flicker."""
+    rows, summary = [], {}
+    base_flicker = flicker(scene, truth, masks, *plane) if plane else None
+    for name, images in methods.items():
+        scores = []
+        for f, img, gt, m in zip(scene.frames, images, truth, masks, strict=True):
+            s = frame_scores(img, gt, m)
+            scores.append(s)
+            rows.append({"method": name, "frame": f.name, "split": f.split,
+                         **{k: v for k, v in s.items() if k not in ("masked_se", "masked_n")}})
+        se = sum(s["masked_se"] for s in scores)
+        n = sum(s["masked_n"] for s in scores)
+        summary[name] = {
+            "psnr": float(np.mean([s["psnr"] for s in scores])),
+            "ssim": float(np.mean([s["ssim"] for s in scores])),
+            "masked_psnr": float(10 * np.log10(1.0 / max(se / max(n, 1), 1e-12))) if n else float("nan"),
+            "frames": len(scores),
+        }
+        if plane:
+            fl = np.asarray(flicker(scene, images, masks, *plane)) - np.asarray(base_flicker)
+            summary[name]["flicker"] = float(np.nanmean(fl)) if np.isfinite(fl).any() else float("nan")
+    return rows, summary
