@@ -33,7 +33,7 @@ field:
 removal:
   inpaint: {method: telea, radius: 5, box_margin: auto}
   stage2: {max_time_s: 180}
-  baselines: [skip, per_frame]
+  baselines: [per_frame, skip, unrectified]  # (a), (b), (c) of the removal table
 
 colmap:
   matcher: exhaustive

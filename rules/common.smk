@@ -72,9 +72,20 @@ def removal_methods(wildcards):
         ("nerase (stage two)", f"{base}/stage2/nsa/renders/rgb"),
         ("nerase (erased frames)", f"{base}/erased/nsa/images"),
     ]
-    names = {"skip": "skip render, no inpainting (b)", "per_frame": "per-frame 2D inpainting (a)"}
-    methods += [(names[b], f"{base}/erased/{b}/images") for b in config["removal"]["baselines"]]
+    names = {
+        "per_frame": "per-frame 2D inpainting (a)",
+        "skip": "skip render, no inpainting (b)",
+        "unrectified": "box not on the plane (c)",
+    }
+    methods += [
+        (names[b], f"{base}/erased/{b}/images") for b in config["removal"]["baselines"]
+    ]
     return methods
+
+
+def path_checkpoint(wildcards):
+    stage = "stage1" if wildcards.which == "with_object" else "stage2/nsa"
+    return f"{RESULTS}/{wildcards.scene}/{stage}/field.pt"
 
 
 def removal_metric_inputs(wildcards):
@@ -97,9 +108,18 @@ def all_targets():
     targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
     targets += [f"{RESULTS}/{name}/geometry_report.json" for name in masked]
     if config["removal"]["enabled"]:
-        targets += [f"{RESULTS}/{name}/stage2/nsa/render_metrics.json" for name in masked]
         targets += [
-            f"{RESULTS}/{s.name}/removal/metrics.json" for s in SCENES.values() if s.simulate
+            f"{RESULTS}/{name}/stage2/nsa/render_metrics.json" for name in masked
+        ]
+        targets += [
+            f"{RESULTS}/{s.name}/removal/metrics.json"
+            for s in SCENES.values()
+            if s.simulate
+        ]
+        targets += [
+            f"{RESULTS}/{name}/path/{which}.json"
+            for name in masked
+            for which in ("with_object", "without_object")
         ]
     targets += [
         f"{RESULTS}/{s.name}/colmap/accuracy.json"

@@ -54,6 +54,32 @@ rule erase_nsa:
         "../scripts/erase_frames.py"
 
 
+rule erase_unrectified:
+    # baseline (c): the full method with the box not rectified to the plane
+    input:
+        scene=f"{RESULTS}/{{scene}}/scene",
+        masks=f"{RESULTS}/{{scene}}/masks",
+        geometry=f"{RESULTS}/{{scene}}/geometry",
+        checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
+    output:
+        scene=directory(f"{RESULTS}/{{scene}}/erased/unrectified"),
+    log:
+        f"{RESULTS}/logs/erase_unrectified/{{scene}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/erase_unrectified/{{scene}}.tsv"
+    conda:
+        "../envs/nerase.yaml"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    params:
+        inpaint=config["removal"]["inpaint"],
+        kind="unrectified",
+    script:
+        "../scripts/erase_frames.py"
+
+
 rule inpaint_per_frame:
     # baseline (a): 2D inpainting of each frame's whole mask
     input:
@@ -146,3 +172,31 @@ rule removal_metrics:
         folders=lambda wc: [m[1] for m in removal_methods(wc)],
     script:
         "../scripts/removal_metrics.py"
+
+
+rule render_path:
+    # a smooth novel camera path: with the object (stage one) and without it (stage two)
+    input:
+        scene=f"{RESULTS}/{{scene}}/scene",
+        checkpoint=lambda wc: path_checkpoint(wc),
+    output:
+        path=directory(f"{RESULTS}/{{scene}}/path/{{which}}"),
+        report=f"{RESULTS}/{{scene}}/path/{{which}}.json",
+    log:
+        f"{RESULTS}/logs/render_path/{{scene}}.{{which}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/render_path/{{scene}}.{{which}}.tsv"
+    wildcard_constraints:
+        which="with_object|without_object",
+    conda:
+        "../envs/nerase.yaml"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    params:
+        frames=config["removal"]["path"]["frames"],
+        smooth=config["removal"]["path"]["smooth"],
+        fps=config["removal"]["path"]["fps"],
+    script:
+        "../scripts/render_path.py"

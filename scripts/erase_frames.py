@@ -5,6 +5,7 @@ from nerase.inpaint.pipeline import (
     carry_nsa,
     load_box,
     load_masks_dir,
+    pca_box,
     per_frame_inpaint,
     skip_box_for,
     skip_render_frames,
@@ -33,9 +34,13 @@ with logged_step(sm.log[0]) as log:
         plane = read_json(f"{geo}/plane.json")
         fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
         box, margin = skip_box_for(load_box(f"{geo}/box.json"), plane, fld, opts["box_margin"])
+        if kind == "unrectified":  # baseline (c): the occupancy's principal-axes box, not on the plane
+            from nerase.geometry.occupancy import read_ply_points
+
+            box = pca_box(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), margin)
         report.update(skip_box={"center": box.center.tolist(), "axes": box.axes.tolist(),
                                 "half_extents": box.half_extents.tolist(), "margin": margin})
-        if kind == "skip":
+        if kind in ("skip", "unrectified"):
             near, far = extra["train_config"]["near"], extra["train_config"]["far"]
             renders = {}
 
@@ -49,7 +54,9 @@ with logged_step(sm.log[0]) as log:
                 with np.load(f"{sm.input.skipped}/field/{scene.names[i]}.npz") as z:
                     return {k: z[k] for k in ("rgb", "depth", "acc")}
 
-        skipped, rep = skip_render_frames(scene, masks, render, box, reproject=kind == "nsa", plane=plane)
+        # (c) knows no plane before the NSA step: its reprojection is not bounded by the support
+        bound = plane if kind == "nsa" else None
+        skipped, rep = skip_render_frames(scene, masks, render, box, reproject=kind != "skip", plane=bound)
         report.update(rep)
         if kind == "skip":
             images = skipped

@@ -156,8 +156,9 @@ FAST_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 80, "resolution_s
 
 
 def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: Path) -> None:
-    """The README's main job (with a tiny field budget): simulate, import, stage one, renders."""
-    snakemake(tmp_path, {"field": FAST_FIELD})
+    """The README's main job (with a tiny field budget and a short path): simulate, import, masks,
+    geometry, stage one, removal, stage two, renders, the path, the metrics."""
+    snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}})
     res = tmp_path / "results"
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
@@ -173,11 +174,18 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert s2["steps"] > 0
     assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 60
     summary = json.loads((res / "demo" / "removal" / "metrics.json").read_text())["methods"]
-    assert len(summary) == 4 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
+    assert len(summary) == 5 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
     # even with a tiny stage one, the photos carried in beat the field's own colours inside the mask
     assert summary["nerase (erased frames)"]["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 3
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + 4 * 60
+    assert len(rows) == 1 + 5 * 60
+    # the novel path, with and without the object, as PNG frames and MP4s
+    for which in ("with_object", "without_object"):
+        rep = json.loads((res / "demo" / "path" / f"{which}.json").read_text())
+        assert rep["frames"] == 8 and (rep["consistency"].get("region_mean_abs_diff") is not None) == (which == "without_object")
+        assert len(list((res / "demo" / "path" / which / "rgb").glob("*.png"))) == 8
+        assert (res / "demo" / "path" / which / "rgb.mp4").stat().st_size > 1000
+        assert (res / "demo" / "path" / which / "depth.mp4").is_file()
     meta = json.loads((res / "demo" / "scene" / "cameras.json").read_text())
     assert meta["format"] == "rgbd" and meta["has_depth"] and meta["has_masks"]
     assert len(meta["frames"]) == 60 and meta["frames"][0]["width"] == 256

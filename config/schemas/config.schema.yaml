@@ -71,9 +71,22 @@ properties:
         description: stage-two field options (over the field section)
       baselines:
         type: array
-        default: [skip, per_frame]
-        items: {type: string, enum: [skip, per_frame]}
+        default: [per_frame, skip, unrectified]
+        items: {type: string, enum: [per_frame, skip, unrectified]}
         description: baselines whose erased frames are scored next to the full method
+      path:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: the novel camera path rendered with and without the object
+        properties:
+          frames: {type: integer, minimum: 2, default: 48}
+          smooth: {type: number, minimum: 0, default: 3.0, description: "Gaussian smoothing of the capture path (frames)"}
+          fps: {type: integer, minimum: 1, default: 24}
+      stage2_baselines:
+        type: boolean
+        default: false
+        description: also train stage two on each baseline's frames and score its renders
   colmap:
     type: object
     default: {}

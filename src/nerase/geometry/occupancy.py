@@ -600,3 +600,21 @@ def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray | 
     with atomic_file(path, "wb") as fh:
         fh.write(("\n".join(header) + "\n").encode("ascii"))
         fh.write(rec.tobytes())
+
+
+def read_ply_points(path: str | os.PathLike) -> np.ndarray:
+    """The (N, 3) float64 points of a PLY written by :func:`write_ply` (binary little-endian doubles)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    end = data.find(b"end_header\n")
+    if not data.startswith(b"ply\n") or end < 0:
+        raise ValueError(f"{path}: not a PLY file")
+    header = data[:end].decode("ascii").splitlines()
+    if "format binary_little_endian 1.0" not in header:
+        raise ValueError(f"{path}: only binary little-endian PLY is read here")
+    n = int(next(h.split()[2] for h in header if h.startswith("element vertex")))
+    fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
+    if "property uchar red" in header:
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    rec = np.frombuffer(data[end + len(b"end_header\n") :], dtype=fields, count=n)
+    return np.stack([rec["x"], rec["y"], rec["z"]], axis=1).astype(np.float64)

@@ -83,6 +83,19 @@ def skip_box_for(box: Box, plane: dict, fld, margin: float | str = "auto") -> tu
     return grow_box(box, plane["normal"], m), m
 
 
+def pca_box(points: np.ndarray, margin: float = 0.0) -> Box:
+    """Baseline (c): the object's box WITHOUT plane rectification: principal axes of the occupied
+    vertices, grown by ``margin`` on every side (nothing keeps its bottom on the support)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) < 4:
+        raise ValueError("pca_box: needs at least 4 occupied points")
+    c = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    local = (p - c) @ vt.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    return Box(c + 0.5 * (lo + hi) @ vt, vt, 0.5 * (hi - lo) + margin)
+
+
 def per_frame_inpaint(scene: Scene, masks: list[np.ndarray], method: str = "telea", model=None, radius: int = 5,
                       progress: bool = True) -> list[np.ndarray]:
     """Baseline (a): each photo's whole object mask inpainted in 2D, frame by frame."""

@@ -1,0 +1,157 @@
+"""A smooth novel camera path through a scene, and rendering it to PNG frames and an MP4.
+
+The path follows the capture: camera centres (in frame order) are smoothed with a Gaussian over
+the frame index (``smooth`` frames wide) and resampled to ``n`` poses by a natural cubic spline;
+orientations are the input rotations, smoothed the same way in quaternion space (signs aligned,
+then normalized) and interpolated by slerp. The smoothing moves the path off the input cameras,
+so every rendered view is a novel one, and it suits both object-centric orbits and forward-facing
+captures (an orbit around the object would leave a forward-facing capture's coverage).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from PIL import Image
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation, Slerp
+from tqdm import tqdm
+
+from nerase.field.render import render_camera
+from nerase.io import atomic_dir
+from nerase.scene import Scene
+
+
+def smooth_path(c2ws: np.ndarray, n: int, smooth: float = 3.0) -> np.ndarray:
+    """``n`` camera-to-world poses (n, 4, 4) along the smoothed trajectory of ``c2ws`` (m, 4, 4)."""
+    c2ws = np.asarray(c2ws, float)
+    m = len(c2ws)
+    if m == 0 or n < 1:
+        raise ValueError(f"smooth_path: needs cameras and n >= 1, got {m} cameras and n = {n}")
+    if m == 1:
+        return np.repeat(c2ws[:1], n, axis=0)
+    centres = c2ws[:, :3, 3]
+    quats = Rotation.from_matrix(c2ws[:, :3, :3]).as_quat()
+    for k in range(1, m):  # one hemisphere, so that averaging neighbours is meaningful
+        if quats[k] @ quats[k - 1] < 0:
+            quats[k] = -quats[k]
+    if smooth > 0 and m > 2:
+        centres = gaussian_filter1d(centres, smooth, axis=0, mode="nearest")
+        quats = gaussian_filter1d(quats, smooth, axis=0, mode="nearest")
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    s = np.linspace(0.0, m - 1.0, m)
+    t = np.linspace(0.0, m - 1.0, n)
+    pos = CubicSpline(s, centres, bc_type="natural")(t) if m > 2 else np.array([np.interp(t, s, c) for c in centres.T]).T
+    rot = Slerp(s, Rotation.from_quat(quats))(t).as_matrix()
+    out = np.tile(np.eye(4), (n, 1, 1))
+    out[:, :3, :3] = rot
+    out[:, :3, 3] = pos
+    return out
+
+
+def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """uint8 RGB picture of a depth map: near bright, far dark (turbo), 0 = no depth -> black."""
+    d = np.clip((depth - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    rgb = cv2.applyColorMap(np.round((1.0 - d) * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1]
+    rgb[depth <= 0] = 0
+    return rgb
+
+
+def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 24) -> None:
+    """An MP4 (mp4v) of uint8 RGB frames, written to a temporary name and renamed."""
+    path = Path(path)
+    h, w = frames[0].shape[:2]
+    tmp = path.with_name(f".{path.stem}.part.mp4")
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    if not writer.isOpened():
+        raise RuntimeError(f"{path}: OpenCV cannot write MP4 (mp4v) here")
+    for f in frames:
+        writer.write(np.ascontiguousarray(f[..., ::-1]))
+    writer.release()
+    tmp.replace(path)
+
+
+def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np.ndarray, K: np.ndarray,
+                     regions: list[np.ndarray] | None = None) -> dict:
+    """Temporal consistency along a rendered path: each frame k+1's pixels lifted with its depth
+    (normalized z, 0 = none), projected into frame k and compared with frame k's colour there:
+    mean absolute difference (0-1 scale) over all pixels, and inside ``regions[k+1]`` (the filled
+    area, e.g. the removed object's box) when given. Lower is steadier."""
+    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+
+    h, w = depths[0].shape
+    vv, uu = np.mgrid[0:h, 0:w]
+    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones((h, w))], axis=2).reshape(-1, 3)
+    all_d, reg_d = [], []
+    for k in range(len(rgbs) - 1):
+        z = depths[k + 1].reshape(-1)
+        ok = z > 0
+        pts = (rays[ok] * z[ok, None]) @ poses[k + 1][:3, :3].T + poses[k + 1][:3, 3]
+        uv, zk = project_points(pts, K, poses[k])
+        vis = (zk > 1e-6) & in_image(uv, w, h)
+        idx = np.flatnonzero(ok)[vis]
+        prev = rgbs[k].astype(np.float64) / 255.0
+        here = rgbs[k + 1].reshape(-1, 3)[idx].astype(np.float64) / 255.0
+        warped = np.stack([sample_bilinear(prev[..., c], uv[vis]) for c in range(3)], axis=1)
+        diff = np.abs(warped - here).mean(axis=1)
+        all_d.append(float(diff.mean()) if diff.size else np.nan)
+        if regions is not None:
+            sel = regions[k + 1].reshape(-1)[idx]
+            reg_d.append(float(diff[sel].mean()) if sel.sum() >= 10 else np.nan)
+    out = {"mean_abs_diff": float(np.nanmean(all_d)) if all_d else float("nan")}
+    if regions is not None:
+        out["region_mean_abs_diff"] = float(np.nanmean(reg_d)) if np.isfinite(reg_d).any() else float("nan")
+    return out
+
+
+def box_regions(boxes, poses: np.ndarray, K: np.ndarray, width: int, height: int) -> list[np.ndarray]:
+    """Pixels whose rays cross any of ``boxes`` in each pose (the area a skip box erases)."""
+    from nerase.rays import camera_rays, ray_box_intersect
+
+    out = []
+    for pose in poses:
+        o, d, _ = camera_rays(K, pose, width, height)
+        hit = np.zeros(len(o), bool)
+        for b in boxes:
+            _, _, h = ray_box_intersect(o, d, *b, dtype=np.float64)
+            hit |= h
+        out.append(hit.reshape(height, width))
+    return out
+
+
+def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near: float, far: float,
+                boxes=None, fps: int = 24, depth_range: tuple[float, float] | None = None) -> dict:
+    """Render ``poses`` with the scene's first camera's intrinsics: ``rgb/NNNN.png``,
+    ``depth/NNNN.png`` (coloured), ``depth/NNNN.npy`` (z-depth, source units), ``rgb.mp4``,
+    ``depth.mp4``. Returns timings and the depth range used for the colours."""
+    f0 = scene.frames[0]
+    rgbs, depths, secs = [], [], []
+    for pose in tqdm(poses, desc="path", mininterval=5.0):
+        t0 = time.perf_counter()
+        r = render_camera(fld, f0.K, pose, f0.width, f0.height, near, far, boxes)
+        secs.append(time.perf_counter() - t0)
+        rgbs.append(np.round(r["rgb"] * 255).astype(np.uint8))
+        depths.append(np.where(r["acc"] > 0.5, r["depth"] / np.maximum(r["acc"], 1e-6), 0.0))  # normalized
+    regions = box_regions(boxes, poses, f0.K, f0.width, f0.height) if boxes else None
+    consistency = path_consistency(rgbs, depths, poses, f0.K, regions)
+    depths = [d / scene.scale for d in depths]  # source units from here on
+    if depth_range is None:
+        valid = np.concatenate([d[d > 0] for d in depths]) if any((d > 0).any() for d in depths) else np.ones(1)
+        depth_range = (float(np.percentile(valid, 2)), float(np.percentile(valid, 98)))
+    with atomic_dir(out_dir) as tmp:
+        (tmp / "rgb").mkdir()
+        (tmp / "depth").mkdir()
+        dcol = []
+        for k, (rgb, d) in enumerate(zip(rgbs, depths, strict=True)):
+            Image.fromarray(rgb).save(tmp / "rgb" / f"{k:04d}.png")
+            np.save(tmp / "depth" / f"{k:04d}.npy", d.astype(np.float32))
+            dcol.append(depth_colormap(d, *depth_range))
+            Image.fromarray(dcol[-1]).save(tmp / "depth" / f"{k:04d}.png")
+        write_mp4(tmp / "rgb.mp4", rgbs, fps)
+        write_mp4(tmp / "depth.mp4", dcol, fps)
+    return {"frames": len(poses), "seconds_per_frame": float(np.mean(secs)), "depth_range": list(depth_range),
+            "fps": fps, "size": [f0.width, f0.height], "consistency": consistency}
