@@ -88,6 +88,13 @@ def path_checkpoint(wildcards):
     return f"{RESULTS}/{wildcards.scene}/{stage}/field.pt"
 
 
+def removal_truth(wildcards):
+    """The true object-free views in the simulator's truth folder: without the prompted object,
+    or without every object when the scene's own (all-object) masks are used."""
+    obj = (scene(wildcards).options.get("prompt") or {}).get("object")
+    return f"removed/{obj}" if obj else "removed_all"
+
+
 def removal_metric_inputs(wildcards):
     base = f"{RESULTS}/{wildcards.scene}"
     methods = removal_methods(wildcards)
@@ -104,7 +111,11 @@ def all_targets():
     targets = [f"{RESULTS}/{name}/scene" for name in SCENES]
     targets += [f"{RESULTS}/{name}/stage1/render_metrics.json" for name in SCENES]
     # masks: scenes with a prompt, and simulated scenes (their masks are provided)
-    masked = [s.name for s in SCENES.values() if s.options.get("prompt") or s.simulate]
+    masked = [
+        s.name
+        for s in SCENES.values()
+        if s.options.get("remove", bool(s.options.get("prompt") or s.simulate))
+    ]
     targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
     targets += [f"{RESULTS}/{name}/geometry_report.json" for name in masked]
     if config["removal"]["enabled"]:

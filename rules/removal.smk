@@ -170,6 +170,7 @@ rule removal_metrics:
     params:
         labels=lambda wc: [m[0] for m in removal_methods(wc)],
         folders=lambda wc: [m[1] for m in removal_methods(wc)],
+        truth=lambda wc: removal_truth(wc),
     script:
         "../scripts/removal_metrics.py"
 

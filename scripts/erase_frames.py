@@ -45,7 +45,7 @@ with logged_step(sm.log[0]) as log:
             renders = {}
 
             def render(i, b):
-                renders[scene.names[i]] = render_view(fld, scene, i, near, far, b)
+                renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i])
                 return renders[scene.names[i]]
         else:  # the skip baseline's renders of the same field and box
             import numpy as np

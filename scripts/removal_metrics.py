@@ -13,7 +13,7 @@ with logged_step(sm.log[0]) as log:
     names = scene.names
     # the object's own masks (undilated truth of where it was) decide the scored region
     masks = load_masks_dir(scene, sm.input.masks)
-    truth = load_images(f"{sm.input.truth}/removed_all", names)
+    truth = load_images(f"{sm.input.truth}/{sm.params.truth}", names)
     methods = {}
     for label, folder in zip(sm.params.labels, sm.params.folders, strict=True):
         methods[label] = load_images(folder, names)
@@ -23,7 +23,7 @@ with logged_step(sm.log[0]) as log:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    write_json(sm.output.summary, {"methods": summary, "truth": str(sm.input.truth)})
+    write_json(sm.output.summary, {"methods": summary, "truth": f"{sm.input.truth}/{sm.params.truth}"})
     for k, v in summary.items():
         log.info("%-22s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  flicker %.4f", k, v["psnr"], v["ssim"],
                  v["masked_psnr"], v.get("flicker", float("nan")))

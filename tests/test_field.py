@@ -129,6 +129,15 @@ def test_skip_box_renders_what_is_behind_and_handles_camera_inside() -> None:
     c2w_in[2, 3] = -0.28
     inside = render_camera(f, K, c2w_in, 32, 32, boxes=[box])
     assert np.isfinite(inside["rgb"]).all() and inside["rgb"][centre].mean() < 0.6
+    # rendering only some pixels gives exactly those pixels of the full render, zeros elsewhere
+    sel = np.zeros((32, 32), bool)
+    sel[10:20, 12:25] = True
+    part = render_camera(f, K, c2w, 32, 32, boxes=[box], pixels=sel)
+    for k in ("rgb", "depth", "acc"):
+        np.testing.assert_allclose(part[k][sel], skipped[k][sel], atol=1e-6)
+        assert part[k].shape == skipped[k].shape and not part[k][~sel].any()
+    empty = render_camera(f, K, c2w, 32, 32, pixels=np.zeros((32, 32), bool))
+    assert not empty["rgb"].any() and empty["acc"].shape == (32, 32)
 
 
 def tiny_spec(frames=10, **over):

@@ -321,3 +321,49 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     assert err[filled].mean() < 0.06, err[filled].mean()
     assert np.abs(render["rgb"] - removed[i]).mean(axis=2)[filled].mean() > 0.3  # what it replaced
     assert np.array_equal(rgb[m & ~filled], render["rgb"][m & ~filled])
+
+
+def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
+    from nerase.geometry.occupancy import read_ply_points, write_ply
+    from nerase.inpaint.pipeline import pca_box
+    from nerase.rays import Box
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-1, 1, (4000, 3)) * [0.3, 0.2, 0.1]
+    rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    pts = pts @ rot.T + [1.0, 2.0, 3.0]
+    write_ply(tmp_path / "o.ply", pts, colors=np.full((len(pts), 3), 0.5))
+    back = read_ply_points(tmp_path / "o.ply")
+    assert np.array_equal(back, pts)
+    box = pca_box(back, margin=0.01)
+    assert isinstance(box, Box) and np.allclose(box.axes @ box.axes.T, np.eye(3), atol=1e-9)
+    assert np.allclose(np.sort(box.half_extents), [0.11, 0.21, 0.31], atol=0.01)
+    local = np.abs((pts - box.center) @ box.axes.T)
+    assert (local <= box.half_extents + 1e-9).all()  # every point inside, the margin all round
+    with pytest.raises(ValueError, match="at least 4"):
+        pca_box(pts[:3])
+    (tmp_path / "bad.ply").write_bytes(b"not a ply")
+    with pytest.raises(ValueError, match="not a PLY"):
+        read_ply_points(tmp_path / "bad.ply")
+
+
+def test_removal_table_scores_and_flicker(sim_capture) -> None:
+    """The truth scores perfectly; a fill that changes from frame to frame flickers more than one
+    that is steady on the plane; masked PSNR pools the errors of all frames."""
+    from nerase.removal import load_images, removal_table
+
+    scene, root = sim_capture
+    truth = json.loads((root / "gt" / "scene.json").read_text())
+    masks = [scene.mask(i) for i in range(len(scene))]
+    removed = load_images(root / "gt" / "removed_all", scene.names)
+    n = np.asarray(truth["plane"]["normal"], float)
+    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)
+    grey = [np.where(m[..., None], 0.5, r).astype(np.float32) for m, r in zip(masks, removed, strict=True)]
+    noisy = [np.where(m[..., None], np.float32(k % 2), r).astype(np.float32)
+             for k, (m, r) in enumerate(zip(masks, removed, strict=True))]
+    rows, summ = removal_table(scene, removed, masks, {"truth": removed, "grey": grey, "flicker": noisy},
+                               plane=(n, -float(n @ p0)))
+    assert len(rows) == 3 * len(scene)
+    assert summ["truth"]["psnr"] > 90 and summ["truth"]["ssim"] > 0.999 and abs(summ["truth"]["flicker"]) < 1e-9
+    assert summ["grey"]["masked_psnr"] < 20 and summ["grey"]["psnr"] > summ["grey"]["masked_psnr"]
+    assert summ["flicker"]["flicker"] > summ["grey"]["flicker"] + 0.2

@@ -89,6 +89,11 @@ properties:
       method: {type: string, enum: [auto, depth, flow], default: auto, description: "propagation: depth and poses, or optical flow"}
       dilation_px: {type: integer, minimum: 0, default: 0, description: "grow every mask by this many pixels"}
       segmenter: {type: string, description: "optional ONNX segmentation model (see nerase.masks.onnx_segmenter)"}
+  remove:
+    type: boolean
+    description: >
+      run the removal chain (masks, geometry, inpainting, stage two, path); default on for
+      scenes with a prompt and simulated scenes; set true for a capture that brings its own masks
   prompt:
     type: object
     description: object prompt for the mask step (clicks, box, mask file or provided masks)

@@ -24,25 +24,38 @@ def render_camera(
     far: float = 1e4,
     boxes: list | None = None,
     chunk: int = 1 << 16,
+    pixels: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Render one pinhole camera (normalized world). Returns ``rgb`` [H,W,3] in [0,1],
     ``depth`` z-depth and ``ray_depth`` expected termination distance (normalized units,
-    sum of weights times distance, so it shrinks where opacity is low), ``acc`` [H,W]."""
+    sum of weights times distance, so it shrinks where opacity is low), ``acc`` [H,W].
+    ``pixels`` (bool [H,W]) renders only those pixels; the others are 0."""
     o, d, zs = camera_rays(K, c2w, width, height)
+    sel = None
+    if pixels is not None:
+        sel = np.flatnonzero(np.asarray(pixels, bool).reshape(-1))
+        o, d, zs = o[sel], d[sel], zs[sel]
     n = np.full(len(o), near, np.float32)
     f = np.full(len(o), far, np.float32)
-    if boxes:
+    if boxes and len(o):
         n = skip_box_near(n, f, o, d, boxes)
-    out = fld.render(o, d, n, f, chunk=chunk)
-    return {
-        "rgb": np.clip(out["rgb"], 0.0, 1.0).reshape(height, width, 3),
-        "depth": (out["depth"] * zs).reshape(height, width),
-        "ray_depth": out["depth"].reshape(height, width),
-        "acc": out["acc"].reshape(height, width),
-    }
+    if len(o):
+        out = fld.render(o, d, n, f, chunk=chunk)
+    else:
+        out = {"rgb": np.zeros((0, 3), np.float32), "depth": np.zeros(0, np.float32), "acc": np.zeros(0, np.float32)}
+    res = {"rgb": np.clip(out["rgb"], 0.0, 1.0), "depth": out["depth"] * zs, "ray_depth": out["depth"], "acc": out["acc"]}
+    if sel is None:
+        return {k: v.reshape((height, width) + v.shape[1:]) for k, v in res.items()}
+    full = {}
+    for k, v in res.items():
+        a = np.zeros((height * width,) + v.shape[1:], np.float32)
+        a[sel] = v
+        full[k] = a.reshape((height, width) + v.shape[1:])
+    return full
 
 
-def render_view(fld: VoxelField, scene: Scene, i: int, near: float = 0.05, far: float = 1e4, boxes=None) -> dict:
-    """Render frame ``i`` of ``scene`` with its own camera."""
+def render_view(fld: VoxelField, scene: Scene, i: int, near: float = 0.05, far: float = 1e4, boxes=None,
+                pixels=None) -> dict:
+    """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given)."""
     f = scene.frames[i]
-    return render_camera(fld, f.K, f.c2w, f.width, f.height, near, far, boxes)
+    return render_camera(fld, f.K, f.c2w, f.width, f.height, near, far, boxes, pixels=pixels)

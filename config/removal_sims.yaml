@@ -1,0 +1,27 @@
+# Removal on several built-in simulated scenes, each from ONE click, scored against the truth:
+#   .venv/bin/snakemake --cores 2 --configfile config/removal_sims.yaml
+# (shorter field budgets than the demo, so that the three scenes run in about half an hour on 2 cores)
+scenes:
+  demo:
+    enabled: false
+  multi_box:                  # three objects; the box is removed, the can and the ball stay
+    simulate: config/sim/multi.yaml
+    prompt: {frame: frame-000000, points: [[144, 78]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {every: 10}
+  grazing:                    # low camera path: the support seen at grazing angles
+    simulate: config/sim/grazing.yaml
+    prompt: {frame: frame-000000, points: [[122, 93]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {every: 10}
+  tilted_far:                 # a tilted support around 1e4 m world coordinates, a round object
+    simulate: config/sim/tilted_far.yaml
+    prompt: {frame: frame-000000, points: [[127, 84]], object: can}
+    masks: {dilation_px: 2}
+    holdout: {every: 10}
+field:
+  preset: balanced
+  max_time_s: 120
+removal:
+  stage2: {max_time_s: 90}
+  path: {frames: 24}

@@ -1,0 +1,17 @@
+# The removal chain on the shared statue capture (LLFF photos with given masks, no depth):
+#   .venv/bin/snakemake --cores 2 --configfile config/statue_removal.yaml
+# The stage-one field's rendered depth stands in for sensor depth in the geometry step.
+scenes:
+  demo:
+    enabled: false
+  statue:
+    path: ../shared/data/statue
+    downscale: 2                # images_2 (504x378) and its masks
+    holdout: {every: 8}
+    remove: true                # the capture brings its own masks
+    masks: {dilation_px: 3}
+field:
+  preset: balanced
+  max_time_s: 240
+removal:
+  stage2: {max_time_s: 180}
