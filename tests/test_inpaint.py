@@ -364,6 +364,7 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
     rows, summ = removal_table(scene, removed, masks, {"truth": removed, "grey": grey, "flicker": noisy},
                                plane=(n, -float(n @ p0)))
     assert len(rows) == 3 * len(scene)
-    assert summ["truth"]["psnr"] > 90 and summ["truth"]["ssim"] > 0.999 and abs(summ["truth"]["flicker"]) < 1e-9
+    assert summ["truth"]["psnr"] > 90 and summ["truth"]["ssim"] > 0.999
+    assert summ["truth"]["flicker"] == summ["truth"]["flicker_truth"] < 0.04
     assert summ["grey"]["masked_psnr"] < 20 and summ["grey"]["psnr"] > summ["grey"]["masked_psnr"]
     assert summ["flicker"]["flicker"] > summ["grey"]["flicker"] + 0.2

@@ -7,10 +7,12 @@ summary per method (means over frames; ``masked_psnr`` pools the squared error o
 of all frames, so frames where the object is small do not weigh as much as the rest).
 
 Temporal consistency of the fill (``flicker``): between consecutive frames i, i+1 the filled region
-of frame i is warped into frame i+1 by the true support plane's homography (the fill lies on the
-plane where the object stood) and the mean absolute colour difference inside both masks is taken,
-minus the same measure for the true object-free views (which is not zero: shading, resampling).
-Lower is steadier; per-frame 2D inpainting flickers because nothing ties its frames together.
+of frame i is warped into frame i+1 by the support plane's homography (the fill lies on the plane
+where the object stood) and the mean absolute colour difference is taken over the pixels inside
+both masks where that warp is valid: where the true object-free views themselves agree through it
+(within :data:`FLICKER_VALID`; elsewhere the surface behind is not the plane, or is seen from one
+side only). Lower is steadier (0-1 colour scale); per-frame 2D inpainting flickers because nothing
+ties its frames together. ``flicker_truth`` is the truth's own value on the same pixels (resampling).
 """
 
 from __future__ import annotations
@@ -47,24 +49,37 @@ def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
     }
 
 
-def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float) -> list[float]:
-    """Mean |I_{i+1} - H_i(I_i)| inside both masks, per consecutive pair (NaN where they do not overlap)."""
-    out = []
+#: A pixel counts for flicker where the truth's own plane-warped difference is below this (0-1 scale).
+FLICKER_VALID = 0.04
+
+
+def _pair_diffs(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float):
+    """Per consecutive pair: |I_{i+1} - H_i(I_i)| (HxW, mean over channels) and the pixels inside both masks."""
     for i in range(len(scene) - 1):
         a, b = scene.frames[i], scene.frames[i + 1]
         H = plane_homography(a.K, a.c2w, b.K, b.c2w, normal, offset)
         warped = warp_patch(images[i], H, (b.width, b.height))
-        wm = warp_patch(masks[i].astype(np.float32)[..., None].repeat(3, 2), H, (b.width, b.height))[..., 0] > 0.99
-        both = wm & masks[i + 1]
-        out.append(float(np.abs(warped[both] - images[i + 1][both]).mean()) if both.sum() >= 10 else float("nan"))
-    return out
+        wm = warp_patch(masks[i].astype(np.float32), H, (b.width, b.height), border=0.0) > 0.99
+        yield np.abs(warped - images[i + 1]).mean(axis=2), wm & masks[i + 1]
+
+
+def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float,
+            truth: list[np.ndarray]) -> tuple[float, float]:
+    """(method, truth) mean plane-warped frame-to-frame difference over the valid filled pixels."""
+    num = den = tnum = 0.0
+    for (d, both), (dt, _) in zip(_pair_diffs(scene, images, masks, normal, offset),
+                                  _pair_diffs(scene, truth, masks, normal, offset), strict=True):
+        valid = both & (dt < FLICKER_VALID)
+        num += float(d[valid].sum())
+        tnum += float(dt[valid].sum())
+        den += int(valid.sum())
+    return (num / den, tnum / den) if den else (float("nan"), float("nan"))
 
 
 def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray], methods: dict[str, list[np.ndarray]],
                   plane: tuple[np.ndarray, float] | None = None) -> tuple[list[dict], dict]:
     """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables flicker."""
     rows, summary = [], {}
-    base_flicker = flicker(scene, truth, masks, *plane) if plane else None
     for name, images in methods.items():
         scores = []
         for f, img, gt, m in zip(scene.frames, images, truth, masks, strict=True):
@@ -81,6 +96,5 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
             "frames": len(scores),
         }
         if plane:
-            fl = np.asarray(flicker(scene, images, masks, *plane)) - np.asarray(base_flicker)
-            summary[name]["flicker"] = float(np.nanmean(fl)) if np.isfinite(fl).any() else float("nan")
+            summary[name]["flicker"], summary[name]["flicker_truth"] = flicker(scene, images, masks, *plane, truth)
     return rows, summary
