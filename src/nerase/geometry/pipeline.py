@@ -52,7 +52,15 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     t: dict[str, float] = {}
     t0 = time.perf_counter()
     support = sample_support_points(scene, masks, depth)
-    plane = fit_plane(support.points).oriented_toward(np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0))
+    try:
+        plane = fit_plane(support.points).oriented_toward(np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0))
+    except InputError as exc:
+        source = "sensor depth" if sensor else f"the stage-one field's rendered depth ({checkpoint})"
+        regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
+        raise InputError(
+            f"{scene.root}: no support plane under the object from {source}, sampled in the "
+            f"{'/'.join(regions) or 'side'} region(s) next to the masks: {exc}"
+        ) from None
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
