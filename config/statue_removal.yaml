@@ -1,6 +1,7 @@
 # The removal chain on the shared statue capture (LLFF photos with given masks, no depth):
 #   .venv/bin/snakemake --cores 2 --configfile config/statue_removal.yaml
 # The stage-one field's rendered depth stands in for sensor depth in the geometry step.
+# With geometry.plane: none the box follows the occupancy and what no photo saw is inpainted per frame.
 scenes:
   demo:
     enabled: false
@@ -10,6 +11,9 @@ scenes:
     holdout: {every: 8}
     remove: true                # the capture brings its own masks
     masks: {dilation_px: 3}
+    # the statue stands on a plinth seen from the front: the depth shows no support plane under it
+    # (the fit refuses: the sampled region is the plinth's front face), so no plane is used
+    geometry: {plane: none}
 field:
   preset: balanced
   max_time_s: 240

@@ -19,5 +19,6 @@ rule removal_geometry:
         runtime=20,
     params:
         tau=0.9,
+        plane=lambda wc: (scene(wc).options.get("geometry") or {}).get("plane", "fit"),
     script:
         "../scripts/removal_geometry.py"

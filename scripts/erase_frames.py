@@ -3,6 +3,7 @@
 from nerase.inpaint import OnnxInpainter
 from nerase.inpaint.pipeline import (
     carry_nsa,
+    inpaint_rest,
     load_box,
     load_masks_dir,
     pca_box,
@@ -32,6 +33,8 @@ with logged_step(sm.log[0]) as log:
 
         geo = sm.input.geometry
         plane = read_json(f"{geo}/plane.json")
+        if plane.get("normal") is None:  # geometry.plane: none
+            plane = None
         fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
         box, margin = skip_box_for(load_box(f"{geo}/box.json"), plane, fld, opts["box_margin"])
         if kind == "unrectified":  # baseline (c): the occupancy's principal-axes box, not on the plane
@@ -56,10 +59,13 @@ with logged_step(sm.log[0]) as log:
 
         # (c) knows no plane before the NSA step: its reprojection is not bounded by the support
         bound = plane if kind == "nsa" else None
-        skipped, rep = skip_render_frames(scene, masks, render, box, reproject=kind != "skip", plane=bound)
+        skipped, rep, filled = skip_render_frames(scene, masks, render, box, reproject=kind != "skip", plane=bound)
         report.update(rep)
         if kind == "skip":
             images = skipped
+        elif plane is None:  # no plane, no never-seen area to carry: inpaint what no photo saw
+            images, n = inpaint_rest(skipped, masks, filled, method, model, opts["radius"])
+            report.update(inpainted_rest_px=n)
         else:
             images, rep = carry_nsa(
                 scene, skipped, masks, plane, read_json(f"{geo}/nsa.json"), box.center, method, model, opts["radius"],

@@ -6,7 +6,8 @@ from nerase.io import logged_step, write_json
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:
     report = removal_geometry(
-        sm.input.scene, sm.input.masks, sm.output.geometry, checkpoint=sm.input.get("checkpoint"), tau=sm.params.tau
+        sm.input.scene, sm.input.masks, sm.output.geometry, checkpoint=sm.input.get("checkpoint"), tau=sm.params.tau,
+        plane_mode=sm.params.plane
     )
     write_json(sm.output.report, report)
     log.info("geometry: %s", report)

@@ -18,7 +18,8 @@ with logged_step(sm.log[0]) as log:
     for label, folder in zip(sm.params.labels, sm.params.folders, strict=True):
         methods[label] = load_images(folder, names)
     plane = read_json(f"{sm.input.geometry}/plane.json")
-    rows, summary = removal_table(scene, truth, masks, methods, plane=(plane["normal"], plane["offset"]))
+    pl = (plane["normal"], plane["offset"]) if plane.get("normal") is not None else None
+    rows, summary = removal_table(scene, truth, masks, methods, plane=pl)
     with open(sm.output.csv, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()

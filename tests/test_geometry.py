@@ -574,3 +574,29 @@ def test_geometry_on_simulated_capture_meets_targets(simulated) -> None:
         inside |= points_in_polygon(xy(centres), xy(scene.to_world(poly)))
     assert inside.mean() >= 0.95
     assert len(nsa.frame_polygons) >= len(scene) // 2
+
+
+def test_geometry_without_a_plane_writes_a_principal_axes_box_and_no_nsa(simulated, tmp_path) -> None:
+    """geometry.plane: none (objects on no plane the depth can show): no plane is fitted, the box
+    follows the occupancy's principal axes and still covers the object, and there is no NSA."""
+    from nerase.geometry.pipeline import removal_geometry
+
+    scene, truth, root = simulated
+    obj = truth["objects"][0]
+    masks_dir = tmp_path / "masks"
+    masks_dir.mkdir()
+    for f in scene.frames:
+        cv2.imwrite(str(masks_dir / f"{f.name}.png"), cv2.imread(str(root / "gt" / "masks" / obj["name"] / f"{f.name}.png")))
+    report = removal_geometry(scene.root, masks_dir, tmp_path / "geo", plane_mode="none")
+    assert report["plane"] is None
+    plane = json.loads((tmp_path / "geo" / "plane.json").read_text())
+    nsa = json.loads((tmp_path / "geo" / "nsa.json").read_text())
+    assert plane["normal"] is None and plane["mode"] == "none" and nsa["frame_polygons"] == {} and nsa["area"] == 0
+    b = json.loads((tmp_path / "geo" / "box.json").read_text())
+    box = Box(scene.to_world(np.asarray(b["center"])[None])[0], np.asarray(b["axes"]), np.asarray(b["half_extents"]) / scene.scale)
+    t = obj["box"]
+    true_box = Box(np.array(t["center"]), np.array(t["axes"]), np.array(t["half_extents"]))
+    assert box_iou(box, true_box) > 0.5
+    assert (tmp_path / "geo" / "geometry.png").is_file()
+    with pytest.raises(ValueError, match="plane_mode"):
+        removal_geometry(scene.root, masks_dir, tmp_path / "geo2", plane_mode="guess")

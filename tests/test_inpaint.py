@@ -368,3 +368,19 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
     assert summ["truth"]["flicker"] == summ["truth"]["flicker_truth"] < 0.04
     assert summ["grey"]["masked_psnr"] < 20 and summ["grey"]["psnr"] > summ["grey"]["masked_psnr"]
     assert summ["flicker"]["flicker"] > summ["grey"]["flicker"] + 0.2
+
+
+def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
+    from nerase.inpaint.pipeline import inpaint_rest
+
+    img = smooth_image()
+    mask = np.zeros(img.shape[:2], bool)
+    mask[10:30, 10:40] = True
+    filled = mask.copy()
+    filled[10:30, 25:40] = False  # the right half: nobody saw behind the object
+    damaged = img.copy()
+    damaged[mask & ~filled] = (1.0, 0.0, 1.0)
+    (out,), n = inpaint_rest([damaged], [mask], [filled])
+    assert n == int((mask & ~filled).sum())
+    assert np.array_equal(out[filled | ~mask], damaged[filled | ~mask])
+    assert np.abs(out[mask & ~filled] - img[mask & ~filled]).mean() < 0.06

@@ -89,6 +89,18 @@ properties:
       method: {type: string, enum: [auto, depth, flow], default: auto, description: "propagation: depth and poses, or optical flow"}
       dilation_px: {type: integer, minimum: 0, default: 0, description: "grow every mask by this many pixels"}
       segmenter: {type: string, description: "optional ONNX segmentation model (see nerase.masks.onnx_segmenter)"}
+  geometry:
+    type: object
+    additionalProperties: false
+    description: the removal geometry step
+    properties:
+      plane:
+        type: string
+        enum: [fit, none]
+        default: fit
+        description: >
+          fit: the support plane under the object (fails clearly when the depth shows none);
+          none: no plane (principal-axes box, no never-seen area; what no photo saw is inpainted per frame)
   remove:
     type: boolean
     description: >

@@ -163,3 +163,16 @@ def box_iou(a: Box, b: Box) -> float:
     inter = intersection_volume(a, b)
     union = box_volume(a) + box_volume(b) - inter
     return float(inter / union) if union > 0 else 0.0
+
+
+def principal_axes_box(points: np.ndarray, margin: float = 0.0) -> Box:
+    """The box along the principal axes of ``points`` (no support plane), grown by ``margin`` on
+    every side: the unrectified box of NeRaser's ablation, and the box when a scene has no plane."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) < 4:
+        raise ValueError("principal_axes_box: needs at least 4 occupied points")
+    c = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    local = (p - c) @ vt.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    return Box(c + 0.5 * (lo + hi) @ vt, vt, 0.5 * (hi - lo) + margin)

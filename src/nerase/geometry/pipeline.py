@@ -38,9 +38,18 @@ def _field_depth(scene: Scene, checkpoint: str | Path):
     return depth_fn
 
 
-def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0) -> dict:
+def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,
+                     plane_mode: str = "fit") -> dict:
     """Write ``plane.json``, ``occupancy.ply`` (occupied vertices, source world), ``box.json``,
-    ``nsa.json`` and ``geometry.png`` (all in normalized coordinates plus source-world copies)."""
+    ``nsa.json`` and ``geometry.png`` (all in normalized coordinates plus source-world copies).
+
+    ``plane_mode="none"`` (scene option ``geometry: {plane: none}``, for objects with no support
+    plane the depth can show, e.g. a statue on a plinth seen from the front): no plane is fitted,
+    the box follows the occupancy's principal axes, and there is no never-seen area to carry
+    (``plane.json`` and ``nsa.json`` say so; the erase step then inpaints what no photo saw per frame).
+    """
+    if plane_mode not in ("fit", "none"):
+        raise ValueError(f"plane_mode must be fit or none, got {plane_mode!r}")
     scene = Scene(scene_dir)
     masks = load_masks(scene, masks_dir)
     if all(m is None or not m.any() for m in masks):
@@ -51,6 +60,8 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     depth = "sensor" if sensor else _field_depth(scene, checkpoint)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
+    if plane_mode == "none":
+        return _geometry_without_plane(scene, masks, out_dir, depth, sensor, tau, margin)
     support = sample_support_points(scene, masks, depth)
     try:
         plane = fit_plane(support.points).oriented_toward(np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0))
@@ -97,4 +108,33 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
                       path=tmp / "geometry.png")
     return {"timing_s": t, "plane_confidence": plane.confidence, "nsa_area_world_m2": nsa.area / s**2,
+            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+
+
+def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: float, margin: float) -> dict:
+    from nerase.geometry.box import principal_axes_box
+
+    t0 = time.perf_counter()
+    grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
+    if not grid.occupied.any():
+        raise InputError(f"{scene.root}: the masks share no occupied 3D region (tau {tau}); check the masks and poses")
+    box = principal_axes_box(grid.occupied_points, margin)
+    s = scene.scale
+    reason = "scene option geometry.plane: none"
+    with atomic_dir(out_dir) as tmp:
+        write_json(tmp / "plane.json", {"normal": None, "offset": None, "mode": "none", "reason": reason,
+                                        "depth_source": "sensor" if sensor else "stage-one field"})
+        write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
+        write_json(tmp / "box.json", {
+            "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
+            "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
+                      "half_extents": np.asarray(box.half_extents) / s},
+            "occupied_vertices": int(grid.occupied.sum()), "resolution": list(grid.resolution), "rectified": False,
+        })
+        write_json(tmp / "nsa.json", {"area": 0.0, "area_world_m2": 0.0, "polygon_3d": [], "polygon_world": [],
+                                      "frame_polygons": {}, "truncated": False, "mode": "none", "reason": reason})
+        i = int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
+        fr = scene.frames[i]
+        draw_geometry(scene.image(i), fr.K, fr.c2w, None, box, None, path=tmp / "geometry.png")
+    return {"timing_s": {"occupancy_and_box_s": time.perf_counter() - t0}, "plane": None,
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}

@@ -76,24 +76,34 @@ def grow_box(box: Box, normal, margin: float) -> Box:
     return Box(c + 0.5 * margin * up, a, h + grow)
 
 
-def skip_box_for(box: Box, plane: dict, fld, margin: float | str = "auto") -> tuple[Box, float]:
+def skip_box_for(box: Box, plane: dict | None, fld, margin: float | str = "auto") -> tuple[Box, float]:
     """The skip box for a stage-one field: ``box`` grown by ``margin`` (``"auto"``: two voxels of
     the field's grid, which is the identity-contracted unit cube inside)."""
     m = 2.0 * 4.0 / (fld.n - 1) if margin == "auto" else float(margin)
+    if plane is None:  # no support plane (geometry.plane: none): grow on every side
+        return Box(box.center, box.axes, np.asarray(box.half_extents) + m), m
     return grow_box(box, plane["normal"], m), m
 
 
 def pca_box(points: np.ndarray, margin: float = 0.0) -> Box:
-    """Baseline (c): the object's box WITHOUT plane rectification: principal axes of the occupied
-    vertices, grown by ``margin`` on every side (nothing keeps its bottom on the support)."""
-    p = np.asarray(points, float).reshape(-1, 3)
-    if len(p) < 4:
-        raise ValueError("pca_box: needs at least 4 occupied points")
-    c = p.mean(axis=0)
-    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
-    local = (p - c) @ vt.T
-    lo, hi = local.min(axis=0), local.max(axis=0)
-    return Box(c + 0.5 * (lo + hi) @ vt, vt, 0.5 * (hi - lo) + margin)
+    """Baseline (c): the object's box WITHOUT plane rectification (see
+    :func:`nerase.geometry.box.principal_axes_box`)."""
+    from nerase.geometry.box import principal_axes_box
+
+    return principal_axes_box(points, margin)
+
+
+def inpaint_rest(images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray], method: str = "telea",
+                 model=None, radius: int = 5) -> tuple[list[np.ndarray], int]:
+    """Without a support plane there is no never-seen area to carry: the masked pixels no photo saw
+    behind the object are inpainted in each frame (2D, as baseline (a) does for the whole mask).
+    Returns the images and the number of pixels inpainted."""
+    out, n = [], 0
+    for img, m, f in zip(images, masks, filled, strict=True):
+        hole = m & ~f
+        n += int(hole.sum())
+        out.append(inpaint(img, hole, method, radius, model) if hole.any() and not hole.all() else img)
+    return out, n
 
 
 def per_frame_inpaint(scene: Scene, masks: list[np.ndarray], method: str = "telea", model=None, radius: int = 5,
@@ -115,12 +125,14 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
     the object another photo saw takes that photo's colour (:func:`reproject_fill`): the field's
     geometry is good where its colours are blurred; ``plane`` (``plane.json``) bounds that geometry.
     Without it (baseline b), the field's colours.
-    Returns the images and a report (share of masked pixels filled from photos).
+    Returns the images, a report (share of masked pixels filled from photos) and, per frame, the
+    pixels filled from photos.
     """
-    out, filled, total = [], 0, 0
+    out, filled, total, filled_masks = [], 0, 0, []
     cache: dict[int, np.ndarray] = {}
     for i in tqdm(range(len(scene)), desc="skip render", disable=not progress, mininterval=5.0):
         photo = scene.image(i).astype(np.float32) / 255.0
+        ok = np.zeros(masks[i].shape, bool)
         if masks[i].any():
             r = render(i, [box])
             rgb = r["rgb"]
@@ -131,7 +143,8 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
             total += int(masks[i].sum())
             photo = np.where(masks[i][..., None], rgb, photo).astype(np.float32)
         out.append(photo)
-    return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}
+        filled_masks.append(ok)
+    return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}, filled_masks
 
 
 #: Reprojection: the most source frames tried (nearest cameras first; the surface behind an object is
