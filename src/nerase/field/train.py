@@ -153,16 +153,14 @@ def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig
 
 def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
     """Raise when no training camera sees any part of the normalized scene box [-1, 1]^3."""
+    from nerase.geometry.occupancy import in_image, project_points
+
     g = np.linspace(-1.0, 1.0, 9)
     pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     for i in indices:
         f = scene.frames[i]
-        w2c = np.linalg.inv(f.c2w)
-        pc = pts @ w2c[:3, :3].T + w2c[:3, 3]
-        front = pc[:, 2] > 1e-6
-        u = f.K[0, 0] * pc[front, 0] / pc[front, 2] + f.K[0, 2]
-        v = f.K[1, 1] * pc[front, 1] / pc[front, 2] + f.K[1, 2]
-        if np.any((u >= -0.5) & (u < f.width - 0.5) & (v >= -0.5) & (v < f.height - 0.5)):
+        uv, z = project_points(pts, f.K, f.c2w)
+        if np.any((z > 1e-6) & in_image(uv, f.width, f.height)):
             return
     raise InputError(f"{scene.root}: no training camera sees any part of the scene box; check the poses")
 
