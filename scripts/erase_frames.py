@@ -1,24 +1,23 @@
 """Snakemake entry point: every frame with the object erased, as a scene folder (one method)."""
 
+from nerase.geometry.occupancy import load_masks
 from nerase.inpaint import OnnxInpainter
 from nerase.inpaint.pipeline import (
     carry_nsa,
     inpaint_rest,
-    load_box,
-    load_masks_dir,
-    pca_box,
     per_frame_inpaint,
     skip_box_for,
     skip_render_frames,
     write_erased_scene,
 )
 from nerase.io import logged_step, read_json
+from nerase.rays import Box
 from nerase.scene import Scene
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:
     scene = Scene(sm.input.scene)
-    masks = load_masks_dir(scene, sm.input.masks)
+    masks = load_masks(scene, sm.input.masks, strict=True)
     opts = dict(sm.params.inpaint)
     model = OnnxInpainter(opts["model"]) if opts.get("model") else None
     method = "onnx" if model else opts["method"]
@@ -30,19 +29,18 @@ with logged_step(sm.log[0]) as log:
     else:
         from nerase.field.grid import load_checkpoint
         from nerase.field.render import render_view
+        from nerase.geometry.pipeline import load_plane
 
         geo = sm.input.geometry
-        plane = read_json(f"{geo}/plane.json")
-        if plane.get("normal") is None:  # geometry.plane: none
-            plane = None
+        plane = load_plane(f"{geo}/plane.json")  # None with geometry.plane: none
         fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
-        box, margin = skip_box_for(load_box(f"{geo}/box.json"), plane, fld, opts["box_margin"])
+        box, margin = skip_box_for(Box.from_dict(read_json(f"{geo}/box.json")), plane, fld, opts["box_margin"])
         if kind == "unrectified":  # baseline (c): the occupancy's principal-axes box, not on the plane
+            from nerase.geometry.box import principal_axes_box
             from nerase.geometry.occupancy import read_ply_points
 
-            box = pca_box(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), margin)
-        report.update(skip_box={"center": box.center.tolist(), "axes": box.axes.tolist(),
-                                "half_extents": box.half_extents.tolist(), "margin": margin})
+            box = principal_axes_box(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), margin)
+        report.update(skip_box={**box.as_dict(), "margin": margin})
         if kind in ("skip", "unrectified"):
             near, far = extra["train_config"]["near"], extra["train_config"]["far"]
             renders = {}

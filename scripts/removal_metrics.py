@@ -2,8 +2,9 @@
 
 import csv
 
-from nerase.inpaint.pipeline import load_masks_dir
-from nerase.io import logged_step, read_json, write_json
+from nerase.geometry.occupancy import load_masks
+from nerase.geometry.pipeline import load_plane
+from nerase.io import logged_step, write_json
 from nerase.removal import load_images, removal_table
 from nerase.scene import Scene
 
@@ -12,13 +13,13 @@ with logged_step(sm.log[0]) as log:
     scene = Scene(sm.input.scene)
     names = scene.names
     # the object's own masks (undilated truth of where it was) decide the scored region
-    masks = load_masks_dir(scene, sm.input.masks)
+    masks = load_masks(scene, sm.input.masks, strict=True)
     truth = load_images(f"{sm.input.truth}/{sm.params.truth}", names)
     methods = {}
     for label, folder in zip(sm.params.labels, sm.params.folders, strict=True):
         methods[label] = load_images(folder, names)
-    plane = read_json(f"{sm.input.geometry}/plane.json")
-    pl = (plane["normal"], plane["offset"]) if plane.get("normal") is not None else None
+    plane = load_plane(f"{sm.input.geometry}/plane.json")
+    pl = (plane["normal"], plane["offset"]) if plane else None
     rows, summary = removal_table(scene, truth, masks, methods, plane=pl)
     with open(sm.output.csv, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))

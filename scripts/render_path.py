@@ -13,8 +13,7 @@ with logged_step(sm.log[0]) as log:
     scene = Scene(sm.input.scene)
     fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
     cfg = extra.get("train_config", {})
-    boxes = [Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"]))
-             for b in extra.get("skip_boxes") or []] or None
+    boxes = [Box.from_dict(b) for b in extra.get("skip_boxes") or []] or None
     poses = smooth_path(np.stack([f.c2w for f in scene.frames]), sm.params.frames, sm.params.smooth)
     report = render_path(fld, scene, poses, sm.output.path, cfg.get("near", 0.05), cfg.get("far", 1e4), boxes,
                          fps=sm.params.fps)

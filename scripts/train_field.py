@@ -11,9 +11,10 @@ with logged_step(sm.log[0]) as log:
     cfg = make_config(preset, seed=sm.params.seed, threads=sm.threads, device=sm.params.device, **opts)
     boxes = None
     if sm.input.get("geometry"):
-        from nerase.inpaint.pipeline import load_box
+        from nerase.io import read_json
+        from nerase.rays import Box
 
-        boxes = [load_box(f"{sm.input.geometry}/box.json")]
+        boxes = [Box.from_dict(read_json(f"{sm.input.geometry}/box.json"))]
     fld, report = train(
         Scene(sm.input.scene), cfg, checkpoint=sm.output.checkpoint, curve_csv=sm.output.curve, skip_boxes=boxes
     )

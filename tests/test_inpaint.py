@@ -324,8 +324,8 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
 
 
 def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
+    from nerase.geometry.box import principal_axes_box as pca_box
     from nerase.geometry.occupancy import read_ply_points, write_ply
-    from nerase.inpaint.pipeline import pca_box
     from nerase.rays import Box
 
     rng = np.random.default_rng(0)

@@ -54,6 +54,15 @@ class Box(NamedTuple):
         hi64 = np.asarray(hi, dtype=np.float64)
         return cls((lo64 + hi64) / 2.0, np.eye(3), (hi64 - lo64) / 2.0)
 
+    @classmethod
+    def from_dict(cls, d: dict) -> Box:
+        """A box from ``{"center", "axes", "half_extents"}`` (``box.json``, checkpoints)."""
+        return cls(*(np.asarray(d[k], dtype=np.float64) for k in ("center", "axes", "half_extents")))
+
+    def as_dict(self) -> dict:
+        """``{"center", "axes", "half_extents"}`` as plain lists (JSON)."""
+        return {k: np.asarray(v, dtype=np.float64).tolist() for k, v in zip(("center", "axes", "half_extents"), self, strict=True)}
+
 
 # --------------------------------------------------------------------------------------------
 # camera rays

@@ -64,11 +64,11 @@ def _pair_diffs(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray],
 
 
 def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float,
-            truth: list[np.ndarray]) -> tuple[float, float]:
-    """(method, truth) mean plane-warped frame-to-frame difference over the valid filled pixels."""
+            truth_diffs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float]:
+    """(method, truth) mean plane-warped frame-to-frame difference over the valid filled pixels;
+    ``truth_diffs``: ``list(_pair_diffs(...))`` of the true object-free views (the same for every method)."""
     num = den = tnum = 0.0
-    for (d, both), (dt, _) in zip(_pair_diffs(scene, images, masks, normal, offset),
-                                  _pair_diffs(scene, truth, masks, normal, offset), strict=True):
+    for (d, both), (dt, _) in zip(_pair_diffs(scene, images, masks, normal, offset), truth_diffs, strict=True):
         valid = both & (dt < FLICKER_VALID)
         num += float(d[valid].sum())
         tnum += float(dt[valid].sum())
@@ -80,6 +80,7 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
                   plane: tuple[np.ndarray, float] | None = None) -> tuple[list[dict], dict]:
     """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables flicker."""
     rows, summary = [], {}
+    truth_diffs = list(_pair_diffs(scene, truth, masks, *plane)) if plane else None
     for name, images in methods.items():
         scores = []
         for f, img, gt, m in zip(scene.frames, images, truth, masks, strict=True):
@@ -96,5 +97,5 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
             "frames": len(scores),
         }
         if plane:
-            summary[name]["flicker"], summary[name]["flicker_truth"] = flicker(scene, images, masks, *plane, truth)
+            summary[name]["flicker"], summary[name]["flicker_truth"] = flicker(scene, images, masks, *plane, truth_diffs)
     return rows, summary

@@ -16,7 +16,7 @@ from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, march_step, save_checkpoint
 from nerase.field.render import render_view
 from nerase.io import InputError
-from nerase.rays import camera_rays, skip_box_near
+from nerase.rays import Box, camera_rays, skip_box_near
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.field")
@@ -240,8 +240,7 @@ def train(
     last_good = f"{checkpoint}.last_good" if checkpoint else None
     extra = {"train_config": asdict(cfg), "normalization": scene.meta["normalization"], "scene": scene.meta.get("scene")}
     if skip_boxes:
-        extra["skip_boxes"] = [{"center": list(map(float, b[0])), "axes": np.asarray(b[1], float).tolist(),
-                                "half_extents": list(map(float, b[2]))} for b in skip_boxes]
+        extra["skip_boxes"] = [Box(*b).as_dict() for b in skip_boxes]
     train_time = 0.0
     eval_times = sorted(cfg.eval_at_s) if cfg.eval_at_s else None
     next_eval = eval_times.pop(0) if eval_times else cfg.eval_every_s

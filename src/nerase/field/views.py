@@ -26,7 +26,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
         from nerase.rays import Box
 
-        boxes = [Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in extra["skip_boxes"]]
+        boxes = [Box.from_dict(b) for b in extra["skip_boxes"]]
     views = []
     with atomic_dir(out_dir) as tmp:
         for sub in ("rgb", "depth", "acc"):

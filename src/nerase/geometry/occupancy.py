@@ -151,20 +151,26 @@ def depth_getter(scene: Scene, depth: DepthSource | None) -> Callable[[int], np.
     raise ValueError(f"depth must be None, 'sensor' or a function of the frame index, got {depth!r}")
 
 
-def load_masks(scene: Scene, folder: str | os.PathLike) -> list[np.ndarray | None]:
+def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) -> list[np.ndarray | None]:
     """Masks ``folder/<frame name>.png`` for every frame (None where missing), at the frame's size.
 
-    Masks of another size are resized (area-averaged, then thresholded at one half).
+    Masks of another size are resized (area-averaged, then thresholded at one half). ``strict``
+    (masks the pipeline wrote itself): a missing mask or one of another size is an
+    :class:`~nerase.io.InputError` naming the file.
     """
     out: list[np.ndarray | None] = []
     for fr in scene.frames:
         path = os.path.join(os.fspath(folder), f"{fr.name}.png")
         if not os.path.exists(path):
+            if strict:
+                raise InputError(f"{path}: mask missing for frame {fr.name}")
             out.append(None)
             continue
         img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
         if img is None:
             raise InputError(f"{path}: not a readable image")
+        if strict and img.shape != (fr.height, fr.width):
+            raise InputError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, frame {fr.name} is {fr.width}x{fr.height}")
         if img.shape != (fr.height, fr.width):
             img = cv2.resize((img > 0).astype(np.float32), (fr.width, fr.height), interpolation=cv2.INTER_AREA)
             out.append(img >= 0.5)

@@ -17,7 +17,7 @@ from nerase.geometry import (
     vote_occupancy,
     write_ply,
 )
-from nerase.io import InputError, atomic_dir, write_json
+from nerase.io import InputError, atomic_dir, read_json, write_json
 from nerase.scene import Scene
 
 
@@ -36,6 +36,12 @@ def _field_depth(scene: Scene, checkpoint: str | Path):
         return cache[i]
 
     return depth_fn
+
+
+def load_plane(path) -> dict | None:
+    """``plane.json``, or None when the scene has no plane (``geometry.plane: none``)."""
+    plane = read_json(path)
+    return None if plane.get("normal") is None else plane
 
 
 def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,

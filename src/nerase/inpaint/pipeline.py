@@ -34,30 +34,12 @@ from tqdm import tqdm
 
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.carry import choose_reference, plane_homography, poisson_blend, polygon_mask, warp_patch
-from nerase.io import InputError, atomic_dir, read_json, write_json
+from nerase.io import atomic_dir, read_json, write_json
+from nerase.masks.first_frame import dilate
 from nerase.rays import Box
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.inpaint")
-
-
-
-def load_box(path: str | Path, margin: float = 0.0) -> Box:
-    d = read_json(path)
-    return Box(np.asarray(d["center"], float), np.asarray(d["axes"], float), np.asarray(d["half_extents"], float) + margin)
-
-
-def load_masks_dir(scene: Scene, folder: str | Path) -> list[np.ndarray]:
-    out = []
-    for f in scene.frames:
-        p = Path(folder) / f"{f.name}.png"
-        if not p.is_file():
-            raise InputError(f"{p}: mask missing for frame {f.name}")
-        m = np.asarray(Image.open(p)) > 0
-        if m.shape != (f.height, f.width):
-            raise InputError(f"{p}: mask is {m.shape[::-1]}, frame {f.name} is {f.width}x{f.height}")
-        out.append(m)
-    return out
 
 
 def grow_box(box: Box, normal, margin: float) -> Box:
@@ -83,14 +65,6 @@ def skip_box_for(box: Box, plane: dict | None, fld, margin: float | str = "auto"
     if plane is None:  # no support plane (geometry.plane: none): grow on every side
         return Box(box.center, box.axes, np.asarray(box.half_extents) + m), m
     return grow_box(box, plane["normal"], m), m
-
-
-def pca_box(points: np.ndarray, margin: float = 0.0) -> Box:
-    """Baseline (c): the object's box WITHOUT plane rectification (see
-    :func:`nerase.geometry.box.principal_axes_box`)."""
-    from nerase.geometry.box import principal_axes_box
-
-    return principal_axes_box(points, margin)
 
 
 def inpaint_rest(images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray], method: str = "telea",
@@ -130,6 +104,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
     """
     out, filled, total, filled_masks = [], 0, 0, []
     cache: dict[int, np.ndarray] = {}
+    pl = (plane["normal"], plane["offset"]) if plane else None
     for i in tqdm(range(len(scene)), desc="skip render", disable=not progress, mininterval=5.0):
         photo = scene.image(i).astype(np.float32) / 255.0
         ok = np.zeros(masks[i].shape, bool)
@@ -137,7 +112,6 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
             r = render(i, [box])
             rgb = r["rgb"]
             if reproject:
-                pl = (plane["normal"], plane["offset"]) if plane else None
                 rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
                 filled += int(ok.sum())
             total += int(masks[i].sum())
@@ -168,7 +142,6 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     Returns ``(rgb, filled)``.
     """
     from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
-    from nerase.masks.first_frame import dilate
 
     cache = {} if cache is None else cache
     f = scene.frames[i]
@@ -250,7 +223,7 @@ def carry_nsa(
     z = float((poly3d.mean(axis=0) - fr.c2w[:3, 3]) @ fr.c2w[:3, 2])
     grow_px = int(np.ceil(grow * fr.K[0, 0] / max(z, 1e-6))) if grow > 0 else 0
     nsa_ref = polygon_mask(frame_polys[names[ref]], fr.width, fr.height)
-    hole = _grow(nsa_ref, grow_px) & _grow(masks[ref], 1)
+    hole = dilate(nsa_ref, grow_px) & dilate(masks[ref], 1)
     t1 = time.perf_counter()
     painted = inpaint(skipped[ref], hole, method, radius, model) if hole.any() else skipped[ref]
     report.update(reference=names[ref], reference_score=float(scores[ref]), reference_hole_px=int(hole.sum()),
@@ -264,11 +237,11 @@ def carry_nsa(
         if i == ref:
             continue
         f = scene.frames[i]
-        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
         if not _in_front(poly3d, f.c2w):
             continue
+        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
         # the reference hole carried into this frame by the same homography, inside its mask
-        region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & _grow(masks[i], 1)
+        region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
         if not region.any():
             continue
         out[i] = poisson_blend(skipped[i], warp_patch(painted, H, (f.width, f.height)), region)
@@ -285,12 +258,6 @@ def _in_front(points: np.ndarray, c2w: np.ndarray) -> bool:
 def _offset(plane: dict, normal: np.ndarray) -> float:
     n0 = np.asarray(plane["normal"], float)
     return float(plane["offset"]) * (1.0 if n0 @ normal > 0 else -1.0)
-
-
-def _grow(mask: np.ndarray, r: int) -> np.ndarray:
-    from nerase.masks.first_frame import dilate
-
-    return dilate(mask, r)
 
 
 def write_erased_scene(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], out_dir: str | Path,

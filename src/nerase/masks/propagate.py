@@ -52,9 +52,9 @@ from nerase.masks.first_frame import (
     Plane,
     add_soft_edge,
     backproject,
+    close_splat,
     depth_components,
     dilate,
-    disk,
     erode,
     fill_depth,
     fill_small_holes,
@@ -313,12 +313,9 @@ class _DepthTracker:
     def _splat_frame(self, i: int, image: np.ndarray) -> np.ndarray:
         f = self.scene.frames[i]
         u, v, z = self.cloud.project(f.K, f.c2w, f.width, f.height)
-        cover = np.zeros((f.height, f.width), bool)
-        cover[v, u] = True
-        if not cover.any():
-            return cover
-        r = int(np.ceil(self.cloud.voxel * f.K[0, 0] / float(np.median(z)))) + 1
-        closed = cv2.morphologyEx(cover.astype(np.uint8), cv2.MORPH_CLOSE, disk(r)) > 0
+        closed, r = close_splat((f.height, f.width), u, v, z, self.cloud.voxel, f.K[0, 0])
+        if not closed.any():
+            return closed
         return _refine(image, closed, max(BAND_PX, r), segmenter=self.segmenter)
 
 
@@ -455,11 +452,6 @@ def _flow_step(image: np.ndarray, warp: Warp, segmenter=None) -> np.ndarray:
     if not results:
         return region
     return max(results, key=lambda m: ring_contrast(image, m))
-
-
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
 
 
 def _flow_propagate(scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None) -> list[np.ndarray]:

@@ -27,12 +27,11 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from scipy import ndimage
 
 from nerase.geometry.occupancy import in_image, project_points, vote_occupancy
-from nerase.masks.first_frame import BAND_PX, disk
+from nerase.masks.first_frame import BAND_PX, close_splat, iou
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.masks")
@@ -55,22 +54,13 @@ def hull_masks(scene: Scene, points: np.ndarray, voxel: float) -> list[np.ndarra
     """The projection of occupied voxel centres ``points`` (normalized) into every frame, closed."""
     out = []
     for fr in scene.frames:
-        cover = np.zeros((fr.height, fr.width), bool)
         uv, z = project_points(points, fr.K, fr.c2w)
         ok = (z > 1e-6) & in_image(uv, fr.width, fr.height)
-        if ok.any():
-            u = np.clip(np.rint(uv[ok, 0]).astype(int), 0, fr.width - 1)
-            v = np.clip(np.rint(uv[ok, 1]).astype(int), 0, fr.height - 1)
-            cover[v, u] = True
-            r = int(np.ceil(voxel * fr.K[0, 0] / float(np.median(z[ok])))) + 1
-            cover = ndimage.binary_fill_holes(cv2.morphologyEx(cover.astype(np.uint8), cv2.MORPH_CLOSE, disk(r)) > 0)
-        out.append(cover)
+        u = np.clip(np.rint(uv[ok, 0]).astype(int), 0, fr.width - 1)
+        v = np.clip(np.rint(uv[ok, 1]).astype(int), 0, fr.height - 1)
+        cover, _ = close_splat((fr.height, fr.width), u, v, z[ok], voxel, fr.K[0, 0])
+        out.append(ndimage.binary_fill_holes(cover) if cover.any() else cover)
     return out
-
-
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
 
 
 def reanchor(
@@ -104,15 +94,15 @@ def reanchor(
     pts = grid.occupied_points
     hulls = hull_masks(scene, pts, grid.voxel)
     trusted = [i for i in protect if hulls[i].any()]
-    if trusted and min(_iou(masks[i], hulls[i]) for i in trusted) < agree:
+    if trusted and min(iou(masks[i], hulls[i]) for i in trusted) < agree:
         # the prompt frame's mask is the one mask known to be right: a hull that does not reproduce
         # it was carved by masks that lost the object, and would cut the good masks down
-        worst = min(_iou(masks[i], hulls[i]) for i in trusted)
+        worst = min(iou(masks[i], hulls[i]) for i in trusted)
         log.warning("re-anchoring skipped: the hull reproduces the prompt frame's mask with IoU %.3f only", worst)
         return Reanchored(
             [m.copy() for m in masks],
             [],
-            [_iou(m, h) if h.any() else None for m, h in zip(masks, hulls, strict=True)],
+            [iou(m, h) if h.any() else None for m, h in zip(masks, hulls, strict=True)],
             len(pts),
         )
     out, replaced, agreement = [], [], []
@@ -121,7 +111,7 @@ def reanchor(
             out.append(m.copy())
             agreement.append(None)
             continue
-        a = _iou(m, h)
+        a = iou(m, h)
         agreement.append(a)
         if a >= agree or i in protect:
             out.append(m.copy())
