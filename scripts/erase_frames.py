@@ -67,7 +67,7 @@ with logged_step(sm.log[0]) as log:
         else:
             images, rep = carry_nsa(
                 scene, skipped, masks, plane, read_json(f"{geo}/nsa.json"), box.center, method, model, opts["radius"],
-                grow=margin,
+                grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
             )
             report.update(rep)
     write_erased_scene(scene, images, masks, sm.output.scene, report, extra=renders if kind == "skip" else None)

@@ -384,3 +384,62 @@ def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
     assert n == int((mask & ~filled).sum())
     assert np.array_equal(out[filled | ~mask], damaged[filled | ~mask])
     assert np.abs(out[mask & ~filled] - img[mask & ~filled]).mean() < 0.06
+
+
+def test_splat_depth_recovers_the_surface_behind_without_the_field(sim_capture, monkeypatch) -> None:
+    """With no usable field depth at all (opacity 0 everywhere), the other photos' own depth,
+    splatted into the frame, still colours most of the object's pixels close to the true
+    object-free view; without depth in the capture nothing is filled."""
+    from nerase.inpaint.pipeline import reproject_fill, splat_depth
+    from nerase.removal import load_images
+
+    scene, root = sim_capture
+    masks = [scene.mask(i) for i in range(len(scene))]
+    removed = load_images(root / "gt" / "removed_all", scene.names)
+    i = 6
+    f = scene.frames[i]
+    blank = {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": np.zeros((f.height, f.width), np.float32),
+             "acc": np.zeros((f.height, f.width), np.float32)}
+    rgb, filled = reproject_fill(scene, i, blank, masks)
+    m = masks[i]
+    assert filled[m].mean() > 0.5 and not filled[~m].any(), filled[m].mean()
+    err = np.abs(rgb - removed[i]).mean(axis=2)
+    assert err[filled].mean() < 0.06, err[filled].mean()
+    need = m & ~filled
+    assert not splat_depth(scene, i, need, masks)[~need].any()  # only what is asked gets a depth
+    d = splat_depth(scene, i, m, masks)
+    assert (d[filled] > 0).mean() > 0.9 and not d[~m].any()
+    monkeypatch.setattr(type(scene), "depth", lambda self, j, normalized=False: None)
+    assert not splat_depth(scene, i, m, masks, {}).any()
+    assert not reproject_fill(scene, i, blank, masks, {})[1].any()
+
+
+def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
+    """A square on the ground seen at a grazing angle: grown by 0 it is the projected polygon;
+    grown on the plane it stays below the horizon (a pixel dilation reaches up past it) and holds
+    exactly the plane points within the growth of the square."""
+    from nerase.geometry.nsa import project_polygon
+    from nerase.inpaint.carry import plane_region_mask
+
+    sq = np.array([[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]], float)
+    w, h = 96, 72
+    top = look_at((0.0, -0.2, 1.0), (0, 0, 0))
+    r0 = plane_region_mask(K, top, sq, (0, 0, 1), 0.0, 0.0, w, h)
+    ref = polygon_mask(project_polygon(sq, K, top, w, h), w, h)
+    assert (r0 & ref).sum() / (r0 | ref).sum() > 0.95
+    low = look_at((0.0, -1.0, 0.03), (0, 0, 0.03))  # 3 cm above the ground, looking level
+    grown = plane_region_mask(K, low, sq, (0, 0, 1), 0.0, 0.05, w, h)
+    assert grown.any()
+    vv, uu = np.mgrid[0:h, 0:w]
+    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones(uu.shape)], axis=-1) @ low[:3, :3].T
+    t = -low[2, 3] / rays[..., 2]
+    assert not grown[~(t > 0)].any()  # nothing off the plane
+    pts = low[:3, 3] + rays * np.where(t > 0, t, 0)[..., None]
+    dist = np.maximum(np.abs(pts[..., :2]) - 0.1, 0)
+    dist = np.hypot(dist[..., 0], dist[..., 1])
+    inside = (t > 0) & (dist < 0.05 - 0.005)
+    outside = (t > 0) & (dist > 0.05 + 0.005)
+    assert grown[inside].all() and not grown[outside].any()
+    r_low = plane_region_mask(K, low, sq, (0, 0, 1), 0.0, 0.0, w, h)
+    assert ((dilate_px := __import__("nerase.masks.first_frame", fromlist=["dilate"]).dilate(r_low, 4)) & ~(t > 0)).any()
+    del dilate_px

@@ -135,6 +135,51 @@ def polygon_mask(polygon: Sequence[Sequence[float]], width: int, height: int) ->
     return out
 
 
+def plane_region_mask(K, c2w, polygon_3d, normal, offset: float, grow: float, width: int, height: int) -> np.ndarray:
+    """Pixels whose ray meets the plane ``normal . X + offset = 0`` (in front of the camera) within
+    ``grow`` of the plane polygon ``polygon_3d`` (M, 3), or inside it.
+
+    The region is grown ON THE PLANE, not in the image: grown in pixels, a region seen at a grazing
+    angle reaches up off the plane into what stands behind it, which the plane's homography then
+    carries to the wrong place in the other frames. The polygon is rasterized in the plane's own 2D
+    coordinates (cells of ``grow / 8``, or 1/256 of its extent when ``grow`` is 0) and dilated by a
+    disc of radius ``grow``; each pixel looks up its plane point there.
+    """
+    poly = np.asarray(polygon_3d, np.float64).reshape(-1, 3)
+    out = np.zeros((height, width), bool)
+    if len(poly) < 3:
+        return out
+    n = np.asarray(normal, np.float64)
+    n = n / np.linalg.norm(n)
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    p2 = np.stack([poly @ e1, poly @ e2], axis=1)
+    extent = float(np.ptp(p2, axis=0).max())
+    cell = grow / 8.0 if grow > 0 else extent / 256.0
+    cell = max(cell, extent / 2048.0, 1e-9)
+    lo = p2.min(axis=0) - grow - 2 * cell
+    shape = np.ceil((p2.max(axis=0) + grow + 2 * cell - lo) / cell).astype(int) + 1
+    grid = np.zeros((shape[1], shape[0]), np.uint8)
+    cv2.fillPoly(grid, [np.round((p2 - lo) / cell).astype(np.int32)], 1)
+    r = int(np.ceil(grow / cell))
+    if r > 0:
+        grid = cv2.dilate(grid, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    vv, uu = np.mgrid[0:height, 0:width]
+    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones(uu.shape)], axis=-1) @ np.asarray(c2w)[:3, :3].T
+    o = np.asarray(c2w)[:3, 3]
+    denom = rays @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(o @ n + float(offset)) / denom
+    hit = np.isfinite(t) & (t > 0)
+    pts = o + rays * np.where(hit, t, 0.0)[..., None]
+    cu = np.round((pts @ e1 - lo[0]) / cell).astype(np.int64)
+    cv = np.round((pts @ e2 - lo[1]) / cell).astype(np.int64)
+    hit &= (cu >= 0) & (cu < shape[0]) & (cv >= 0) & (cv < shape[1])
+    out[hit] = grid[cv[hit], cu[hit]] > 0
+    return out
+
+
 def choose_reference(scene, nsa_polygon: np.ndarray, normal: np.ndarray, frames: Sequence[int] | None = None):
     """The frame that sees the NSA most frontally and largest: max of (projected area x cos of view angle).
 

@@ -16,7 +16,11 @@ Three ways to fill the object's pixels (the full method and the issue's baseline
 
 The skip box is the geometry step's box grown by a margin on its sides and top
 (:func:`grow_box`; default two voxels of the stage-one grid: the field's surfaces are that blurred).
-In every variant the pixels outside the object's (dilated) mask keep the photo. The output is a copy
+In the full method and (c) the skip render is only a guide: masked pixels are coloured from the
+photos that saw the surface behind (:func:`reproject_fill`, :func:`splat_fill`), and the masked
+pixels no photo confirms are painted (in the reference frame with the NSA, elsewhere per frame),
+not left to the field's blurred colours. In every variant the pixels outside the object's (dilated)
+mask keep the photo. The output is a copy
 of the scene folder with the images replaced and the depth inside the mask dropped (the sensor saw
 the object there), plus ``inpaint_report.json``.
 """
@@ -33,7 +37,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from nerase.inpaint.backends import inpaint
-from nerase.inpaint.carry import choose_reference, plane_homography, poisson_blend, polygon_mask, warp_patch
+from nerase.inpaint.carry import choose_reference, plane_homography, plane_region_mask, poisson_blend, warp_patch
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.masks.first_frame import dilate
 from nerase.rays import Box
@@ -125,6 +129,8 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
 #: often seen only from the other side of it), the relative depth agreement a source must show (when
 #: it has depth), and the mask margin (px) a source pixel must keep.
 REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
+#: ... and how far (px) the source's own surface point may land from the pixel it fills.
+REPROJECT_ROUND_TRIP_PX = 1.5
 
 
 def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], cache: dict | None = None,
@@ -132,35 +138,56 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
 
     Each masked pixel with opacity > 0.5 is lifted to 3D with the skip render's depth (normalized
-    by the opacity) and projected into the :data:`REPROJECT_SOURCES` nearest other cameras; a source
-    counts when the point is in front of it, inside its image, off its object mask (dilated by
-    :data:`REPROJECT_MASK_MARGIN`) and, when the source has depth, within
-    :data:`REPROJECT_DEPTH_REL` of it (not hidden behind something else there). The colour is the
-    median over the counting sources (bilinear samples). With ``plane`` (normal, offset) the depth
-    is clipped to the support plane: the support is solid, and under the object the field has
-    learned nothing (a ray leaving the box through its bottom face runs on into the void).
-    Returns ``(rgb, filled)``.
+    by the opacity) and coloured by :func:`sample_sources`. With ``plane`` (normal, offset) the
+    depth is clipped to the support plane: the support is solid, and under the object the field
+    has learned nothing (a ray leaving the box through its bottom face runs on into the void).
+    The masked pixels this leaves (the field's depth is blurred or wrong there: far walls, grazing
+    views) are tried again at the depth the other photos' own depth maps give
+    (:func:`splat_depth`), when the capture has depth. Returns ``(rgb, filled)``.
     """
-    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
-
     cache = {} if cache is None else cache
-    f = scene.frames[i]
     rgb = render["rgb"].copy()
     acc = render["acc"]
-    sel = masks[i] & (acc > 0.5)
     filled = np.zeros_like(masks[i])
-    if not sel.any():
-        return rgb, filled
-    vs, us = np.nonzero(sel)
+    vs, us = np.nonzero(masks[i] & (acc > 0.5))
     z = render["depth"][vs, us] / acc[vs, us]
-    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
     if plane is not None:
+        f = scene.frames[i]
+        rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
         n, off = np.asarray(plane[0], float), float(plane[1])
         denom = (rays @ f.c2w[:3, :3].T) @ n
         with np.errstate(divide="ignore", invalid="ignore"):
             t = -(f.c2w[:3, 3] @ n + off) / denom
         hit = np.isfinite(t) & (t > 0)
         z = np.where(hit, np.minimum(z, t), z)
+    for _ in range(2):
+        col, good = sample_sources(scene, i, vs, us, z, masks, cache)
+        rgb[vs[good], us[good]] = col[good]
+        filled[vs[good], us[good]] = True
+        # what the field's depth could not place: the depth the other photos' own depth maps give
+        depth = splat_depth(scene, i, masks[i] & ~filled, masks, cache)
+        vs, us = np.nonzero(depth > 0)
+        z = depth[vs, us]
+        if not len(z):
+            break
+    return rgb, filled
+
+
+def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.ndarray, masks: list[np.ndarray],
+                   cache: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Colours of frame ``i``'s pixels ``(vs, us)`` lifted to z-depth ``z``, from the other photos.
+
+    Each point is projected into the :data:`REPROJECT_SOURCES` nearest other cameras; a source
+    counts when the point is in front of it, inside its image, off its object mask (dilated by
+    :data:`REPROJECT_MASK_MARGIN`) and, when the source has depth, within
+    :data:`REPROJECT_DEPTH_REL` of it (not hidden behind something else there) with its own surface
+    point there landing back within :data:`REPROJECT_ROUND_TRIP_PX` of the pixel. The colour is the
+    median over the counting sources (bilinear samples). Returns ``(colours [N, 3], counted [N])``.
+    """
+    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+
+    f = scene.frames[i]
+    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
     pts = (rays * z[:, None]) @ f.c2w[:3, :3].T + f.c2w[:3, 3]
     centres = np.array([g.c2w[:3, 3] for g in scene.frames])
     order = [j for j in np.argsort(np.linalg.norm(centres - f.c2w[:3, 3], axis=1)) if j != i][:REPROJECT_SOURCES]
@@ -179,14 +206,119 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
         ok_idx = idx[sample_bilinear(mask_j, uv[idx]) == 0]
         if depth_j is not None and ok_idx.size:
             dj = sample_bilinear(depth_j, uv[ok_idx])
-            ok_idx = ok_idx[(dj > 0) & (np.abs(dj - zj[ok_idx]) < REPROJECT_DEPTH_REL * zj[ok_idx])]
+            agree = (dj > 0) & (np.abs(dj - zj[ok_idx]) < REPROJECT_DEPTH_REL * zj[ok_idx])
+            ok_idx, dj = ok_idx[agree], dj[agree]
+            # round trip: the source's own surface point there must land back on the same pixel
+            # (at grazing angles a relative depth tolerance alone lets a point floating above the
+            # floor pass as the floor)
+            back = ((np.stack([(uv[ok_idx, 0] - g.K[0, 2]) / g.K[0, 0], (uv[ok_idx, 1] - g.K[1, 2]) / g.K[1, 1],
+                               np.ones(len(ok_idx))], axis=1) * dj[:, None]) @ g.c2w[:3, :3].T + g.c2w[:3, 3])
+            uv_i, _ = project_points(back, f.K, f.c2w)
+            ok_idx = ok_idx[np.hypot(uv_i[:, 0] - us[ok_idx], uv_i[:, 1] - vs[ok_idx]) < REPROJECT_ROUND_TRIP_PX]
         if ok_idx.size:
             samples[k, ok_idx] = np.stack([sample_bilinear(img[..., c], uv[ok_idx]) for c in range(3)], axis=1)
     good = np.isfinite(samples[..., 0]).any(axis=0)
+    col = np.zeros((len(pts), 3), np.float32)
     if good.any():
-        rgb[vs[good], us[good]] = np.nanmedian(samples[:, good], axis=0)
-        filled[vs[good], us[good]] = True
-    return rgb, filled
+        col[good] = np.nanmedian(samples[:, good], axis=0)
+    return col, good
+
+
+#: Depth splatting: the nearest source cameras splatted, the relative depth within which sources
+#: count as showing the same surface, and how many must agree.
+SPLAT_SOURCES, SPLAT_DEPTH_REL, SPLAT_AGREE = 24, 0.03, 2
+
+
+def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray], cache: dict | None = None) -> np.ndarray:
+    """The z-depth, in frame ``i``'s pixels ``need``, of the surface the other photos saw there.
+
+    For captures with depth: each of the :data:`SPLAT_SOURCES` nearest other cameras lifts its
+    pixels off its (dilated) object mask to 3D with its own depth and projects them into frame
+    ``i`` (to the nearest pixel, nearest surface kept; :func:`_refine_depth` then removes the
+    part of a pixel's worth of depth that costs on a slanted floor). Where the object stood in frame ``i``, that is the
+    surface behind it as those photos saw it: found without the stage-one field's depth, which is
+    blurred there (far backgrounds, grazing views). A pixel gets a depth where at least
+    :data:`SPLAT_AGREE` sources put their nearest surface within :data:`SPLAT_DEPTH_REL` of the
+    nearest of all (their median); 0 elsewhere, and everywhere when the capture has no depth.
+    The colours are then sampled at that depth (:func:`sample_sources`, bilinear).
+    """
+    from nerase.geometry.occupancy import project_points
+
+    cache = {} if cache is None else cache
+    f = scene.frames[i]
+    h, w = need.shape
+    out = np.zeros((h, w), np.float64)
+    if not need.any():
+        return out
+    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
+    order = [j for j in np.argsort(np.linalg.norm(centres - f.c2w[:3, 3], axis=1)) if j != i][:SPLAT_SOURCES]
+    zbuf = []
+    for j in order:
+        g = scene.frames[j]
+        key = ("splat", j)
+        if key not in cache:
+            d = scene.depth(j, normalized=True)
+            if d is None:
+                cache[key] = None
+            else:
+                vs, us = np.nonzero((d > 0) & ~dilate(masks[j], REPROJECT_MASK_MARGIN))
+                z = d[vs, us].astype(np.float64)
+                rays = np.stack([(us - g.K[0, 2]) / g.K[0, 0], (vs - g.K[1, 2]) / g.K[1, 1], np.ones_like(z)], axis=1)
+                cache[key] = (rays * z[:, None]) @ g.c2w[:3, :3].T + g.c2w[:3, 3]
+        if cache[key] is None:
+            continue
+        uv, z = project_points(cache[key], f.K, f.c2w)
+        zb = np.full(h * w, np.inf)
+        u, v = np.round(uv[:, 0]).astype(np.int64), np.round(uv[:, 1]).astype(np.int64)
+        ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        ok[ok] &= need[v[ok], u[ok]]
+        np.minimum.at(zb, v[ok] * w + u[ok], z[ok])
+        if np.isfinite(zb).any():
+            zbuf.append(zb)
+    if len(zbuf) < SPLAT_AGREE:
+        return out
+    zs = np.stack(zbuf)
+    agree = np.isfinite(zs) & (zs <= zs.min(axis=0) * (1 + SPLAT_DEPTH_REL))
+    ok = agree.sum(axis=0) >= SPLAT_AGREE
+    if ok.any():
+        out.reshape(-1)[ok] = _refine_depth(scene, i, ok.reshape(h, w), np.nanmedian(np.where(agree[:, ok], zs[:, ok], np.nan), axis=0), order, masks, cache)
+    return out
+
+
+def _refine_depth(scene: Scene, i: int, where: np.ndarray, z0: np.ndarray, sources: list[int], masks, cache) -> np.ndarray:
+    """Splatted depths refined along each pixel's ray: per source, the depth at which the point
+    lands on that source's depth map (secant step on ``d_j(proj_j(X(z))) - z_j(X(z))``), median
+    over the sources; a splat's value is only good to the pixel it fell in (about 1 % of the depth
+    on a slanted floor at small resolution), which shifts the colours sampled there."""
+    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+
+    f = scene.frames[i]
+    vs, us = np.nonzero(where)
+    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones(len(us))], axis=1) @ f.c2w[:3, :3].T
+    z = z0.astype(np.float64)
+    for _ in range(2):
+        est = np.full((len(sources), len(z)), np.nan)
+        for k, j in enumerate(sources):
+            g = scene.frames[j]
+            d = scene.depth(j, normalized=True) if j not in cache else cache[j][2]
+            if d is None:
+                continue
+            res = []
+            for zz in (z, z * 1.01):
+                uv, zj = project_points(f.c2w[:3, 3] + rays * zz[:, None], g.K, g.c2w)
+                okj = (zj > 1e-6) & in_image(uv, g.width, g.height)
+                dj = np.where(okj, sample_bilinear(d, uv), 0.0)
+                okj &= (dj > 0) & ~masks[j][np.clip(np.round(uv[:, 1]).astype(int), 0, g.height - 1),
+                                            np.clip(np.round(uv[:, 0]).astype(int), 0, g.width - 1)]
+                res.append((dj - zj, okj))
+            (r0, a), (r1, b) = res
+            with np.errstate(divide="ignore", invalid="ignore"):
+                zn = z - r0 * (0.01 * z) / (r1 - r0)
+            good = a & b & np.isfinite(zn) & (np.abs(zn - z) < SPLAT_DEPTH_REL * z)
+            est[k, good] = zn[good]
+        have = np.isfinite(est).any(axis=0)
+        z[have] = np.nanmedian(est[:, have], axis=0)
+    return z
 
 
 def carry_nsa(
@@ -200,38 +332,47 @@ def carry_nsa(
     model=None,
     radius: int = 5,
     grow: float = 0.0,
+    filled: list[np.ndarray] | None = None,
     progress: bool = True,
 ) -> tuple[list[np.ndarray], dict]:
     """The full method: the NSA painted once in the reference frame, carried to all frames by the
-    plane homography and Poisson-blended into their skip renders. Returns the images and a report."""
+    plane homography and Poisson-blended into their skip renders. Returns the images and a report.
+
+    ``filled`` (per frame, the masked pixels :func:`reproject_fill` coloured from photos): the other
+    masked pixels are not trusted to the field's colours. In the reference frame they are painted
+    together with the NSA; in every other frame, what the carried NSA does not cover is painted in
+    that frame (:func:`inpaint_rest`). Without ``filled`` the skip render keeps them."""
     t0 = time.perf_counter()
     report: dict = {"method": method}
     poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
     frame_polys = nsa.get("frame_polygons", {})
     if len(poly3d) < 3 or not frame_polys:
         log.warning("no never-seen area: the skip renders are the result")
+        out = list(skipped)
+        if filled is not None:
+            out, n = inpaint_rest(out, masks, filled, method, model, radius)
+            report.update(inpainted_rest_px=n)
         report.update(reference=None, seconds=time.perf_counter() - t0)
-        return list(skipped), report
+        return out, report
     normal = np.asarray(plane["normal"], float)
     if (np.asarray(object_center, float) - poly3d.mean(axis=0)) @ normal < 0:
         normal = -normal  # the side the object (and the cameras) are on
     names = [f.name for f in scene.frames]
     ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
     fr = scene.frames[ref]
-    # the hole: the NSA grown by the field's blur (``grow``, normalized units, in pixels at the NSA's
-    # depth in the reference frame), inside the object's mask
-    z = float((poly3d.mean(axis=0) - fr.c2w[:3, 3]) @ fr.c2w[:3, 2])
-    grow_px = int(np.ceil(grow * fr.K[0, 0] / max(z, 1e-6))) if grow > 0 else 0
-    nsa_ref = polygon_mask(frame_polys[names[ref]], fr.width, fr.height)
-    hole = dilate(nsa_ref, grow_px) & dilate(masks[ref], 1)
+    offset = _offset(plane, normal)
+    # the hole: the NSA grown on the plane by the field's blur (``grow``, normalized units), inside
+    # the object's mask
+    hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
     t1 = time.perf_counter()
-    painted = inpaint(skipped[ref], hole, method, radius, model) if hole.any() else skipped[ref]
+    ref_hole = hole | (masks[ref] & ~filled[ref]) if filled is not None else hole
+    painted = inpaint(skipped[ref], ref_hole, method, radius, model) if ref_hole.any() else skipped[ref]
     report.update(reference=names[ref], reference_score=float(scores[ref]), reference_hole_px=int(hole.sum()),
-                  hole_grow_px=grow_px, inpaint_seconds=time.perf_counter() - t1)
+                  hole_grow=grow, inpaint_seconds=time.perf_counter() - t1)
     out = list(skipped)
     out[ref] = painted
-    carried = {}
-    offset = _offset(plane, normal)
+    carried, regions = {}, [np.zeros(m.shape, bool) for m in masks]
+    regions[ref] = ref_hole
     hole_f = hole.astype(np.float32)
     for i in tqdm(range(len(scene)), desc="carry", disable=not progress, mininterval=5.0):
         if i == ref:
@@ -246,7 +387,12 @@ def carry_nsa(
             continue
         out[i] = poisson_blend(skipped[i], warp_patch(painted, H, (f.width, f.height)), region)
         carried[names[i]] = int(region.sum())
-    report.update(carried_frames=len(carried), carried_px=carried, seconds=time.perf_counter() - t0)
+        regions[i] = region
+    report.update(carried_frames=len(carried), carried_px=carried)
+    if filled is not None:
+        out, n = inpaint_rest(out, masks, [f | r for f, r in zip(filled, regions, strict=True)], method, model, radius)
+        report.update(inpainted_rest_px=n)
+    report.update(seconds=time.perf_counter() - t0)
     return out, report
 
 
