@@ -1,12 +1,20 @@
 # Removal on several built-in simulated scenes, each from ONE click, scored against the truth:
 #   .venv/bin/snakemake --cores 2 --configfile config/removal_sims.yaml
-# (shorter field budgets than the demo, so that the three scenes run in about half an hour on 2 cores)
+# (shorter field budgets than the demo, so that the four scenes run in about 40 minutes on 2 cores)
 scenes:
   demo:
     enabled: false
   multi_box:                  # three objects; the box is removed, the can and the ball stay
     simulate: config/sim/multi.yaml
     prompt: {frame: frame-000000, points: [[144, 78]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {every: 10}
+  multi_all:                  # the same scene, all three objects removed TOGETHER (one click each)
+    simulate: config/sim/multi.yaml
+    prompt:
+      - {frame: frame-000000, points: [[144, 78]], object: box}
+      - {frame: frame-000000, points: [[151, 110]], object: can}
+      - {frame: frame-000000, points: [[92, 97]], object: ball}
     masks: {dilation_px: 2}
     holdout: {every: 10}
   grazing:                    # low camera path: the support seen at grazing angles

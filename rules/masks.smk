@@ -22,5 +22,6 @@ rule object_masks:
         prompt=lambda wc: scene(wc).options.get("prompt"),
         masks=lambda wc: scene(wc).options.get("masks") or {},
         base_dir=workflow.basedir,
+        truth=lambda wc: truth_kind(scene(wc)),
     script:
         "../scripts/object_masks.py"

@@ -22,6 +22,7 @@ rule skip_render:
         runtime=30,
     params:
         inpaint=config["removal"]["inpaint"],
+        truth=lambda wc: truth_kind(scene(wc)),
         kind="skip",
     script:
         "../scripts/erase_frames.py"
@@ -49,6 +50,7 @@ rule erase_nsa:
         runtime=30,
     params:
         inpaint=config["removal"]["inpaint"],
+        truth=lambda wc: truth_kind(scene(wc)),
         kind="nsa",
     script:
         "../scripts/erase_frames.py"
@@ -75,6 +77,7 @@ rule erase_unrectified:
         runtime=30,
     params:
         inpaint=config["removal"]["inpaint"],
+        truth=lambda wc: truth_kind(scene(wc)),
         kind="unrectified",
     script:
         "../scripts/erase_frames.py"
@@ -99,6 +102,7 @@ rule inpaint_per_frame:
         runtime=30,
     params:
         inpaint=config["removal"]["inpaint"],
+        truth=lambda wc: truth_kind(scene(wc)),
         kind="per_frame",
     script:
         "../scripts/erase_frames.py"
@@ -171,6 +175,7 @@ rule removal_metrics:
         labels=lambda wc: [m[0] for m in removal_methods(wc)],
         folders=lambda wc: [m[1] for m in removal_methods(wc)],
         truth=lambda wc: removal_truth(wc),
+        held_out=lambda wc: truth_kind(scene(wc)) == "held_out",
     script:
         "../scripts/removal_metrics.py"
 

@@ -1,6 +1,7 @@
 """Snakemake entry point: every frame with the object erased, as a scene folder (one method)."""
 
-from nerase.geometry.occupancy import load_masks
+from nerase.geometry.occupancy import load_masks, read_ply_points
+from nerase.geometry.pipeline import load_boxes, load_nsas, load_plane
 from nerase.inpaint import OnnxInpainter
 from nerase.inpaint.pipeline import (
     carry_nsa,
@@ -8,16 +9,21 @@ from nerase.inpaint.pipeline import (
     per_frame_inpaint,
     skip_box_for,
     skip_render_frames,
+    unrectified_boxes,
     write_erased_scene,
 )
-from nerase.io import logged_step, read_json
-from nerase.rays import Box
+from nerase.io import logged_step
 from nerase.scene import Scene
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:
-    scene = Scene(sm.input.scene)
-    masks = load_masks(scene, sm.input.masks, strict=True)
+    full = Scene(sm.input.scene)
+    all_masks = load_masks(full, sm.input.masks, strict=True)
+    # held-out photos without the object (removal_truth: held_out) are the truth, not the capture:
+    # they are neither erased nor a source of what lies behind the object
+    capture = [i for i, f in enumerate(full.frames) if not (sm.params.truth == "held_out" and f.split == "eval")]
+    scene = full.subset(capture)
+    masks = [all_masks[i] for i in capture]
     opts = dict(sm.params.inpaint)
     model = OnnxInpainter(opts["model"]) if opts.get("model") else None
     method = "onnx" if model else opts["method"]
@@ -29,18 +35,15 @@ with logged_step(sm.log[0]) as log:
     else:
         from nerase.field.grid import load_checkpoint
         from nerase.field.render import render_view
-        from nerase.geometry.pipeline import load_plane
 
         geo = sm.input.geometry
         plane = load_plane(f"{geo}/plane.json")  # None with geometry.plane: none
         fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
-        box, margin = skip_box_for(Box.from_dict(read_json(f"{geo}/box.json")), plane, fld, opts["box_margin"])
+        grown = [skip_box_for(b, plane, fld, opts["box_margin"]) for b in load_boxes(f"{geo}/box.json")]
+        boxes, margin = [g[0] for g in grown], grown[0][1]
         if kind == "unrectified":  # baseline (c): the occupancy's principal-axes box, not on the plane
-            from nerase.geometry.box import principal_axes_box
-            from nerase.geometry.occupancy import read_ply_points
-
-            box = principal_axes_box(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), margin)
-        report.update(skip_box={**box.as_dict(), "margin": margin})
+            boxes = unrectified_boxes(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), boxes, margin)
+        report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
         if kind in ("skip", "unrectified"):
             near, far = extra["train_config"]["near"], extra["train_config"]["far"]
             renders = {}
@@ -48,7 +51,7 @@ with logged_step(sm.log[0]) as log:
             def render(i, b):
                 renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i])
                 return renders[scene.names[i]]
-        else:  # the skip baseline's renders of the same field and box
+        else:  # the skip baseline's renders of the same field and boxes
             import numpy as np
 
             def render(i, b):
@@ -57,7 +60,7 @@ with logged_step(sm.log[0]) as log:
 
         # (c) knows no plane before the NSA step: its reprojection is not bounded by the support
         bound = plane if kind == "nsa" else None
-        skipped, rep, filled = skip_render_frames(scene, masks, render, box, reproject=kind != "skip", plane=bound)
+        skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=kind != "skip", plane=bound)
         report.update(rep)
         if kind == "skip":
             images = skipped
@@ -66,9 +69,16 @@ with logged_step(sm.log[0]) as log:
             report.update(inpainted_rest_px=n)
         else:
             images, rep = carry_nsa(
-                scene, skipped, masks, plane, read_json(f"{geo}/nsa.json"), box.center, method, model, opts["radius"],
-                grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
+                scene, skipped, masks, plane, load_nsas(f"{geo}/nsa.json"), [b.center for b in boxes], method, model,
+                opts["radius"], grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
             )
             report.update(rep)
-    write_erased_scene(scene, images, masks, sm.output.scene, report, extra=renders if kind == "skip" else None)
-    log.info("erased %d frames (%s): %s", len(images), kind, {k: v for k, v in report.items() if k != "carried_px"})
+    if len(capture) < len(full):
+        import numpy as np
+
+        done = dict(zip(capture, images, strict=True))
+        images = [done[i] if i in done else full.image(i).astype(np.float32) / 255.0 for i in range(len(full))]
+        masks = [all_masks[i] if i in done else np.zeros_like(all_masks[i]) for i in range(len(full))]
+        report.update(object_free_frames_kept=len(full) - len(capture))
+    write_erased_scene(full, images, masks, sm.output.scene, report, extra=renders if kind == "skip" else None)
+    log.info("erased %d frames (%s): %s", len(images), kind, {k: v for k, v in report.items() if k != "areas"})

@@ -11,10 +11,9 @@ with logged_step(sm.log[0]) as log:
     cfg = make_config(preset, seed=sm.params.seed, threads=sm.threads, device=sm.params.device, **opts)
     boxes = None
     if sm.input.get("geometry"):
-        from nerase.io import read_json
-        from nerase.rays import Box
+        from nerase.geometry.pipeline import load_boxes
 
-        boxes = [Box.from_dict(read_json(f"{sm.input.geometry}/box.json"))]
+        boxes = load_boxes(f"{sm.input.geometry}/box.json")  # every object's
     fld, report = train(
         Scene(sm.input.scene), cfg, checkpoint=sm.output.checkpoint, curve_csv=sm.output.curve, skip_boxes=boxes
     )

@@ -211,3 +211,67 @@ def test_bad_simulator_spec_fails_at_start(tmp_path: Path) -> None:
     proc = snakemake(tmp_path, {"scenes": {"demo": {"enabled": False}, "bad": {"simulate": str(spec)}}}, "-n", check=False)
     assert proc.returncode != 0
     assert str(spec) in proc.stdout + proc.stderr
+
+
+def spin_layout(root: Path, free: int = 6) -> Path:
+    """A real-benchmark layout made by the simulator (SPIn-NeRF's: views photographed WITHOUT the
+    object, sorted first, next to the capture with it): a 12-frame capture of a box, and ``free``
+    object-free views of the same room from other cameras (the box shrunk to 2 mm, invisible)."""
+    import shutil
+
+    from nerase.sim.render import simulate
+    from test_masks import mask_spec
+
+    path = {"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 150}
+    simulate(mask_spec(frames=12, path=path), root / "with", root / "gt_with", progress=False)
+    tiny = {"name": "box", "shape": "box", "size": [0.002, 0.002, 0.002], "color": [0.5, 0.5, 0.5]}
+    simulate(mask_spec(frames=free, objects=[tiny], path={**path, "start_deg": 9.0, "arc_deg": 130, "height": 0.45}),
+             root / "without", root / "gt_without", progress=False)
+    out = root / "bench"
+    shutil.copytree(root / "with", out)
+    for p in sorted((root / "without").iterdir()):
+        if p.name.endswith((".color.png", ".depth.png", ".pose.txt")):  # no masks: the object is gone
+            shutil.copy2(p, out / p.name.replace("frame-", "a-free-"))
+    for p in (root / "with").iterdir():
+        if not p.name.startswith("frame-"):
+            shutil.copy2(p, out / p.name)
+    return out
+
+
+def test_held_out_object_free_photos_are_the_truth(tmp_path: Path) -> None:
+    """removal_truth: held_out on a SPIn-NeRF-like layout: the object-free views (holdout first N)
+    get where the object stood from the capture's masks, are neither erased nor used as sources,
+    and every method's stage-two field is scored against them at their own cameras."""
+    bench = spin_layout(tmp_path / "data")
+    cfg = {
+        "scenes": {"demo": {"enabled": False},
+                   "bench": {"path": str(bench), "holdout": {"first": 6}, "removal_truth": "held_out", "remove": True}},
+        "field": FAST_FIELD,
+        "removal": {"path": {"frames": 4}, "baselines": ["per_frame", "skip"]},
+    }
+    snakemake(tmp_path, cfg)
+    res = tmp_path / "results" / "bench"
+    meta = json.loads((res / "scene" / "cameras.json").read_text())
+    free = [f["name"] for f in meta["frames"] if f["split"] == "eval"]
+    assert free == [f"a-free-{i:06d}" for i in range(6)]
+    masks = json.loads((res / "masks_report.json").read_text())
+    assert masks["object_free_masks"] == "projected hull" and masks["object_free_frames"] == free
+    cover = dict(zip([f["name"] for f in meta["frames"]], masks["coverage"], strict=True))
+    capture = np.mean([v for k, v in cover.items() if k not in free])
+    assert all(0.4 * capture < cover[n] < 2.5 * capture for n in free), cover  # the box's place, not empty
+    from PIL import Image
+
+    for kind in ("nsa", "per_frame"):
+        rep = json.loads((res / "erased" / kind / "inpaint_report.json").read_text())
+        assert rep["object_free_frames_kept"] == 6
+        for n in free:  # the truth photos go through untouched
+            a = np.asarray(Image.open(res / "erased" / kind / "images" / f"{n}.png"))
+            b = np.asarray(Image.open(res / "scene" / "images" / f"{n}.png"))
+            assert np.array_equal(a, b), (kind, n)
+    summary = json.loads((res / "removal" / "metrics.json").read_text())
+    assert summary["protocol"] == "held-out object-free photos" and summary["frames"] == free
+    assert set(summary["methods"]) == {"nerase (stage two)", "per-frame 2D inpainting (a), stage two",
+                                       "skip render, no inpainting (b), stage two"}
+    assert all(np.isfinite(v["masked_psnr"]) and v["frames"] == 6 for v in summary["methods"].values())
+    rows = (res / "removal" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 * 6

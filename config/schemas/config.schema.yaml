@@ -65,6 +65,13 @@ properties:
             oneOf:
               - {type: number, minimum: 0}
               - {type: string, enum: [auto]}
+          rest:
+            type: string
+            enum: [inpaint, field]
+            default: inpaint
+            description: >
+              masked pixels no photo confirms (neither reprojected nor in a never-seen area):
+              painted per frame, or left to the stage-one field's skip-rendered colours (ablation)
       stage2:
         $ref: "field.schema.yaml"
         default: {}

@@ -38,6 +38,7 @@ properties:
     description: frames imported for evaluation only (e.g. photographed after the object was removed)
     properties:
       every: {type: integer, minimum: 2, description: "every N-th frame (index offset, offset+N, ...)"}
+      first: {type: integer, minimum: 1, description: "the first N frames (SPIn-NeRF: 40 views without the object)"}
       offset: {type: integer, minimum: 0, default: 0}
       names: {type: array, items: {type: string}}
       pattern: {type: string}
@@ -101,11 +102,25 @@ properties:
         description: >
           fit: the support plane under the object (fails clearly when the depth shows none);
           none: no plane (principal-axes box, no never-seen area; what no photo saw is inpainted per frame)
+  removal_truth:
+    type: string
+    enum: [auto, simulator, held_out, none]
+    default: auto
+    description: >
+      what the removal is scored against. simulator: the simulator's object-free renders of the
+      same cameras (auto for simulated scenes); held_out: the held-out frames are photos taken
+      WITHOUT the object (a real benchmark laid out as SPIn-NeRF's: e.g. holdout {first: 40}); they
+      are kept out of the mask, erase and training steps, and the stage-two fields are rendered
+      at their cameras and scored against them; none: no removal metrics (auto otherwise)
   remove:
     type: boolean
     description: >
       run the removal chain (masks, geometry, inpainting, stage two, path); default on for
       scenes with a prompt and simulated scenes; set true for a capture that brings its own masks
   prompt:
-    type: object
-    description: object prompt for the mask step (clicks, box, mask file or provided masks)
+    description: >
+      object prompt for the mask step (clicks, box, mask file or provided masks); a list of
+      prompts, one per object, removes those objects together (their masks are united)
+    oneOf:
+      - {type: object}
+      - {type: array, minItems: 1, items: {type: object}}

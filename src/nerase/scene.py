@@ -25,6 +25,7 @@ Conventions (one for all formats):
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -139,6 +140,12 @@ class Scene:
     @property
     def names(self) -> list[str]:
         return [f.name for f in self.frames]
+
+    def subset(self, indices) -> Scene:
+        """The same scene folder seen through ``indices`` (in that order) of its frames only."""
+        out = copy.copy(self)
+        out.frames = [self.frames[i] for i in indices]
+        return out
 
     def indices(self, split: str) -> list[int]:
         return [i for i, f in enumerate(self.frames) if f.split == split]

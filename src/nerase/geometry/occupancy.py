@@ -361,6 +361,16 @@ class OccupancyGrid:
             out[1, ax] = bool(np.take(vol, -1, axis=ax).any())
         return out
 
+    def components(self, min_fraction: float = 0.1) -> list[OccupancyGrid]:
+        """One copy per 26-connected occupied component of at least ``min_fraction`` of the largest
+        one's vertices, largest first: the objects of masks that cover several (removed together)."""
+        labels, n = ndimage.label(self.volume(), structure=np.ones((3, 3, 3), bool))
+        if n <= 1:
+            return [self]
+        sizes = np.bincount(labels.ravel())[1:]
+        order = [int(k) for k in np.argsort(-sizes, kind="stable") if sizes[k] >= min_fraction * sizes.max()]
+        return [replace(self, occupied=(labels == 1 + k).ravel()) for k in order]
+
     def largest_component(self) -> OccupancyGrid:
         """A copy keeping only the largest 26-connected occupied component (drops stray vertices)."""
         labels, n = ndimage.label(self.volume(), structure=np.ones((3, 3, 3), bool))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,15 +81,34 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         ) from None
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
+    voted = vote_occupancy(scene, masks, tau=tau, depth=depth)
+    objects = voted.components(MIN_OBJECT_FRACTION)  # masks over several objects: one box each
+    grid = replace(voted, occupied=np.logical_or.reduce([g.occupied for g in objects]))
     t["occupancy_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    box = fit_box(grid.occupied_points, plane, margin=margin)
+    boxes = [fit_box(g.occupied_points, plane, margin=margin) for g in objects]
     t["box_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    nsa = never_seen_area(scene, box, plane, masks=masks)
+    nsas = [never_seen_area(scene, b, plane, masks=masks) for b in boxes]
     t["nsa_s"] = time.perf_counter() - t0
     s = scene.scale
+
+    def box_record(box, g):
+        return {
+            "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
+            "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
+                      "half_extents": np.asarray(box.half_extents) / s},
+            "occupied_vertices": int(g.occupied.sum()), "resolution": list(g.resolution),
+        }
+
+    def nsa_record(nsa):
+        return {
+            "area": nsa.area, "area_world_m2": nsa.area / s**2, "polygon_3d": nsa.polygon_3d,
+            "polygon_world": scene.to_world(nsa.polygon_3d) if len(nsa.polygon_3d) else [],
+            "frame_polygons": nsa.frame_polygons, "truncated": nsa.truncated,
+        }
+
+    box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
         write_json(tmp / "plane.json", {
             "normal": plane.normal, "offset": plane.offset, "inlier_residual": plane.inlier_residual,
@@ -98,23 +118,37 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
             "frame": "normalized: normal . x + offset = 0",
         })
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
-        write_json(tmp / "box.json", {
-            "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
-            "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
-                      "half_extents": np.asarray(box.half_extents) / s},
-            "occupied_vertices": int(grid.occupied.sum()), "resolution": list(grid.resolution),
-        })
-        write_json(tmp / "nsa.json", {
-            "area": nsa.area, "area_world_m2": nsa.area / s**2, "polygon_3d": nsa.polygon_3d,
-            "polygon_world": scene.to_world(nsa.polygon_3d) if len(nsa.polygon_3d) else [],
-            "frame_polygons": nsa.frame_polygons, "truncated": nsa.truncated,
-        })
+        # the top level is the largest object (what single-object readers use); ``objects`` lists all
+        records = [box_record(b, g) for b, g in zip(boxes, objects, strict=True)]
+        write_json(tmp / "box.json", {**records[0], "objects": records})
+        nsa_records = [nsa_record(a) for a in nsas]
+        write_json(tmp / "nsa.json", {**nsa_records[0], "objects": nsa_records})
         i = int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
-                      path=tmp / "geometry.png")
-    return {"timing_s": t, "plane_confidence": plane.confidence, "nsa_area_world_m2": nsa.area / s**2,
+                      path=tmp / "geometry.png", more_boxes=boxes[1:], more_nsas=nsas[1:])
+    return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
+            "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+
+
+#: Masks over several objects: an occupied component counts as an object (its own box and NSA)
+#: when it has at least this fraction of the largest one's vertices; smaller ones are stray votes.
+MIN_OBJECT_FRACTION = 0.05
+
+
+def load_boxes(path) -> list:
+    """Every object's box from ``box.json`` (largest first; one for files without ``objects``)."""
+    from nerase.rays import Box
+
+    data = read_json(path)
+    return [Box.from_dict(b) for b in data.get("objects") or [data]]
+
+
+def load_nsas(path) -> list[dict]:
+    """Every object's never-seen area from ``nsa.json``, in the order of :func:`load_boxes`."""
+    data = read_json(path)
+    return list(data.get("objects") or [data])
 
 
 def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: float, margin: float) -> dict:

@@ -7,6 +7,7 @@ behind the camera are cut, never wrapped around), then drawn anti-aliased with O
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -82,12 +83,15 @@ def draw_geometry(
     path: str | os.PathLike | None = None,
     scale: int = 2,
     grid_lines: int = 9,
+    more_boxes: Sequence[Box] = (),
+    more_nsas: Sequence[NSA] = (),
 ) -> np.ndarray:
     """Draw the geometry over ``image`` (uint8 HxWx3 RGB) seen by the camera ``K``, ``c2w``.
 
     Layers: the NSA polygon (translucent fill and outline), plane grid lines around the box (or
     around the plane point nearest the camera's view), the box's 12 edges and the ``points``
-    (e.g. support samples). The picture is upscaled ``scale`` times for legibility; with ``path``
+    (e.g. support samples); ``more_boxes`` / ``more_nsas``: the other objects' (masks over several
+    objects), drawn the same way. The picture is upscaled ``scale`` times for legibility; with ``path``
     it is also written as PNG (atomically). Returns the RGB picture.
     """
     img = np.asarray(image)
@@ -97,9 +101,10 @@ def draw_geometry(
     out = cv2.resize(img.astype(np.uint8), (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
     out = np.ascontiguousarray(out)
 
-    if nsa is not None and len(nsa.polygon_3d):
+    nsas = [a for a in (nsa, *more_nsas) if a is not None and len(a.polygon_3d)]
+    if nsas:
         layer = out.copy()
-        for poly in nsa.polygons_3d:
+        for poly in (p for a in nsas for p in a.polygons_3d):
             uv = project_polygon(poly, K, c2w, w, h)
             if len(uv) >= 3:
                 pts = np.array([_fixed(p, scale) for p in uv], dtype=np.int32)
@@ -131,8 +136,8 @@ def draw_geometry(
                     if uv is not None:
                         _line(out, uv, COLORS["plane"], 1, scale)
 
-    if box is not None:
-        corners = box_corners(box)
+    for b in (b for b in (box, *more_boxes) if b is not None):
+        corners = box_corners(b)
         for i, j in BOX_EDGES:
             uv = _segment_uv(corners[i], corners[j], K, c2w)
             if uv is not None:

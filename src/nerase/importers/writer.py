@@ -54,6 +54,8 @@ def select_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[st
         every = hold.get("every")
         if every and (i - hold.get("offset", 0)) % every == 0:
             held = True
+        if i < hold.get("first", 0):  # e.g. SPIn-NeRF: the first 40 images are the object-free views
+            held = True
         if _matches(f.name, f.image, hold.get("names"), hold.get("pattern")):
             held = True
         splits.append("eval" if held else "train")

@@ -71,6 +71,21 @@ def skip_box_for(box: Box, plane: dict | None, fld, margin: float | str = "auto"
     return grow_box(box, plane["normal"], m), m
 
 
+def unrectified_boxes(points: np.ndarray, boxes: list[Box], margin: float) -> list[Box]:
+    """Baseline (c): per object, the principal-axes box of its occupied points (``points``,
+    normalized; each assigned to the nearest of the rectified ``boxes``), grown by ``margin``."""
+    from nerase.geometry.box import principal_axes_box
+
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if len(boxes) == 1:
+        return [principal_axes_box(pts, margin)]
+    # distance outside each box (0 inside), in the box's own axes
+    dist = np.stack([np.linalg.norm(np.maximum(np.abs((pts - b.center) @ np.asarray(b.axes).T) - b.half_extents, 0), axis=1)
+                     for b in boxes])
+    owner = np.argmin(dist, axis=0)
+    return [principal_axes_box(pts[owner == k], margin) if (owner == k).sum() >= 4 else b for k, b in enumerate(boxes)]
+
+
 def inpaint_rest(images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray], method: str = "telea",
                  model=None, radius: int = 5) -> tuple[list[np.ndarray], int]:
     """Without a support plane there is no never-seen area to carry: the masked pixels no photo saw
@@ -94,12 +109,12 @@ def per_frame_inpaint(scene: Scene, masks: list[np.ndarray], method: str = "tele
     return out
 
 
-def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, reproject: bool = False,
+def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: list[Box], reproject: bool = False,
                        plane: dict | None = None, progress: bool = True) -> tuple[list[np.ndarray], dict]:
     """Inside each mask the scene behind the object, the photo elsewhere.
 
     ``render(i, boxes) -> {"rgb", "depth", "acc"}`` renders frame ``i`` from the stage-one field with
-    ``box`` skipped. With ``reproject`` (the full method), each masked pixel whose surface behind
+    ``boxes`` (every object's) skipped. With ``reproject`` (the full method), each masked pixel whose surface behind
     the object another photo saw takes that photo's colour (:func:`reproject_fill`): the field's
     geometry is good where its colours are blurred; ``plane`` (``plane.json``) bounds that geometry.
     Without it (baseline b), the field's colours.
@@ -113,7 +128,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, box: Box, 
         photo = scene.image(i).astype(np.float32) / 255.0
         ok = np.zeros(masks[i].shape, bool)
         if masks[i].any():
-            r = render(i, [box])
+            r = render(i, list(boxes))
             rgb = r["rgb"]
             if reproject:
                 rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
@@ -326,8 +341,8 @@ def carry_nsa(
     skipped: list[np.ndarray],
     masks: list[np.ndarray],
     plane: dict,
-    nsa: dict,
-    object_center: np.ndarray,
+    nsas: list[dict],
+    object_centers: list[np.ndarray],
     method: str = "telea",
     model=None,
     radius: int = 5,
@@ -335,60 +350,62 @@ def carry_nsa(
     filled: list[np.ndarray] | None = None,
     progress: bool = True,
 ) -> tuple[list[np.ndarray], dict]:
-    """The full method: the NSA painted once in the reference frame, carried to all frames by the
-    plane homography and Poisson-blended into their skip renders. Returns the images and a report.
+    """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
+    matching box centres) painted once in its reference frame, carried to all frames by the plane
+    homography and Poisson-blended into their skip renders; several objects one after the other.
+    Returns the images and a report (``areas``: per NSA its reference frame and carried pixels;
+    the first one's also at the top level).
 
     ``filled`` (per frame, the masked pixels :func:`reproject_fill` coloured from photos): the other
-    masked pixels are not trusted to the field's colours. In the reference frame they are painted
-    together with the NSA; in every other frame, what the carried NSA does not cover is painted in
+    masked pixels are not trusted to the field's colours. In a reference frame they are painted
+    together with the NSA; in every other frame, what the carried NSAs do not cover is painted in
     that frame (:func:`inpaint_rest`). Without ``filled`` the skip render keeps them."""
     t0 = time.perf_counter()
-    report: dict = {"method": method}
-    poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
-    frame_polys = nsa.get("frame_polygons", {})
-    if len(poly3d) < 3 or not frame_polys:
-        log.warning("no never-seen area: the skip renders are the result")
-        out = list(skipped)
-        if filled is not None:
-            out, n = inpaint_rest(out, masks, filled, method, model, radius)
-            report.update(inpainted_rest_px=n)
-        report.update(reference=None, seconds=time.perf_counter() - t0)
-        return out, report
-    normal = np.asarray(plane["normal"], float)
-    if (np.asarray(object_center, float) - poly3d.mean(axis=0)) @ normal < 0:
-        normal = -normal  # the side the object (and the cameras) are on
-    names = [f.name for f in scene.frames]
-    ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
-    fr = scene.frames[ref]
-    offset = _offset(plane, normal)
-    # the hole: the NSA grown on the plane by the field's blur (``grow``, normalized units), inside
-    # the object's mask
-    hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
-    t1 = time.perf_counter()
-    ref_hole = hole | (masks[ref] & ~filled[ref]) if filled is not None else hole
-    painted = inpaint(skipped[ref], ref_hole, method, radius, model) if ref_hole.any() else skipped[ref]
-    report.update(reference=names[ref], reference_score=float(scores[ref]), reference_hole_px=int(hole.sum()),
-                  hole_grow=grow, inpaint_seconds=time.perf_counter() - t1)
+    report: dict = {"method": method, "areas": []}
     out = list(skipped)
-    out[ref] = painted
-    carried, regions = {}, [np.zeros(m.shape, bool) for m in masks]
-    regions[ref] = ref_hole
-    hole_f = hole.astype(np.float32)
-    for i in tqdm(range(len(scene)), desc="carry", disable=not progress, mininterval=5.0):
-        if i == ref:
+    regions = [np.zeros(m.shape, bool) for m in masks]
+    names = [f.name for f in scene.frames]
+    for nsa, center in zip(nsas, object_centers, strict=True):
+        poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
+        frame_polys = nsa.get("frame_polygons", {})
+        if len(poly3d) < 3 or not frame_polys:
+            log.warning("an object without a never-seen area: its skip renders are the result")
+            report["areas"].append({"reference": None})
             continue
-        f = scene.frames[i]
-        if not _in_front(poly3d, f.c2w):
-            continue
-        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
-        # the reference hole carried into this frame by the same homography, inside its mask
-        region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
-        if not region.any():
-            continue
-        out[i] = poisson_blend(skipped[i], warp_patch(painted, H, (f.width, f.height)), region)
-        carried[names[i]] = int(region.sum())
-        regions[i] = region
-    report.update(carried_frames=len(carried), carried_px=carried)
+        normal = np.asarray(plane["normal"], float)
+        if (np.asarray(center, float) - poly3d.mean(axis=0)) @ normal < 0:
+            normal = -normal  # the side the object (and the cameras) are on
+        ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
+        fr = scene.frames[ref]
+        offset = _offset(plane, normal)
+        # the hole: the NSA grown on the plane by the field's blur (``grow``, normalized units),
+        # inside the object's mask
+        hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
+        t1 = time.perf_counter()
+        ref_hole = hole | (masks[ref] & ~filled[ref] & ~regions[ref]) if filled is not None else hole
+        painted = inpaint(out[ref], ref_hole, method, radius, model) if ref_hole.any() else out[ref]
+        area = {"reference": names[ref], "reference_score": float(scores[ref]), "reference_hole_px": int(hole.sum()),
+                "hole_grow": grow, "inpaint_seconds": time.perf_counter() - t1}
+        out[ref] = painted
+        regions[ref] |= ref_hole
+        carried = {}
+        hole_f = hole.astype(np.float32)
+        for i in tqdm(range(len(scene)), desc="carry", disable=not progress, mininterval=5.0):
+            f = scene.frames[i]
+            if i == ref or not _in_front(poly3d, f.c2w):
+                continue
+            H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
+            # the reference hole carried into this frame by the same homography, inside its mask
+            region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
+            if not region.any():
+                continue
+            out[i] = poisson_blend(out[i], warp_patch(painted, H, (f.width, f.height)), region)
+            carried[names[i]] = int(region.sum())
+            regions[i] |= region
+        area.update(carried_frames=len(carried), carried_px=carried)
+        report["areas"].append(area)
+    if report["areas"]:
+        report.update({k: v for k, v in report["areas"][0].items() if k != "carried_px"})
     if filled is not None:
         out, n = inpaint_rest(out, masks, [f | r for f, r in zip(filled, regions, strict=True)], method, model, radius)
         report.update(inpainted_rest_px=n)

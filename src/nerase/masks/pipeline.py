@@ -21,38 +21,90 @@ def scene_masks(
     dilation_px: int = 0,
     segmenter: str | None = None,
     base_dir: str | Path | None = None,
+    held_out_object_free: bool = False,
 ) -> dict:
     """Write ``out_dir/NAME.png`` (0/255) for every frame and a contact sheet; return a report.
 
-    Source: the prompt when given (one click, box or mask, propagated to every frame), else the
-    scene's imported masks when every frame has one; neither is an error.
+    Source: the prompt when given (one click, box or mask, propagated to every frame; a list of
+    prompts: one object each, their masks united), else the scene's imported masks when every
+    frame has one; neither is an error. ``held_out_object_free`` (scene option ``removal_truth:
+    held_out``): the held-out frames show the scene without the object; see :func:`_object_free_masks`.
     """
     from nerase.masks import OnnxSegmenter, contact_sheet, object_masks
     from nerase.masks.first_frame import dilate
 
     t0 = time.perf_counter()
-    scene = Scene(scene_dir)
+    full = Scene(scene_dir)
+    # a real benchmark's held-out frames were photographed without the object: the masks come from
+    # the capture frames alone, and those frames get where the object stood (provided or projected)
+    free = full.indices("eval") if held_out_object_free else []
+    scene = full.subset([i for i in range(len(full)) if i not in set(free)]) if free else full
     if prompt:
         seg = OnnxSegmenter(segmenter) if segmenter else None
-        res = object_masks(scene, prompt, method=method, dilation_px=dilation_px, segmenter=seg, base_dir=base_dir)
-        masks, source, described = res.masks, f"prompt ({res.method})", res.prompt.describe()
+        prompts = prompt if isinstance(prompt, list) else [prompt]
+        results = [object_masks(scene, p, method=method, dilation_px=dilation_px, segmenter=seg, base_dir=base_dir)
+                   for p in prompts]
+        # several objects removed together: one mask per frame covering all of them
+        masks = [np.logical_or.reduce(ms) for ms in zip(*(r.masks for r in results), strict=True)]
+        source = f"prompt ({', '.join(sorted({r.method for r in results}))})"
+        described = "; ".join(r.prompt.describe() for r in results)
     else:
         given = [scene.mask(i) for i in range(len(scene))]
         if any(m is None for m in given):
             raise InputError(f"{scene.root}: the scene has no mask in every frame and its config gives no prompt")
         masks = [dilate(m, dilation_px) if dilation_px else m for m in given]
         source, described = "provided", "the scene's own masks"
+    extra = {}
+    if free:
+        masks, extra = _object_free_masks(full, scene, masks, free, dilation_px)
+        scene = full
     with atomic_dir(out_dir) as tmp:
         for f, m in zip(scene.frames, masks, strict=True):
             Image.fromarray(m.astype(np.uint8) * 255).save(tmp / f"{f.name}.png")
     contact_sheet([scene.image(i) for i in range(len(scene))], masks, scene.names, sheet)
     seconds = time.perf_counter() - t0
     return {
+        **extra,
         "source": source,
         "prompt": described,
         "dilation_px": dilation_px,
         "frames": len(masks),
+        "objects": len(prompt) if isinstance(prompt, list) else 1,
         "coverage": [float(m.mean()) for m in masks],
         "seconds": seconds,
         "seconds_per_frame": seconds / max(len(masks), 1),
     }
+
+
+def _object_free_masks(full: Scene, capture: Scene, masks: list[np.ndarray], free: list[int],
+                       dilation_px: int) -> tuple[list[np.ndarray], dict]:
+    """All frames' masks: the capture frames' ``masks``, and for the object-free frames ``free``
+    where the object stood: their own provided mask, or the projection of the 3D hull the capture
+    masks vote (every object in them, :func:`~nerase.masks.reanchor.hull_masks`), which scores
+    the removal where it happened (SPIn-NeRF's masked metrics)."""
+    from nerase.geometry.occupancy import vote_occupancy
+    from nerase.masks.first_frame import dilate
+    from nerase.masks.reanchor import TAU, hull_masks
+
+    provided = {i: full.mask(i) for i in free}
+    need = [i for i in free if provided[i] is None]
+    hull = {}
+    if need:
+        depth = "sensor" if all(f.depth is not None for f in capture.frames) else None
+        grid = vote_occupancy(capture, masks, tau=TAU, min_views=3, depth=depth)
+        if not grid.occupied.any():
+            raise InputError(f"{full.root}: the capture frames' masks share no 3D hull; cannot place the object "
+                             "in the object-free frames (give them masks)")
+        pts = np.concatenate([g.occupied_points for g in grid.components()])
+        hull = dict(zip(need, hull_masks(full.subset(need), pts, grid.voxel), strict=True))
+    by_name = dict(zip(capture.names, masks, strict=True))
+    out = []
+    for i, f in enumerate(full.frames):
+        if i in provided:
+            m = provided[i] if provided[i] is not None else hull[i]
+            out.append(dilate(m, dilation_px) if dilation_px else m)
+        else:
+            out.append(by_name[f.name])
+    return out, {"object_free_frames": [full.names[i] for i in free],
+                 "object_free_masks": "projected hull" if need else "provided",
+                 "object_free_projected": [full.names[i] for i in need]}
