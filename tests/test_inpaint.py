@@ -443,3 +443,52 @@ def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
     r_low = plane_region_mask(K, low, sq, (0, 0, 1), 0.0, 0.0, w, h)
     assert ((dilate_px := __import__("nerase.masks.first_frame", fromlist=["dilate"]).dilate(r_low, 4)) & ~(t > 0)).any()
     del dilate_px
+
+
+def test_several_objects_removed_together(tmp_path: Path) -> None:
+    """Masks over two objects: the geometry step gives each its own box (close to the truth) and
+    NSA, and the carry step paints each NSA once, from its own reference frame, into every frame."""
+    from nerase.geometry.box import box_iou
+    from nerase.geometry.pipeline import load_boxes, load_nsas, load_plane, removal_geometry
+    from nerase.inpaint.pipeline import carry_nsa
+    from nerase.masks.pipeline import scene_masks
+    from nerase.rays import Box
+    from nerase.scene import Scene
+    from nerase.sim.render import simulate
+    from tests.test_masks import mask_spec
+
+    objs = [{"name": "box", "shape": "box", "size": [0.16, 0.12, 0.1], "position": [-0.15, 0.0], "color": [0.9, 0.1, 0.1]},
+            {"name": "cube", "shape": "box", "size": [0.1, 0.1, 0.1], "position": [0.17, 0.05], "color": [0.1, 0.2, 0.9]}]
+    spec = mask_spec(frames=16, objects=objs, image={"width": 128, "height": 96, "fov_deg": 60},
+                     path={"radius": 0.7, "height": 0.45, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 360})
+    simulate(spec, tmp_path / "capture", tmp_path / "gt", progress=False)
+    from nerase.importers import import_scene
+
+    import_scene(tmp_path / "capture", tmp_path / "scene", "two", {})
+    scene_masks(tmp_path / "scene", tmp_path / "masks", tmp_path / "sheet.png", None)  # the capture's all-object masks
+    report = removal_geometry(tmp_path / "scene", tmp_path / "masks", tmp_path / "geo")
+    assert report["objects"] == 2
+    scene = Scene(tmp_path / "scene")
+    truth = json.loads((tmp_path / "gt" / "scene.json").read_text())["objects"]
+    boxes = load_boxes(tmp_path / "geo" / "box.json")
+    for b, t in zip(boxes, truth, strict=True):  # largest first, as the truth lists them here
+        tb = t["box"]
+        world = Box(scene.to_normalized(np.asarray(tb["center"])[None])[0], np.asarray(tb["axes"]),
+                    np.asarray(tb["half_extents"]) * scene.scale)
+        assert box_iou(b, world) > 0.6, (t["name"], box_iou(b, world))
+    nsas = load_nsas(tmp_path / "geo" / "nsa.json")
+    assert len(nsas) == 2 and all(a["area"] > 0 for a in nsas)
+    masks = [scene.mask(i) for i in range(len(scene))]
+    images = [scene.image(i).astype(np.float32) / 255.0 for i in range(len(scene))]
+    out, rep = carry_nsa(scene, images, masks, load_plane(tmp_path / "geo" / "plane.json"), nsas,
+                         [b.center for b in boxes], progress=False)
+    assert len(rep["areas"]) == 2 and all(a["reference"] and a["carried_frames"] > 5 for a in rep["areas"])
+    changed = [np.abs(o - im).max(axis=2) > 0 for o, im in zip(out, images, strict=True)]
+    assert all(not c[~m].any() for c, m in zip(changed, [dilate_mask(m) for m in masks], strict=True))
+    assert sum(c.sum() for c in changed) > 0
+
+
+def dilate_mask(m):
+    from nerase.masks.first_frame import dilate
+
+    return dilate(m, 1)

@@ -219,8 +219,9 @@ def spin_layout(root: Path, free: int = 6) -> Path:
     object-free views of the same room from other cameras (the box shrunk to 2 mm, invisible)."""
     import shutil
 
-    from nerase.sim.render import simulate
     from test_masks import mask_spec
+
+    from nerase.sim.render import simulate
 
     path = {"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 150}
     simulate(mask_spec(frames=12, path=path), root / "with", root / "gt_with", progress=False)
