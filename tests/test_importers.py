@@ -183,6 +183,12 @@ def test_frame_subset_and_holdout(tmp_path: Path) -> None:
     rep = import_scene(src, tmp_path / "o3", "s", {"holdout": {"pattern": "frame-00000[89]"}})
     assert rep["eval_frames"] == ["frame-000008", "frame-000009"]
     assert Scene(tmp_path / "o3").indices("eval") == [8, 9]
+    rep = import_scene(src, tmp_path / "o5", "s", {"holdout": {"first": 3}})  # SPIn-NeRF: the first N
+    assert rep["eval_frames"] == ["frame-000000", "frame-000001", "frame-000002"]
+    with pytest.raises(InputError, match="no training frame"):
+        import_scene(src, tmp_path / "o6", "s", {"holdout": {"first": 10}})
+    sub = Scene(tmp_path / "o5").subset([4, 2])
+    assert sub.names == ["frame-000004", "frame-000002"] and np.array_equal(sub.image(1), Scene(tmp_path / "o5").image(2))
     with pytest.raises(InputError, match="unknown frames: nope"):
         import_scene(src, tmp_path / "o4", "s", {"frames": {"names": ["nope"]}})
 
