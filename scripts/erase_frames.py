@@ -1,5 +1,7 @@
 """Snakemake entry point: every frame with the object erased, as a scene folder (one method)."""
 
+import numpy as np
+
 from nerase.geometry.occupancy import load_masks, read_ply_points
 from nerase.geometry.pipeline import load_boxes, load_nsas, load_plane
 from nerase.inpaint import OnnxInpainter
@@ -52,7 +54,6 @@ with logged_step(sm.log[0]) as log:
                 renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i])
                 return renders[scene.names[i]]
         else:  # the skip baseline's renders of the same field and boxes
-            import numpy as np
 
             def render(i, b):
                 with np.load(f"{sm.input.skipped}/field/{scene.names[i]}.npz") as z:
@@ -74,8 +75,6 @@ with logged_step(sm.log[0]) as log:
             )
             report.update(rep)
     if len(capture) < len(full):
-        import numpy as np
-
         done = dict(zip(capture, images, strict=True))
         images = [done[i] if i in done else full.image(i).astype(np.float32) / 255.0 for i in range(len(full))]
         masks = [all_masks[i] if i in done else np.zeros_like(all_masks[i]) for i in range(len(full))]
