@@ -15,6 +15,7 @@ from nerase.inpaint.pipeline import (
     write_erased_scene,
 )
 from nerase.io import logged_step
+from nerase.rays import Box
 from nerase.scene import Scene
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
@@ -41,10 +42,17 @@ with logged_step(sm.log[0]) as log:
         geo = sm.input.geometry
         plane = load_plane(f"{geo}/plane.json")  # None with geometry.plane: none
         fld, extra = load_checkpoint(sm.input.checkpoint, threads=sm.threads)
-        grown = [skip_box_for(b, plane, fld, opts["box_margin"]) for b in load_boxes(f"{geo}/box.json")]
+        tight = load_boxes(f"{geo}/box.json")
+        grown = [skip_box_for(b, plane, fld, opts["box_margin"]) for b in tight]
         boxes, margin = [g[0] for g in grown], grown[0][1]
-        if kind == "unrectified":  # baseline (c): the occupancy's principal-axes box, not on the plane
-            boxes = unrectified_boxes(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), boxes, margin)
+        nsas = load_nsas(f"{geo}/nsa.json")
+        if kind == "unrectified":
+            # baseline (c), no plane estimation (NeRaser's ablation): the occupancy's principal-axes
+            # box grown on every side, no plane to bound the reprojection or carry a never-seen
+            # area: what no photo saw is painted in each frame
+            tight = unrectified_boxes(scene.to_normalized(read_ply_points(f"{geo}/occupancy.ply")), tight, 0.0)
+            boxes = [Box(b.center, b.axes, np.asarray(b.half_extents) + margin) for b in tight]
+            plane = None
         report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
         if kind in ("skip", "unrectified"):
             near, far = extra["train_config"]["near"], extra["train_config"]["far"]
@@ -59,9 +67,7 @@ with logged_step(sm.log[0]) as log:
                 with np.load(f"{sm.input.skipped}/field/{scene.names[i]}.npz") as z:
                     return {k: z[k] for k in ("rgb", "depth", "acc")}
 
-        # (c) knows no plane before the NSA step: its reprojection is not bounded by the support
-        bound = plane if kind == "nsa" else None
-        skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=kind != "skip", plane=bound)
+        skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=kind != "skip", plane=plane)
         report.update(rep)
         if kind == "skip":
             images = skipped
@@ -70,7 +76,7 @@ with logged_step(sm.log[0]) as log:
             report.update(inpainted_rest_px=n)
         else:
             images, rep = carry_nsa(
-                scene, skipped, masks, plane, load_nsas(f"{geo}/nsa.json"), [b.center for b in boxes], method, model,
+                scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
                 opts["radius"], grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
             )
             report.update(rep)

@@ -175,16 +175,16 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
             t = -(f.c2w[:3, 3] @ n + off) / denom
         hit = np.isfinite(t) & (t > 0)
         z = np.where(hit, np.minimum(z, t), z)
-    for _ in range(2):
-        col, good = sample_sources(scene, i, vs, us, z, masks, cache)
-        rgb[vs[good], us[good]] = col[good]
-        filled[vs[good], us[good]] = True
-        # what the field's depth could not place: the depth the other photos' own depth maps give
-        depth = splat_depth(scene, i, masks[i] & ~filled, masks, cache)
-        vs, us = np.nonzero(depth > 0)
-        z = depth[vs, us]
-        if not len(z):
-            break
+    depth = splat_depth(scene, i, masks[i], masks, cache)
+    sv, su = np.nonzero(depth > 0)
+    col, good = sample_sources(scene, i, sv, su, depth[sv, su], masks, cache)
+    rgb[sv[good], su[good]] = col[good]
+    filled[sv[good], su[good]] = True
+    keep = ~filled[vs, us]
+    vs, us, z = vs[keep], us[keep], z[keep]
+    col, good = sample_sources(scene, i, vs, us, z, masks, cache)
+    rgb[vs[good], us[good]] = col[good]
+    filled[vs[good], us[good]] = True
     return rgb, filled
 
 
@@ -348,6 +348,7 @@ def carry_nsa(
     radius: int = 5,
     grow: float = 0.0,
     filled: list[np.ndarray] | None = None,
+    validate: int = 8,
     progress: bool = True,
 ) -> tuple[list[np.ndarray], dict]:
     """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
@@ -357,60 +358,107 @@ def carry_nsa(
     the first one's also at the top level).
 
     ``filled`` (per frame, the masked pixels :func:`reproject_fill` coloured from photos): the other
-    masked pixels are not trusted to the field's colours. In a reference frame they are painted
-    together with the NSA; in every other frame, what the carried NSAs do not cover is painted in
-    that frame (:func:`inpaint_rest`). Without ``filled`` the skip render keeps them."""
+    masked pixels outside the carried NSAs are not trusted to the field's colours and are painted
+    in their frame first (:func:`inpaint_rest`), so that the NSA is painted, and blended, against
+    the scene around it rather than the object's blurred ghost. Without ``filled`` the skip render
+    keeps them.
+
+    The reference frame: among the ``validate`` most frontal, largest views of the NSA
+    (:func:`~nerase.inpaint.carry.choose_reference`), the one whose painting, carried into the other
+    frames, best matches what their photos show on the hole's rim (:func:`_rim_error`: the hole is
+    the NSA grown by ``grow``, and that margin is seen from some views); ``validate`` 1 (or no
+    ``filled``) takes the most frontal one."""
     t0 = time.perf_counter()
     report: dict = {"method": method, "areas": []}
-    out = list(skipped)
-    regions = [np.zeros(m.shape, bool) for m in masks]
     names = [f.name for f in scene.frames]
+    plans = []  # per NSA: reference, hole, homographies and regions in the other frames
+    context = None
     for nsa, center in zip(nsas, object_centers, strict=True):
         poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
         frame_polys = nsa.get("frame_polygons", {})
         if len(poly3d) < 3 or not frame_polys:
-            log.warning("an object without a never-seen area: its skip renders are the result")
+            log.warning("an object without a never-seen area: nothing to carry for it")
             report["areas"].append({"reference": None})
             continue
         normal = np.asarray(plane["normal"], float)
         if (np.asarray(center, float) - poly3d.mean(axis=0)) @ normal < 0:
             normal = -normal  # the side the object (and the cameras) are on
         ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
-        fr = scene.frames[ref]
         offset = _offset(plane, normal)
-        # the hole: the NSA grown on the plane by the field's blur (``grow``, normalized units),
-        # inside the object's mask
-        hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
-        t1 = time.perf_counter()
-        ref_hole = hole | (masks[ref] & ~filled[ref] & ~regions[ref]) if filled is not None else hole
-        painted = inpaint(out[ref], ref_hole, method, radius, model) if ref_hole.any() else out[ref]
-        area = {"reference": names[ref], "reference_score": float(scores[ref]), "reference_hole_px": int(hole.sum()),
-                "hole_grow": grow, "inpaint_seconds": time.perf_counter() - t1}
-        out[ref] = painted
-        regions[ref] |= ref_hole
-        carried = {}
-        hole_f = hole.astype(np.float32)
-        for i in tqdm(range(len(scene)), desc="carry", disable=not progress, mininterval=5.0):
-            f = scene.frames[i]
-            if i == ref or not _in_front(poly3d, f.c2w):
-                continue
-            H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
-            # the reference hole carried into this frame by the same homography, inside its mask
-            region = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
-            if not region.any():
-                continue
-            out[i] = poisson_blend(out[i], warp_patch(painted, H, (f.width, f.height)), region)
-            carried[names[i]] = int(region.sum())
-            regions[i] |= region
-        area.update(carried_frames=len(carried), carried_px=carried)
-        report["areas"].append(area)
-    if report["areas"]:
-        report.update({k: v for k, v in report["areas"][0].items() if k != "carried_px"})
-    if filled is not None:
-        out, n = inpaint_rest(out, masks, [f | r for f, r in zip(filled, regions, strict=True)], method, model, radius)
+        checked = {}
+        if filled is not None and validate > 1:
+            # the frontal candidates, judged by how their painting of the hole matches what the
+            # other photos show at the hole's grown rim (seen by some views; its centre by none)
+            if context is None:
+                context, _ = inpaint_rest(list(skipped), masks, filled, method, model, radius)
+            for cand in [int(k) for k in np.argsort(-scores)[:validate] if scores[k] > 0]:
+                hole, carry = _plan_carry(scene, cand, poly3d, normal, offset, grow, masks, filled)
+                painted = inpaint(context[cand], hole, method, radius, model) if hole.any() else context[cand]
+                checked[names[cand]] = _rim_error(scene, painted, hole, cand, carry, context, masks, filled)
+            ref = names.index(min(checked, key=checked.get)) if checked else ref
+        hole, carry = _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
+        plans.append((ref, hole, carry, float(scores[ref]), checked))
+    out = list(skipped)
+    if filled is not None:  # what neither a photo nor a carried NSA fills: painted in its own frame
+        known = [f.copy() for f in filled]
+        for ref, hole, carry, *_ in plans:
+            known[ref] |= hole
+            for i, (_, region) in carry.items():
+                known[i] |= region
+        out, n = inpaint_rest(out, masks, known, method, model, radius)
         report.update(inpainted_rest_px=n)
+    for ref, hole, carry, score, checked in plans:
+        t1 = time.perf_counter()
+        painted = inpaint(out[ref], hole, method, radius, model) if hole.any() else out[ref]
+        area = {"reference": names[ref], "reference_score": score, "reference_hole_px": int(hole.sum()),
+                "hole_grow": grow, "inpaint_seconds": time.perf_counter() - t1, "rim_error": checked}
+        out[ref] = painted
+        for i, (H, region) in tqdm(carry.items(), desc="carry", disable=not progress, mininterval=5.0):
+            f = scene.frames[i]
+            out[i] = poisson_blend(out[i], warp_patch(painted, H, (f.width, f.height)), region)
+        area.update(carried_frames=len(carry), carried_px={names[i]: int(r.sum()) for i, (_, r) in carry.items()})
+        report["areas"].append(area)
+    first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
+    report.update({k: v for k, v in first.items() if k != "carried_px"})
     report.update(seconds=time.perf_counter() - t0)
     return out, report
+
+
+def _plan_carry(scene: Scene, ref: int, poly3d, normal, offset: float, grow: float, masks, filled):
+    """The hole in frame ``ref`` (the NSA grown on the plane by ``grow``, inside the mask, minus
+    what a photo filled) and, per other frame in front of the NSA, the homography and the region
+    the hole lands on there."""
+    fr = scene.frames[ref]
+    hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
+    if filled is not None:  # what a photo showed there stays
+        hole &= ~filled[ref]
+    carry = {}
+    for i, f in enumerate(scene.frames):
+        if i == ref or not _in_front(poly3d, f.c2w):
+            continue
+        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
+        region = (warp_patch(hole.astype(np.float32), H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
+        if filled is not None:
+            region &= ~filled[i]
+        if region.any():
+            carry[i] = (H, region)
+    return hole, carry
+
+
+def _rim_error(scene: Scene, painted, hole, ref: int, carry: dict, context, masks, filled) -> float:
+    """Mean absolute difference between ``painted`` (frame ``ref`` with its ``hole`` painted),
+    carried by each frame's homography, and that frame's photo-filled pixels inside the carried
+    hole: the part of the hole other views saw."""
+    num = den = 0.0
+    hole_f = hole.astype(np.float32)
+    for i, (H, _) in carry.items():
+        f = scene.frames[i]
+        inside = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.99) & filled[i] & masks[i]
+        if inside.any():
+            diff = np.abs(warp_patch(painted, H, (f.width, f.height)) - context[i]).mean(axis=2)
+            num += float(diff[inside].sum())
+            den += int(inside.sum())
+    return num / den if den else float("inf")
 
 
 def _in_front(points: np.ndarray, c2w: np.ndarray) -> bool:
