@@ -1,28 +1,32 @@
 """The inpainting step: every frame with the object erased, written as a scene stage two trains on.
 
-Three ways to fill the object's pixels (the full method and the issue's baselines):
+Four ways to fill the object's pixels (the full method and the issue's baselines):
 
 :func:`carry_nsa` (NeRaser, ``erased/nsa``)
-    Every frame is rendered from the stage-one field with the object box skipped (rays start past
-    the box), so what other views saw behind the object is already filled. The never-seen area
-    (NSA) is then painted ONCE in a reference frame (:func:`~nerase.inpaint.carry.choose_reference`:
-    the most frontal, largest view of the NSA) and carried into every other frame by the plane's
-    homography, Poisson-blended into that frame's skip render.
+    Every frame is rendered from the stage-one field with the object boxes skipped (rays start
+    past them): the skip render. Masked pixels whose surface behind the object other photos saw
+    take those photos' colours (:func:`reproject_fill`: at the depth the other photos' own depth
+    maps put there, :func:`splat_depth`, else at the skip render's depth bounded by the plane).
+    The never-seen area (NSA) of each object is painted ONCE in a reference frame (among the most
+    frontal, largest views of it, :func:`~nerase.inpaint.carry.choose_reference`, the one whose
+    painting best matches the other photos on the hole's rim) and carried into every other frame by
+    the plane's homography, Poisson-blended there. What neither a photo nor a carried NSA fills is
+    painted in its own frame (``rest``), not left to the field's blurred colours.
 :func:`skip_render_frames` (baseline b, ``erased/skip``)
     The skip render alone, no inpainting: the NSA keeps whatever the field guesses there.
 :func:`per_frame_inpaint` (baseline a, ``erased/per_frame``)
     Each photo's whole object mask inpainted in 2D, frame by frame, without the field (what video
     inpainting does): nothing ties the frames together.
+baseline c (``erased/unrectified``), NeRaser's ablation without plane estimation
+    The full method without the plane: the occupancy's principal-axes box
+    (:func:`unrectified_boxes`) grown on every side, the reprojection not bounded by a plane, and,
+    with no plane to carry it by, what no photo saw painted in each frame (:func:`inpaint_rest`).
 
 The skip box is the geometry step's box grown by a margin on its sides and top
 (:func:`grow_box`; default two voxels of the stage-one grid: the field's surfaces are that blurred).
-In the full method and (c) the skip render is only a guide: masked pixels are coloured from the
-photos that saw the surface behind (:func:`reproject_fill`, :func:`splat_fill`), and the masked
-pixels no photo confirms are painted (in the reference frame with the NSA, elsewhere per frame),
-not left to the field's blurred colours. In every variant the pixels outside the object's (dilated)
-mask keep the photo. The output is a copy
-of the scene folder with the images replaced and the depth inside the mask dropped (the sensor saw
-the object there), plus ``inpaint_report.json``.
+In every variant the pixels outside the object's (dilated) mask keep the photo. The output is a
+copy of the scene folder with the images replaced and the depth inside the mask dropped (the
+sensor saw the object there), plus ``inpaint_report.json``.
 """
 
 from __future__ import annotations
