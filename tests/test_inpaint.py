@@ -486,6 +486,15 @@ def test_several_objects_removed_together(tmp_path: Path) -> None:
     changed = [np.abs(o - im).max(axis=2) > 0 for o, im in zip(out, images, strict=True)]
     assert all(not c[~m].any() for c, m in zip(changed, [dilate_mask(m) for m in masks], strict=True))
     assert sum(c.sum() for c in changed) > 0
+    # with photo-filled pixels: the reference is the candidate whose painting matches them best on
+    # the hole's rim, and nothing a photo filled is painted over
+    filled = [m & ~polygon_mask(nsas[0]["frame_polygons"].get(n, []), m.shape[1], m.shape[0])
+              for m, n in zip(masks, scene.names, strict=True)]
+    out, rep = carry_nsa(scene, images, masks, load_plane(tmp_path / "geo" / "plane.json"), nsas,
+                         [b.center for b in boxes], filled=filled, grow=0.05, validate=4, progress=False)
+    rim = rep["areas"][0]["rim_error"]
+    assert 1 <= len(rim) <= 4 and rep["areas"][0]["reference"] == min(rim, key=rim.get)
+    assert all(np.array_equal(o[f], im[f]) for o, im, f in zip(out, images, filled, strict=True))
 
 
 def dilate_mask(m):
