@@ -156,13 +156,14 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
                    plane: tuple[np.ndarray, float] | None = None):
     """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
 
-    Each masked pixel with opacity > 0.5 is lifted to 3D with the skip render's depth (normalized
-    by the opacity) and coloured by :func:`sample_sources`. With ``plane`` (normal, offset) the
-    depth is clipped to the support plane: the support is solid, and under the object the field
-    has learned nothing (a ray leaving the box through its bottom face runs on into the void).
-    The masked pixels this leaves (the field's depth is blurred or wrong there: far walls, grazing
-    views) are tried again at the depth the other photos' own depth maps give
-    (:func:`splat_depth`), when the capture has depth. Returns ``(rgb, filled)``.
+    First, when the capture has depth, each masked pixel is lifted to 3D at the depth the other
+    photos' own depth maps give there (:func:`splat_depth`) and coloured by :func:`sample_sources`:
+    the field's depth is blurred or wrong behind an object (far walls, grazing views). The masked
+    pixels this leaves, with opacity > 0.5, are lifted with the skip render's depth (normalized by
+    the opacity). With ``plane`` (normal, offset) that depth is clipped to the support plane: the
+    support is solid, and under the object the field has learned nothing (a ray leaving the box
+    through its bottom face runs on into the void). Returns ``(rgb, filled)``; ``rgb`` keeps the
+    skip render where nothing was filled.
     """
     cache = {} if cache is None else cache
     rgb = render["rgb"].copy()
