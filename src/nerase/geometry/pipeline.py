@@ -93,14 +93,6 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     t["nsa_s"] = time.perf_counter() - t0
     s = scene.scale
 
-    def box_record(box, g):
-        return {
-            "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
-            "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
-                      "half_extents": np.asarray(box.half_extents) / s},
-            "occupied_vertices": int(g.occupied.sum()), "resolution": list(g.resolution),
-        }
-
     def nsa_record(nsa):
         return {
             "area": nsa.area, "area_world_m2": nsa.area / s**2, "polygon_3d": nsa.polygon_3d,
@@ -119,7 +111,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         })
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         # the top level is the largest object (what single-object readers use); ``objects`` lists all
-        records = [box_record(b, g) for b, g in zip(boxes, objects, strict=True)]
+        records = [_box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]
         write_json(tmp / "box.json", {**records[0], "objects": records})
         nsa_records = [nsa_record(a) for a in nsas]
         write_json(tmp / "nsa.json", {**nsa_records[0], "objects": nsa_records})
@@ -130,6 +122,17 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
             "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+
+
+def _box_record(scene: Scene, box, grid) -> dict:
+    """One object's entry of ``box.json``: the box (normalized), its source-world copy and the
+    occupancy it was fitted to."""
+    return {
+        "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
+        "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
+                  "half_extents": np.asarray(box.half_extents) / scene.scale},
+        "occupied_vertices": int(grid.occupied.sum()), "resolution": list(grid.resolution),
+    }
 
 
 #: Masks over several objects: an occupied component counts as an object (its own box and NSA)
@@ -165,12 +168,7 @@ def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: flo
         write_json(tmp / "plane.json", {"normal": None, "offset": None, "mode": "none", "reason": reason,
                                         "depth_source": "sensor" if sensor else "stage-one field"})
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
-        write_json(tmp / "box.json", {
-            "center": box.center, "axes": box.axes, "half_extents": box.half_extents,
-            "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
-                      "half_extents": np.asarray(box.half_extents) / s},
-            "occupied_vertices": int(grid.occupied.sum()), "resolution": list(grid.resolution), "rectified": False,
-        })
+        write_json(tmp / "box.json", {**_box_record(scene, box, grid), "rectified": False})
         write_json(tmp / "nsa.json", {"area": 0.0, "area_world_m2": 0.0, "polygon_3d": [], "polygon_world": [],
                                       "frame_polygons": {}, "truncated": False, "mode": "none", "reason": reason})
         i = int(np.argmax([m.sum() if m is not None else -1 for m in masks]))

@@ -24,6 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from nerase.rays import camera_rays
+
 #: A plane closer to a camera than this (normalized units) gives no usable homography.
 MIN_PLANE_DIST = 1e-6
 
@@ -165,14 +167,13 @@ def plane_region_mask(K, c2w, polygon_3d, normal, offset: float, grow: float, wi
     r = int(np.ceil(grow / cell))
     if r > 0:
         grid = cv2.dilate(grid, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-    vv, uu = np.mgrid[0:height, 0:width]
-    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones(uu.shape)], axis=-1) @ np.asarray(c2w)[:3, :3].T
-    o = np.asarray(c2w)[:3, 3]
-    denom = rays @ n
+    o, dirs, _ = camera_rays(K, c2w, width, height, dtype=np.float64)
+    dirs = dirs.reshape(height, width, 3)
+    o = o[0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = -(o @ n + float(offset)) / denom
+        t = -(o @ n + float(offset)) / (dirs @ n)
     hit = np.isfinite(t) & (t > 0)
-    pts = o + rays * np.where(hit, t, 0.0)[..., None]
+    pts = o + dirs * np.where(hit, t, 0.0)[..., None]
     cu = np.round((pts @ e1 - lo[0]) / cell).astype(np.int64)
     cv = np.round((pts @ e2 - lo[1]) / cell).astype(np.int64)
     hit &= (cu >= 0) & (cu < shape[0]) & (cv >= 0) & (cv < shape[1])

@@ -44,7 +44,7 @@ from nerase.inpaint.backends import inpaint
 from nerase.inpaint.carry import choose_reference, plane_homography, plane_region_mask, poisson_blend, warp_patch
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.masks.first_frame import dilate
-from nerase.rays import Box
+from nerase.rays import Box, camera_rays
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.inpaint")
@@ -92,9 +92,9 @@ def unrectified_boxes(points: np.ndarray, boxes: list[Box], margin: float) -> li
 
 def inpaint_rest(images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray], method: str = "telea",
                  model=None, radius: int = 5) -> tuple[list[np.ndarray], int]:
-    """Without a support plane there is no never-seen area to carry: the masked pixels no photo saw
-    behind the object are inpainted in each frame (2D, as baseline (a) does for the whole mask).
-    Returns the images and the number of pixels inpainted."""
+    """The masked pixels outside ``filled`` (no photo showed what is behind the object there, and
+    no carried NSA covers them) inpainted in each frame (2D, as baseline (a) does for the whole
+    mask). Returns the images and the number of pixels inpainted."""
     out, n = [], 0
     for img, m, f in zip(images, masks, filled, strict=True):
         hole = m & ~f
@@ -152,6 +152,29 @@ REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
 REPROJECT_ROUND_TRIP_PX = 1.5
 
 
+def _z_rays(fr, us, vs) -> np.ndarray:
+    """World directions through pixels ``(us, vs)`` of frame ``fr``, scaled to unit z-depth: the
+    point at z-depth ``z`` is ``centre + ray * z``."""
+    _, dirs, zscale = camera_rays(fr.K, fr.c2w, fr.width, fr.height, pixels=np.stack([us, vs], axis=1),
+                                  dtype=np.float64)
+    return dirs / zscale[:, None]
+
+
+def _nearest_frames(scene: Scene, i: int, k: int) -> list[int]:
+    """The ``k`` frames whose cameras are nearest frame ``i``'s, nearest first (``i`` excluded)."""
+    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
+    return [j for j in np.argsort(np.linalg.norm(centres - centres[i], axis=1)) if j != i][:k]
+
+
+def _source(scene: Scene, j: int, masks: list[np.ndarray], cache: dict):
+    """Frame ``j`` as a source, read once per erase run: (float image, its object mask dilated by
+    :data:`REPROJECT_MASK_MARGIN` as float, normalized depth or None)."""
+    if j not in cache:
+        cache[j] = (scene.image(j).astype(np.float32) / 255.0,
+                    dilate(masks[j], REPROJECT_MASK_MARGIN).astype(np.float32), scene.depth(j, normalized=True))
+    return cache[j]
+
+
 def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], cache: dict | None = None,
                    plane: tuple[np.ndarray, float] | None = None):
     """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
@@ -173,9 +196,8 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     z = render["depth"][vs, us] / acc[vs, us]
     if plane is not None:
         f = scene.frames[i]
-        rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
         n, off = np.asarray(plane[0], float), float(plane[1])
-        denom = (rays @ f.c2w[:3, :3].T) @ n
+        denom = _z_rays(f, us, vs) @ n
         with np.errstate(divide="ignore", invalid="ignore"):
             t = -(f.c2w[:3, 3] @ n + off) / denom
         hit = np.isfinite(t) & (t > 0)
@@ -207,10 +229,8 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
     from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
 
     f = scene.frames[i]
-    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones_like(z)], axis=1)
-    pts = (rays * z[:, None]) @ f.c2w[:3, :3].T + f.c2w[:3, 3]
-    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
-    order = [j for j in np.argsort(np.linalg.norm(centres - f.c2w[:3, 3], axis=1)) if j != i][:REPROJECT_SOURCES]
+    pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
+    order = _nearest_frames(scene, i, REPROJECT_SOURCES)
     samples = np.full((len(order), len(pts), 3), np.nan, np.float32)
     for k, j in enumerate(order):
         g = scene.frames[j]
@@ -218,10 +238,7 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
         ok = (zj > 1e-6) & in_image(uv, g.width, g.height)
         if not ok.any():
             continue
-        if j not in cache:
-            cache[j] = (scene.image(j).astype(np.float32) / 255.0,
-                        dilate(masks[j], REPROJECT_MASK_MARGIN).astype(np.float32), scene.depth(j, normalized=True))
-        img, mask_j, depth_j = cache[j]
+        img, mask_j, depth_j = _source(scene, j, masks, cache)
         idx = np.flatnonzero(ok)
         ok_idx = idx[sample_bilinear(mask_j, uv[idx]) == 0]
         if depth_j is not None and ok_idx.size:
@@ -231,8 +248,7 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
             # round trip: the source's own surface point there must land back on the same pixel
             # (at grazing angles a relative depth tolerance alone lets a point floating above the
             # floor pass as the floor)
-            back = ((np.stack([(uv[ok_idx, 0] - g.K[0, 2]) / g.K[0, 0], (uv[ok_idx, 1] - g.K[1, 2]) / g.K[1, 1],
-                               np.ones(len(ok_idx))], axis=1) * dj[:, None]) @ g.c2w[:3, :3].T + g.c2w[:3, 3])
+            back = g.c2w[:3, 3] + _z_rays(g, uv[ok_idx, 0], uv[ok_idx, 1]) * dj[:, None]
             uv_i, _ = project_points(back, f.K, f.c2w)
             ok_idx = ok_idx[np.hypot(uv_i[:, 0] - us[ok_idx], uv_i[:, 1] - vs[ok_idx]) < REPROJECT_ROUND_TRIP_PX]
         if ok_idx.size:
@@ -254,8 +270,8 @@ def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray],
 
     For captures with depth: each of the :data:`SPLAT_SOURCES` nearest other cameras lifts its
     pixels off its (dilated) object mask to 3D with its own depth and projects them into frame
-    ``i`` (to the nearest pixel, nearest surface kept; :func:`_refine_depth` then removes the
-    part of a pixel's worth of depth that costs on a slanted floor). Where the object stood in frame ``i``, that is the
+    ``i`` (to the nearest pixel, nearest surface kept; rounding to a pixel costs up to a pixel's
+    worth of depth on a slanted floor, which :func:`_refine_depth` removes). Where the object stood in frame ``i``, that is the
     surface behind it as those photos saw it: found without the stage-one field's depth, which is
     blurred there (far backgrounds, grazing views). A pixel gets a depth where at least
     :data:`SPLAT_AGREE` sources put their nearest surface within :data:`SPLAT_DEPTH_REL` of the
@@ -270,8 +286,7 @@ def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray],
     out = np.zeros((h, w), np.float64)
     if not need.any():
         return out
-    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
-    order = [j for j in np.argsort(np.linalg.norm(centres - f.c2w[:3, 3], axis=1)) if j != i][:SPLAT_SOURCES]
+    order = _nearest_frames(scene, i, SPLAT_SOURCES)
     zbuf = []
     for j in order:
         g = scene.frames[j]
@@ -282,9 +297,7 @@ def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray],
                 cache[key] = None
             else:
                 vs, us = np.nonzero((d > 0) & ~dilate(masks[j], REPROJECT_MASK_MARGIN))
-                z = d[vs, us].astype(np.float64)
-                rays = np.stack([(us - g.K[0, 2]) / g.K[0, 0], (vs - g.K[1, 2]) / g.K[1, 1], np.ones_like(z)], axis=1)
-                cache[key] = (rays * z[:, None]) @ g.c2w[:3, :3].T + g.c2w[:3, 3]
+                cache[key] = g.c2w[:3, 3] + _z_rays(g, us, vs) * d[vs, us].astype(np.float64)[:, None]
         if cache[key] is None:
             continue
         uv, z = project_points(cache[key], f.K, f.c2w)
@@ -314,13 +327,13 @@ def _refine_depth(scene: Scene, i: int, where: np.ndarray, z0: np.ndarray, sourc
 
     f = scene.frames[i]
     vs, us = np.nonzero(where)
-    rays = np.stack([(us - f.K[0, 2]) / f.K[0, 0], (vs - f.K[1, 2]) / f.K[1, 1], np.ones(len(us))], axis=1) @ f.c2w[:3, :3].T
+    rays = _z_rays(f, us, vs)
+    depths = [_source(scene, j, masks, cache)[2] for j in sources]
     z = z0.astype(np.float64)
     for _ in range(2):
         est = np.full((len(sources), len(z)), np.nan)
-        for k, j in enumerate(sources):
+        for k, (j, d) in enumerate(zip(sources, depths, strict=True)):
             g = scene.frames[j]
-            d = scene.depth(j, normalized=True) if j not in cache else cache[j][2]
             if d is None:
                 continue
             res = []
@@ -390,18 +403,18 @@ def carry_nsa(
             normal = -normal  # the side the object (and the cameras) are on
         ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
         offset = _offset(plane, normal)
-        checked = {}
+        checked, planned = {}, {}
         if filled is not None and validate > 1:
             # the frontal candidates, judged by how their painting of the hole matches what the
             # other photos show at the hole's grown rim (seen by some views; its centre by none)
             if context is None:
                 context, _ = inpaint_rest(list(skipped), masks, filled, method, model, radius)
             for cand in [int(k) for k in np.argsort(-scores)[:validate] if scores[k] > 0]:
-                hole, carry = _plan_carry(scene, cand, poly3d, normal, offset, grow, masks, filled)
+                hole, carry = planned[cand] = _plan_carry(scene, cand, poly3d, normal, offset, grow, masks, filled)
                 painted = inpaint(context[cand], hole, method, radius, model) if hole.any() else context[cand]
                 checked[names[cand]] = _rim_error(scene, painted, hole, cand, carry, context, masks, filled)
             ref = names.index(min(checked, key=checked.get)) if checked else ref
-        hole, carry = _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
+        hole, carry = planned.get(ref) or _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
         plans.append((ref, hole, carry, float(scores[ref]), checked))
     out = list(skipped)
     if filled is not None:  # what neither a photo nor a carried NSA fills: painted in its own frame
