@@ -323,7 +323,7 @@ def test_checkpoint_loads_into_the_torch_backend(tiny_scene: Scene, tmp_path: Pa
     state = torch.load(tmp_path / "f.pt", map_location="cpu", weights_only=False)
     tf = TorchVoxelField.from_state(state["field"], device="cpu")
     f = tiny_scene.frames[0]
-    from nerase.rays import camera_rays
+    from nerase.camera import camera_rays
 
     o, d, _ = camera_rays(f.K, f.c2w, f.width, f.height)
     fld.spec.t_stop = 0.0  # the torch path never stops early

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
 from nerase.geometry import (
     box_iou,
     draw_geometry,
@@ -31,11 +32,10 @@ from nerase.geometry import (
 )
 from nerase.geometry.box import intersection_volume
 from nerase.geometry.nsa import raster_polygons
-from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
 from nerase.geometry.plane import PlaneFit
 from nerase.importers import import_scene
 from nerase.io import InputError, write_json
-from nerase.rays import Box, camera_rays, ray_box_intersect
+from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
 from nerase.sim.render import simulate
 from nerase.sim.spec import validate_spec

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nerase.camera import plane_homography
 from nerase.inpaint import (
     METHODS,
     OnnxInpainter,
     choose_reference,
     inpaint,
-    plane_homography,
     poisson_blend,
     polygon_mask,
     warp_patch,

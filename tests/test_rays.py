@@ -1,4 +1,4 @@
-"""Tests for nerase.rays: camera rays, ray/oriented-box intersection, NeRaser box skipping."""
+"""Tests for nerase.camera.camera_rays and nerase.rays: ray/oriented-box intersection, NeRaser box skipping."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from nerase.camera import camera_rays
 from nerase.rays import (
     Box,
-    camera_rays,
     ray_box_intersect,
     ray_box_intersect_torch,
     skip_box_near,

@@ -1,22 +1,8 @@
-"""Camera rays, ray/oriented-box intersection and NeRaser's box skipping.
+"""Rays against oriented boxes: ray/box intersection and NeRaser's box skipping.
 
-Conventions (those of :mod:`nerase.scene`):
-
-* camera axes are OpenCV's: x right, y down, z forward; ``c2w`` is the 4x4 camera-to-world
-  matrix and the camera centre is ``c2w[:3, 3]``;
-* pixel coordinates have the CENTRE of the top-left pixel at (0, 0): pixel (u, v) looks along
-  ``K^-1 (u, v, 1) = ((u - cx) / fx, (v - cy) / fy, 1)`` in camera coordinates (without skew);
-* a ray is ``x(t) = origin + t * dir`` with ``dir`` a UNIT vector, so ``t`` is a distance in world
-  units. Two depth conventions appear in this project:
-
-  - **ray distance** ``t``: the distance from the camera centre along the ray (what samplers,
-    near/far bounds and :func:`ray_box_intersect` use);
-  - **z-depth**: the distance along the camera's forward (z) axis, as stored in ``depth/*.npy``.
-
-  They differ by the per-ray factor ``zscale = dir . forward`` returned by :func:`camera_rays`:
-  ``z_depth = ray_distance * zscale`` and ``ray_distance = z_depth / zscale``.
-
-All geometry is computed in float64; results are float32 unless another ``dtype`` is asked for.
+Rays are ``x(t) = origin + t * dir`` with ``dir`` a unit vector (see :mod:`nerase.camera` for the
+camera conventions and the two depth conventions, ray distance ``t`` and z-depth). All geometry is
+computed in float64; results are float32 unless another ``dtype`` is asked for.
 
 Oriented boxes are given as ``(center [3], axes [3, 3], half_extents [3])`` where the ROWS of
 ``axes`` are the box's orthonormal unit axes in world coordinates; a world point ``x`` is inside
@@ -62,57 +48,6 @@ class Box(NamedTuple):
     def as_dict(self) -> dict:
         """``{"center", "axes", "half_extents"}`` as plain lists (JSON)."""
         return {k: np.asarray(v, dtype=np.float64).tolist() for k, v in zip(("center", "axes", "half_extents"), self, strict=True)}
-
-
-# --------------------------------------------------------------------------------------------
-# camera rays
-# --------------------------------------------------------------------------------------------
-
-
-def camera_rays(
-    K: np.ndarray,
-    c2w: np.ndarray,
-    width: int,
-    height: int,
-    pixels: np.ndarray | None = None,
-    dtype: np.dtype | type = np.float32,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World-space rays through pixel centres.
-
-    Args:
-        K: 3x3 pinhole intrinsics (OpenCV pixel convention, see the module docstring).
-        c2w: 4x4 (or 3x4) camera-to-world matrix with OpenCV camera axes.
-        width, height: image size; used when ``pixels`` is None.
-        pixels: optional [N, 2] array of (u, v) pixel coordinates (integers address pixel
-            centres; fractional values are accepted). Default: every pixel in row-major order,
-            i.e. ray ``v * width + u`` goes through pixel (u, v).
-        dtype: dtype of the returned arrays.
-
-    Returns:
-        ``(origins [N, 3], dirs [N, 3], zscale [N])``: origins are the camera centre, ``dirs``
-        are unit vectors, and ``zscale = dirs . forward`` (forward = the camera's +z axis in
-        world) converts ray distance to z-depth: ``z_depth = t * zscale``.
-    """
-    K64 = np.asarray(K, dtype=np.float64)
-    m = np.asarray(c2w, dtype=np.float64)
-    if K64.shape != (3, 3):
-        raise ValueError(f"K must be 3x3, got shape {K64.shape}")
-    if m.shape not in ((4, 4), (3, 4)):
-        raise ValueError(f"c2w must be 4x4 or 3x4, got shape {m.shape}")
-    if pixels is None:
-        v, u = np.meshgrid(np.arange(height, dtype=np.float64), np.arange(width, dtype=np.float64), indexing="ij")
-        uv = np.stack([u.ravel(), v.ravel()], axis=-1)
-    else:
-        uv = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    homog = np.concatenate([uv, np.ones((uv.shape[0], 1))], axis=1)
-    d_cam = np.linalg.solve(K64, homog.T).T  # K^-1 (u, v, 1), z component = 1 for a pinhole K
-    rot = m[:3, :3]
-    d_world = d_cam @ rot.T
-    dirs = d_world / np.linalg.norm(d_world, axis=1, keepdims=True)
-    forward = rot[:, 2] / np.linalg.norm(rot[:, 2])
-    zscale = dirs @ forward
-    origins = np.broadcast_to(m[:3, 3], dirs.shape)
-    return origins.astype(dtype), dirs.astype(dtype), zscale.astype(dtype)
 
 
 # --------------------------------------------------------------------------------------------

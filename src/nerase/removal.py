@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from nerase.inpaint.carry import plane_homography, warp_patch
+from nerase.camera import plane_homography
+from nerase.inpaint.carry import warp_patch
 from nerase.io import InputError
 from nerase.metrics import psnr, ssim
 from nerase.scene import Scene

@@ -81,7 +81,7 @@ def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np
     (normalized z, 0 = none), projected into frame k and compared with frame k's colour there:
     mean absolute difference (0-1 scale) over all pixels, and inside ``regions[k+1]`` (the filled
     area, e.g. the removed object's box) when given. Lower is steadier."""
-    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+    from nerase.camera import in_image, project_points, sample_bilinear
 
     h, w = depths[0].shape
     vv, uu = np.mgrid[0:h, 0:w]
@@ -110,7 +110,8 @@ def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np
 
 def box_regions(boxes, poses: np.ndarray, K: np.ndarray, width: int, height: int) -> list[np.ndarray]:
     """Pixels whose rays cross any of ``boxes`` in each pose (the area a skip box erases)."""
-    from nerase.rays import camera_rays, ray_box_intersect
+    from nerase.camera import camera_rays
+    from nerase.rays import ray_box_intersect
 
     out = []
     for pose in poses:

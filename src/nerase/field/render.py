@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.grid import VoxelField
-from nerase.rays import camera_rays, skip_box_near
+from nerase.rays import skip_box_near
 from nerase.scene import Scene
 
 
@@ -20,8 +21,8 @@ def render_camera(
     c2w: np.ndarray,
     width: int,
     height: int,
-    near: float = 0.05,
-    far: float = 1e4,
+    near: float = NEAR_T,
+    far: float = FAR_T,
     boxes: list | None = None,
     chunk: int = 1 << 16,
     pixels: np.ndarray | None = None,
@@ -54,7 +55,7 @@ def render_camera(
     return full
 
 
-def render_view(fld: VoxelField, scene: Scene, i: int, near: float = 0.05, far: float = 1e4, boxes=None,
+def render_view(fld: VoxelField, scene: Scene, i: int, near: float = NEAR_T, far: float = FAR_T, boxes=None,
                 pixels=None) -> dict:
     """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given)."""
     f = scene.frames[i]

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, march_step, save_checkpoint
 from nerase.field.render import render_view
 from nerase.io import InputError
-from nerase.rays import Box, camera_rays, skip_box_near
+from nerase.rays import Box, skip_box_near
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.field")
@@ -41,8 +42,8 @@ class TrainConfig:
     occupancy_every: int = 16
     occupancy_warmup: int = 64
     occupancy_tau: float = 1e-4  # cells whose optical depth per step stays below this are skipped
-    near: float = 0.05
-    far: float = 1e4
+    near: float = NEAR_T
+    far: float = FAR_T
     jitter: bool = True  # start each training ray a random fraction of a march step late (no aliasing rings)
     depth_weight: float = 0.1  # used only when the scene has depth
     depth_sigma: float = 0.02  # normalized units: Huber loss on (D - D*) / sigma, D the expected ray depth
@@ -153,7 +154,7 @@ def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig
 
 def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
     """Raise when no training camera sees any part of the normalized scene box [-1, 1]^3."""
-    from nerase.geometry.occupancy import in_image, project_points
+    from nerase.camera import in_image, project_points
 
     g = np.linspace(-1.0, 1.0, 9)
     pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)

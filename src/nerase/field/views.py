@@ -8,6 +8,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from nerase.camera import FAR_T, NEAR_T
 from nerase.field.grid import load_checkpoint
 from nerase.field.render import render_view
 from nerase.io import atomic_dir
@@ -22,7 +23,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     cfg = extra.get("train_config", {})
-    near, far = cfg.get("near", 0.05), cfg.get("far", 1e4)
+    near, far = cfg.get("near", NEAR_T), cfg.get("far", FAR_T)
     if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
         from nerase.rays import Box
 

@@ -42,6 +42,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import linprog
 
+from nerase.camera import NEAR, in_image, project_points
 from nerase.io import InputError, atomic_file
 from nerase.scene import Scene
 
@@ -55,8 +56,6 @@ MaskSource = Sequence[np.ndarray | None] | Callable[[int], np.ndarray | None]
 #: NORMALIZED units (0 = unknown), e.g. a NeRF's rendered depth.
 DepthSource = str | Callable[[int], np.ndarray | None]
 
-#: Points closer than this (normalized units) along the camera axis count as behind the camera.
-NEAR = 1e-6
 #: Automatic resolution: voxel edge = VOXEL_PER_PIXEL x the pixel footprint at the object, with at
 #: least MIN_ALONG vertices along the longest side, at most MAX_ALONG along any side and MAX_VERTICES.
 VOXEL_PER_PIXEL, MIN_ALONG, MAX_ALONG, MAX_VERTICES = 0.5, 48, 320, 3_000_000
@@ -74,52 +73,6 @@ SCENE_LIMIT = 1.5
 #: standard deviation s, use a tolerance of about 2 s. Depth within 2x2 pixels that varies by more than
 #: DEPTH_JUMP_REL x depth is a depth edge.
 DEPTH_TOL_VOXELS, DEPTH_TOL_REL, DEPTH_JUMP_REL = 0.25, 0.0005, 0.02
-
-
-# --------------------------------------------------------------------------------------------
-# projection helpers (shared by the other geometry modules)
-# --------------------------------------------------------------------------------------------
-
-
-def project_points(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Project world points into a camera (float64).
-
-    Returns ``(uv [N, 2], z [N])`` with ``z`` the z-depth along the camera axis. Points with
-    ``z <= NEAR`` are behind the camera: their ``uv`` are finite but meaningless (never NaN).
-    """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    m = np.asarray(c2w, dtype=np.float64)
-    k = np.asarray(K, dtype=np.float64)
-    cam = (p - m[:3, 3]) @ m[:3, :3]  # rows: R^T (x - C)
-    z = cam[:, 2]
-    zs = np.where(z > NEAR, z, NEAR)
-    u = (k[0, 0] * cam[:, 0] + k[0, 1] * cam[:, 1]) / zs + k[0, 2]
-    v = k[1, 1] * cam[:, 1] / zs + k[1, 2]
-    return np.stack([u, v], axis=1), z
-
-
-def in_image(uv: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Whether pixel coordinates fall on the image (pixel centres at integers: [-0.5, W - 0.5])."""
-    return (uv[:, 0] >= -0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= height - 0.5)
-
-
-def _corners(img: np.ndarray, uv: np.ndarray):
-    h, w = img.shape[:2]
-    u = np.clip(uv[:, 0], 0.0, w - 1.0)
-    v = np.clip(uv[:, 1], 0.0, h - 1.0)
-    u0 = np.minimum(np.floor(u).astype(np.int64), max(w - 2, 0))
-    v0 = np.minimum(np.floor(v).astype(np.int64), max(h - 2, 0))
-    u1 = np.minimum(u0 + 1, w - 1)
-    v1 = np.minimum(v0 + 1, h - 1)
-    return u - u0, v - v0, u0, v0, u1, v1
-
-
-def sample_bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Bilinear samples of a 2D image at ``uv`` (clamped to the border), float64."""
-    fu, fv, u0, v0, u1, v1 = _corners(img, uv)
-    a, b = img[v0, u0].astype(np.float64), img[v0, u1].astype(np.float64)
-    c, d = img[v1, u0].astype(np.float64), img[v1, u1].astype(np.float64)
-    return (a * (1 - fu) + b * fu) * (1 - fv) + (c * (1 - fu) + d * fu) * fv
 
 
 def mask_getter(scene: Scene, masks: MaskSource) -> Callable[[int], np.ndarray | None]:

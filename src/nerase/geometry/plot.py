@@ -12,9 +12,9 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from nerase.camera import NEAR, in_image, project_points
 from nerase.geometry.box import BOX_EDGES, box_corners
 from nerase.geometry.nsa import NSA, project_polygon
-from nerase.geometry.occupancy import NEAR, in_image, project_points
 from nerase.geometry.plane import PlaneFit
 from nerase.io import atomic_file
 from nerase.rays import Box

@@ -24,35 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from nerase.rays import camera_rays
-
-#: A plane closer to a camera than this (normalized units) gives no usable homography.
-MIN_PLANE_DIST = 1e-6
-
-
-def _w2c(c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    m = np.asarray(c2w, dtype=np.float64)
-    r = m[:3, :3].T
-    return r, -r @ m[:3, 3]
-
-
-def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
-    """The 3x3 homography from camera 1's pixels to camera 2's for points on ``normal . X + offset = 0``.
-
-    Raises ``ValueError`` when the plane passes through camera 1's centre (no homography).
-    """
-    n = np.asarray(normal, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    r1, t1 = _w2c(c2w1)
-    r2, t2 = _w2c(c2w2)
-    n1 = r1 @ n
-    d1 = float(offset) - n1 @ t1
-    if abs(d1) < MIN_PLANE_DIST:
-        raise ValueError("plane_homography: the plane passes through the first camera's centre")
-    r = r2 @ r1.T
-    t = t2 - r @ t1
-    h = np.asarray(K2, np.float64) @ (r - np.outer(t, n1) / d1) @ np.linalg.inv(np.asarray(K1, np.float64))
-    return h / h[2, 2] if abs(h[2, 2]) > 1e-12 else h
+from nerase.camera import camera_rays
 
 
 def warp_patch(image: np.ndarray, H: np.ndarray, size: tuple[int, int], border: float | None = None) -> np.ndarray:

@@ -40,11 +40,12 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from nerase.camera import camera_rays, plane_homography
 from nerase.inpaint.backends import inpaint
-from nerase.inpaint.carry import choose_reference, plane_homography, plane_region_mask, poisson_blend, warp_patch
+from nerase.inpaint.carry import choose_reference, plane_region_mask, poisson_blend, warp_patch
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.masks.first_frame import dilate
-from nerase.rays import Box, camera_rays
+from nerase.rays import Box
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.inpaint")
@@ -226,7 +227,7 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
     point there landing back within :data:`REPROJECT_ROUND_TRIP_PX` of the pixel. The colour is the
     median over the counting sources (bilinear samples). Returns ``(colours [N, 3], counted [N])``.
     """
-    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+    from nerase.camera import in_image, project_points, sample_bilinear
 
     f = scene.frames[i]
     pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
@@ -278,7 +279,7 @@ def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray],
     nearest of all (their median); 0 elsewhere, and everywhere when the capture has no depth.
     The colours are then sampled at that depth (:func:`sample_sources`, bilinear).
     """
-    from nerase.geometry.occupancy import project_points
+    from nerase.camera import project_points
 
     cache = {} if cache is None else cache
     f = scene.frames[i]
@@ -323,7 +324,7 @@ def _refine_depth(scene: Scene, i: int, where: np.ndarray, z0: np.ndarray, sourc
     lands on that source's depth map (secant step on ``d_j(proj_j(X(z))) - z_j(X(z))``), median
     over the sources; a splat's value is only good to the pixel it fell in (about 1 % of the depth
     on a slanted floor at small resolution), which shifts the colours sampled there."""
-    from nerase.geometry.occupancy import in_image, project_points, sample_bilinear
+    from nerase.camera import in_image, project_points, sample_bilinear
 
     f = scene.frames[i]
     vs, us = np.nonzero(where)

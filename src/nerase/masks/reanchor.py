@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from nerase.geometry.occupancy import in_image, project_points, vote_occupancy
+from nerase.camera import in_image, project_points
+from nerase.geometry.occupancy import vote_occupancy
 from nerase.masks.first_frame import BAND_PX, close_splat, iou
 from nerase.scene import Scene
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nerase.camera import look_at
+
 DIST_KEYS = ("k1", "k2", "p1", "p2", "k3")
 
 
@@ -118,23 +120,6 @@ def undistort_normalized(xd, yd, dist, iterations: int = 30):
         x = x - (j22 * ex - j12 * ey) / det
         y = y - (-j21 * ex + j11 * ey) / det
     return x, y
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0), roll_rad: float = 0.0) -> np.ndarray:
-    """Camera-to-world 4x4 (OpenCV axes) at ``eye`` looking at ``target``, rolled about its z axis."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, float))
-    if np.linalg.norm(x) < 1e-9:  # looking straight along up
-        x = np.cross(z, [0.0, 1.0, 0.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    c, s = np.cos(roll_rad), np.sin(roll_rad)
-    xr, yr = c * x + s * y, -s * x + c * y
-    m = np.eye(4)
-    m[:3, :3] = np.stack([xr, yr, z], axis=1)
-    m[:3, 3] = eye
-    return m
 
 
 class SmoothNoise:

@@ -1,0 +1,166 @@
+"""Camera math, the ground floor every package builds on: pixel-to-ray lift, projection, image
+sampling, plane-induced homographies, look-at poses and the default ray bounds.
+
+Conventions (those of :mod:`nerase.scene`):
+
+* camera axes are OpenCV's: x right, y down, z forward; ``c2w`` is the 4x4 camera-to-world
+  matrix and the camera centre is ``c2w[:3, 3]``;
+* pixel coordinates have the CENTRE of the top-left pixel at (0, 0): pixel (u, v) looks along
+  ``K^-1 (u, v, 1) = ((u - cx) / fx, (v - cy) / fy, 1)`` in camera coordinates (without skew);
+* a ray is ``x(t) = origin + t * dir`` with ``dir`` a UNIT vector, so ``t`` is a distance in world
+  units. Two depth conventions appear in this project:
+
+  - **ray distance** ``t``: the distance from the camera centre along the ray (what samplers,
+    near/far bounds and :func:`nerase.rays.ray_box_intersect` use);
+  - **z-depth**: the distance along the camera's forward (z) axis, as stored in ``depth/*.npy``.
+
+  They differ by the per-ray factor ``zscale = dir . forward`` returned by :func:`camera_rays`:
+  ``z_depth = ray_distance * zscale`` and ``ray_distance = z_depth / zscale``.
+
+All geometry is computed in float64; results are float32 unless another ``dtype`` is asked for.
+
+Nothing here imports another ``nerase`` module.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Default ray bounds (normalized units) of training and rendering: rays start NEAR_T from the
+#: camera centre and end at FAR_T (the contracted field covers all of space).
+NEAR_T, FAR_T = 0.05, 1e4
+
+#: Points closer than this (normalized units) along the camera axis count as behind the camera.
+NEAR = 1e-6
+
+#: A plane closer to a camera than this (normalized units) gives no usable homography.
+MIN_PLANE_DIST = 1e-6
+
+
+def camera_rays(
+    K: np.ndarray,
+    c2w: np.ndarray,
+    width: int,
+    height: int,
+    pixels: np.ndarray | None = None,
+    dtype: np.dtype | type = np.float32,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World-space rays through pixel centres.
+
+    Args:
+        K: 3x3 pinhole intrinsics (OpenCV pixel convention, see the module docstring).
+        c2w: 4x4 (or 3x4) camera-to-world matrix with OpenCV camera axes.
+        width, height: image size; used when ``pixels`` is None.
+        pixels: optional [N, 2] array of (u, v) pixel coordinates (integers address pixel
+            centres; fractional values are accepted). Default: every pixel in row-major order,
+            i.e. ray ``v * width + u`` goes through pixel (u, v).
+        dtype: dtype of the returned arrays.
+
+    Returns:
+        ``(origins [N, 3], dirs [N, 3], zscale [N])``: origins are the camera centre, ``dirs``
+        are unit vectors, and ``zscale = dirs . forward`` (forward = the camera's +z axis in
+        world) converts ray distance to z-depth: ``z_depth = t * zscale``.
+    """
+    K64 = np.asarray(K, dtype=np.float64)
+    m = np.asarray(c2w, dtype=np.float64)
+    if K64.shape != (3, 3):
+        raise ValueError(f"K must be 3x3, got shape {K64.shape}")
+    if m.shape not in ((4, 4), (3, 4)):
+        raise ValueError(f"c2w must be 4x4 or 3x4, got shape {m.shape}")
+    if pixels is None:
+        v, u = np.meshgrid(np.arange(height, dtype=np.float64), np.arange(width, dtype=np.float64), indexing="ij")
+        uv = np.stack([u.ravel(), v.ravel()], axis=-1)
+    else:
+        uv = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    homog = np.concatenate([uv, np.ones((uv.shape[0], 1))], axis=1)
+    d_cam = np.linalg.solve(K64, homog.T).T  # K^-1 (u, v, 1), z component = 1 for a pinhole K
+    rot = m[:3, :3]
+    d_world = d_cam @ rot.T
+    dirs = d_world / np.linalg.norm(d_world, axis=1, keepdims=True)
+    forward = rot[:, 2] / np.linalg.norm(rot[:, 2])
+    zscale = dirs @ forward
+    origins = np.broadcast_to(m[:3, 3], dirs.shape)
+    return origins.astype(dtype), dirs.astype(dtype), zscale.astype(dtype)
+
+
+def project_points(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points into a camera (float64).
+
+    Returns ``(uv [N, 2], z [N])`` with ``z`` the z-depth along the camera axis. Points with
+    ``z <= NEAR`` are behind the camera: their ``uv`` are finite but meaningless (never NaN).
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    m = np.asarray(c2w, dtype=np.float64)
+    k = np.asarray(K, dtype=np.float64)
+    cam = (p - m[:3, 3]) @ m[:3, :3]  # rows: R^T (x - C)
+    z = cam[:, 2]
+    zs = np.where(z > NEAR, z, NEAR)
+    u = (k[0, 0] * cam[:, 0] + k[0, 1] * cam[:, 1]) / zs + k[0, 2]
+    v = k[1, 1] * cam[:, 1] / zs + k[1, 2]
+    return np.stack([u, v], axis=1), z
+
+
+def in_image(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Whether pixel coordinates fall on the image (pixel centres at integers: [-0.5, W - 0.5])."""
+    return (uv[:, 0] >= -0.5) & (uv[:, 0] <= width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= height - 0.5)
+
+
+def _corners(img: np.ndarray, uv: np.ndarray):
+    h, w = img.shape[:2]
+    u = np.clip(uv[:, 0], 0.0, w - 1.0)
+    v = np.clip(uv[:, 1], 0.0, h - 1.0)
+    u0 = np.minimum(np.floor(u).astype(np.int64), max(w - 2, 0))
+    v0 = np.minimum(np.floor(v).astype(np.int64), max(h - 2, 0))
+    u1 = np.minimum(u0 + 1, w - 1)
+    v1 = np.minimum(v0 + 1, h - 1)
+    return u - u0, v - v0, u0, v0, u1, v1
+
+
+def sample_bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a 2D image at ``uv`` (clamped to the border), float64."""
+    fu, fv, u0, v0, u1, v1 = _corners(img, uv)
+    a, b = img[v0, u0].astype(np.float64), img[v0, u1].astype(np.float64)
+    c, d = img[v1, u0].astype(np.float64), img[v1, u1].astype(np.float64)
+    return (a * (1 - fu) + b * fu) * (1 - fv) + (c * (1 - fu) + d * fu) * fv
+
+
+def _w2c(c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    m = np.asarray(c2w, dtype=np.float64)
+    r = m[:3, :3].T
+    return r, -r @ m[:3, 3]
+
+
+def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
+    """The 3x3 homography from camera 1's pixels to camera 2's for points on ``normal . X + offset = 0``.
+
+    Raises ``ValueError`` when the plane passes through camera 1's centre (no homography).
+    """
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    r1, t1 = _w2c(c2w1)
+    r2, t2 = _w2c(c2w2)
+    n1 = r1 @ n
+    d1 = float(offset) - n1 @ t1
+    if abs(d1) < MIN_PLANE_DIST:
+        raise ValueError("plane_homography: the plane passes through the first camera's centre")
+    r = r2 @ r1.T
+    t = t2 - r @ t1
+    h = np.asarray(K2, np.float64) @ (r - np.outer(t, n1) / d1) @ np.linalg.inv(np.asarray(K1, np.float64))
+    return h / h[2, 2] if abs(h[2, 2]) > 1e-12 else h
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0), roll_rad: float = 0.0) -> np.ndarray:
+    """Camera-to-world 4x4 (OpenCV axes) at ``eye`` looking at ``target``, rolled about its z axis."""
+    z = target - eye
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))
+    if np.linalg.norm(x) < 1e-9:  # looking straight along up
+        x = np.cross(z, [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    c, s = np.cos(roll_rad), np.sin(roll_rad)
+    xr, yr = c * x + s * y, -s * x + c * y
+    m = np.eye(4)
+    m[:3, :3] = np.stack([xr, yr, z], axis=1)
+    m[:3, 3] = eye
+    return m
