@@ -498,6 +498,6 @@ def test_several_objects_removed_together(tmp_path: Path) -> None:
 
 
 def dilate_mask(m):
-    from nerase.masks.first_frame import dilate
+    from nerase.morphology import dilate
 
     return dilate(m, 1)

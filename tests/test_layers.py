@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: Floors of the package, ground floor first (top-level modules and sub-packages of ``nerase``).
 LAYERS: list[tuple[str, ...]] = [
     ("io",),  # errors, atomic files, JSON, logging
-    ("camera", "align", "metrics", "onnxrt"),  # camera math, pose alignment, image metrics, ONNX sessions
+    ("camera", "morphology", "align", "metrics", "onnxrt"),  # camera math, mask morphology, pose alignment, image metrics, ONNX
     ("rays", "scene"),  # rays against boxes; the normalized scene on disk
     ("colmap", "sim"),  # structure from motion; the simulator
     ("importers",),  # every capture format into the normalized scene

@@ -44,7 +44,7 @@ from nerase.camera import camera_rays, plane_homography
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.carry import choose_reference, plane_region_mask, poisson_blend, warp_patch
 from nerase.io import atomic_dir, read_json, write_json
-from nerase.masks.first_frame import dilate
+from nerase.morphology import dilate
 from nerase.rays import Box
 from nerase.scene import Scene
 

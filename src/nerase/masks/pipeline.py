@@ -31,7 +31,7 @@ def scene_masks(
     held_out``): the held-out frames show the scene without the object; see :func:`_object_free_masks`.
     """
     from nerase.masks import OnnxSegmenter, contact_sheet, object_masks
-    from nerase.masks.first_frame import dilate
+    from nerase.morphology import dilate
 
     t0 = time.perf_counter()
     full = Scene(scene_dir)
@@ -83,8 +83,8 @@ def _object_free_masks(full: Scene, capture: Scene, masks: list[np.ndarray], fre
     masks vote (every object in them, :func:`~nerase.masks.reanchor.hull_masks`), which scores
     the removal where it happened (SPIn-NeRF's masked metrics)."""
     from nerase.geometry.occupancy import vote_occupancy
-    from nerase.masks.first_frame import dilate
     from nerase.masks.reanchor import TAU, hull_masks
+    from nerase.morphology import dilate
 
     provided = {i: full.mask(i) for i in free}
     need = [i for i in free if provided[i] is None]

@@ -52,10 +52,7 @@ from nerase.masks.first_frame import (
     Plane,
     add_soft_edge,
     backproject,
-    close_splat,
     depth_components,
-    dilate,
-    erode,
     fill_depth,
     fill_small_holes,
     fit_support_plane,
@@ -65,6 +62,7 @@ from nerase.masks.first_frame import (
     ring_contrast,
     trimap_from_region,
 )
+from nerase.morphology import close_splat, dilate, erode
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.masks")

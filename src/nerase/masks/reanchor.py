@@ -32,7 +32,8 @@ from scipy import ndimage
 
 from nerase.camera import in_image, project_points
 from nerase.geometry.occupancy import vote_occupancy
-from nerase.masks.first_frame import BAND_PX, close_splat, iou
+from nerase.masks.first_frame import BAND_PX
+from nerase.morphology import close_splat, iou
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.masks")
