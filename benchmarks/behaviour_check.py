@@ -37,7 +37,10 @@ def fingerprints(results: Path, scenes: list[str]) -> dict[str, str]:
             raise SystemExit(f"{root}: no results for scene {name}")
         for pattern in PATTERNS:
             for p in sorted(root.glob(pattern)):
-                out[str(p.relative_to(results))] = hashlib.sha256(p.read_bytes()).hexdigest()
+                data = p.read_bytes()
+                if p.suffix in (".json", ".csv"):  # records may name the results folder itself
+                    data = data.replace(str(results).encode(), b"{results}")
+                out[str(p.relative_to(results))] = hashlib.sha256(data).hexdigest()
     return out
 
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Accuracy and speed of the COLMAP fallback (``nerase.colmap.run_sfm``) on the fox capture.
+"""Accuracy and speed of the COLMAP fallback (``nerase.colmap.sfm.run_sfm``) on the fox capture.
 
 COLMAP sees only the images (no poses, no intrinsics).  The estimated camera-to-world poses
 are aligned to the reference poses of fox's ``transforms.json`` with a similarity (Umeyama on
@@ -35,11 +35,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pycolmap
 from PIL import Image
 
 from nerase.align import align_poses, pose_errors, rotation_angle_deg
-from nerase.colmap import list_images, reconstruction_to_cameras, run_sfm
-from nerase.io import InputError, read_json, setup_logging, write_json
+from nerase.colmap.model import reconstruction_to_cameras
+from nerase.colmap.sfm import run_sfm
+from nerase.io import InputError, list_images, read_json, setup_logging, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = REPO.parent / "shared" / "data" / "fox"
@@ -61,8 +63,6 @@ def cpu_model() -> str:
 
 
 def machine_info() -> dict[str, Any]:
-    import pycolmap
-
     return {
         "nproc": os.cpu_count(),
         "nproc_available": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
@@ -76,7 +76,7 @@ def machine_info() -> dict[str, Any]:
 def load_reference(data: Path) -> tuple[dict[str, np.ndarray], dict[str, Any], list[str]]:
     """Reference OpenCV c2w per existing image name, the intrinsics, and the missing frame names."""
     meta = read_json(data / "transforms.json")
-    present = set(list_images(data / "images"))
+    present = {p.name for p in list_images(data / "images")}
     ref: dict[str, np.ndarray] = {}
     missing = []
     for frame in meta["frames"]:

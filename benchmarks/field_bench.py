@@ -24,11 +24,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from nerase.colmap_eval import machine  # noqa: E402
+from nerase.camera import camera_rays  # noqa: E402
 from nerase.field.render import render_view  # noqa: E402
 from nerase.field.train import make_config, train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
-from nerase.rays import camera_rays  # noqa: E402
+from nerase.io import describe_machine  # noqa: E402
 from nerase.scene import Scene  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
@@ -95,7 +95,7 @@ def main() -> None:
     if args.time:
         targs["max_time_s"] = args.time
         targs["eval_at_s"] = [t for t in targs["eval_at_s"] if t < args.time] + [args.time]
-    result = {"scene": args.scene, "preset": args.preset, "machine": machine(), "runs": []}
+    result = {"scene": args.scene, "preset": args.preset, "machine": describe_machine(), "runs": []}
     variants = [("depth", {}), ("no_depth", {"depth_weight": 0.0})] if args.scene == "labelfusion" else [("", {})]
     for label, extra in variants:
         cfg = make_config(args.preset, **targs, **extra)

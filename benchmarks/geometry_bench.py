@@ -44,7 +44,6 @@ from nerase.geometry import (
     draw_geometry,
     fit_box,
     fit_plane,
-    load_masks,
     never_seen_area,
     points_in_polygon,
     sample_support_points,
@@ -54,7 +53,7 @@ from nerase.geometry import (
 from nerase.importers import import_scene
 from nerase.io import write_json
 from nerase.rays import Box
-from nerase.scene import Scene
+from nerase.scene import Scene, load_masks
 from nerase.sim.render import simulate
 from nerase.sim.spec import load_spec
 

@@ -41,9 +41,9 @@ from PIL import Image
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from nerase.colmap_eval import machine  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import InputError, write_json  # noqa: E402
+from nerase.io import describe_machine as machine  # noqa: E402
 from nerase.masks import contact_sheet, object_masks  # noqa: E402
 from nerase.scene import Scene  # noqa: E402
 from nerase.sim.render import simulate  # noqa: E402

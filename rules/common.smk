@@ -1,9 +1,11 @@
 # Shared set-up: config validation, scene discovery, target lists and input functions.
+# The decisions (truth, which scenes remove, which methods are scored, which options each step
+# reads) are nerase.discovery's; these functions only turn them into paths and params, and
+# a decision's InputError into a WorkflowError (one line, no traceback).
 import re
 import sys
 from pathlib import Path
 
-import yaml
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
@@ -11,8 +13,10 @@ min_version("9.0")
 
 sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 
+from nerase import discovery  # noqa: E402
 from nerase.discovery import discover, merge  # noqa: E402
 from nerase.io import InputError  # noqa: E402
+from nerase.steps.erase import VARIANTS as ERASE_VARIANTS  # noqa: E402
 
 validate(config, schema="../config/schemas/config.schema.yaml", set_default=True)
 
@@ -48,9 +52,19 @@ def colmap_images(wildcards):
     return str(scene(wildcards).path)
 
 
+def import_options(wildcards):
+    """The scene options the import reads (nerase.discovery.IMPORT_OPTIONS)."""
+    return scene(wildcards).import_options()
+
+
 def field_options(wildcards):
     """The config's field section, overridden by the scene's own field options."""
-    return merge(config["field"], scene(wildcards).options.get("field") or {})
+    return scene(wildcards).field_options(config["field"])
+
+
+def stage2_field_options(wildcards):
+    """Stage one's field options, overridden by the removal's stage-two options."""
+    return merge(field_options(wildcards), config["removal"]["stage2"])
 
 
 def geometry_inputs(wildcards):
@@ -60,49 +74,50 @@ def geometry_inputs(wildcards):
         "scene": f"{RESULTS}/{s.name}/scene",
         "masks": f"{RESULTS}/{s.name}/masks",
     }
-    if s.format not in ("rgbd", "polycam"):
+    if not s.has_sensor_depth:
         inputs["checkpoint"] = f"{RESULTS}/{s.name}/stage1/field.pt"
     return inputs
 
 
+def erase_inputs(wildcards):
+    """The erase step's inputs for one variant, as its entry in nerase.steps.erase.VARIANTS
+    needs them: the field's variants the geometry and the stage-one field, nsa the skip renders.
+    """
+    base = f"{RESULTS}/{wildcards.scene}"
+    variant = ERASE_VARIANTS[wildcards.variant]
+    inputs = {"scene": f"{base}/scene", "masks": f"{base}/masks"}
+    if variant.field:
+        inputs["geometry"] = f"{base}/geometry"
+        inputs["checkpoint"] = f"{base}/stage1/field.pt"
+    if variant.skip_renders:
+        inputs["skipped"] = f"{base}/erased/skip"
+    return inputs
+
+
 def truth_kind(s):
-    """What a scene's removal is scored against: simulator, held_out or none (scene option
-    removal_truth; auto: the simulator's truth for simulated scenes, none otherwise)."""
-    kind = s.options.get("removal_truth", "auto")
-    if kind == "auto":
-        return "simulator" if s.simulate else "none"
-    if kind == "simulator" and not s.simulate:
-        raise WorkflowError(
-            f"scene {s.name}: removal_truth simulator needs a simulated scene"
-        )
-    return kind
+    """What a scene's removal is scored against: simulator, held_out or none."""
+    try:
+        return s.truth_kind
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
 
 
-BASELINE_NAMES = {
-    "per_frame": "per-frame 2D inpainting (a)",
-    "skip": "skip render, no inpainting (b)",
-    "unrectified": "box not on the plane (c)",
-}
+METHOD_FOLDERS = {"stage2": "stage2/{}/renders/rgb", "erased": "erased/{}/images"}
 
 
 def removal_methods(wildcards):
-    """(label, folder of object-free images) per scored method. Against the simulator's truth (the
-    same cameras): stage two of the full method, its erased frames, and the baselines' erased
-    frames. Against held-out object-free photos (other cameras): every method's stage-two field
-    rendered there (the SPIn-NeRF protocol)."""
+    """(label, folder of object-free images) per scored method (nerase.discovery.removal_methods)."""
     base = f"{RESULTS}/{wildcards.scene}"
-    baselines = config["removal"]["baselines"]
-    if truth_kind(scene(wildcards)) == "held_out":
-        return [("nerase (stage two)", f"{base}/stage2/nsa/renders/rgb")] + [
-            (f"{BASELINE_NAMES[b]}, stage two", f"{base}/stage2/{b}/renders/rgb")
-            for b in baselines
-        ]
-    methods = [
-        ("nerase (stage two)", f"{base}/stage2/nsa/renders/rgb"),
-        ("nerase (erased frames)", f"{base}/erased/nsa/images"),
+    try:
+        methods = discovery.removal_methods(
+            scene(wildcards), config["removal"]["baselines"]
+        )
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
+    return [
+        (label, f"{base}/{METHOD_FOLDERS[output].format(variant)}")
+        for label, variant, output in methods
     ]
-    methods += [(BASELINE_NAMES[b], f"{base}/erased/{b}/images") for b in baselines]
-    return methods
 
 
 def path_checkpoint(wildcards):
@@ -111,27 +126,11 @@ def path_checkpoint(wildcards):
 
 
 def removal_truth(wildcards):
-    """The true object-free views in the simulator's truth folder: without the prompted object,
-    without every object when the scene's own (all-object) masks are used or every object is
-    prompted (removed together). Held out: the scene's images folder."""
-    s = scene(wildcards)
-    if truth_kind(s) == "held_out":
-        return "images"
-    prompt = s.options.get("prompt") or {}
-    prompts = prompt if isinstance(prompt, list) else [prompt]
-    objs = [p.get("object") for p in prompts if p.get("object")]
-    if not objs:
-        return "removed_all"
-    if len(objs) == 1:
-        return f"removed/{objs[0]}"
-    with open(s.simulate) as fh:
-        spec_objects = [o["name"] for o in yaml.safe_load(fh).get("objects", [])]
-    if sorted(objs) != sorted(spec_objects):
-        raise WorkflowError(
-            f"scene {s.name}: the simulator has no truth without exactly {', '.join(objs)} "
-            f"(it renders each object removed alone and all of {', '.join(spec_objects)} removed)"
-        )
-    return "removed_all"
+    """The true object-free views' folder in the truth folder (SceneSpec.truth_folder)."""
+    try:
+        return scene(wildcards).truth_folder()
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
 
 
 def removal_metric_inputs(wildcards):
@@ -152,19 +151,11 @@ def all_targets():
     targets = [f"{RESULTS}/{name}/scene" for name in SCENES]
     targets += [f"{RESULTS}/{name}/stage1/render_metrics.json" for name in SCENES]
     # masks: scenes with a prompt, and simulated scenes (their masks are provided)
-    masked = [
-        s.name
-        for s in SCENES.values()
-        if s.options.get("remove", bool(s.options.get("prompt") or s.simulate))
-    ]
+    masked = [s.name for s in SCENES.values() if s.removes]
     targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
     targets += [f"{RESULTS}/{name}/geometry_report.json" for name in masked]
     if config["removal"]["enabled"]:
-        variants = ["nsa"] + (
-            config["removal"]["baselines"]
-            if config["removal"]["stage2_baselines"]
-            else []
-        )
+        variants = discovery.stage2_variants(config["removal"])
         targets += [
             f"{RESULTS}/{name}/stage2/{v}/render_metrics.json"
             for name in masked

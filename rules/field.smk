@@ -19,7 +19,7 @@ rule train_stage1:
         mem_mb=8000,
         runtime=60,
     params:
-        field=lambda wc: field_options(wc),
+        field=field_options,
         seed=config["seed"],
         device=config["device"],
     script:

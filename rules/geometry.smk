@@ -18,7 +18,7 @@ rule removal_geometry:
         mem_mb=4000,
         runtime=20,
     params:
-        tau=0.9,
-        plane=lambda wc: (scene(wc).options.get("geometry") or {}).get("plane", "fit"),
+        tau=lambda wc: scene(wc).geometry_tau,
+        plane=lambda wc: scene(wc).geometry_plane,
     script:
         "../scripts/removal_geometry.py"

@@ -18,7 +18,6 @@ rule colmap_sfm:
         mem_mb=4000,
         runtime=60,
     params:
-        options=lambda wc: scene(wc).options,
         fmt=lambda wc: scene(wc).format,
         colmap=config["colmap"],
         seed=config["seed"],
@@ -44,7 +43,7 @@ rule colmap_accuracy:
         mem_mb=1000,
         runtime=5,
     params:
-        options=lambda wc: scene(wc).options,
+        options=import_options,
         fmt=lambda wc: scene(wc).format,
     script:
         "../scripts/colmap_accuracy.py"
@@ -66,7 +65,7 @@ rule import_scene:
         mem_mb=4000,
         runtime=30,
     params:
-        options=lambda wc: scene(wc).options,
+        options=import_options,
         fmt=lambda wc: scene(wc).format,
     script:
         "../scripts/import_scene.py"

@@ -19,9 +19,9 @@ rule object_masks:
         mem_mb=2000,
         runtime=20,
     params:
-        prompt=lambda wc: scene(wc).options.get("prompt"),
-        masks=lambda wc: scene(wc).options.get("masks") or {},
+        prompt=lambda wc: scene(wc).prompt,
+        masks=lambda wc: scene(wc).mask_options,
         base_dir=workflow.basedir,
-        truth=lambda wc: truth_kind(scene(wc)),
+        held_out_object_free=lambda wc: truth_kind(scene(wc)) == "held_out",
     script:
         "../scripts/object_masks.py"

@@ -1,19 +1,19 @@
 # Erasing the object (NeRaser 3.7), stage two, and removal metrics against the truth.
 
 
-rule skip_render:
-    # the stage-one field rendered with the object box skipped, inside the masks
+rule erase_frames:
+    # every frame with the object erased: the method (nsa) and the removal table's baselines
+    # (per_frame: a, skip: b, unrectified: c), see nerase.steps.erase
     input:
-        scene=f"{RESULTS}/{{scene}}/scene",
-        masks=f"{RESULTS}/{{scene}}/masks",
-        geometry=f"{RESULTS}/{{scene}}/geometry",
-        checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
+        unpack(erase_inputs),
     output:
-        scene=directory(f"{RESULTS}/{{scene}}/erased/skip"),
+        scene=directory(f"{RESULTS}/{{scene}}/erased/{{variant}}"),
     log:
-        f"{RESULTS}/logs/skip_render/{{scene}}.log",
+        f"{RESULTS}/logs/erase_frames/{{scene}}.{{variant}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/skip_render/{{scene}}.tsv"
+        f"{RESULTS}/benchmarks/erase_frames/{{scene}}.{{variant}}.tsv"
+    wildcard_constraints:
+        variant="|".join(ERASE_VARIANTS),
     conda:
         "../envs/nerase.yaml"
     threads: 2
@@ -23,87 +23,6 @@ rule skip_render:
     params:
         inpaint=config["removal"]["inpaint"],
         truth=lambda wc: truth_kind(scene(wc)),
-        kind="skip",
-    script:
-        "../scripts/erase_frames.py"
-
-
-rule erase_nsa:
-    # the NSA inpainted once and carried to every frame (the full method)
-    input:
-        scene=f"{RESULTS}/{{scene}}/scene",
-        masks=f"{RESULTS}/{{scene}}/masks",
-        geometry=f"{RESULTS}/{{scene}}/geometry",
-        checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
-        skipped=f"{RESULTS}/{{scene}}/erased/skip",
-    output:
-        scene=directory(f"{RESULTS}/{{scene}}/erased/nsa"),
-    log:
-        f"{RESULTS}/logs/erase_nsa/{{scene}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/erase_nsa/{{scene}}.tsv"
-    conda:
-        "../envs/nerase.yaml"
-    threads: 2
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        inpaint=config["removal"]["inpaint"],
-        truth=lambda wc: truth_kind(scene(wc)),
-        kind="nsa",
-    script:
-        "../scripts/erase_frames.py"
-
-
-rule erase_unrectified:
-    # baseline (c): the full method with the box not rectified to the plane
-    input:
-        scene=f"{RESULTS}/{{scene}}/scene",
-        masks=f"{RESULTS}/{{scene}}/masks",
-        geometry=f"{RESULTS}/{{scene}}/geometry",
-        checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
-    output:
-        scene=directory(f"{RESULTS}/{{scene}}/erased/unrectified"),
-    log:
-        f"{RESULTS}/logs/erase_unrectified/{{scene}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/erase_unrectified/{{scene}}.tsv"
-    conda:
-        "../envs/nerase.yaml"
-    threads: 2
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        inpaint=config["removal"]["inpaint"],
-        truth=lambda wc: truth_kind(scene(wc)),
-        kind="unrectified",
-    script:
-        "../scripts/erase_frames.py"
-
-
-rule inpaint_per_frame:
-    # baseline (a): 2D inpainting of each frame's whole mask
-    input:
-        scene=f"{RESULTS}/{{scene}}/scene",
-        masks=f"{RESULTS}/{{scene}}/masks",
-    output:
-        scene=directory(f"{RESULTS}/{{scene}}/erased/per_frame"),
-    log:
-        f"{RESULTS}/logs/inpaint_per_frame/{{scene}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/inpaint_per_frame/{{scene}}.tsv"
-    conda:
-        "../envs/nerase.yaml"
-    threads: 2
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        inpaint=config["removal"]["inpaint"],
-        truth=lambda wc: truth_kind(scene(wc)),
-        kind="per_frame",
     script:
         "../scripts/erase_frames.py"
 
@@ -127,7 +46,7 @@ rule train_stage2:
         mem_mb=8000,
         runtime=60,
     params:
-        field=lambda wc: merge(field_options(wc), config["removal"]["stage2"]),
+        field=stage2_field_options,
         seed=config["seed"],
         device=config["device"],
     script:

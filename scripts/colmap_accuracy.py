@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from nerase.colmap_eval import evaluate_against_reference
 from nerase.io import logged_step, read_json, write_json
+from nerase.steps.colmap_accuracy import evaluate_against_reference
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:

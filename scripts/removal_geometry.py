@@ -1,7 +1,7 @@
 """Snakemake entry point: plane.json, occupancy.ply, box.json, nsa.json and a picture for a scene."""
 
-from nerase.geometry.pipeline import removal_geometry
 from nerase.io import logged_step, write_json
+from nerase.steps.geometry import removal_geometry
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:

@@ -1,7 +1,7 @@
 """Snakemake entry point: render a trained field at the scene's cameras, with metrics."""
 
-from nerase.field.views import render_scene_views
 from nerase.io import logged_step, write_json
+from nerase.steps.render import render_scene_views
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:

@@ -1,4 +1,4 @@
-"""Tests of nerase.colmap: COLMAP model reading (conventions), input errors and a real SfM run."""
+"""Tests of nerase.colmap (model, sfm): COLMAP model reading (conventions), input errors and a real SfM run."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pytest
 from PIL import Image
 
 from nerase.align import pose_errors
-from nerase.colmap import SUPPORTED_CAMERA_MODELS, reconstruction_to_cameras, run_sfm
-from nerase.io import InputError
+from nerase.colmap.model import SUPPORTED_CAMERA_MODELS, reconstruction_to_cameras
+from nerase.colmap.sfm import run_sfm
+from nerase.io import InputError, read_json
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 FOX = SHARED_DATA / "fox"
@@ -198,8 +199,6 @@ MAX_POSITION_FRAC = 0.01
 def test_run_sfm_on_fox_subset(tmp_path):
     if not (FOX / "transforms.json").is_file() or not (FOX / "images").is_dir():
         pytest.skip(f"{FOX} not available")
-    from nerase.io import read_json
-
     meta = read_json(FOX / "transforms.json")
     ref = {Path(f["file_path"]).name: np.asarray(f["transform_matrix"], float) for f in meta["frames"]}
     names = sorted(p.name for p in (FOX / "images").glob("*.jpg") if p.name in ref)[:FOX_SUBSET]

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
+from nerase.camera import camera_rays
+from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
 from nerase.field.render import render_camera, render_view
+from nerase.field.torch_field import TorchVoxelField, render_torch
 from nerase.field.train import RayBank, make_config, train
 from nerase.importers import import_scene
 from nerase.io import InputError
@@ -215,9 +221,6 @@ def test_exclude_mask_drops_object_rays(tiny_scene: Scene) -> None:
 
 
 def test_cameras_that_see_nothing_of_the_box_are_an_error(tiny_scene: Scene, tmp_path: Path) -> None:
-    import json
-    import shutil
-
     bad = tmp_path / "scene"
     shutil.copytree(tiny_scene.root, bad)
     meta = json.loads((bad / "cameras.json").read_text())
@@ -250,8 +253,6 @@ def test_world_scale_1e4_trains_in_float32(tmp_path: Path) -> None:
 
 
 def test_appearance_codes_recover_per_image_exposure() -> None:
-    from nerase.field.appearance import AppearanceCodes
-
     rng = np.random.default_rng(4)
     gains = np.array([0.6, 1.0, 1.4])
     codes = AppearanceCodes(3, lr=1e-2)
@@ -267,8 +268,6 @@ def test_appearance_codes_recover_per_image_exposure() -> None:
 
 
 def test_appearance_gradient_to_colour_is_the_transpose() -> None:
-    from nerase.field.appearance import AppearanceCodes
-
     codes = AppearanceCodes(2, lr=0.0)
     codes.params[1, :9] = np.random.default_rng(5).normal(0, 0.2, 9)
     rgb = np.random.default_rng(6).random((4, 3)).astype(np.float32)
@@ -281,10 +280,6 @@ def test_appearance_gradient_to_colour_is_the_transpose() -> None:
 
 def test_torch_reference_matches_the_kernels_forward_and_backward() -> None:
     """The torch implementation (the CUDA path) renders and differentiates like the kernels."""
-    import torch
-
-    from nerase.field.torch_field import render_torch
-
     f = random_field(resolution=9, t_stop=0.0)
     o, d, near, far = rays(32)
     fwd = f.render(o, d, near, far)
@@ -314,17 +309,11 @@ def test_torch_backend_trains_on_cpu(tiny_scene: Scene) -> None:
 
 
 def test_checkpoint_loads_into_the_torch_backend(tiny_scene: Scene, tmp_path: Path) -> None:
-    import torch
-
-    from nerase.field.torch_field import TorchVoxelField
-
     cfg = make_config("fast", **{**FAST, "max_steps": 10})
     fld, _ = train(tiny_scene, cfg, checkpoint=tmp_path / "f.pt", progress=False)
     state = torch.load(tmp_path / "f.pt", map_location="cpu", weights_only=False)
     tf = TorchVoxelField.from_state(state["field"], device="cpu")
     f = tiny_scene.frames[0]
-    from nerase.camera import camera_rays
-
     o, d, _ = camera_rays(f.K, f.c2w, f.width, f.height)
     fld.spec.t_stop = 0.0  # the torch path never stops early
     a = fld.render(o, d, 0.05, 1e4)

@@ -20,7 +20,6 @@ from nerase.geometry import (
     fit_box,
     fit_plane,
     hull_bounds,
-    load_masks,
     min_area_rect,
     never_seen_area,
     points_in_box,
@@ -36,7 +35,7 @@ from nerase.geometry.plane import PlaneFit
 from nerase.importers import import_scene
 from nerase.io import InputError, write_json
 from nerase.rays import Box, ray_box_intersect
-from nerase.scene import Scene
+from nerase.scene import Scene, load_masks
 from nerase.sim.render import simulate
 from nerase.sim.spec import validate_spec
 
@@ -291,6 +290,23 @@ def test_plane_world_coordinates_1e4_in_float32() -> None:
     assert angle_deg(fit.normal, normal) < 0.5
     assert np.abs(fit.signed_distance(pts)).max() < 5e-3  # float32 rounds 1e4 to ~1e-3
     assert abs(fit.signed_distance(center[None])[0]) < 1e-3
+
+
+def test_plane_record_roundtrip(tmp_path) -> None:
+    """plane.json holds a PlaneFit: as_dict, written and read back, gives the same plane."""
+    from nerase.geometry.records import load_plane
+
+    pts, _ = plane_points([0.2, -0.3, 0.9], [0.1, 0.2, -0.4], noise=1e-3)
+    fit = fit_plane(pts)
+    rec = fit.as_dict()
+    assert list(rec) == ["normal", "offset", "inlier_residual", "inlier_fraction", "confidence", "n_points"]
+    write_json(tmp_path / "plane.json", {**rec, "depth_source": "sensor"})
+    back = PlaneFit.from_dict(load_plane(tmp_path / "plane.json"))
+    assert np.array_equal(back.normal, fit.normal) and back.offset == fit.offset and back.inliers is None
+    assert (back.inlier_residual, back.inlier_fraction, back.confidence, back.n_points) == (
+        fit.inlier_residual, fit.inlier_fraction, fit.confidence, fit.n_points)
+    write_json(tmp_path / "none.json", {"normal": None, "offset": None, "mode": "none"})
+    assert load_plane(tmp_path / "none.json") is None
 
 
 def test_plane_fails_clearly_without_a_plane() -> None:
@@ -579,7 +595,7 @@ def test_geometry_on_simulated_capture_meets_targets(simulated) -> None:
 def test_geometry_without_a_plane_writes_a_principal_axes_box_and_no_nsa(simulated, tmp_path) -> None:
     """geometry.plane: none (objects on no plane the depth can show): no plane is fitted, the box
     follows the occupancy's principal axes and still covers the object, and there is no NSA."""
-    from nerase.geometry.pipeline import removal_geometry
+    from nerase.steps.geometry import removal_geometry
 
     scene, truth, root = simulated
     obj = truth["objects"][0]

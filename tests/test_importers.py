@@ -23,8 +23,9 @@ from capture_factory import (
     write_transforms,
 )
 
-from nerase.importers import detect_format, import_scene
-from nerase.io import InputError
+from nerase.colmap.sfm import sfm_image_names
+from nerase.importers import detect_format, import_scene, sfm_image_dir
+from nerase.io import InputError, list_images
 from nerase.scene import Scene
 
 K = K_matrix()
@@ -283,3 +284,25 @@ def test_several_rgbd_sequences_need_a_choice(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"several RGB-D sequences \(a, b\)"):
         import_scene(tmp_path / "cap", tmp_path / "out", "s", {})
     assert import_scene(tmp_path / "cap", tmp_path / "out", "s", {"sequence": "b"})["frames"] == 3
+
+
+def test_importers_and_the_colmap_fallback_list_the_same_images(tmp_path: Path) -> None:
+    """One listing (nerase.io.list_images): natural order, case-insensitive extensions, .webp too."""
+    photos = tmp_path / "photos" / "images"
+    photos.mkdir(parents=True)
+    for name in ("img10.png", "img2.png", "img1.webp", "IMG3.jpeg", "img02.png", "notes.txt", "img4.WEBP", "img1.JPG"):
+        (photos / name).write_bytes(b"x")
+    (photos / "img5.png").mkdir()  # a folder is not an image
+    # natural order (2 < 10, case-insensitive); names equal under it (img02, img2) by the name itself
+    expected = ["img1.JPG", "img1.webp", "img02.png", "img2.png", "IMG3.jpeg", "img4.WEBP", "img10.png"]
+    assert detect_format(tmp_path / "photos") == "images"
+    image_dir = sfm_image_dir(tmp_path / "photos", "images")
+    assert image_dir == photos
+    assert [p.name for p in list_images(image_dir)] == expected
+    assert sfm_image_names(image_dir) == expected  # what run_sfm enters into the database, in order
+    webp_only = tmp_path / "webp"
+    webp_only.mkdir()
+    for name in ("b.webp", "a.webp", "c.webp"):
+        (webp_only / name).write_bytes(b"x")
+    assert detect_format(webp_only) == "images"
+    assert sfm_image_names(webp_only) == ["a.webp", "b.webp", "c.webp"]

@@ -1,4 +1,5 @@
-"""Inpainting backends, the plane homography, Poisson blending and the reference-frame choice."""
+"""Inpainting backends, the plane homography, Poisson blending and the reference-frame choice; the
+erase step's pieces (skip boxes, reprojection, the NSA carry) and the step itself."""
 
 from __future__ import annotations
 
@@ -279,7 +280,7 @@ def sim_capture(tmp_path_factory):
 
 
 def test_grow_box_keeps_its_bottom_face_on_the_plane() -> None:
-    from nerase.inpaint.pipeline import grow_box
+    from nerase.geometry.box import grow_box
     from nerase.rays import Box
 
     c = 0.3
@@ -298,8 +299,8 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     """With the depth of the support behind the object (what a skip render gives), each masked
     pixel takes its colour from the photos that saw that spot: close to the true object-free view,
     far better than the blank 'field colours' it started from; the never-seen spots stay unfilled."""
-    from nerase.inpaint.pipeline import reproject_fill
-    from nerase.removal import load_images
+    from nerase.inpaint.reproject import reproject_fill
+    from nerase.steps.removal_metrics import load_images
 
     scene, root = sim_capture
     truth = json.loads((root / "gt" / "scene.json").read_text())
@@ -325,7 +326,7 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
 
 def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
     from nerase.geometry.box import principal_axes_box as pca_box
-    from nerase.geometry.occupancy import read_ply_points, write_ply
+    from nerase.geometry.ply import read_ply_points, write_ply
     from nerase.rays import Box
 
     rng = np.random.default_rng(0)
@@ -350,7 +351,7 @@ def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> No
 def test_removal_table_scores_and_flicker(sim_capture) -> None:
     """The truth scores perfectly; a fill that changes from frame to frame flickers more than one
     that is steady on the plane; masked PSNR pools the errors of all frames."""
-    from nerase.removal import load_images, removal_table
+    from nerase.steps.removal_metrics import load_images, removal_table
 
     scene, root = sim_capture
     truth = json.loads((root / "gt" / "scene.json").read_text())
@@ -371,7 +372,7 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
 
 
 def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
-    from nerase.inpaint.pipeline import inpaint_rest
+    from nerase.inpaint.per_frame import inpaint_rest
 
     img = smooth_image()
     mask = np.zeros(img.shape[:2], bool)
@@ -390,8 +391,8 @@ def test_splat_depth_recovers_the_surface_behind_without_the_field(sim_capture, 
     """With no usable field depth at all (opacity 0 everywhere), the other photos' own depth,
     splatted into the frame, still colours most of the object's pixels close to the true
     object-free view; without depth in the capture nothing is filled."""
-    from nerase.inpaint.pipeline import reproject_fill, splat_depth
-    from nerase.removal import load_images
+    from nerase.inpaint.reproject import reproject_fill, splat_depth
+    from nerase.steps.removal_metrics import load_images
 
     scene, root = sim_capture
     masks = [scene.mask(i) for i in range(len(scene))]
@@ -420,6 +421,7 @@ def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
     exactly the plane points within the growth of the square."""
     from nerase.geometry.nsa import project_polygon
     from nerase.inpaint.carry import plane_region_mask
+    from nerase.morphology import dilate
 
     sq = np.array([[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]], float)
     w, h = 96, 72
@@ -441,20 +443,20 @@ def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
     outside = (t > 0) & (dist > 0.05 + 0.005)
     assert grown[inside].all() and not grown[outside].any()
     r_low = plane_region_mask(K, low, sq, (0, 0, 1), 0.0, 0.0, w, h)
-    assert ((dilate_px := __import__("nerase.masks.first_frame", fromlist=["dilate"]).dilate(r_low, 4)) & ~(t > 0)).any()
-    del dilate_px
+    assert (dilate(r_low, 4) & ~(t > 0)).any()  # a pixel dilation reaches off the plane
 
 
 def test_several_objects_removed_together(tmp_path: Path) -> None:
     """Masks over two objects: the geometry step gives each its own box (close to the truth) and
     NSA, and the carry step paints each NSA once, from its own reference frame, into every frame."""
     from nerase.geometry.box import box_iou
-    from nerase.geometry.pipeline import load_boxes, load_nsas, load_plane, removal_geometry
-    from nerase.inpaint.pipeline import carry_nsa
-    from nerase.masks.pipeline import scene_masks
+    from nerase.geometry.records import load_boxes, load_nsas, load_plane
+    from nerase.inpaint.carry import carry_nsa
     from nerase.rays import Box
     from nerase.scene import Scene
     from nerase.sim.render import simulate
+    from nerase.steps.geometry import removal_geometry
+    from nerase.steps.masks import scene_masks
     from tests.test_masks import mask_spec
 
     objs = [{"name": "box", "shape": "box", "size": [0.16, 0.12, 0.1], "position": [-0.15, 0.0], "color": [0.9, 0.1, 0.1]},
@@ -501,3 +503,52 @@ def dilate_mask(m):
     from nerase.morphology import dilate
 
     return dilate(m, 1)
+
+
+def test_erase_variants_say_what_each_needs() -> None:
+    """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
+    (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing."""
+    from nerase.steps.erase import VARIANTS
+
+    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified"}
+    assert all(name == v.name for name, v in VARIANTS.items())
+    assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
+    assert [n for n, v in VARIANTS.items() if v.skip_renders] == ["nsa"]
+    assert VARIANTS["nsa"].reproject and VARIANTS["nsa"].carry and VARIANTS["nsa"].plane
+    assert not VARIANTS["per_frame"].field and not VARIANTS["skip"].reproject
+    assert not VARIANTS["unrectified"].plane and not VARIANTS["unrectified"].carry and VARIANTS["unrectified"].reproject
+    assert all(v.field for v in VARIANTS.values() if v.skip_renders or v.reproject or v.carry or v.keeps_renders)
+
+
+def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: Path) -> None:
+    """Baseline (a) through the step: a scene folder with the photos inpainted inside the masks
+    (as :func:`per_frame_inpaint` does, nothing outside them changed), the depth inside the masks
+    dropped and the report; a variant without the inputs it needs is refused."""
+    from PIL import Image
+
+    from nerase.inpaint.per_frame import per_frame_inpaint
+    from nerase.scene import Scene
+    from nerase.steps.erase import erase_frames
+
+    scene, _ = sim_capture
+    (tmp_path / "masks").mkdir()
+    masks = [scene.mask(i) for i in range(len(scene))]
+    for name, m in zip(scene.names, masks, strict=True):
+        Image.fromarray(m.astype(np.uint8) * 255).save(tmp_path / "masks" / f"{name}.png")
+    opts = {"method": "telea", "radius": 5, "box_margin": "auto"}
+    frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts, "none")
+    assert frames == len(scene) and report == {"kind": "per_frame"}
+    assert json.loads((tmp_path / "out" / "inpaint_report.json").read_text()) == report
+    out = Scene(tmp_path / "out")
+    expected = per_frame_inpaint(scene, masks, progress=False)
+    for i, m in enumerate(masks):
+        assert np.array_equal(out.image(i), np.round(np.clip(expected[i], 0, 1) * 255).astype(np.uint8))
+        assert np.array_equal(out.image(i)[~m], scene.image(i)[~m])
+        assert not out.depth(i)[m].any() and np.array_equal(out.depth(i)[~m], scene.depth(i)[~m])
+    with pytest.raises(ValueError, match="needs geometry_dir and checkpoint"):
+        erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, "none")
+    with pytest.raises(ValueError, match="needs skip_dir"):
+        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, "none", geometry_dir=tmp_path,
+                     checkpoint=tmp_path / "field.pt")
+    with pytest.raises(ValueError, match="must be one of"):
+        erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts, "none")

@@ -14,13 +14,15 @@ from scipy import ndimage
 from nerase.importers import import_scene
 from nerase.io import InputError
 from nerase.masks import OnnxSegmenter, contact_sheet, first_frame_mask, object_masks, parse_prompt
-from nerase.masks.first_frame import add_soft_edge, depth_region
+from nerase.masks.depth_region import depth_region
 from nerase.masks.prompt import check_first_mask
 from nerase.masks.propagate import choose_method, propagate
 from nerase.masks.sheet import LABEL_HEIGHT
-from nerase.scene import Scene
+from nerase.masks.soft_edge import add_soft_edge
+from nerase.scene import Scene, load_masks
 from nerase.sim.render import simulate
 from nerase.sim.spec import validate_spec
+from nerase.steps.masks import scene_masks
 
 
 def mask_spec(**over) -> dict:
@@ -237,16 +239,25 @@ def test_propagation_without_depth_uses_flow(no_depth: Scene) -> None:
     assert np.median(ious) > 0.85 and min(ious) > 0.7, ious
 
 
-def test_dilation_grows_every_mask(scene: Scene) -> None:
-    gt = scene.mask(0)
-    plain = propagate(scene, 0, gt)
-    grown = propagate(scene, 0, gt, dilation_px=2)
-    for a, b in zip(plain, grown, strict=True):
-        assert (b | a).sum() == b.sum() and b.sum() > a.sum()
-    ring = grown[0] & ~gt
-    assert ring.any() and ndimage.distance_transform_edt(~gt)[ring].max() <= np.sqrt(5) + 1e-6  # a radius-2 disk
+def test_the_mask_step_grows_every_mask_once(scene: Scene, tmp_path: Path) -> None:
+    """``dilation_px`` grows every written mask by a disk of that radius, whatever the source; the
+    propagation itself returns the object's own masks."""
+    gts = true_masks(scene)
+    plain = propagate(scene, 0, gts[0])
+    assert np.array_equal(plain[0], gts[0]) and plain[0] is not gts[0]
+    for px in (0, 2):
+        report = scene_masks(scene.root, tmp_path / f"m{px}", tmp_path / f"s{px}.png", None, dilation_px=px)
+        assert report["dilation_px"] == px and report["source"] == "provided"
+        written = load_masks(scene, tmp_path / f"m{px}", strict=True)
+        for g, w in zip(gts, written, strict=True):
+            if px == 0:
+                assert np.array_equal(w, g)
+            else:
+                ring = w & ~g
+                assert (w | g).sum() == w.sum() and ring.any()
+                assert ndimage.distance_transform_edt(~g)[ring].max() <= np.sqrt(5) + 1e-6  # a radius-2 disk
     with pytest.raises(ValueError, match="dilation_px"):
-        propagate(scene, 0, gt, dilation_px=-1)
+        scene_masks(scene.root, tmp_path / "bad", tmp_path / "bad.png", None, dilation_px=-1)
 
 
 # --------------------------------------------------------------------------------------------

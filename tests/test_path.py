@@ -1,4 +1,4 @@
-"""The novel camera path: smoothing, hard cases, MP4 output, temporal consistency measure."""
+"""The novel camera path (camera.smooth_path, steps.novel_path): smoothing, MP4 output, consistency."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from nerase.field.path import box_regions, depth_colormap, path_consistency, smooth_path, write_mp4
+from nerase.camera import smooth_path
 from nerase.rays import Box
+from nerase.steps.novel_path import box_regions, depth_colormap, path_consistency, write_mp4
 
 
 def orbit(m: int, radius: float = 1.0, arc: float = np.pi) -> np.ndarray:

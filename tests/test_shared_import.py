@@ -9,6 +9,7 @@ import pytest
 from conftest import shared_scene
 
 from nerase.importers import detect_format, import_scene
+from nerase.io import InputError
 from nerase.scene import Scene
 
 pytestmark = pytest.mark.shared
@@ -55,8 +56,6 @@ def test_fox_protocol_split(imported) -> None:
 
 
 def test_fox_needs_the_skip_option(tmp_path: Path) -> None:
-    from nerase.io import InputError
-
     with pytest.raises(InputError, match=r"17 referenced image\(s\) missing"):
         import_scene(shared_scene("fox"), tmp_path / "s", "fox", {"downscale": 8})
 

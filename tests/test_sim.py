@@ -15,9 +15,11 @@ from pathlib import Path
 import cv2
 import jsonschema
 import numpy as np
+import open3d as o3d
 import pytest
 import yaml
 
+import nerase.sim.render as render
 from nerase.io import InputError
 from nerase.sim.render import simulate
 from nerase.sim.spec import SCHEMA_PATH, load_schema, load_spec, validate_spec
@@ -563,8 +565,6 @@ def test_nsa_of_partial_arc_extends_behind_the_object(tmp_path):
 
 
 def test_mesh_object(tmp_path):
-    import open3d as o3d
-
     mesh = o3d.geometry.TriangleMesh.create_box(0.2, 0.14, 0.12)
     path = tmp_path / "box.ply"
     o3d.io.write_triangle_mesh(str(path), mesh)
@@ -605,12 +605,10 @@ def test_cli(tmp_path):
 
 
 def test_failed_simulation_leaves_no_output(tmp_path, monkeypatch):
-    import nerase.sim.render as render
-
     def boom(*a, **k):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(render, "never_seen_area", boom)
+    monkeypatch.setattr(render, "true_never_seen_area", boom)
     with pytest.raises(RuntimeError):
         run(tiny(frames=1), tmp_path)
     assert not (tmp_path / "capture").exists() and not (tmp_path / "gt").exists()

@@ -1,4 +1,4 @@
-"""Tests for nerase.volume: the reference compositor, its numerics and the packed layout."""
+"""Tests for nerase.field.compositing: the reference compositor, its numerics and the packed layout."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from nerase.volume import composite, composite_packed, expected_depth, expected_depth_packed
+from nerase.field.compositing import composite, composite_packed, expected_depth, expected_depth_packed
 
 
 def naive(sigma, deltas, values, background=None):

@@ -102,6 +102,15 @@ properties:
         description: >
           fit: the support plane under the object (fails clearly when the depth shows none);
           none: no plane (principal-axes box, no never-seen area; what no photo saw is inpainted per frame)
+      tau:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.9
+        description: >
+          occupancy vote (NeRaser 3.3): the least fraction of the frames observing a grid vertex
+          that must vote it into the object; 1 is the classic visual hull, below 1 tolerates a few
+          bad masks
   removal_truth:
     type: string
     enum: [auto, simulator, held_out, none]

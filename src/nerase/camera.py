@@ -1,5 +1,6 @@
 """Camera math, the ground floor every package builds on: pixel-to-ray lift, projection, image
-sampling, plane-induced homographies, look-at poses and the default ray bounds.
+sampling, plane-induced homographies, look-at poses, smoothed camera paths and the default ray
+bounds.
 
 Conventions (those of :mod:`nerase.scene`):
 
@@ -25,6 +26,9 @@ Nothing here imports another ``nerase`` module.
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation, Slerp
 
 #: Default ray bounds (normalized units) of training and rendering: rays start NEAR_T from the
 #: camera centre and end at FAR_T (the contracted field covers all of space).
@@ -164,3 +168,36 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0), roll_rad: f
     m[:3, :3] = np.stack([xr, yr, z], axis=1)
     m[:3, 3] = eye
     return m
+
+
+def smooth_path(c2ws: np.ndarray, n: int, smooth: float = 3.0) -> np.ndarray:
+    """``n`` camera-to-world poses (n, 4, 4) along the smoothed trajectory of ``c2ws`` (m, 4, 4).
+
+    Camera centres (in the given order) are smoothed with a Gaussian over the index (``smooth``
+    poses wide) and resampled by a natural cubic spline; rotations are smoothed the same way in
+    quaternion space (signs aligned to one hemisphere, then normalized) and interpolated by slerp.
+    The smoothing moves the path off the input cameras, so every pose on it is a novel view.
+    """
+    c2ws = np.asarray(c2ws, float)
+    m = len(c2ws)
+    if m == 0 or n < 1:
+        raise ValueError(f"smooth_path: needs cameras and n >= 1, got {m} cameras and n = {n}")
+    if m == 1:
+        return np.repeat(c2ws[:1], n, axis=0)
+    centres = c2ws[:, :3, 3]
+    quats = Rotation.from_matrix(c2ws[:, :3, :3]).as_quat()
+    for k in range(1, m):  # one hemisphere, so that averaging neighbours is meaningful
+        if quats[k] @ quats[k - 1] < 0:
+            quats[k] = -quats[k]
+    if smooth > 0 and m > 2:
+        centres = gaussian_filter1d(centres, smooth, axis=0, mode="nearest")
+        quats = gaussian_filter1d(quats, smooth, axis=0, mode="nearest")
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    s = np.linspace(0.0, m - 1.0, m)
+    t = np.linspace(0.0, m - 1.0, n)
+    pos = CubicSpline(s, centres, bc_type="natural")(t) if m > 2 else np.array([np.interp(t, s, c) for c in centres.T]).T
+    rot = Slerp(s, Rotation.from_quat(quats))(t).as_matrix()
+    out = np.tile(np.eye(4), (n, 1, 1))
+    out[:, :3, :3] = rot
+    out[:, :3, 3] = pos
+    return out

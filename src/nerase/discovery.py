@@ -5,6 +5,11 @@ an explicit ``scenes.NAME.path``, or a simulator spec ``scenes.NAME.simulate``. 
 entry without ``path`` or ``simulate`` adds options to the dataset scene of that name. Options
 merge as ``defaults`` < scene options. Only file names are read here, never pixels, so
 discovery is cheap enough for every Snakemake start (dry runs and ``--lint`` included).
+
+The scene's decisions live here too (``SceneSpec`` properties and the module functions below):
+what its removal is scored against, which scenes run the removal chain, whether the geometry step
+needs the stage-one field, which methods are scored, and which options each step reads, so that a
+rule's params hold only those (Snakemake reruns a job whose params change).
 """
 
 from __future__ import annotations
@@ -14,11 +19,43 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from nerase.importers import detect_format
 from nerase.io import InputError
 from nerase.sim.spec import load_spec
 
 NAME_RE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+#: Scene options the import reads (``nerase.importers``: the format readers and ``write_scene``;
+#: the COLMAP accuracy check reads the scene's own poses through the same readers). ``format`` is
+#: not among them: the import is given the detected format (``SceneSpec.format``) instead.
+IMPORT_OPTIONS = (
+    "downscale",
+    "frames",
+    "holdout",
+    "skip_missing_images",
+    "sequence",
+    "image_folder",
+    "mask_folder",
+    "background",
+    "depth",
+    "polycam_corrected",
+)
+
+#: Occupancy vote threshold of the geometry step when the scene sets no ``geometry.tau``.
+GEOMETRY_TAU = 0.9
+
+#: Formats whose captures bring sensor depth: their geometry step needs no stage-one field.
+DEPTH_FORMATS = ("rgbd", "polycam")
+
+#: Row labels of the removal table (metrics.json's method keys) for each baseline.
+BASELINE_LABELS = {
+    "per_frame": "per-frame 2D inpainting (a)",
+    "skip": "skip render, no inpainting (b)",
+    "unrectified": "box not on the plane (c)",
+}
 
 
 @dataclass
@@ -36,6 +73,110 @@ class SceneSpec:
         if self.format == "images" or mode == "always":
             return "pose"
         return "evaluate" if mode == "evaluate" else "none"
+
+    @property
+    def has_sensor_depth(self) -> bool:
+        """Whether the capture's format brings depth (``DEPTH_FORMATS``); without it the geometry
+        step takes its depth from the stage-one field."""
+        return self.format in DEPTH_FORMATS
+
+    @property
+    def removes(self) -> bool:
+        """Whether the removal chain runs (scene option ``remove``; default: the scene has a
+        prompt or is simulated, i.e. has masks)."""
+        return self.options.get("remove", bool(self.options.get("prompt") or self.simulate))
+
+    @property
+    def truth_kind(self) -> str:
+        """What the scene's removal is scored against: simulator, held_out or none (scene option
+        removal_truth; auto: the simulator's truth for simulated scenes, none otherwise).
+
+        Raises:
+            InputError: ``simulator`` for a scene that is not simulated.
+        """
+        kind = self.options.get("removal_truth", "auto")
+        if kind == "auto":
+            return "simulator" if self.simulate else "none"
+        if kind == "simulator" and not self.simulate:
+            raise InputError(f"scene {self.name}: removal_truth simulator needs a simulated scene")
+        return kind
+
+    def truth_folder(self) -> str:
+        """The true object-free views, relative to the truth folder. Simulator: without the
+        prompted object (``removed/OBJECT``), or without every object (``removed_all``) when the
+        scene's own (all-object) masks are used or every object is prompted (removed together).
+        Held out: the scene's ``images`` folder.
+
+        Raises:
+            InputError: several objects prompted but not all of the simulator spec's objects.
+        """
+        if self.truth_kind == "held_out":
+            return "images"
+        prompt = self.options.get("prompt") or {}
+        prompts = prompt if isinstance(prompt, list) else [prompt]
+        objs = [p.get("object") for p in prompts if p.get("object")]
+        if not objs:
+            return "removed_all"
+        if len(objs) == 1:
+            return f"removed/{objs[0]}"
+        with open(self.simulate) as fh:
+            spec_objects = [o["name"] for o in yaml.safe_load(fh).get("objects", [])]
+        if sorted(objs) != sorted(spec_objects):
+            raise InputError(
+                f"scene {self.name}: the simulator has no truth without exactly {', '.join(objs)} "
+                f"(it renders each object removed alone and all of {', '.join(spec_objects)} removed)"
+            )
+        return "removed_all"
+
+    def import_options(self) -> dict:
+        """The scene options the import reads (``IMPORT_OPTIONS``, those the scene sets): the
+        mask, geometry, field and removal options stay out, so changing them re-imports nothing."""
+        return {k: copy.deepcopy(self.options[k]) for k in IMPORT_OPTIONS if k in self.options}
+
+    @property
+    def prompt(self):
+        """The mask step's object prompt (a dict, a list of them, or None: the scene's own masks)."""
+        return self.options.get("prompt")
+
+    @property
+    def mask_options(self) -> dict:
+        """The scene's ``masks`` options (method, dilation_px, segmenter), ``{}`` when unset."""
+        return self.options.get("masks") or {}
+
+    @property
+    def geometry_plane(self) -> str:
+        """``geometry.plane``: ``fit`` (default) or ``none``."""
+        return (self.options.get("geometry") or {}).get("plane", "fit")
+
+    @property
+    def geometry_tau(self) -> float:
+        """``geometry.tau``: the occupancy vote threshold (default ``GEOMETRY_TAU``)."""
+        return (self.options.get("geometry") or {}).get("tau", GEOMETRY_TAU)
+
+    def field_options(self, field_config: dict) -> dict:
+        """The config's field section, overridden by the scene's own field options."""
+        return merge(field_config, self.options.get("field") or {})
+
+
+def removal_methods(spec: SceneSpec, baselines: list[str]) -> list[tuple[str, str, str]]:
+    """``(label, variant, output)`` per scored method, in the removal table's order; ``output``
+    is ``stage2`` (the variant's stage-two field rendered at the truth's cameras) or ``erased``
+    (its erased frames). Against the simulator's truth (the same cameras): stage two of the full
+    method, its erased frames, and the baselines' erased frames. Against held-out object-free
+    photos (other cameras): every method's stage-two field (the SPIn-NeRF protocol)."""
+    if spec.truth_kind == "held_out":
+        return [("nerase (stage two)", "nsa", "stage2")] + [
+            (f"{BASELINE_LABELS[b]}, stage two", b, "stage2") for b in baselines
+        ]
+    methods = [("nerase (stage two)", "nsa", "stage2"), ("nerase (erased frames)", "nsa", "erased")]
+    methods += [(BASELINE_LABELS[b], b, "erased") for b in baselines]
+    return methods
+
+
+def stage2_variants(removal: dict) -> list[str]:
+    """Erase methods whose frames train a stage-two field: the full method (``nsa``), and the
+    baselines too with ``removal.stage2_baselines``."""
+    return ["nsa"] + (removal["baselines"] if removal["stage2_baselines"] else [])
 
 
 def scene_name(path: Path) -> str:

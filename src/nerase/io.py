@@ -1,4 +1,5 @@
-"""Small, shared file helpers: atomic outputs, logging set-up, JSON with numpy values."""
+"""Small, shared file helpers: atomic outputs, logging set-up, JSON with numpy values, image-file
+listing in natural name order, and the machine a timing report was measured on."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import contextlib
 import json
 import logging
 import os
+import platform
+import re
 import shutil
 import sys
 import tempfile
@@ -18,6 +21,45 @@ import numpy as np
 
 class InputError(ValueError):
     """Bad input data: the message names the file and what is wrong with it."""
+
+
+#: File extensions (compared lower-case) that count as images, in the order masks are looked for.
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
+
+
+def natural_key(s: str) -> list:
+    """Sort key that orders embedded numbers numerically: r_2 < r_10."""
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", s)]
+
+
+def image_order_key(name: str) -> tuple[list, str]:
+    """The order of image files: natural (:func:`natural_key`), names equal under it (``a01`` and
+    ``a1``, ``A`` and ``a``) by the name itself, so the order never depends on the file system."""
+    return natural_key(name), name
+
+
+def list_images(folder: str | os.PathLike) -> list[Path]:
+    """Image files directly inside ``folder`` (by extension, case-insensitive), ordered by
+    :func:`image_order_key` of their names; ``[]`` when ``folder`` is not a directory. The one
+    listing of the importers and the COLMAP fallback."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS]
+    return sorted(files, key=lambda p: image_order_key(p.name))
+
+
+def describe_machine() -> dict:
+    """CPU model, core count and Python version of this machine (for timing reports)."""
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
 
 
 @contextlib.contextmanager

@@ -26,9 +26,11 @@ Conventions (one for all formats):
 from __future__ import annotations
 
 import copy
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from PIL import Image
 
@@ -175,3 +177,34 @@ class Scene:
 
     def to_normalized(self, points: np.ndarray) -> np.ndarray:
         return (np.asarray(points, dtype=np.float64) - self.center) * self.scale
+
+
+def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) -> list[np.ndarray | None]:
+    """Masks ``folder/<frame name>.png`` for every frame of ``scene`` (None where missing), at the frame's size.
+
+    The one reader of a mask folder (the mask step's output, or a simulator's truth masks); the
+    scene's own imported masks are :meth:`Scene.mask`.
+
+    Masks of another size are resized (area-averaged, then thresholded at one half). ``strict``
+    (masks the pipeline wrote itself): a missing mask or one of another size is an
+    :class:`~nerase.io.InputError` naming the file.
+    """
+    out: list[np.ndarray | None] = []
+    for fr in scene.frames:
+        path = os.path.join(os.fspath(folder), f"{fr.name}.png")
+        if not os.path.exists(path):
+            if strict:
+                raise InputError(f"{path}: mask missing for frame {fr.name}")
+            out.append(None)
+            continue
+        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise InputError(f"{path}: not a readable image")
+        if strict and img.shape != (fr.height, fr.width):
+            raise InputError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, frame {fr.name} is {fr.width}x{fr.height}")
+        if img.shape != (fr.height, fr.width):
+            img = cv2.resize((img > 0).astype(np.float32), (fr.width, fr.height), interpolation=cv2.INTER_AREA)
+            out.append(img >= 0.5)
+        else:
+            out.append(img > 0)
+    return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 import torch
 
 from nerase.field import kernels
+from nerase.io import atomic_file
 
 SH_BASIS = {0: 1, 1: 4, 2: 9}
 
@@ -177,8 +177,6 @@ class VoxelField:
 
 def save_checkpoint(path: str | Path, field_: VoxelField, extra: dict) -> None:
     """One file: the field's spec and parameters plus ``extra`` (config, normalization, appearance)."""
-    from nerase.io import atomic_file
-
     with atomic_file(path, "wb") as fh:
         torch.save({"field": field_.state(), **extra}, fh)
 
@@ -186,7 +184,3 @@ def save_checkpoint(path: str | Path, field_: VoxelField, extra: dict) -> None:
 def load_checkpoint(path: str | Path, threads: int | None = None) -> tuple[VoxelField, dict]:
     state = torch.load(path, map_location="cpu", weights_only=False)
     return VoxelField.from_state(state.pop("field"), threads=threads), state
-
-
-def psnr_from_mse(mse: float) -> float:
-    return -10.0 * math.log10(max(mse, 1e-12))

@@ -78,6 +78,80 @@ def _corner_setup(xc, yc, zc, n):
     return ix, iy, iz, gx - ix, gy - iy, gz - iz
 
 
+@nb.njit(cache=True, inline="always")
+def _trilinear_gather(grid, n, nch, ix, iy, iz, fx, fy, fz, feats):
+    """``feats`` = the channels interpolated trilinearly from the 8 vertices around the point."""
+    for c in range(nch):
+        feats[c] = 0.0
+    for corner in range(8):
+        ax = corner & 1
+        ay = (corner >> 1) & 1
+        az = (corner >> 2) & 1
+        w = (fx if ax else 1.0 - fx) * (fy if ay else 1.0 - fy) * (fz if az else 1.0 - fz)
+        base = (((ix + ax) * n + (iy + ay)) * n + (iz + az)) * nch
+        for c in range(nch):
+            feats[c] += w * grid[base + c]
+
+
+@nb.njit(cache=True, inline="always")
+def _trilinear_scatter(gbuf, touched, n, nch, ix, iy, iz, fx, fy, fz, gout):
+    """The transpose of :func:`_trilinear_gather`: add ``gout`` times each vertex's weight to
+    ``gbuf`` and flag the vertices in ``touched``."""
+    for corner in range(8):
+        ax = corner & 1
+        ay = (corner >> 1) & 1
+        az = (corner >> 2) & 1
+        w = (fx if ax else 1.0 - fx) * (fy if ay else 1.0 - fy) * (fz if az else 1.0 - fz)
+        vidx = ((ix + ax) * n + (iy + ay)) * n + (iz + az)
+        touched[vidx] = 1
+        base = vidx * nch
+        for c in range(nch):
+            gbuf[base + c] += w * gout[c]
+
+
+@nb.njit(cache=True, inline="always")
+def _sh_colour(feats, basis, nb_basis):
+    """RGB of a sample: the sigmoid of each channel's SH coefficients dotted with the basis."""
+    col0 = 0.0
+    col1 = 0.0
+    col2 = 0.0
+    for b in range(nb_basis):
+        col0 += feats[1 + b] * basis[b]
+        col1 += feats[1 + nb_basis + b] * basis[b]
+        col2 += feats[1 + 2 * nb_basis + b] * basis[b]
+    return _sigmoid(col0), _sigmoid(col1), _sigmoid(col2)
+
+
+@nb.njit(cache=True, inline="always")
+def _sample_grad(
+    gout, basis, nb_basis, grad_rgb, grad_depth, grad_acc, totals, cr, cg, cb, cd, trans_next, wgt,
+    col0, col1, col2, tm, dt, raw, tau,
+):
+    """``gout`` = dL/d(the sample's interpolated channels), from the accumulations up to and
+    including the sample (``cr cg cb cd``) and the forward totals."""
+    # dL/dsigma = delta * sum_k g_k (T_{i+1} v_ik - (V_k - V_k<=i)), V including background
+    rem_r = totals[0] - cr
+    rem_g = totals[1] - cg
+    rem_b = totals[2] - cb
+    rem_d = totals[3] - cd
+    gs = grad_rgb[0] * (trans_next * col0 - rem_r)
+    gs += grad_rgb[1] * (trans_next * col1 - rem_g)
+    gs += grad_rgb[2] * (trans_next * col2 - rem_b)
+    gs += grad_depth * (trans_next * tm - rem_d)
+    gs += grad_acc * totals[4]
+    g_raw = gs * dt * _sigmoid(raw)
+    if tau > 1e4:
+        g_raw = 0.0
+    gout[0] = g_raw
+    k0 = grad_rgb[0] * wgt * col0 * (1.0 - col0)
+    k1 = grad_rgb[1] * wgt * col1 * (1.0 - col1)
+    k2 = grad_rgb[2] * wgt * col2 * (1.0 - col2)
+    for b in range(nb_basis):
+        gout[1 + b] = k0 * basis[b]
+        gout[1 + nb_basis + b] = k1 * basis[b]
+        gout[1 + 2 * nb_basis + b] = k2 * basis[b]
+
+
 @nb.njit(cache=True)
 def _march_ray(
     r, ox, oy, oz, dx, dy, dz, near, far, grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples,
@@ -116,31 +190,13 @@ def _march_ray(
         if occ[cx, cy, cz] == 0:
             continue
         ix, iy, iz, fx, fy, fz = _corner_setup(xc, yc, zc, n)
-        for c in range(nch):
-            feats[c] = 0.0
-        for corner in range(8):
-            ax = corner & 1
-            ay = (corner >> 1) & 1
-            az = (corner >> 2) & 1
-            w = (fx if ax else 1.0 - fx) * (fy if ay else 1.0 - fy) * (fz if az else 1.0 - fz)
-            base = (((ix + ax) * n + (iy + ay)) * n + (iz + az)) * nch
-            for c in range(nch):
-                feats[c] += w * grid[base + c]
+        _trilinear_gather(grid, n, nch, ix, iy, iz, fx, fy, fz, feats)
         raw = feats[0] + shift
         sigma = _softplus(raw)
         tau = sigma * dt
         alpha = -math.expm1(-tau)
         wgt = trans * alpha
-        col0 = 0.0
-        col1 = 0.0
-        col2 = 0.0
-        for b in range(nb_basis):
-            col0 += feats[1 + b] * basis[b]
-            col1 += feats[1 + nb_basis + b] * basis[b]
-            col2 += feats[1 + 2 * nb_basis + b] * basis[b]
-        col0 = _sigmoid(col0)
-        col1 = _sigmoid(col1)
-        col2 = _sigmoid(col2)
+        col0, col1, col2 = _sh_colour(feats, basis, nb_basis)
         trans_next = trans * math.exp(-tau)
         cr += wgt * col0
         cg += wgt * col1
@@ -149,37 +205,11 @@ def _march_ray(
         ca += wgt
         count += 1
         if want_grad:
-            # dL/dsigma = delta * sum_k g_k (T_{i+1} v_ik - (V_k - V_k<=i)), V including background
-            rem_r = totals[0] - cr
-            rem_g = totals[1] - cg
-            rem_b = totals[2] - cb
-            rem_d = totals[3] - cd
-            gs = grad_rgb[0] * (trans_next * col0 - rem_r)
-            gs += grad_rgb[1] * (trans_next * col1 - rem_g)
-            gs += grad_rgb[2] * (trans_next * col2 - rem_b)
-            gs += grad_depth * (trans_next * tm - rem_d)
-            gs += grad_acc * totals[4]
-            g_raw = gs * dt * _sigmoid(raw)
-            if tau > 1e4:
-                g_raw = 0.0
-            gout[0] = g_raw
-            k0 = grad_rgb[0] * wgt * col0 * (1.0 - col0)
-            k1 = grad_rgb[1] * wgt * col1 * (1.0 - col1)
-            k2 = grad_rgb[2] * wgt * col2 * (1.0 - col2)
-            for b in range(nb_basis):
-                gout[1 + b] = k0 * basis[b]
-                gout[1 + nb_basis + b] = k1 * basis[b]
-                gout[1 + 2 * nb_basis + b] = k2 * basis[b]
-            for corner in range(8):
-                ax = corner & 1
-                ay = (corner >> 1) & 1
-                az = (corner >> 2) & 1
-                w = (fx if ax else 1.0 - fx) * (fy if ay else 1.0 - fy) * (fz if az else 1.0 - fz)
-                vidx = ((ix + ax) * n + (iy + ay)) * n + (iz + az)
-                touched[vidx] = 1
-                base = vidx * nch
-                for c in range(nch):
-                    gbuf[base + c] += w * gout[c]
+            _sample_grad(
+                gout, basis, nb_basis, grad_rgb, grad_depth, grad_acc, totals, cr, cg, cb, cd, trans_next, wgt,
+                col0, col1, col2, tm, dt, raw, tau,
+            )
+            _trilinear_scatter(gbuf, touched, n, nch, ix, iy, iz, fx, fy, fz, gout)
         trans = trans_next
         if trans < t_stop:
             break

@@ -1,7 +1,7 @@
 """The same voxel field in plain PyTorch: the CUDA path, and a reference for the CPU kernels.
 
 Sampling, contraction, trilinear interpolation (``grid_sample`` with ``align_corners=True`` on
-the vertex grid), activations and compositing (``nerase.volume.composite``) follow
+the vertex grid), activations and compositing (``nerase.field.compositing.composite``) follow
 ``nerase.field.kernels`` exactly, so on equal parameters both give the same renders up to
 float rounding (early termination aside: this version marches every step). Autograd gives the
 gradients, so it also serves to check the analytic backward of the kernels.
@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from dataclasses import asdict
 
+import numpy as np
 import torch
 
+from nerase.field.compositing import composite
 from nerase.field.grid import SH_BASIS, FieldSpec, march_step
 from nerase.field.kernels import SH_C0, SH_C1, SH_C2
-from nerase.volume import composite
 
 
 def sh_basis(d: torch.Tensor, nb_basis: int) -> torch.Tensor:
@@ -118,8 +119,6 @@ class TorchVoxelField:
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
     def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False) -> dict:
-        import numpy as np
-
         nr = len(origins)
         near = np.broadcast_to(np.asarray(near, np.float32), (nr,))
         far = np.broadcast_to(np.asarray(far, np.float32), (nr,))

@@ -1,4 +1,5 @@
-"""Training the voxel field on a normalized scene: presets, ray batches, losses, evaluation log."""
+"""Training the voxel field on a normalized scene: presets, ray batches, the training loop (losses in
+:mod:`nerase.field.losses`), held-out evaluation and the accuracy-versus-time log."""
 
 from __future__ import annotations
 
@@ -10,13 +11,17 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
-from nerase.camera import FAR_T, NEAR_T, camera_rays
+from nerase.camera import FAR_T, NEAR_T, camera_rays, in_image, project_points
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, march_step, save_checkpoint
+from nerase.field.losses import depth_huber_loss, rgb_loss
 from nerase.field.render import render_view
-from nerase.io import InputError
+from nerase.field.torch_field import TorchVoxelField
+from nerase.io import InputError, atomic_file
+from nerase.metrics import psnr, ssim
 from nerase.rays import Box, skip_box_near
 from nerase.scene import Scene
 
@@ -141,8 +146,6 @@ def scene_background(scene: Scene, choice: str) -> list[float] | None:
 
 
 def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None) -> dict[str, float]:
-    from nerase.metrics import psnr, ssim
-
     ps, ss = [], []
     for i in indices:
         out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)
@@ -154,8 +157,6 @@ def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig
 
 def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
     """Raise when no training camera sees any part of the normalized scene box [-1, 1]^3."""
-    from nerase.camera import in_image, project_points
-
     g = np.linspace(-1.0, 1.0, 9)
     pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     for i in indices:
@@ -168,8 +169,6 @@ def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
 
 def make_field(spec: FieldSpec, cfg: TrainConfig):
     """The field implementation for the configured device: numba kernels on CPU, torch on CUDA."""
-    import torch
-
     cuda = torch.cuda.is_available()
     if cfg.device == "cuda" and not cuda:
         raise InputError("field device cuda requested but torch sees no CUDA device")
@@ -180,8 +179,6 @@ def make_field(spec: FieldSpec, cfg: TrainConfig):
             raise InputError("the numba backend runs on the CPU only; use backend torch for CUDA")
         return VoxelField.create(spec, threads=cfg.threads)
     if backend == "torch":
-        from nerase.field.torch_field import TorchVoxelField
-
         return TorchVoxelField(spec, device=device)
     raise ValueError(f"backend must be auto, numba or torch, got {cfg.backend!r}")
 
@@ -194,19 +191,24 @@ def _resolution_at(schedule: list[list[int]], step: int) -> int:
     return res
 
 
-def train(
-    scene: Scene,
-    cfg: TrainConfig,
-    checkpoint: str | Path | None = None,
-    curve_csv: str | Path | None = None,
-    progress: bool = True,
-    skip_boxes: list | None = None,
-) -> tuple[VoxelField, dict]:
-    """Train a field on the scene's train split; log held-out PSNR/SSIM against training time.
+@dataclass
+class _Setup:
+    """What one training run works with (see :func:`_prepare`)."""
 
-    ``skip_boxes`` (normalized :class:`~nerase.rays.Box` es): every training ray starts past them
-    (NeRaser's stage two), so nothing is learned inside and the images supervise what lies behind.
-    """
+    train_idx: list[int]
+    eval_idx: list[int]
+    bank: RayBank
+    use_depth: bool
+    spec: FieldSpec
+    fld: VoxelField | TorchVoxelField
+    adam: AdamConfig
+    codes: AppearanceCodes | None
+    ray_near: np.ndarray | None  # per training ray, past the skip boxes; None without boxes
+
+
+def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
+    """Check the scene, gather its training rays and create the field, its optimiser settings and
+    the appearance codes."""
     train_idx = scene.indices("train")
     eval_idx = scene.indices("eval")[: cfg.eval_max_views]
     if not train_idx:
@@ -226,9 +228,6 @@ def train(
     log.info("field backend %s", type(fld).__name__)
     adam = AdamConfig(lr_density=cfg.lr_density, lr_color=cfg.lr_color, tv_density=cfg.tv_density, tv_color=cfg.tv_color)
     codes = AppearanceCodes(len(scene), lr=cfg.appearance_lr) if cfg.appearance else None
-    rng = np.random.default_rng(cfg.seed)
-    near = np.full(cfg.batch_rays, cfg.near, np.float32)
-    far = np.full(cfg.batch_rays, cfg.far, np.float32)
     ray_near = None
     if skip_boxes:
         ray_near = skip_box_near(cfg.near, cfg.far, bank.origins, bank.dirs, skip_boxes)
@@ -237,60 +236,103 @@ def train(
         "training on %d rays from %d frames (%d held out), depth supervision %s, background %s",
         len(bank), len(train_idx), len(eval_idx), "on" if use_depth else "off", spec.background,
     )
+    return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near)
+
+
+class _EvalClock:
+    """When the held-out views are next evaluated (training seconds): at the sorted ``eval_at_s``
+    times when given (then never again), else every ``eval_every_s``."""
+
+    def __init__(self, cfg: TrainConfig):
+        self.every = cfg.eval_every_s
+        self.times = sorted(cfg.eval_at_s) if cfg.eval_at_s else None
+        self.next = self.times.pop(0) if self.times else cfg.eval_every_s
+
+    def advance(self) -> None:
+        if self.times is not None:
+            self.next = self.times.pop(0) if self.times else math.inf
+        else:
+            self.next += self.every
+
+
+def _non_finite_loss(step: int, loss: float, fwd: dict, diff: np.ndarray, fld, last_good: str | None) -> FloatingPointError:
+    """The error for a NaN/inf training loss: how many colours are bad, whether the field is, and
+    the last good checkpoint when there is one."""
+    bad = int(np.sum(~np.isfinite(fwd["rgb"]).all(axis=1)))
+    params_ok = bool(np.isfinite(fld.params).all())
+    cause = f"{bad} of {len(diff)} rendered colours are NaN/inf; field parameters {'finite' if params_ok else 'contain NaN/inf'}"
+    kept = f"; last good checkpoint: {last_good}" if last_good and Path(last_good).exists() else ""
+    return FloatingPointError(f"step {step}: training loss is {loss} ({cause}){kept}")
+
+
+def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: np.ndarray, far: np.ndarray,
+                step: int, last_good: str | None) -> tuple[float, np.ndarray, dict]:
+    """One optimisation step on a random batch of rays (resolution schedule, ray starts jittered or
+    past the skip boxes, losses, backward, Adam); returns (loss, colour residual, forward pass).
+    ``near``: the batch's ray starts when neither jitter nor skip boxes change them."""
+    fld, bank = run.fld, run.bank
+    res = _resolution_at(cfg.resolution_schedule, step)
+    if res != fld.n:
+        fld.upsample(res)
+    idx = rng.integers(0, len(bank), cfg.batch_rays)
+    o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
+    base = cfg.near if run.ray_near is None else run.ray_near[idx]
+    if cfg.jitter:
+        # every ray of a fixed-step march from one camera samples the same distances, so the field
+        # can hide density between them (rings of depth around each camera); a random start per
+        # ray and step samples every distance
+        near = (base + rng.random(cfg.batch_rays) * march_step(run.spec, fld.n)).astype(np.float32)
+    elif run.ray_near is not None:
+        near = base.astype(np.float32)
+    fwd = fld.render_for_training(o, d, near, far)
+    pred = run.codes.apply(fwd["rgb"], bank.image[idx]) if run.codes else fwd["rgb"]
+    loss, diff, g_rgb = rgb_loss(pred, gt)
+    if not math.isfinite(loss):
+        raise _non_finite_loss(step, loss, fwd, diff, fld, last_good)
+    if run.codes:
+        g_rgb = run.codes.backward(fwd["rgb"], bank.image[idx], g_rgb)
+    g_depth = np.zeros(cfg.batch_rays, np.float32)
+    if run.use_depth:
+        depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma)
+        loss += depth_loss
+    fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32))
+    lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
+    fld.adam(run.adam, lr_scale)
+    return loss, diff, fwd
+
+
+def train(
+    scene: Scene,
+    cfg: TrainConfig,
+    checkpoint: str | Path | None = None,
+    curve_csv: str | Path | None = None,
+    progress: bool = True,
+    skip_boxes: list | None = None,
+) -> tuple[VoxelField, dict]:
+    """Train a field on the scene's train split; log held-out PSNR/SSIM against training time.
+
+    ``skip_boxes`` (normalized :class:`~nerase.rays.Box` es): every training ray starts past them
+    (NeRaser's stage two), so nothing is learned inside and the images supervise what lies behind.
+    """
+    run = _prepare(scene, cfg, skip_boxes)
+    fld, eval_idx = run.fld, run.eval_idx
+    rng = np.random.default_rng(cfg.seed)
+    near = np.full(cfg.batch_rays, cfg.near, np.float32)
+    far = np.full(cfg.batch_rays, cfg.far, np.float32)
     curve: list[dict] = []
     last_good = f"{checkpoint}.last_good" if checkpoint else None
     extra = {"train_config": asdict(cfg), "normalization": scene.meta["normalization"], "scene": scene.meta.get("scene")}
     if skip_boxes:
         extra["skip_boxes"] = [Box(*b).as_dict() for b in skip_boxes]
     train_time = 0.0
-    eval_times = sorted(cfg.eval_at_s) if cfg.eval_at_s else None
-    next_eval = eval_times.pop(0) if eval_times else cfg.eval_every_s
+    clock = _EvalClock(cfg)
     samples = 0
     step = 0
     last_loss = float("nan")
     bar = tqdm(total=cfg.max_steps, desc="train", mininterval=5.0, disable=not progress)
     while step < cfg.max_steps and train_time < cfg.max_time_s:
         t0 = time.perf_counter()
-        res = _resolution_at(cfg.resolution_schedule, step)
-        if res != fld.n:
-            fld.upsample(res)
-        idx = rng.integers(0, len(bank), cfg.batch_rays)
-        o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
-        base = cfg.near if ray_near is None else ray_near[idx]
-        if cfg.jitter:
-            # every ray of a fixed-step march from one camera samples the same distances, so the field
-            # can hide density between them (rings of depth around each camera); a random start per
-            # ray and step samples every distance
-            near = (base + rng.random(cfg.batch_rays) * march_step(spec, fld.n)).astype(np.float32)
-        elif ray_near is not None:
-            near = base.astype(np.float32)
-        fwd = fld.render_for_training(o, d, near, far)
-        pred = codes.apply(fwd["rgb"], bank.image[idx]) if codes else fwd["rgb"]
-        diff = pred - gt
-        loss = float(np.mean(diff**2))
-        if not math.isfinite(loss):
-            bad = int(np.sum(~np.isfinite(fwd["rgb"]).all(axis=1)))
-            params_ok = bool(np.isfinite(fld.params).all())
-            cause = f"{bad} of {len(diff)} rendered colours are NaN/inf; field parameters {'finite' if params_ok else 'contain NaN/inf'}"
-            kept = f"; last good checkpoint: {last_good}" if last_good and Path(last_good).exists() else ""
-            raise FloatingPointError(f"step {step}: training loss is {loss} ({cause}){kept}")
-        g_rgb = (2.0 / diff.size) * diff
-        if codes:
-            g_rgb = codes.backward(fwd["rgb"], bank.image[idx], g_rgb)
-        g_depth = np.zeros(cfg.batch_rays, np.float32)
-        if use_depth:
-            # Huber on (D - D*) / sigma: quadratic within one sigma, linear beyond, so rays whose
-            # expected depth is still far off (background not yet learned) do not dominate
-            gd = bank.depth[idx]
-            valid = gd > 0
-            nv = max(int(valid.sum()), 1)
-            r = np.where(valid, (fwd["depth"] - gd) / cfg.depth_sigma, 0.0)
-            ar = np.abs(r)
-            loss += cfg.depth_weight * float(np.sum(np.where(ar <= 1, 0.5 * r * r, ar - 0.5))) / nv
-            g_depth = (cfg.depth_weight / nv / cfg.depth_sigma * np.clip(r, -1.0, 1.0)).astype(np.float32)
-        fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32))
-        lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
-        fld.adam(adam, lr_scale)
+        loss, diff, fwd = _train_step(run, cfg, rng, near, far, step, last_good)
         step += 1
         if step >= cfg.occupancy_warmup and step % cfg.occupancy_every == 0:
             fld.update_occupancy()
@@ -301,13 +343,10 @@ def train(
         if step % 50 == 0:
             bar.set_postfix(loss=f"{loss:.4f}", psnr=f"{-10 * math.log10(max(np.mean(diff**2), 1e-10)):.2f}",
                             res=fld.n, occ=f"{fld.occ.mean():.3f}", spp=f"{fwd['samples'].mean():.1f}")
-        if eval_idx and train_time >= next_eval:
+        if eval_idx and train_time >= clock.next:
             curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": loss})
             log.info("eval at %.0f s (step %d): PSNR %.2f dB, SSIM %.3f", train_time, step, curve[-1]["psnr"], curve[-1]["ssim"])
-            if eval_times is not None:
-                next_eval = eval_times.pop(0) if eval_times else math.inf
-            else:
-                next_eval += cfg.eval_every_s
+            clock.advance()
             if curve_csv:
                 _write_curve(curve_csv, curve)
             if last_good and np.isfinite(fld.params).all():
@@ -320,19 +359,19 @@ def train(
     report = {
         "steps": step,
         "train_time_s": train_time,
-        "rays": len(bank),
+        "rays": len(run.bank),
         "samples_per_s": samples / max(train_time, 1e-9),  # shaded ray samples, forward + backward
         "rays_per_s": step * cfg.batch_rays / max(train_time, 1e-9),
         "final_loss": last_loss,
         "resolution": fld.n,
         "occupancy": float(fld.occ.mean()),
-        "depth_supervision": use_depth,
+        "depth_supervision": run.use_depth,
         "curve": curve,
         "config": asdict(cfg),
     }
     if checkpoint:
-        if codes:
-            extra["appearance"] = {scene.frames[i].name: codes.params[i].tolist() for i in train_idx}
+        if run.codes:
+            extra["appearance"] = {scene.frames[i].name: run.codes.params[i].tolist() for i in run.train_idx}
         save_checkpoint(checkpoint, fld, {**extra, "report": report})
         if last_good and Path(last_good).exists():
             Path(last_good).unlink()
@@ -340,8 +379,6 @@ def train(
 
 
 def _write_curve(path: str | Path, curve: list[dict]) -> None:
-    from nerase.io import atomic_file
-
     with atomic_file(path) as fh:
         w = csv.DictWriter(fh, fieldnames=["step", "train_time_s", "psnr", "ssim", "loss"])
         w.writeheader()

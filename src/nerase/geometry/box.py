@@ -8,6 +8,11 @@ occupied point, everything grown by ``margin``.
 
 :func:`box_iou` is exact for any two oriented boxes: the intersection of two boxes is the convex
 polytope of their twelve half-spaces, whose volume comes from Qhull.
+
+:func:`principal_axes_box` is the box without a plane (along the occupied points' principal axes).
+The erase step skips the object by a box grown past it: :func:`skip_box_for` (the geometry step's
+box grown on its sides and top by :func:`grow_box`, never below the plane) and, for NeRaser's
+ablation without plane estimation, :func:`unrectified_boxes`.
 """
 
 from __future__ import annotations
@@ -176,3 +181,50 @@ def principal_axes_box(points: np.ndarray, margin: float = 0.0) -> Box:
     local = (p - c) @ vt.T
     lo, hi = local.min(axis=0), local.max(axis=0)
     return Box(c + 0.5 * (lo + hi) @ vt, vt, 0.5 * (hi - lo) + margin)
+
+
+# --------------------------------------------------------------------------------------------
+# skip boxes of the erase step
+# --------------------------------------------------------------------------------------------
+
+
+def grow_box(box: Box, normal, margin: float) -> Box:
+    """``box`` grown by ``margin`` on its sides and top, not below: the face on the plane stays.
+
+    The stage-one field's surfaces are blurred over about a voxel, so the object's density reaches
+    past the tight box fitted to the masks; the skip box must cover that, without cutting into the
+    support under it.
+    """
+    c, a, h = (np.asarray(x, float) for x in box)
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    k = int(np.argmax(np.abs(a @ n)))  # the box axis closest to the plane normal
+    grow = np.full(3, float(margin))
+    grow[k] = 0.5 * margin
+    up = a[k] if a[k] @ n > 0 else -a[k]
+    return Box(c + 0.5 * margin * up, a, h + grow)
+
+
+def skip_box_for(box: Box, plane: PlaneFit | None, field_resolution: int, margin: float | str = "auto") -> tuple[Box, float]:
+    """The skip box for a stage-one field: ``box`` grown by ``margin`` (``"auto"``: two voxels of
+    the field's grid, ``field_resolution`` vertices per side over the contracted cube [-2, 2]^3,
+    which is the identity-contracted unit cube inside). ``plane`` (the support plane, None without
+    one): grown on its sides and top (:func:`grow_box`), else on every side. Returns the box and
+    the margin."""
+    m = 2.0 * 4.0 / (field_resolution - 1) if margin == "auto" else float(margin)
+    if plane is None:  # no support plane (geometry.plane: none): grow on every side
+        return Box(box.center, box.axes, np.asarray(box.half_extents) + m), m
+    return grow_box(box, plane.normal, m), m
+
+
+def unrectified_boxes(points: np.ndarray, boxes: list[Box], margin: float) -> list[Box]:
+    """Baseline (c): per object, the principal-axes box of its occupied points (``points``,
+    normalized; each assigned to the nearest of the rectified ``boxes``), grown by ``margin``; an
+    object with fewer than 4 points keeps its rectified box."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if len(boxes) == 1:
+        return [principal_axes_box(pts, margin)]
+    # distance outside each box (0 inside), in the box's own axes
+    dist = np.stack([np.linalg.norm(np.maximum(np.abs((pts - b.center) @ np.asarray(b.axes).T) - b.half_extents, 0), axis=1)
+                     for b in boxes])
+    owner = np.argmin(dist, axis=0)
+    return [principal_axes_box(pts[owner == k], margin) if (owner == k).sum() >= 4 else b for k, b in enumerate(boxes)]

@@ -35,8 +35,8 @@ import numpy as np
 
 from nerase.camera import NEAR, in_image, project_points, sample_bilinear
 from nerase.geometry.box import box_corners
-from nerase.geometry.occupancy import MaskSource, mask_getter
 from nerase.geometry.plane import PlaneFit
+from nerase.geometry.sources import MaskSource, mask_getter
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
 

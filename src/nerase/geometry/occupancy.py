@@ -1,4 +1,4 @@
-"""Object occupancy by multi-view mask voting (NeRaser section 3.3), plus PLY output.
+"""Object occupancy by multi-view mask voting (NeRaser section 3.3): the grid, the vote, its components.
 
 Every vertex of a regular grid is projected into every frame that has a mask. A frame OBSERVES a
 vertex when the vertex is in front of the camera and projects inside the image; it VOTES for the
@@ -21,259 +21,42 @@ Two refinements, both on by choice:
   bilinear depth where the 2 x 2 pixels around it show one surface, else the nearest of them (at
   depth edges and holes), so that carving stays conservative.
 
-Grid bounds default to the intersection of the frusta through the masks' 2D bounding boxes (a linear
-programme; frames whose box disagrees with the others are dropped by a robust L1 first phase),
-tightened by a coarse vote, and the resolution to about half a pixel's footprint at the object, so
-nothing is hard-coded to a scene size. Everything runs in float64 in the scene's normalized coordinates; the vote is one fused,
-parallel numba pass per frame over the implicit grid (no per-vertex temporaries).
+Grid bounds default to the intersection of the frusta through the masks' 2D bounding boxes
+(:mod:`nerase.geometry.grid_bounds`), tightened by a coarse vote, and the resolution to about half a
+pixel's footprint at the object, so nothing is hard-coded to a scene size. Everything runs in
+float64 in the scene's normalized coordinates; the vote is one fused, parallel numba pass per frame
+over the implicit grid (no per-vertex temporaries).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numba as nb
 import numpy as np
 from scipy import ndimage
-from scipy.optimize import linprog
 
-from nerase.camera import NEAR, in_image, project_points
-from nerase.io import InputError, atomic_file
+from nerase.camera import NEAR
+from nerase.geometry.grid_bounds import SCENE_LIMIT, grid_shape, hull_bounds, pixel_footprint
+from nerase.geometry.sources import DepthSource, MaskSource, depth_getter, mask_getter
+from nerase.io import InputError
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.geometry")
 
-#: A mask source: one bool HxW array (or None: frame unused) per scene frame, or a function of the
-#: frame index returning the same.
-MaskSource = Sequence[np.ndarray | None] | Callable[[int], np.ndarray | None]
-
-#: A depth source: ``"sensor"`` (the scene's depth maps) or ``depth_fn(i) -> HxW z-depth`` in
-#: NORMALIZED units (0 = unknown), e.g. a NeRF's rendered depth.
-DepthSource = str | Callable[[int], np.ndarray | None]
-
-#: Automatic resolution: voxel edge = VOXEL_PER_PIXEL x the pixel footprint at the object, with at
-#: least MIN_ALONG vertices along the longest side, at most MAX_ALONG along any side and MAX_VERTICES.
-VOXEL_PER_PIXEL, MIN_ALONG, MAX_ALONG, MAX_VERTICES = 0.5, 48, 320, 3_000_000
-#: Automatic bounds: the frusta of the mask boxes are widened by BOX_SLACK_PX pixels, and the hull
-#: box grows by BOUNDS_MARGIN of its size (plus two voxels) on every side.
-BOX_SLACK_PX, BOUNDS_MARGIN = 1.0, 0.08
+#: Automatic bounds: the hull box grows by BOUNDS_MARGIN of its size (plus two voxels) on every side.
+BOUNDS_MARGIN = 0.08
 #: Coarse bounds pass: vertices along the longest side, and the padding in coarse voxels.
 COARSE_ALONG, COARSE_PAD = 40, 1.5
-#: Half-size of the cube (normalized units) bounds are clipped to; the normalization maps the
-#: scene content into [-1, 1]^3.
-SCENE_LIMIT = 1.5
 #: Depth carving: a vertex is in free space in a frame when it is nearer than the observed depth by
 #: more than DEPTH_TOL_VOXELS voxels (or ``depth_tol``) + DEPTH_TOL_REL (or ``depth_tol_rel``) x its
 #: depth. The defaults suit clean depth (simulated, or a converged NeRF's); with sensor noise of
 #: standard deviation s, use a tolerance of about 2 s. Depth within 2x2 pixels that varies by more than
 #: DEPTH_JUMP_REL x depth is a depth edge.
 DEPTH_TOL_VOXELS, DEPTH_TOL_REL, DEPTH_JUMP_REL = 0.25, 0.0005, 0.02
-
-
-def mask_getter(scene: Scene, masks: MaskSource) -> Callable[[int], np.ndarray | None]:
-    """A function ``i -> bool HxW mask or None`` for a mask source, checking each mask's size."""
-
-    def get(i: int) -> np.ndarray | None:
-        m = masks(i) if callable(masks) else masks[i]
-        if m is None:
-            return None
-        m = np.asarray(m)
-        fr = scene.frames[i]
-        if m.ndim not in (2, 3) or m.shape[:2] != (fr.height, fr.width):
-            raise InputError(f"frame {fr.name}: mask has shape {m.shape}, the frame is {fr.height}x{fr.width} (HxW)")
-        return (m > 0).any(axis=2) if m.ndim == 3 else m > 0
-
-    if not callable(masks) and len(masks) != len(scene):
-        raise InputError(f"{scene.root}: {len(masks)} masks for {len(scene)} frames")
-    return get
-
-
-def depth_getter(scene: Scene, depth: DepthSource | None) -> Callable[[int], np.ndarray | None] | None:
-    """A function ``i -> normalized z-depth map or None`` for a depth source (None: no depth)."""
-    if depth is None:
-        return None
-    if callable(depth):
-        return depth
-    if depth == "sensor":
-        return lambda i: scene.depth(i, normalized=True)
-    raise ValueError(f"depth must be None, 'sensor' or a function of the frame index, got {depth!r}")
-
-
-def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) -> list[np.ndarray | None]:
-    """Masks ``folder/<frame name>.png`` for every frame (None where missing), at the frame's size.
-
-    Masks of another size are resized (area-averaged, then thresholded at one half). ``strict``
-    (masks the pipeline wrote itself): a missing mask or one of another size is an
-    :class:`~nerase.io.InputError` naming the file.
-    """
-    out: list[np.ndarray | None] = []
-    for fr in scene.frames:
-        path = os.path.join(os.fspath(folder), f"{fr.name}.png")
-        if not os.path.exists(path):
-            if strict:
-                raise InputError(f"{path}: mask missing for frame {fr.name}")
-            out.append(None)
-            continue
-        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-        if img is None:
-            raise InputError(f"{path}: not a readable image")
-        if strict and img.shape != (fr.height, fr.width):
-            raise InputError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, frame {fr.name} is {fr.width}x{fr.height}")
-        if img.shape != (fr.height, fr.width):
-            img = cv2.resize((img > 0).astype(np.float32), (fr.width, fr.height), interpolation=cv2.INTER_AREA)
-            out.append(img >= 0.5)
-        else:
-            out.append(img > 0)
-    return out
-
-
-# --------------------------------------------------------------------------------------------
-# bounds and resolution from the scene
-# --------------------------------------------------------------------------------------------
-
-
-def _frame_constraints(fr, m: np.ndarray, slack_px: float) -> np.ndarray | None:
-    """Half-spaces ``a . x <= b`` (rows ``[a, b]``, unit ``a``) of the frustum through the mask's box.
-
-    Sides where the mask touches the image border are left open (the object may continue beyond
-    the image); frames with an empty or image-filling mask give None.
-    """
-    rows = np.flatnonzero(m.any(axis=1))
-    cols = np.flatnonzero(m.any(axis=0))
-    if rows.size == 0:
-        return None
-    x0, x1, y0, y1 = cols[0], cols[-1], rows[0], rows[-1]
-    k = fr.K
-    fx, s, cx, fy, cy = k[0, 0], k[0, 1], k[0, 2], k[1, 1], k[1, 2]
-    g = []  # camera-frame vectors with g . p >= 0 for points p inside
-    if x0 > 0:
-        g.append([fx, s, cx - (x0 - 0.5 - slack_px)])
-    if x1 < fr.width - 1:
-        g.append([-fx, -s, (x1 + 0.5 + slack_px) - cx])
-    if y0 > 0:
-        g.append([0.0, fy, cy - (y0 - 0.5 - slack_px)])
-    if y1 < fr.height - 1:
-        g.append([0.0, -fy, (y1 + 0.5 + slack_px) - cy])
-    if not g:
-        return None
-    g.append([0.0, 0.0, 1.0])  # in front
-    rot, c = fr.c2w[:3, :3], fr.c2w[:3, 3]
-    g = np.asarray(g, dtype=np.float64)
-    a = g @ rot.T  # g . R^T (x - c) >= 0  <=>  (R g) . x >= (R g) . c
-    b = a @ c
-    norm = np.linalg.norm(a, axis=1, keepdims=True)
-    # as a . x <= b: -(R g) . x <= -(R g) . c
-    return np.concatenate([-a / norm, (-b / norm[:, 0])[:, None]], axis=1)
-
-
-@dataclass
-class HullBounds:
-    """The axis-aligned box of the mask-box frusta intersection, with the frames it used."""
-
-    lo: np.ndarray
-    hi: np.ndarray
-    used: list[int]
-    dropped: list[int]
-
-
-def hull_bounds(
-    scene: Scene,
-    masks: MaskSource,
-    frames: Sequence[int] | None = None,
-    slack_px: float = BOX_SLACK_PX,
-    limit: float = SCENE_LIMIT,
-) -> HullBounds | None:
-    """Bounds of the region inside every frame's mask box (normalized coordinates).
-
-    A first, robust phase minimises the summed violation of each frame's frustum (one slack per
-    frame, L1): frames needing a positive slack disagree with the consensus and are dropped. Then
-    six linear programmes give the extreme coordinates of the remaining intersection, clipped to
-    ``[-limit, limit]^3``. Returns None when no frame constrains the object (all masks empty).
-    """
-    get = mask_getter(scene, masks)
-    frames = list(range(len(scene))) if frames is None else list(frames)
-    blocks, owners = [], []
-    for i in frames:
-        m = get(i)
-        if m is None:
-            continue
-        c = _frame_constraints(scene.frames[i], m, slack_px)
-        if c is not None:
-            blocks.append(c)
-            owners.append(i)
-    if not blocks:
-        return None
-    nf = len(blocks)
-    a = np.concatenate([b[:, :3] for b in blocks])
-    b = np.concatenate([b[:, 3] for b in blocks])
-    frame_of = np.concatenate([np.full(len(bl), j) for j, bl in enumerate(blocks)])
-    slack = np.zeros((len(b), nf))
-    slack[np.arange(len(b)), frame_of] = -1.0
-    res = linprog(
-        np.concatenate([np.zeros(3), np.ones(nf)]),
-        A_ub=np.concatenate([a, slack], axis=1),
-        b_ub=b,
-        bounds=[(-limit, limit)] * 3 + [(0, None)] * nf,
-        method="highs",
-    )
-    if res.status != 0:
-        raise InputError(f"{scene.root}: the mask-box frusta could not be intersected ({res.message})")
-    bad = res.x[3:] > 1e-7
-    keep = ~bad[frame_of]
-    lo, hi = np.empty(3), np.empty(3)
-    for ax in range(3):
-        for sign, target in ((1.0, lo), (-1.0, hi)):
-            cost = np.zeros(3)
-            cost[ax] = sign
-            r = linprog(cost, A_ub=a[keep], b_ub=b[keep] + 1e-9, bounds=[(-limit, limit)] * 3, method="highs")
-            target[ax] = r.x[ax] if r.status == 0 else -sign * limit
-    dropped = [owners[j] for j in np.flatnonzero(bad)]
-    if dropped:
-        log.info("hull bounds: %d of %d frames disagree with the others' mask boxes: %s", len(dropped), nf,
-                 [scene.frames[i].name for i in dropped])
-    return HullBounds(lo, hi, [owners[j] for j in np.flatnonzero(~bad)], dropped)
-
-
-def _pixel_footprint(scene: Scene, frames: Sequence[int], center: np.ndarray) -> float:
-    """Median size (normalized units) of one pixel at ``center`` over the frames that see it."""
-    sizes = []
-    for i in frames:
-        fr = scene.frames[i]
-        uv, z = project_points(center[None], fr.K, fr.c2w)
-        if z[0] > NEAR and in_image(uv, fr.width, fr.height)[0]:
-            sizes.append(z[0] / np.sqrt(fr.K[0, 0] * fr.K[1, 1]))
-    return float(np.median(sizes)) if sizes else 0.0
-
-
-def grid_shape(lo: np.ndarray, hi: np.ndarray, voxel: float | None, resolution: int | None,
-               footprint: float = 0.0) -> tuple[float, tuple[int, int, int]]:
-    """The voxel edge and vertex counts for the box ``[lo, hi]``.
-
-    ``resolution`` fixes the number of vertices along the longest side; otherwise ``voxel`` (or
-    VOXEL_PER_PIXEL x ``footprint``) is used within the MIN_ALONG / MAX_ALONG / MAX_VERTICES limits.
-    """
-    size = np.maximum(hi - lo, 1e-12)
-    longest = float(size.max())
-    if resolution is not None:
-        if resolution < 2:
-            raise ValueError(f"resolution must be >= 2 vertices along the longest side, got {resolution}")
-        edge = longest / (resolution - 1)
-    else:
-        edge = voxel if voxel is not None else VOXEL_PER_PIXEL * footprint
-        edge = min(edge, longest / (MIN_ALONG - 1)) if edge > 0 else longest / (MIN_ALONG - 1)
-        edge = max(edge, longest / (MAX_ALONG - 1), float(np.prod(size) / MAX_VERTICES) ** (1.0 / 3.0))
-    shape = tuple(int(n) for n in np.ceil(size / edge - 1e-9).astype(int) + 1)
-    return edge, shape  # type: ignore[return-value]
-
-
-# --------------------------------------------------------------------------------------------
-# the grid and the vote
-# --------------------------------------------------------------------------------------------
 
 
 @dataclass
@@ -395,7 +178,7 @@ def vote_occupancy(
         if bb.shape != (2, 3) or not np.all(np.isfinite(bb)) or np.any(bb[1] < bb[0]):
             raise ValueError(f"bounds must be a finite (2, 3) array [lo, hi] with lo <= hi, got {bb.tolist()}")
         lo, hi = bb[0], bb[1]
-    footprint = _pixel_footprint(scene, frames, (lo + hi) / 2.0)
+    footprint = pixel_footprint(scene, frames, (lo + hi) / 2.0)
     for _ in range(4):
         edge, shape = grid_shape(lo, hi, voxel, resolution, footprint)
         if auto:  # two voxels of room on every side
@@ -447,10 +230,11 @@ def _vote_frame(lo, edge, nx, ny, nz, rot, cam, k, width, height, mask, depth, t
                 observed):
     """Add one frame's observations and votes for every vertex of the grid (in place).
 
-    Same rules as :func:`project_points`, :func:`in_image` and :func:`sample_bilinear` (mask >= 0.5),
-    fused into one pass. The observed depth is the bilinear depth where the 2x2 pixels around are one
-    surface (all valid, spread <= ``jump_rel`` x depth), else the nearest of the valid ones; without
-    a valid one, or with ``depth`` of size 0, nothing is carved.
+    Same rules as :func:`~nerase.camera.project_points`, :func:`~nerase.camera.in_image` and
+    :func:`~nerase.camera.sample_bilinear` (mask >= 0.5), fused into one pass. The observed depth is
+    the bilinear depth where the 2x2 pixels around are one surface (all valid, spread <= ``jump_rel``
+    x depth), else the nearest of the valid ones; without a valid one, or with ``depth`` of size 0,
+    nothing is carved.
     """
     fx, s, cx, fy, cy = k[0, 0], k[0, 1], k[0, 2], k[1, 1], k[1, 2]
     has_depth = depth.size > 0
@@ -532,58 +316,3 @@ def _vote(scene, get_mask, get_depth, frames, lo, edge, shape, tau, min_views, v
     points = _grid_points(lo, edge, shape)
     return OccupancyGrid(points, occupied, votes, observed, np.stack([points[0], points[-1]]), shape, float(edge),
                          tau, need, used)
-
-
-# --------------------------------------------------------------------------------------------
-# PLY
-# --------------------------------------------------------------------------------------------
-
-
-def write_ply(path: str | os.PathLike, points: np.ndarray, colors: np.ndarray | None = None) -> None:
-    """Write a binary little-endian PLY point cloud (double x y z, optional uchar red green blue).
-
-    ``colors`` are (N, 3) uint8, or floats in [0, 1]. Written atomically; Open3D reads it.
-    """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if not np.all(np.isfinite(p)):
-        raise ValueError("write_ply: points must be finite")
-    fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(p)}",
-              "property double x", "property double y", "property double z"]
-    if colors is not None:
-        c = np.asarray(colors)
-        if c.shape != p.shape:
-            raise ValueError(f"write_ply: colors must be (N, 3) like the points, got {c.shape}")
-        if np.issubdtype(c.dtype, np.floating):
-            c = np.round(np.clip(c, 0.0, 1.0) * 255.0)
-        c = c.astype(np.uint8)
-        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
-        header += ["property uchar red", "property uchar green", "property uchar blue"]
-    header.append("end_header")
-    rec = np.empty(len(p), dtype=fields)
-    for k, name in enumerate("xyz"):
-        rec[name] = p[:, k]
-    if colors is not None:
-        for k, name in enumerate(("red", "green", "blue")):
-            rec[name] = c[:, k]
-    with atomic_file(path, "wb") as fh:
-        fh.write(("\n".join(header) + "\n").encode("ascii"))
-        fh.write(rec.tobytes())
-
-
-def read_ply_points(path: str | os.PathLike) -> np.ndarray:
-    """The (N, 3) float64 points of a PLY written by :func:`write_ply` (binary little-endian doubles)."""
-    with open(path, "rb") as fh:
-        data = fh.read()
-    end = data.find(b"end_header\n")
-    if not data.startswith(b"ply\n") or end < 0:
-        raise ValueError(f"{path}: not a PLY file")
-    header = data[:end].decode("ascii").splitlines()
-    if "format binary_little_endian 1.0" not in header:
-        raise ValueError(f"{path}: only binary little-endian PLY is read here")
-    n = int(next(h.split()[2] for h in header if h.startswith("element vertex")))
-    fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
-    if "property uchar red" in header:
-        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
-    rec = np.frombuffer(data[end + len(b"end_header\n") :], dtype=fields, count=n)
-    return np.stack([rec["x"], rec["y"], rec["z"]], axis=1).astype(np.float64)

@@ -1,4 +1,10 @@
-"""The support plane (NeRaser section 3.4): support points beside the object and a robust plane fit.
+"""The support plane (NeRaser section 3.4): a robust plane fit to the support points of every frame.
+
+The points come from :func:`nerase.geometry.support_points.sample_support_points` (beside the
+object, in every frame). This is the multi-view fit of the geometry step; the mask step's plane in
+one depth image under a click (:func:`nerase.masks.support_plane.fit_support_plane`: RANSAC with a
+relative inlier distance and a camera-side rule) is a different fit on purpose and gives different
+planes.
 
 The fit is ORTHOGONAL: it minimises (robustly) the distances of the points to the plane, the same in
 every direction, unlike NeRaser's ``a x + b y + c z = -1`` Huber regression, which cannot represent a
@@ -18,15 +24,11 @@ precision:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-from nerase.geometry.occupancy import DepthSource, MaskSource, depth_getter, mask_getter
 from nerase.io import InputError
-from nerase.scene import Scene
 
 #: Fewest finite points a fit accepts.
 MIN_POINTS = 3
@@ -46,7 +48,10 @@ HUBER_K, TUKEY_C = 1.345, 4.685
 
 @dataclass(frozen=True)
 class PlaneFit:
-    """A plane ``normal . x + offset = 0`` with unit ``normal``, and the quality of its fit."""
+    """A plane ``normal . x + offset = 0`` with unit ``normal``, and the quality of its fit.
+
+    ``plane.json`` holds it (:meth:`as_dict`, :meth:`from_dict`; ``inliers`` are not stored).
+    """
 
     normal: np.ndarray
     offset: float
@@ -55,6 +60,31 @@ class PlaneFit:
     confidence: float  # in [0, 1]: inlier fraction x (1 - thickness / in-plane spread)
     n_points: int
     inliers: np.ndarray | None = None  # bool per input point (finite ones only can be True)
+
+    def as_dict(self) -> dict:
+        """The fit's fields of the ``plane.json`` record, in its order (the geometry step adds the
+        depth source and the source-world copy)."""
+        return {
+            "normal": np.asarray(self.normal).tolist(),
+            "offset": float(self.offset),
+            "inlier_residual": float(self.inlier_residual),
+            "inlier_fraction": float(self.inlier_fraction),
+            "confidence": float(self.confidence),
+            "n_points": int(self.n_points),
+        }
+
+    @classmethod
+    def from_dict(cls, record: dict) -> PlaneFit:
+        """The plane of a ``plane.json`` record with a plane (see :func:`~nerase.geometry.records.load_plane`
+        for one without); other keys are ignored, ``inliers`` is None."""
+        return cls(
+            np.asarray(record["normal"], dtype=np.float64),
+            float(record["offset"]),
+            float(record["inlier_residual"]),
+            float(record["inlier_fraction"]),
+            float(record["confidence"]),
+            int(record["n_points"]),
+        )
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Signed distances of (N, 3) points (positive on the normal's side), float64."""
@@ -115,7 +145,12 @@ def _initial_scale(r: np.ndarray, floor: float) -> float:
 
 
 def _ransac_lmeds(x: np.ndarray, iterations: int, rng: np.random.Generator, max_eval: int = 4000):
-    """The plane through three points with the least median squared residual (least median of squares)."""
+    """The plane through three points with the least median squared residual (least median of squares).
+
+    The start of :func:`fit_plane`: no inlier threshold, so it needs no scale of the noise (the
+    mask step's one-view RANSAC, :func:`nerase.masks.support_plane.fit_support_plane`, counts
+    inliers within a distance relative to the clicked depth instead).
+    """
     n = x.shape[0]
     ev = x if n <= max_eval else x[rng.choice(n, max_eval, replace=False)]
     idx = rng.integers(0, n, size=(iterations, 3))
@@ -175,13 +210,7 @@ def fit_plane(
         raise InputError(f"plane fit: {n} finite points, need at least {MIN_POINTS}")
     ref = np.median(x_all, axis=0)
     x = x_all - ref
-    _, evals, _ = _weighted_pca(x, np.ones(n))
-    spread = np.sqrt(evals[::-1])  # descending standard deviations
-    if spread[0] <= 1e-12 * max(1.0, float(np.abs(ref).max())):
-        raise InputError(f"plane fit: all {n} points coincide")
-    if spread[1] < COLLINEAR_TOL * spread[0]:
-        raise InputError(f"plane fit: the {n} points are nearly collinear (spread ratio {spread[1] / spread[0]:.2g})")
-    floor = 1e-12 * spread[0]
+    floor = _scale_floor(x, ref)
     rng = np.random.default_rng(seed)
     init = _ransac_lmeds(x, iterations, rng)
     if init is None:
@@ -189,48 +218,81 @@ def fit_plane(
     normal, anchor = init
     r = (x - anchor) @ normal
     sigma = _initial_scale(r, floor)
-
-    def inliers_of(res, sig):
-        return np.abs(res) <= (threshold if threshold is not None else INLIER_SIGMAS * sig)
-
     if method == "ransac":
-        inl = inliers_of(r, sigma)
-        if inl.sum() < 3:
-            raise InputError(f"plane fit: no consensus ({int(inl.sum())} of {n} points within the threshold)")
-        center, _, evecs = _weighted_pca(x, inl.astype(np.float64))
-        normal = evecs[:, 0]
+        center, normal = _ransac_refit(x, r, sigma, threshold)
     else:
-        # The scale stays that of the initial fit: re-estimating it every step feeds back (a tilt
-        # raises the residuals, a larger scale lets the outliers tilt the plane further). With a fixed
-        # scale every step is a majorise-minimise step, so the robust cost never increases.
-        center = anchor
-        for _ in range(max_iter):
-            r = (x - center) @ normal
-            a = np.abs(r)
-            if loss == "huber":
-                k = HUBER_K * sigma
-                w = np.where(a <= k, 1.0, k / np.maximum(a, 1e-300))
-            else:
-                c = TUKEY_C * sigma
-                w = np.where(a < c, (1.0 - (a / c) ** 2) ** 2, 0.0)
-            if w.sum() <= 0:
-                break
-            center, _, evecs = _weighted_pca(x, w)
-            new = evecs[:, 0] * (1.0 if evecs[:, 0] @ normal >= 0 else -1.0)
-            change = float(np.linalg.norm(new - normal))
-            normal = new
-            if change < 1e-12:
-                break
-        if loss == "huber":  # Huber keeps gross outliers with weight k / |r|: drop them for the final step
-            r = (x - center) @ normal
-            inl = inliers_of(r, _robust_sigma(r, floor))
-            if inl.sum() >= 3:
-                center, _, evecs = _weighted_pca(x, inl.astype(np.float64))
-                normal = evecs[:, 0] * (1.0 if evecs[:, 0] @ normal >= 0 else -1.0)
+        center, normal = _irls(x, anchor, normal, sigma, floor, loss, threshold, max_iter)
+    return _checked_fit(p, finite, x, ref, center, normal, floor, threshold)
 
+
+def _inliers(r: np.ndarray, sigma: float, threshold: float | None) -> np.ndarray:
+    """Residuals within ``threshold``, or INLIER_SIGMAS robust standard deviations without one."""
+    return np.abs(r) <= (threshold if threshold is not None else INLIER_SIGMAS * sigma)
+
+
+def _scale_floor(x: np.ndarray, ref: np.ndarray) -> float:
+    """The smallest scale the fit uses (1e-12 of the points' largest spread), after checking that
+    the points (around ``ref``) neither coincide nor lie on a line."""
+    n = x.shape[0]
+    _, evals, _ = _weighted_pca(x, np.ones(n))
+    spread = np.sqrt(evals[::-1])  # descending standard deviations
+    if spread[0] <= 1e-12 * max(1.0, float(np.abs(ref).max())):
+        raise InputError(f"plane fit: all {n} points coincide")
+    if spread[1] < COLLINEAR_TOL * spread[0]:
+        raise InputError(f"plane fit: the {n} points are nearly collinear (spread ratio {spread[1] / spread[0]:.2g})")
+    return 1e-12 * spread[0]
+
+
+def _ransac_refit(x: np.ndarray, r: np.ndarray, sigma: float, threshold: float | None):
+    """``method="ransac"``: one least-squares PCA refit on the RANSAC start's inliers (centre, normal)."""
+    inl = _inliers(r, sigma, threshold)
+    if inl.sum() < 3:
+        raise InputError(f"plane fit: no consensus ({int(inl.sum())} of {x.shape[0]} points within the threshold)")
+    center, _, evecs = _weighted_pca(x, inl.astype(np.float64))
+    return center, evecs[:, 0]
+
+
+def _irls(x: np.ndarray, anchor: np.ndarray, normal: np.ndarray, sigma: float, floor: float, loss: str,
+          threshold: float | None, max_iter: int):
+    """``method="irls"``: weighted-PCA steps from the RANSAC start (centre, normal)."""
+    # The scale stays that of the initial fit: re-estimating it every step feeds back (a tilt
+    # raises the residuals, a larger scale lets the outliers tilt the plane further). With a fixed
+    # scale every step is a majorise-minimise step, so the robust cost never increases.
+    center = anchor
+    for _ in range(max_iter):
+        r = (x - center) @ normal
+        a = np.abs(r)
+        if loss == "huber":
+            k = HUBER_K * sigma
+            w = np.where(a <= k, 1.0, k / np.maximum(a, 1e-300))
+        else:
+            c = TUKEY_C * sigma
+            w = np.where(a < c, (1.0 - (a / c) ** 2) ** 2, 0.0)
+        if w.sum() <= 0:
+            break
+        center, _, evecs = _weighted_pca(x, w)
+        new = evecs[:, 0] * (1.0 if evecs[:, 0] @ normal >= 0 else -1.0)
+        change = float(np.linalg.norm(new - normal))
+        normal = new
+        if change < 1e-12:
+            break
+    if loss == "huber":  # Huber keeps gross outliers with weight k / |r|: drop them for the final step
+        r = (x - center) @ normal
+        inl = _inliers(r, _robust_sigma(r, floor), threshold)
+        if inl.sum() >= 3:
+            center, _, evecs = _weighted_pca(x, inl.astype(np.float64))
+            normal = evecs[:, 0] * (1.0 if evecs[:, 0] @ normal >= 0 else -1.0)
+    return center, normal
+
+
+def _checked_fit(p: np.ndarray, finite: np.ndarray, x: np.ndarray, ref: np.ndarray, center: np.ndarray,
+                 normal: np.ndarray, floor: float, threshold: float | None) -> PlaneFit:
+    """The :class:`PlaneFit` of the plane through ``center`` (relative to ``ref``) with ``normal``,
+    after checking its inliers: a consensus, not on a line, thin."""
+    n = x.shape[0]
     r = (x - center) @ normal
     sigma = _robust_sigma(r, floor)
-    inl = inliers_of(r, sigma)
+    inl = _inliers(r, sigma, threshold)
     n_in = int(inl.sum())
     frac = n_in / n
     if n_in < 3 or frac < MIN_INLIER_FRACTION:
@@ -250,111 +312,3 @@ def fit_plane(
     mask[np.flatnonzero(finite)[inl]] = True
     confidence = float(frac * max(0.0, 1.0 - thickness / max(s_in[1], 1e-300)))
     return PlaneFit(normal, offset, thickness, float(frac), confidence, int(n), mask)
-
-
-# --------------------------------------------------------------------------------------------
-# support points (NeRaser 3.4)
-# --------------------------------------------------------------------------------------------
-
-@dataclass
-class SupportPoints:
-    """Support samples: ``points`` (N, 3, normalized), their frame index and pixel, and per frame the
-    side region they came from."""
-
-    points: np.ndarray
-    frame: np.ndarray
-    pixels: np.ndarray
-    regions: dict[str, str]
-
-
-def _side_regions(shape, box, band: float, min_band_px: int):
-    """(side, whole region slices, near band slices) for the four sides of the box ``x0 x1 y0 y1``."""
-    h, w = shape
-    x0, x1, y0, y1 = box
-    bw = max(min_band_px, int(round(band * (x1 - x0 + 1))))
-    bh = max(min_band_px, int(round(band * (y1 - y0 + 1))))
-    rows, cols = slice(y0, y1 + 1), slice(x0, x1 + 1)
-    return [
-        ("left", (rows, slice(0, x0)), (rows, slice(max(0, x0 - bw), x0))),
-        ("right", (rows, slice(x1 + 1, w)), (rows, slice(x1 + 1, min(w, x1 + 1 + bw)))),
-        ("top", (slice(0, y0), cols), (slice(max(0, y0 - bh), y0), cols)),
-        ("bottom", (slice(y1 + 1, h), cols), (slice(y1 + 1, min(h, y1 + 1 + bh)), cols)),
-    ]
-
-
-def sample_support_points(
-    scene: Scene,
-    masks: MaskSource,
-    depth_source: DepthSource = "sensor",
-    frames: Sequence[int] | None = None,
-    per_frame: int = 200,
-    band: float = 0.5,
-    min_band_px: int = 12,
-    exclude_px: int = 2,
-    min_pixels: int = 10,
-    seed: int = 0,
-) -> SupportPoints:
-    """Sample 3D points of the support beside the object in every frame (NeRaser section 3.4).
-
-    Per frame, the mask's 2D bounding box splits the image into nine regions; among the four side
-    regions (left, right, top, bottom of the box) the one of least mean depth is taken, as the
-    support in front of the object is the nearest surface beside it. ``per_frame`` pixels are drawn
-    from the part of that region within ``band`` box sizes (at least ``min_band_px`` pixels) of the
-    box, i.e. near the object, away from the mask (``exclude_px`` pixels), with a valid depth; they
-    are back-projected to 3D. Frames whose mask is empty, or without a region holding ``min_pixels``
-    usable pixels, give none.
-
-    Args:
-        depth_source: ``"sensor"`` or ``depth_fn(i) -> z-depth map`` in normalized units (0 = none),
-            e.g. the stage-one NeRF's rendered depth.
-
-    Raises:
-        InputError: when no frame yields a single point.
-    """
-    get_mask = mask_getter(scene, masks)
-    get_depth: Callable[[int], np.ndarray | None] | None = depth_getter(scene, depth_source)
-    if get_depth is None:
-        raise ValueError("sample_support_points needs a depth source ('sensor' or a depth function)")
-    frames = list(range(len(scene))) if frames is None else list(frames)
-    rng = np.random.default_rng(seed)
-    kernel = np.ones((2 * exclude_px + 1, 2 * exclude_px + 1), np.uint8)
-    pts, fidx, pix, regions = [], [], [], {}
-    for i in frames:
-        m = get_mask(i)
-        if m is None or not m.any():
-            continue
-        d = get_depth(i)
-        if d is None:
-            continue
-        d = np.asarray(d, dtype=np.float64)
-        rows = np.flatnonzero(m.any(axis=1))
-        cols = np.flatnonzero(m.any(axis=0))
-        box = (cols[0], cols[-1], rows[0], rows[-1])
-        near_obj = cv2.dilate(m.astype(np.uint8), kernel) > 0 if exclude_px > 0 else m
-        valid = (d > 0) & np.isfinite(d) & ~near_obj
-        best = None
-        for side, whole, near in _side_regions(m.shape, box, band, min_band_px):
-            v = valid[whole]
-            if v.sum() < min_pixels or valid[near].sum() < min_pixels:
-                continue
-            mean = float(d[whole][v].mean())
-            if best is None or mean < best[0]:
-                best = (mean, side, near)
-        if best is None:
-            continue
-        _, side, near = best
-        vv, uu = np.nonzero(valid[near])
-        vv, uu = vv + near[0].start, uu + near[1].start
-        if vv.size > per_frame:
-            pick = rng.choice(vv.size, per_frame, replace=False)
-            vv, uu = vv[pick], uu[pick]
-        fr = scene.frames[i]
-        z = d[vv, uu]
-        cam = np.linalg.solve(fr.K, np.stack([uu, vv, np.ones_like(uu)]).astype(np.float64)).T * z[:, None]
-        pts.append(cam @ fr.c2w[:3, :3].T + fr.c2w[:3, 3])
-        fidx.append(np.full(vv.size, i))
-        pix.append(np.stack([uu, vv], axis=1))
-        regions[fr.name] = side
-    if not pts:
-        raise InputError(f"{scene.root}: no support points: no frame has a mask with depth beside it")
-    return SupportPoints(np.concatenate(pts), np.concatenate(fidx), np.concatenate(pix), regions)

@@ -100,59 +100,82 @@ def draw_geometry(
     h, w = img.shape[:2]
     out = cv2.resize(img.astype(np.uint8), (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
     out = np.ascontiguousarray(out)
-
-    nsas = [a for a in (nsa, *more_nsas) if a is not None and len(a.polygon_3d)]
-    if nsas:
-        layer = out.copy()
-        for poly in (p for a in nsas for p in a.polygons_3d):
-            uv = project_polygon(poly, K, c2w, w, h)
-            if len(uv) >= 3:
-                pts = np.array([_fixed(p, scale) for p in uv], dtype=np.int32)
-                cv2.fillPoly(layer, [pts], COLORS["nsa"], cv2.LINE_AA, SHIFT)
-                cv2.polylines(out, [pts], True, COLORS["nsa"], 1, cv2.LINE_AA, SHIFT)
-        out = cv2.addWeighted(layer, 0.45, out, 0.55, 0.0)
-
+    out = _draw_nsas(out, [a for a in (nsa, *more_nsas) if a is not None and len(a.polygon_3d)], K, c2w, scale)
     if plane is not None:
-        if box is not None:
-            center = np.asarray(box[0], dtype=np.float64)
-            half = 3.0 * float(np.max(np.asarray(box[2])[:2]))
-            hint = np.asarray(box[1], dtype=np.float64)[0]
-        else:  # the plane point straight ahead of the camera, or the one closest to it
-            m = np.asarray(c2w, dtype=np.float64)
-            fwd = m[:3, 2]
-            denom = float(fwd @ plane.normal)
-            t = -float(plane.signed_distance(m[:3, 3][None])[0]) / denom if abs(denom) > 1e-9 else -1.0
-            center = m[:3, 3] + t * fwd if t > 0 else m[:3, 3]
-            half, hint = 1.0, None
-        u, v, n = plane.basis(hint)
-        center = center - plane.signed_distance(center[None])[0] * n
-        for s in np.linspace(-half, half, grid_lines):
-            for a, b in ((center + s * u - half * v, center + s * u + half * v),
-                         (center - half * u + s * v, center + half * u + s * v)):
-                for k in range(16):  # in pieces, so that perspective bends are followed
-                    p0 = a + (b - a) * (k / 16.0)
-                    p1 = a + (b - a) * ((k + 1) / 16.0)
-                    uv = _segment_uv(p0, p1, K, c2w)
-                    if uv is not None:
-                        _line(out, uv, COLORS["plane"], 1, scale)
-
+        _draw_plane_grid(out, plane, box, K, c2w, grid_lines, scale)
     for b in (b for b in (box, *more_boxes) if b is not None):
-        corners = box_corners(b)
-        for i, j in BOX_EDGES:
-            uv = _segment_uv(corners[i], corners[j], K, c2w)
-            if uv is not None:
-                _line(out, uv, COLORS["box"], 2, scale)
-
+        _draw_box(out, b, K, c2w, scale)
     if points is not None and len(points):
-        uv, z = project_points(points, K, c2w)
-        ok = (z > NEAR) & in_image(uv, w, h)
-        for p in uv[ok]:
-            cv2.circle(out, _fixed(p, scale), max(1, scale // 2) << SHIFT, COLORS["points"], -1, cv2.LINE_AA, SHIFT)
-
+        _draw_points(out, points, K, c2w, scale)
     if path is not None:
-        ok, buf = cv2.imencode(".png", cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
-        if not ok:
-            raise OSError(f"{path}: could not encode the picture")
-        with atomic_file(path, "wb") as fh:
-            fh.write(buf.tobytes())
+        _write_png(path, out)
     return out
+
+
+def _draw_nsas(out: np.ndarray, nsas: list[NSA], K: np.ndarray, c2w: np.ndarray, scale: int) -> np.ndarray:
+    """The NSAs' polygons over ``out``: a translucent fill and an outline (a new picture)."""
+    if not nsas:
+        return out
+    h, w = out.shape[0] // scale, out.shape[1] // scale
+    layer = out.copy()
+    for poly in (p for a in nsas for p in a.polygons_3d):
+        uv = project_polygon(poly, K, c2w, w, h)
+        if len(uv) >= 3:
+            pts = np.array([_fixed(p, scale) for p in uv], dtype=np.int32)
+            cv2.fillPoly(layer, [pts], COLORS["nsa"], cv2.LINE_AA, SHIFT)
+            cv2.polylines(out, [pts], True, COLORS["nsa"], 1, cv2.LINE_AA, SHIFT)
+    return cv2.addWeighted(layer, 0.45, out, 0.55, 0.0)
+
+
+def _draw_plane_grid(out: np.ndarray, plane: PlaneFit, box: Box | None, K: np.ndarray, c2w: np.ndarray,
+                     grid_lines: int, scale: int) -> None:
+    """Plane grid lines (in place) around the box, or around the plane point nearest the camera's view."""
+    if box is not None:
+        center = np.asarray(box[0], dtype=np.float64)
+        half = 3.0 * float(np.max(np.asarray(box[2])[:2]))
+        hint = np.asarray(box[1], dtype=np.float64)[0]
+    else:  # the plane point straight ahead of the camera, or the one closest to it
+        m = np.asarray(c2w, dtype=np.float64)
+        fwd = m[:3, 2]
+        denom = float(fwd @ plane.normal)
+        t = -float(plane.signed_distance(m[:3, 3][None])[0]) / denom if abs(denom) > 1e-9 else -1.0
+        center = m[:3, 3] + t * fwd if t > 0 else m[:3, 3]
+        half, hint = 1.0, None
+    u, v, n = plane.basis(hint)
+    center = center - plane.signed_distance(center[None])[0] * n
+    for s in np.linspace(-half, half, grid_lines):
+        for a, b in ((center + s * u - half * v, center + s * u + half * v),
+                     (center - half * u + s * v, center + half * u + s * v)):
+            for k in range(16):  # in pieces, so that perspective bends are followed
+                p0 = a + (b - a) * (k / 16.0)
+                p1 = a + (b - a) * ((k + 1) / 16.0)
+                uv = _segment_uv(p0, p1, K, c2w)
+                if uv is not None:
+                    _line(out, uv, COLORS["plane"], 1, scale)
+
+
+def _draw_box(out: np.ndarray, box: Box, K: np.ndarray, c2w: np.ndarray, scale: int) -> None:
+    """The box's 12 edges (in place)."""
+    corners = box_corners(box)
+    for i, j in BOX_EDGES:
+        uv = _segment_uv(corners[i], corners[j], K, c2w)
+        if uv is not None:
+            _line(out, uv, COLORS["box"], 2, scale)
+
+
+def _draw_points(out: np.ndarray, points: np.ndarray, K: np.ndarray, c2w: np.ndarray, scale: int) -> None:
+    """The points in front of the camera and inside the image, as dots (in place)."""
+    h, w = out.shape[0] // scale, out.shape[1] // scale
+    uv, z = project_points(points, K, c2w)
+    ok = (z > NEAR) & in_image(uv, w, h)
+    for p in uv[ok]:
+        cv2.circle(out, _fixed(p, scale), max(1, scale // 2) << SHIFT, COLORS["points"], -1, cv2.LINE_AA, SHIFT)
+
+
+def _write_png(path: str | os.PathLike, out: np.ndarray) -> None:
+    """The RGB picture as a PNG file, atomically."""
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise OSError(f"{path}: could not encode the picture")
+    with atomic_file(path, "wb") as fh:
+        fh.write(buf.tobytes())

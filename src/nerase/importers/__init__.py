@@ -10,9 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from nerase.importers import colmap_model, llff, polycam, rgbd, transforms
-from nerase.importers.common import list_images
 from nerase.importers.writer import write_scene
-from nerase.io import InputError
+from nerase.io import InputError, list_images
 
 FORMATS = ("transforms", "llff", "colmap", "polycam", "rgbd", "images")
 

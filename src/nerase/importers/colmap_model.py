@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nerase.geometry_checks import check_intrinsics, check_pose
-from nerase.importers.common import find_mask, natural_key
-from nerase.io import InputError
+from nerase.importers.checks import check_intrinsics, check_pose
+from nerase.importers.common import find_mask
+from nerase.io import InputError, natural_key
 from nerase.scene import RawFrame, RawScene
 
 
@@ -28,9 +28,10 @@ def find_model_dir(folder: Path) -> Path | None:
 
 
 def read_colmap(folder: Path, options: dict, model_dir: Path | None = None, image_dir: Path | None = None) -> RawScene:
+    # pycolmap loads slowly and the workflow imports this package to detect formats: lazily
     import pycolmap
 
-    from nerase.colmap import reconstruction_to_cameras
+    from nerase.colmap.model import reconstruction_to_cameras
 
     model_dir = model_dir or find_model_dir(folder)
     if model_dir is None:

@@ -1,26 +1,16 @@
-"""Pieces shared by the format readers: image listing, natural sort, intrinsics matrices."""
+"""Pieces shared by the format readers: intrinsics matrices, OpenGL-to-OpenCV axes, mask lookup.
+
+(Image listing and the natural name order are :func:`nerase.io.list_images` and
+:func:`nerase.io.natural_key`, shared with the COLMAP fallback.)
+"""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
-
-
-def natural_key(s: str) -> list:
-    """Sort key that orders embedded numbers numerically: r_2 < r_10."""
-    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", s)]
-
-
-def list_images(folder: Path) -> list[Path]:
-    """Image files directly inside ``folder``, naturally sorted by name."""
-    if not folder.is_dir():
-        return []
-    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTS]
-    return sorted(files, key=lambda p: natural_key(p.name))
+from nerase.io import IMAGE_EXTENSIONS
 
 
 def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
@@ -39,7 +29,7 @@ def find_mask(stem: str, folders: list[Path]) -> Path | None:
     for folder in folders:
         if not folder.is_dir():
             continue
-        for ext in IMAGE_EXTS:
+        for ext in IMAGE_EXTENSIONS:
             for cand in (folder / f"{stem}{ext}", folder / f"{stem}.jpg{ext}", folder / f"{stem}.png{ext}"):
                 if cand.is_file():
                     return cand

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nerase.geometry_checks import check_intrinsics, check_pose
-from nerase.importers.common import find_mask, intrinsics_matrix, list_images
-from nerase.io import InputError
+from nerase.importers.checks import check_intrinsics, check_pose
+from nerase.importers.common import find_mask, intrinsics_matrix
+from nerase.io import InputError, list_images
 from nerase.scene import RawFrame, RawScene
 
 

@@ -22,9 +22,9 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from nerase.geometry_checks import check_intrinsics, check_pose
-from nerase.importers.common import IMAGE_EXTS, intrinsics_matrix, natural_key, opengl_to_opencv
-from nerase.io import InputError
+from nerase.importers.checks import check_intrinsics, check_pose
+from nerase.importers.common import intrinsics_matrix, opengl_to_opencv
+from nerase.io import IMAGE_EXTENSIONS, InputError, natural_key
 from nerase.scene import RawFrame, RawScene
 
 
@@ -95,7 +95,7 @@ def read_polycam(root: Path, options: dict) -> RawScene:
         fx, fy, cx, cy = (float(cam[k]) for k in ("fx", "fy", "cx", "cy"))
         w, h = int(cam["width"]), int(cam["height"])
         check_intrinsics(fx, fy, cx, cy, w, h, str(cf))
-        image = next((img_dir / f"{cf.stem}{e}" for e in IMAGE_EXTS if (img_dir / f"{cf.stem}{e}").is_file()), None)
+        image = next((img_dir / f"{cf.stem}{e}" for e in IMAGE_EXTENSIONS if (img_dir / f"{cf.stem}{e}").is_file()), None)
         if image is None:
             missing.append(str(img_dir / f"{cf.stem}.jpg"))
             continue

@@ -16,10 +16,11 @@ import json
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
-from nerase.geometry_checks import check_intrinsics, check_pose
-from nerase.importers.common import intrinsics_matrix, natural_key
-from nerase.io import InputError
+from nerase.importers.checks import check_intrinsics, check_pose
+from nerase.importers.common import intrinsics_matrix
+from nerase.io import InputError, natural_key
 from nerase.scene import RawFrame, RawScene
 
 
@@ -101,8 +102,6 @@ def read_rgbd(folder: Path, options: dict) -> RawScene:
         w = int(intr.get("width", 0)) or None
         h = int(intr.get("height", 0)) or None
         if w is None or h is None:
-            from PIL import Image
-
             with Image.open(colors[name]) as im:
                 w, h = im.size
         check_intrinsics(intr["fx"], intr["fy"], intr["cx"], intr["cy"], w, h, str(intr["source"]))

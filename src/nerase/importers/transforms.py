@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from nerase.geometry_checks import check_intrinsics, check_pose
-from nerase.importers.common import IMAGE_EXTS, intrinsics_matrix, natural_key, opengl_to_opencv
-from nerase.io import InputError
+from nerase.importers.checks import check_intrinsics, check_pose
+from nerase.importers.common import intrinsics_matrix, opengl_to_opencv
+from nerase.io import IMAGE_EXTENSIONS, InputError, natural_key
 from nerase.scene import RawFrame, RawScene
 
 INTRINSIC_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", "camera_angle_y", "camera_model")
@@ -38,7 +38,7 @@ def transforms_files(folder: Path) -> list[Path]:
 
 def _resolve_image(base: Path, file_path: str) -> Path:
     p = (base / file_path).resolve() if not Path(file_path).is_absolute() else Path(file_path)
-    if p.suffix.lower() in IMAGE_EXTS:
+    if p.suffix.lower() in IMAGE_EXTENSIONS:
         return p
     for ext in (".png", ".jpg", ".jpeg"):
         cand = p.with_name(p.name + ext)

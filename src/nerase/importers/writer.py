@@ -263,9 +263,9 @@ def _depth_points(depth: np.ndarray, K: np.ndarray, c2w: np.ndarray, stride: int
     return cam @ c2w[:3, :3].T + c2w[:3, 3]
 
 
-def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) -> dict:
-    """Validate, process and write ``raw`` into ``out_dir`` atomically; return the import report."""
-    t0 = time.perf_counter()
+def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[str]]:
+    """The frames to import and their splits, after the missing-image, selection, duplicate-name and
+    file checks (every file opened once)."""
     if raw.missing:
         if not options.get("skip_missing_images", False):
             raise InputError(
@@ -281,46 +281,69 @@ def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) ->
     if dup:
         raise InputError(f"{raw.source}: duplicate frame names: {', '.join(dup)}")
     validate_files(frames)
+    return frames, splits
+
+
+def _write_frames(tmp: Path, raw: RawScene, frames: list[RawFrame], splits: list[str], scene_name: str,
+                  options: dict) -> tuple[list[dict], list[np.ndarray], bool]:
+    """Process and write every frame's image, depth, mask and labels under ``tmp``; return the frame
+    records (cameras in world units), the depth maps' central points and whether any RGBA image
+    was composited on the background."""
+    records, depth_pts, composited = [], [], False
+    for sub in ("images", "depth", "masks", "segm"):
+        (tmp / sub).mkdir()
+    for f, split in tqdm(list(zip(frames, splits, strict=False)), desc=f"import {scene_name}", mininterval=2.0):
+        p = process_frame(f, options, raw.downscale_done)
+        composited |= p.composited
+        Image.fromarray(p.rgb).save(tmp / "images" / f"{f.name}.png", compress_level=1)
+        rec = {"name": f.name, "source_image": str(f.image), "split": split, "image": f"images/{f.name}.png"}
+        if p.depth is not None:
+            np.save(tmp / "depth" / f"{f.name}.npy", p.depth)
+            rec["depth"] = f"depth/{f.name}.npy"
+            depth_pts.append(_depth_points(p.depth, p.K, f.c2w))
+        if p.mask is not None:
+            Image.fromarray(p.mask.astype(np.uint8) * 255).save(tmp / "masks" / f"{f.name}.png")
+            rec["mask"] = f"masks/{f.name}.png"
+        if p.segm is not None:
+            Image.fromarray(p.segm.astype(np.uint8)).save(tmp / "segm" / f"{f.name}.png")
+            rec["segm"] = f"segm/{f.name}.png"
+        h, w = p.rgb.shape[:2]
+        rec.update(width=w, height=h, fx=p.K[0, 0], fy=p.K[1, 1], cx=p.K[0, 2], cy=p.K[1, 2], c2w_world=f.c2w)
+        records.append(rec)
+    for sub in ("depth", "masks", "segm"):
+        if not any((tmp / sub).iterdir()):
+            (tmp / sub).rmdir()
+    return records, depth_pts, composited
+
+
+def _normalize(raw: RawScene, frames: list[RawFrame], records: list[dict], depth_pts: list[np.ndarray]) -> dict:
+    """The scene's normalization (cameras and content into [-1, 1]^3); adds each record's
+    normalized ``c2w`` (rotation unchanged)."""
+    centers = np.array([f.c2w[:3, 3] for f in frames])
+    content = [raw.content_points, *depth_pts]
+    if all(c is None or not len(c) for c in content):
+        focus = focus_point([f.c2w for f in frames])
+        if focus is not None:
+            content = [focus[None]]
+            raw.notes.append("no depth or sparse points: the cameras' focus point outlines the content")
+    norm = normalization(centers, content)
+    n_from_w = norm["normalized_from_world"]
+    for rec in records:
+        c2w_n = n_from_w @ rec["c2w_world"]
+        c2w_n[:3, :3] = rec["c2w_world"][:3, :3]
+        rec["c2w"] = c2w_n
+    return norm
+
+
+def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) -> dict:
+    """Validate, process and write ``raw`` into ``out_dir`` atomically; return the import report."""
+    t0 = time.perf_counter()
+    frames, splits = _checked_frames(raw, options)
     t_check = time.perf_counter() - t0
 
-    records, depth_pts, composited = [], [], False
     with atomic_dir(out_dir) as tmp:
-        for sub in ("images", "depth", "masks", "segm"):
-            (tmp / sub).mkdir()
-        for f, split in tqdm(list(zip(frames, splits, strict=False)), desc=f"import {scene_name}", mininterval=2.0):
-            p = process_frame(f, options, raw.downscale_done)
-            composited |= p.composited
-            Image.fromarray(p.rgb).save(tmp / "images" / f"{f.name}.png", compress_level=1)
-            rec = {"name": f.name, "source_image": str(f.image), "split": split, "image": f"images/{f.name}.png"}
-            if p.depth is not None:
-                np.save(tmp / "depth" / f"{f.name}.npy", p.depth)
-                rec["depth"] = f"depth/{f.name}.npy"
-                depth_pts.append(_depth_points(p.depth, p.K, f.c2w))
-            if p.mask is not None:
-                Image.fromarray(p.mask.astype(np.uint8) * 255).save(tmp / "masks" / f"{f.name}.png")
-                rec["mask"] = f"masks/{f.name}.png"
-            if p.segm is not None:
-                Image.fromarray(p.segm.astype(np.uint8)).save(tmp / "segm" / f"{f.name}.png")
-                rec["segm"] = f"segm/{f.name}.png"
-            h, w = p.rgb.shape[:2]
-            rec.update(width=w, height=h, fx=p.K[0, 0], fy=p.K[1, 1], cx=p.K[0, 2], cy=p.K[1, 2], c2w_world=f.c2w)
-            records.append(rec)
-        for sub in ("depth", "masks", "segm"):
-            if not any((tmp / sub).iterdir()):
-                (tmp / sub).rmdir()
-        centers = np.array([f.c2w[:3, 3] for f in frames])
-        content = [raw.content_points, *depth_pts]
-        if all(c is None or not len(c) for c in content):
-            focus = focus_point([f.c2w for f in frames])
-            if focus is not None:
-                content = [focus[None]]
-                raw.notes.append("no depth or sparse points: the cameras' focus point outlines the content")
-        norm = normalization(centers, content)
-        n_from_w = norm["normalized_from_world"]
-        for rec in records:
-            c2w_n = n_from_w @ rec["c2w_world"]
-            c2w_n[:3, :3] = rec["c2w_world"][:3, :3]
-            rec["c2w"] = c2w_n
+        records, depth_pts, composited = _write_frames(tmp, raw, frames, splits, scene_name, options)
+        norm = _normalize(raw, frames, records, depth_pts)
         has_depth = any("depth" in r for r in records)
         has_masks = any("mask" in r for r in records)
         if has_depth and not all("depth" in r for r in records):

@@ -1,4 +1,11 @@
-"""Never-seen-area inpainting: 2D backends, Poisson blending, the reference frame."""
+"""Filling an object's pixels, one idea per module:
+
+- :mod:`~nerase.inpaint.backends`  2D inpainting: OpenCV's methods and a user-supplied ONNX model
+- :mod:`~nerase.inpaint.per_frame` each frame inpainted on its own (baseline a, what no photo saw)
+- :mod:`~nerase.inpaint.reproject` colours from the other photos that saw the surface behind
+- :mod:`~nerase.inpaint.carry`     the never-seen area painted once and carried to every frame by
+  the plane's homography (reference frame, Poisson blending)
+"""
 
 from nerase.inpaint.backends import METHODS, OnnxInpainter, inpaint
 from nerase.inpaint.carry import choose_reference, poisson_blend, polygon_mask, warp_patch

@@ -1,11 +1,12 @@
-"""Carrying one inpainted never-seen area to every frame: the plane's homography and Poisson blending.
+"""Carrying each inpainted never-seen area to every frame: the carry loop and its math.
 
 NeRaser section 3.7: the NSA lies on the support plane, so a patch painted in one reference frame
-maps into any other frame by the homography that plane induces between the two cameras. With
-world-to-camera maps ``X_k = R_k X + t_k`` (OpenCV axes) and the plane ``n . X + d = 0`` (world),
-the plane in camera 1 is ``n1 . X_1 + d1 = 0`` with ``n1 = R_1 n``, ``d1 = d - n1 . t_1``; the relative
-motion ``R = R_2 R_1^T``, ``t = t_2 - R t_1`` maps points of that plane by ``X_2 = (R - t n1^T / d1) X_1``,
-so ``H = K_2 (R - t n1^T / d1) K_1^-1`` (pixel centres at integer coordinates, as everywhere here).
+maps into any other frame by the homography that plane induces between the two cameras
+(:func:`nerase.camera.plane_homography`). With world-to-camera maps ``X_k = R_k X + t_k`` (OpenCV
+axes) and the plane ``n . X + d = 0`` (world), the plane in camera 1 is ``n1 . X_1 + d1 = 0`` with
+``n1 = R_1 n``, ``d1 = d - n1 . t_1``; the relative motion ``R = R_2 R_1^T``, ``t = t_2 - R t_1`` maps
+points of that plane by ``X_2 = (R - t n1^T / d1) X_1``, so ``H = K_2 (R - t n1^T / d1) K_1^-1`` (pixel
+centres at integer coordinates, as everywhere here).
 
 The warped patch is blended into the target frame by Poisson image editing (Perez et al. 2003):
 inside the region the result keeps the patch's gradients (its texture) while its boundary values
@@ -13,18 +14,38 @@ come from the target frame, so a patch painted under the reference frame's light
 frame's own colours without a seam. :func:`poisson_blend` solves that sparse system directly (one
 factorisation for the three channels), which, unlike ``cv2.seamlessClone``, works for regions that
 touch the image border (the border pixels get a zero-gradient condition).
+
+:func:`carry_nsa` runs it all for every object of a scene, in three phases: per NSA a reference
+frame (:func:`choose_reference`, then the candidates judged on the hole's rim, :func:`_rim_error`)
+and its carry plan (:func:`_plan_carry`: the hole grown on the plane, :func:`plane_region_mask`, and
+where it lands in every other frame); what nothing fills painted in its own frame
+(:func:`~nerase.inpaint.per_frame.inpaint_rest`); each hole painted once and blended into the other
+frames.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+import logging
+import time
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from tqdm import tqdm
 
-from nerase.camera import camera_rays
+from nerase.camera import camera_rays, plane_homography
+from nerase.geometry.nsa import points_in_polygon, project_polygon
+from nerase.geometry.plane import PlaneFit
+from nerase.inpaint.backends import inpaint
+from nerase.inpaint.per_frame import inpaint_rest
+from nerase.morphology import dilate
+from nerase.scene import Scene
+
+log = logging.getLogger("nerase.inpaint")
 
 
 def warp_patch(image: np.ndarray, H: np.ndarray, size: tuple[int, int], border: float | None = None) -> np.ndarray:
@@ -95,8 +116,6 @@ def _has_boundary(region: np.ndarray) -> bool:
 
 def polygon_mask(polygon: Sequence[Sequence[float]], width: int, height: int) -> np.ndarray:
     """Pixels (centres at integers) inside a polygon given in pixel coordinates."""
-    from nerase.geometry.nsa import points_in_polygon
-
     poly = np.asarray(polygon, np.float64).reshape(-1, 2)
     out = np.zeros((height, width), bool)
     if len(poly) < 3:
@@ -160,8 +179,6 @@ def choose_reference(scene, nsa_polygon: np.ndarray, normal: np.ndarray, frames:
     from the polygon's centre to the camera. Returns ``(index, scores)``; ``scores[i]`` is 0 for a
     frame that does not see the polygon (or sees it from below).
     """
-    from nerase.geometry.nsa import project_polygon
-
     poly = np.asarray(nsa_polygon, np.float64).reshape(-1, 3)
     n = np.asarray(normal, np.float64)
     n = n / np.linalg.norm(n)
@@ -181,3 +198,191 @@ def choose_reference(scene, nsa_polygon: np.ndarray, normal: np.ndarray, frames:
     if not scores.any():
         raise ValueError("choose_reference: no frame sees the never-seen area's polygon from above the plane")
     return int(np.argmax(scores)), scores
+
+
+# --------------------------------------------------------------------------------------------
+# the carry loop
+# --------------------------------------------------------------------------------------------
+
+
+class _CarryPlan(NamedTuple):
+    """One NSA's plan: its reference frame, the hole painted there, per other frame the plane's
+    homography and the region the hole lands on, the reference's frontal score, and the rim error
+    of each candidate judged (frame name -> error; empty when none was)."""
+
+    ref: int
+    hole: np.ndarray
+    carry: dict[int, tuple[np.ndarray, np.ndarray]]
+    score: float
+    checked: dict[str, float]
+
+
+def carry_nsa(
+    scene: Scene,
+    skipped: list[np.ndarray],
+    masks: list[np.ndarray],
+    plane: PlaneFit,
+    nsas: list[dict],
+    object_centers: list[np.ndarray],
+    method: str = "telea",
+    model=None,
+    radius: int = 5,
+    grow: float = 0.0,
+    filled: list[np.ndarray] | None = None,
+    validate: int = 8,
+    progress: bool = True,
+) -> tuple[list[np.ndarray], dict]:
+    """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
+    matching box centres) painted once in its reference frame, carried to all frames by the plane
+    homography and Poisson-blended into their skip renders; several objects one after the other.
+    Returns the images and a report (``areas``: per NSA its reference frame and carried pixels;
+    the first one's also at the top level).
+
+    ``filled`` (per frame, the masked pixels :func:`~nerase.inpaint.reproject.reproject_fill`
+    coloured from photos): the other masked pixels outside the carried NSAs are not trusted to the
+    field's colours and are painted in their frame first
+    (:func:`~nerase.inpaint.per_frame.inpaint_rest`), so that the NSA is painted, and blended,
+    against the scene around it rather than the object's blurred ghost. Without ``filled`` the skip
+    render keeps them.
+
+    The reference frame: among the ``validate`` most frontal, largest views of the NSA
+    (:func:`choose_reference`), the one whose painting, carried into the other frames, best matches
+    what their photos show on the hole's rim (:func:`_rim_error`: the hole is the NSA grown by
+    ``grow``, and that margin is seen from some views); ``validate`` 1 (or no ``filled``) takes the
+    most frontal one."""
+    t0 = time.perf_counter()
+    report: dict = {"method": method, "areas": []}
+    names = [f.name for f in scene.frames]
+
+    def paint(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
+        """``hole`` painted in one frame (2D); a frame without a hole as it is."""
+        return inpaint(image, hole, method, radius, model) if hole.any() else image
+
+    @functools.cache
+    def context() -> list[np.ndarray]:
+        """The skip renders with what no photo saw painted (once, when a candidate is first judged):
+        what the candidate references are painted in."""
+        return inpaint_rest(list(skipped), masks, filled, method, model, radius)[0]
+
+    plans = []  # per NSA: reference, hole, homographies and regions in the other frames
+    for nsa, center in zip(nsas, object_centers, strict=True):
+        plan = _plan_nsa(scene, names, nsa, center, plane, grow, masks, filled, validate, context, paint)
+        if plan is None:
+            report["areas"].append({"reference": None})
+        else:
+            plans.append(plan)
+    out = list(skipped)
+    if filled is not None:  # what neither a photo nor a carried NSA fills: painted in its own frame
+        out, n = inpaint_rest(out, masks, _known(filled, plans), method, model, radius)
+        report.update(inpainted_rest_px=n)
+    for plan in plans:
+        report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
+    first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
+    report.update({k: v for k, v in first.items() if k != "carried_px"})
+    report.update(seconds=time.perf_counter() - t0)
+    return out, report
+
+
+def _plan_nsa(scene: Scene, names: list[str], nsa: dict, center, plane: PlaneFit, grow: float, masks, filled,
+              validate: int, context: Callable[[], list[np.ndarray]], paint) -> _CarryPlan | None:
+    """Phase one, for one NSA: its reference frame (the most frontal view, or with ``filled`` and
+    ``validate`` > 1 the candidate with the least rim error) and the carry plan from it; None (and a
+    warning) for an object without a never-seen area."""
+    poly3d = np.asarray(nsa["polygon_3d"], float).reshape(-1, 3)
+    frame_polys = nsa.get("frame_polygons", {})
+    if len(poly3d) < 3 or not frame_polys:
+        log.warning("an object without a never-seen area: nothing to carry for it")
+        return None
+    normal = np.asarray(plane.normal, float)
+    if (np.asarray(center, float) - poly3d.mean(axis=0)) @ normal < 0:
+        normal = -normal  # the side the object (and the cameras) are on
+    ref, scores = choose_reference(scene, poly3d, normal, [i for i, n in enumerate(names) if n in frame_polys])
+    offset = _offset(plane, normal)
+    checked, planned = {}, {}
+    if filled is not None and validate > 1:
+        # the frontal candidates, judged by how their painting of the hole matches what the
+        # other photos show at the hole's grown rim (seen by some views; its centre by none)
+        ctx = context()
+        for cand in [int(k) for k in np.argsort(-scores)[:validate] if scores[k] > 0]:
+            hole, carry = planned[cand] = _plan_carry(scene, cand, poly3d, normal, offset, grow, masks, filled)
+            checked[names[cand]] = _rim_error(scene, paint(ctx[cand], hole), hole, cand, carry, ctx, masks, filled)
+        ref = names.index(min(checked, key=checked.get)) if checked else ref
+    hole, carry = planned.get(ref) or _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
+    return _CarryPlan(ref, hole, carry, float(scores[ref]), checked)
+
+
+def _known(filled: list[np.ndarray], plans: list[_CarryPlan]) -> list[np.ndarray]:
+    """Phase two's mask per frame: the pixels a photo filled or a carried NSA will cover."""
+    known = [f.copy() for f in filled]
+    for ref, hole, carry, *_ in plans:
+        known[ref] |= hole
+        for i, (_, region) in carry.items():
+            known[i] |= region
+    return known
+
+
+def _paint_and_carry(scene: Scene, names: list[str], out: list[np.ndarray], plan: _CarryPlan, grow: float, paint,
+                     progress: bool) -> dict:
+    """Phase three, for one NSA: its hole painted once in the reference frame of ``out`` and, carried
+    by each homography, Poisson-blended into the other frames (``out`` is updated in place).
+    Returns the NSA's report."""
+    ref, hole, carry, score, checked = plan
+    t1 = time.perf_counter()
+    painted = paint(out[ref], hole)
+    area = {"reference": names[ref], "reference_score": score, "reference_hole_px": int(hole.sum()),
+            "hole_grow": grow, "inpaint_seconds": time.perf_counter() - t1, "rim_error": checked}
+    out[ref] = painted
+    for i, (H, region) in tqdm(carry.items(), desc="carry", disable=not progress, mininterval=5.0):
+        f = scene.frames[i]
+        out[i] = poisson_blend(out[i], warp_patch(painted, H, (f.width, f.height)), region)
+    area.update(carried_frames=len(carry), carried_px={names[i]: int(r.sum()) for i, (_, r) in carry.items()})
+    return area
+
+
+def _plan_carry(scene: Scene, ref: int, poly3d, normal, offset: float, grow: float, masks, filled):
+    """The hole in frame ``ref`` (the NSA grown on the plane by ``grow``, inside the mask, minus
+    what a photo filled) and, per other frame in front of the NSA, the homography and the region
+    the hole lands on there."""
+    fr = scene.frames[ref]
+    hole = plane_region_mask(fr.K, fr.c2w, poly3d, normal, offset, grow, fr.width, fr.height) & dilate(masks[ref], 1)
+    if filled is not None:  # what a photo showed there stays
+        hole &= ~filled[ref]
+    carry = {}
+    for i, f in enumerate(scene.frames):
+        if i == ref or not _in_front(poly3d, f.c2w):
+            continue
+        H = plane_homography(fr.K, fr.c2w, f.K, f.c2w, normal, offset)
+        region = (warp_patch(hole.astype(np.float32), H, (f.width, f.height), border=0.0) > 0.5) & dilate(masks[i], 1)
+        if filled is not None:
+            region &= ~filled[i]
+        if region.any():
+            carry[i] = (H, region)
+    return hole, carry
+
+
+def _rim_error(scene: Scene, painted, hole, ref: int, carry: dict, context, masks, filled) -> float:
+    """Mean absolute difference between ``painted`` (frame ``ref`` with its ``hole`` painted),
+    carried by each frame's homography, and that frame's photo-filled pixels inside the carried
+    hole: the part of the hole other views saw."""
+    num = den = 0.0
+    hole_f = hole.astype(np.float32)
+    for i, (H, _) in carry.items():
+        f = scene.frames[i]
+        inside = (warp_patch(hole_f, H, (f.width, f.height), border=0.0) > 0.99) & filled[i] & masks[i]
+        if inside.any():
+            diff = np.abs(warp_patch(painted, H, (f.width, f.height)) - context[i]).mean(axis=2)
+            num += float(diff[inside].sum())
+            den += int(inside.sum())
+    return num / den if den else float("inf")
+
+
+def _in_front(points: np.ndarray, c2w: np.ndarray) -> bool:
+    """Whether all ``points`` are in front of the camera (a plane homography is valid there)."""
+    return bool((((points - c2w[:3, 3]) @ c2w[:3, 2]) > 1e-6).all())
+
+
+def _offset(plane: PlaneFit, normal: np.ndarray) -> float:
+    """The offset of ``plane`` written with ``normal``, which is its normal or the flipped one."""
+    n0 = np.asarray(plane.normal, float)
+    return float(plane.offset) * (1.0 if n0 @ normal > 0 else -1.0)
+

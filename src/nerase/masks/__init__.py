@@ -1,17 +1,22 @@
 """Object masks in every frame from one prompt (a click, a box or one mask).
 
-Modules, one step each:
+Modules, one idea each:
 
 * :mod:`~nerase.masks.prompt`: the prompt from the config, validated against the scene;
-* :mod:`~nerase.masks.first_frame`: the prompted frame's mask (depth region growing, support
-  plane removal, GrabCut);
-* :mod:`~nerase.masks.propagate`: every other frame's mask (object cloud with occlusion test and
-  depth consistency, or optical flow without depth);
+* :mod:`~nerase.masks.first_frame`: the prompted frame's mask, from
+  :mod:`~nerase.masks.depth_region` (depth region growing, :mod:`~nerase.masks.depth` images,
+  :mod:`~nerase.masks.support_plane` removal), :mod:`~nerase.masks.grabcut` and
+  :mod:`~nerase.masks.soft_edge`;
+* :mod:`~nerase.masks.propagate`: every other frame's mask, by
+  :mod:`~nerase.masks.depth_propagation` (object cloud with occlusion test and depth consistency)
+  or :mod:`~nerase.masks.flow_propagation` (optical flow without depth, then
+  :mod:`~nerase.masks.reanchor` on the poses), each frame refined by :mod:`~nerase.masks.refine`;
 * :mod:`~nerase.masks.onnx_segmenter`: an optional user-supplied ONNX model as the backend;
 * :mod:`~nerase.masks.sheet`: a contact sheet PNG to check every frame's mask.
 
-:func:`object_masks` chains the first three. (``nerase.masks.propagate`` stays the module; its
-function is ``nerase.masks.propagate.propagate``.)
+:func:`object_masks` chains the prompt, the first frame and the propagation. (``nerase.masks.propagate``
+stays the module; its function is ``nerase.masks.propagate.propagate``.) The masks are the
+object's own; the mask step (:mod:`nerase.steps.masks`) grows them by ``dilation_px``.
 """
 
 from __future__ import annotations
@@ -46,8 +51,8 @@ class ObjectMasks:
     """The result of :func:`object_masks`."""
 
     prompt: Prompt
-    first: np.ndarray  # the prompt frame's mask, undilated
-    masks: list[np.ndarray]  # one per frame, dilated by dilation_px
+    first: np.ndarray  # the prompt frame's mask
+    masks: list[np.ndarray]  # one per frame (the prompt frame's is a copy of ``first``)
     method: str  # "depth" or "flow"
     seconds: float
 
@@ -56,7 +61,6 @@ def object_masks(
     scene: Scene,
     prompt: dict,
     method: str = "auto",
-    dilation_px: int = 0,
     segmenter: OnnxSegmenter | None = None,
     base_dir: str | os.PathLike | None = None,
     reanchor: bool = True,
@@ -74,7 +78,5 @@ def object_masks(
     depth = scene.depth(p.index, normalized=True) if use_depth else None
     first = first_frame_mask(scene.image(p.index), p, depth=depth, K=f.K, c2w=f.c2w, segmenter=segmenter)
     used = propagate_module.resolve_method(scene, p.index, first, method)
-    masks = propagate_module.propagate(
-        scene, p.index, first, method=used, dilation_px=dilation_px, segmenter=segmenter, reanchor=reanchor
-    )
+    masks = propagate_module.propagate(scene, p.index, first, method=used, segmenter=segmenter, reanchor=reanchor)
     return ObjectMasks(prompt=p, first=first, masks=masks, method=used, seconds=time.perf_counter() - t0)

@@ -32,7 +32,8 @@ from scipy import ndimage
 
 from nerase.camera import in_image, project_points
 from nerase.geometry.occupancy import vote_occupancy
-from nerase.masks.first_frame import BAND_PX
+from nerase.masks.grabcut import BAND_PX
+from nerase.masks.refine import refine_region
 from nerase.morphology import close_splat, iou
 from nerase.scene import Scene
 
@@ -136,10 +137,10 @@ def reanchor(
 
 
 def refine_on_colour(segmenter=None) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """The default refinement: the propagation's GrabCut (or segmenter) around the seed."""
-    from nerase.masks.propagate import _refine
+    """The default refinement: the propagation's GrabCut (or segmenter) around the seed
+    (:func:`~nerase.masks.refine.refine_region`)."""
 
     def run(image: np.ndarray, seed: np.ndarray) -> np.ndarray:
-        return _refine(image, seed, BAND_PX, segmenter=segmenter)
+        return refine_region(image, seed, BAND_PX, segmenter=segmenter)
 
     return run

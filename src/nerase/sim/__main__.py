@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 
 from nerase.io import InputError, setup_logging
+from nerase.sim.render import simulate
+from nerase.sim.spec import load_spec
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -17,9 +19,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     setup_logging(None)
-    from nerase.sim.render import simulate
-    from nerase.sim.spec import load_spec
-
     t0 = time.perf_counter()
     try:
         spec = load_spec(args.spec)

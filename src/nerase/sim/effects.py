@@ -1,7 +1,7 @@
 """The optional capture effects that act outside the ray tracer.
 
 Each function takes the effect's parameters from ``spec['effects']`` and a generator made for that
-purpose alone (see :func:`rng`), so turning one effect on never changes what another one draws.
+purpose alone (see :func:`purpose_rng`), so turning one effect on never changes what another one draws.
 Lens distortion lives in :mod:`nerase.sim.camera`, specular highlights and shadows in
 :mod:`nerase.sim.shading`, motion blur's sampling in :func:`shutter_offsets` and the frame renderer.
 """
@@ -17,7 +17,7 @@ from nerase.sim.camera import SmoothNoise
 PURPOSE = {"depth_noise": 1, "pose_noise": 2, "exposure": 3, "shadows": 4}
 
 
-def rng(seed: int, purpose: str, *index: int) -> np.random.Generator:
+def purpose_rng(seed: int, purpose: str, *index: int) -> np.random.Generator:
     """The generator for ``purpose`` (and e.g. a frame index) of a scene's ``seed``."""
     return np.random.default_rng((seed, PURPOSE[purpose], *index))
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from nerase.sim.camera import Intrinsics
 from nerase.sim.geometry import intersect_culled, mul3
-from nerase.sim.scene import FIRST_OBJECT, SUPPORT, Scene
+from nerase.sim.scene import FIRST_OBJECT, SUPPORT, SimScene
 from nerase.sim.shading import Shader
 
 
@@ -47,7 +47,7 @@ class _Shaded:
 class FrameRenderer:
     """Renders frames of ``scene`` seen through ``intr``; counts rays in ``counters``."""
 
-    def __init__(self, scene: Scene, intr: Intrinsics, shader: Shader):
+    def __init__(self, scene: SimScene, intr: Intrinsics, shader: Shader):
         self.scene = scene
         self.intr = intr
         self.shader = shader

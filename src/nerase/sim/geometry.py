@@ -86,8 +86,9 @@ def _face_normals(dirs: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return normals
 
 
-class Box:
-    """An oriented box (``rot`` columns = axes, ``half`` = half extents).
+class BoxPrimitive:
+    """An oriented box primitive of the simulator (``rot`` columns = axes, ``half`` = half extents);
+    not :class:`nerase.rays.Box`, the pipeline's skip box.
 
     ``inside=True`` makes it a room seen from within: rays report where they leave it and normals
     point inwards. ``aux`` is ``2 * axis + (1 if the face is the +axis face else 0)``.

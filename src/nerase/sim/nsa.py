@@ -17,7 +17,7 @@ import numpy as np
 
 from nerase.sim.camera import Intrinsics
 from nerase.sim.geometry import intersect_culled, mul3
-from nerase.sim.scene import FIRST_OBJECT, Scene
+from nerase.sim.scene import FIRST_OBJECT, SimScene
 
 #: Automatic grid: cells of footprint radius / CELLS_PER_RADIUS (coarser if the grid would exceed
 #: MAX_CELLS across); the margin starts at the footprint radius and grows by MARGIN_GROWTH while the
@@ -36,12 +36,12 @@ class NSAResult:
     truncated: bool  # the NSA reaches the grid's edge: it may extend beyond the grid
 
 
-def _footprint_radius(scene: Scene, k: int) -> float:
+def _footprint_radius(scene: SimScene, k: int) -> float:
     fp = scene.objects[k].footprint
     return float(np.max(np.linalg.norm(fp - fp.mean(axis=0), axis=1)))
 
 
-def _grid(scene: Scene, k: int, cell_size: float | None, margin: float):
+def _grid(scene: SimScene, k: int, cell_size: float | None, margin: float):
     fp = scene.objects[k].footprint
     lo = fp.min(axis=0) - margin
     hi = fp.max(axis=0) + margin
@@ -60,7 +60,7 @@ def _footprint_raster(poly: np.ndarray, origin, cell, shape) -> np.ndarray:
 
 
 def seen_cells(
-    scene: Scene, intr: Intrinsics, c2w_local: list[np.ndarray], points: np.ndarray, candidates: np.ndarray
+    scene: SimScene, intr: Intrinsics, c2w_local: list[np.ndarray], points: np.ndarray, candidates: np.ndarray
 ) -> np.ndarray:
     """Which of ``points`` (N, 3, on the plane z = 0) some camera sees; only ``candidates`` are tested."""
     seen = np.zeros(points.shape[0], bool)
@@ -88,15 +88,16 @@ def seen_cells(
     return seen
 
 
-def never_seen_area(
-    scene: Scene,
+def true_never_seen_area(
+    scene: SimScene,
     intr: Intrinsics,
     c2w_local: list[np.ndarray],
     k: int,
     cell_size: float | None = None,
     margin: float | None = None,
 ) -> NSAResult:
-    """The NSA of object ``k`` seen from the cameras ``c2w_local`` (support frame, true poses).
+    """The exact NSA of object ``k`` seen from the cameras ``c2w_local`` (support frame, true poses);
+    the simulator's ground truth (the pipeline's own estimate is :func:`nerase.geometry.nsa.never_seen_area`).
 
     ``cell_size`` / ``margin`` (m) fix the grid; ``None`` chooses them (see ``CELLS_PER_RADIUS``).
     """

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -38,11 +39,11 @@ import numpy as np
 from tqdm import tqdm
 
 from nerase.io import atomic_dir, write_json
-from nerase.sim import effects as fx
 from nerase.sim.camera import Intrinsics, OrbitPath
+from nerase.sim.effects import exposure_factors, noisy_depth, perturb_pose, purpose_rng, shutter_offsets
 from nerase.sim.frame import FrameRender, FrameRenderer
-from nerase.sim.nsa import never_seen_area
-from nerase.sim.scene import BACKGROUND, SUPPORT, Scene, build_scene
+from nerase.sim.nsa import true_never_seen_area
+from nerase.sim.scene import BACKGROUND, SUPPORT, SimScene, build_scene
 from nerase.sim.shading import Shader, to_srgb8
 
 log = logging.getLogger("nerase.sim")
@@ -72,13 +73,13 @@ def write_pose(path: Path, c2w: np.ndarray) -> None:
     np.savetxt(path, c2w, fmt="%.17g")
 
 
-def look_at_center(spec: dict, scene: Scene) -> np.ndarray:
+def look_at_center(spec: dict, scene: SimScene) -> np.ndarray:
     if spec["path"]["look_at"] is not None:
         return np.asarray(spec["path"]["look_at"], float)
     return np.mean([o.center for o in scene.objects], axis=0)
 
 
-def _plane_json(scene: Scene) -> dict:
+def _plane_json(scene: SimScene) -> dict:
     n = scene.frame.rot[:, 2]
     o = scene.frame.origin
     return {
@@ -92,7 +93,7 @@ def _plane_json(scene: Scene) -> dict:
     }
 
 
-def _objects_json(scene: Scene) -> list[dict]:
+def _objects_json(scene: SimScene) -> list[dict]:
     out = []
     for k, obj in enumerate(scene.objects):
         axes = (scene.frame.rot @ obj.rot).T  # rows: world unit axes; the third is the plane normal
@@ -108,7 +109,7 @@ def _objects_json(scene: Scene) -> list[dict]:
     return out
 
 
-def _nsa_json(scene: Scene, k: int, res) -> dict:
+def _nsa_json(scene: SimScene, k: int, res) -> dict:
     to_world = lambda xy: scene.frame.point(np.concatenate([xy, np.zeros((len(xy), 1))], axis=1))  # noqa: E731
     return {
         "name": scene.objects[k].name,
@@ -146,6 +147,108 @@ def _write_frame(i, fr: FrameRender, cap: Path, gt: Path, names, gain, depth_cap
     _png(gt / "removed_all" / f"{name}.png", to_srgb8(fr.removed_all * gain))
 
 
+@dataclass
+class _Capture:
+    """Everything the frames of one simulation share (see :func:`_prepare`)."""
+
+    scene: SimScene
+    intr: Intrinsics
+    shader: Shader
+    renderer: FrameRenderer
+    path: OrbitPath
+    offsets: np.ndarray  # shutter sample times relative to each frame's
+    poses_local: list[np.ndarray]  # true camera-to-support-frame poses
+    poses_world: list[np.ndarray]  # true camera-to-world poses
+    depth_scale: float  # metres per unit of the capture's depth PNGs
+    gains: np.ndarray  # exposure factor per frame
+    names: list[str]  # object names
+
+
+def _prepare(spec: dict) -> _Capture:
+    """The scene, camera, shading and path of ``spec``, the true poses of every frame, the depth
+    PNG units (fine when the object-free scene is shallow) and the exposure factors."""
+    scene = build_scene(spec)
+    intr = Intrinsics.from_spec(spec)
+    effects = spec["effects"]
+    shader = Shader(spec["light"], effects)
+    renderer = FrameRenderer(scene, intr, shader)
+    n_frames, seed = spec["frames"], spec["seed"]
+    path = OrbitPath(spec["path"], n_frames, look_at_center(spec, scene), seed)
+    offsets = shutter_offsets(effects)
+    poses_local = [path.pose(float(i)) for i in range(n_frames)]
+    poses_world = [scene.frame.pose(p) for p in poses_local]
+    # the farthest depth of the object-free scene (objects only bring depths closer)
+    max_depth = max(renderer.max_depth(p, [BACKGROUND, SUPPORT]) for p in poses_local)
+    depth_scale = 1e-4 if max_depth < FINE_DEPTH_LIMIT else 1e-3
+    gains = exposure_factors(n_frames, effects.get("exposure"), purpose_rng(seed, "exposure"))
+    names = [o.name for o in scene.objects]
+    return _Capture(scene, intr, shader, renderer, path, offsets, poses_local, poses_world, depth_scale, gains, names)
+
+
+def _make_folders(cap: Path, gt: Path, c: _Capture) -> None:
+    """The ground-truth sub-folders, ``intrinsics.json`` and ``objects.json``."""
+    for sub in ["depth", "removed_all", "nsa"] + [f"{d}/{o}" for d in ("masks", "removed") for o in c.names]:
+        (gt / sub).mkdir(parents=True, exist_ok=True)
+    if c.shader.shadows:
+        for o in c.names:
+            (gt / "shadow_masks" / o).mkdir(parents=True, exist_ok=True)
+    write_json(cap / "intrinsics.json", {**c.intr.to_json(), "depth_scale": c.depth_scale, "depth_shift": 0})
+    write_json(cap / "objects.json", [{"id": k + 1, "name": n} for k, n in enumerate(c.names)])
+
+
+def _render_frames(spec: dict, c: _Capture, cap: Path, gt: Path, progress: bool) -> tuple[float, float]:
+    """Render and write every frame (noisy depth and pose when those effects are on); return the
+    seconds spent rendering and writing."""
+    effects, n_frames, seed = spec["effects"], spec["frames"], spec["seed"]
+    t_render = t_write = 0.0
+    frames = tqdm(range(n_frames), desc=f"simulate {spec['name']}", unit="frame", disable=not progress)
+    for i in frames:
+        t0 = time.perf_counter()
+        samples = [c.path.pose(i + float(o)) for o in c.offsets]
+        gens = [purpose_rng(seed, "shadows", i, j) for j in range(len(samples))] if c.shader.softness > 0 else None
+        fr = c.renderer.render(samples, c.poses_local[i], gens)
+        depth_cap = fr.depth
+        if "depth_noise" in effects:
+            depth_cap = noisy_depth(fr.depth, effects["depth_noise"], purpose_rng(seed, "depth_noise", i))
+        pose_written = c.poses_world[i]
+        if "pose_noise" in effects:
+            pose_written = perturb_pose(c.poses_world[i], effects["pose_noise"], purpose_rng(seed, "pose_noise", i))
+        t1 = time.perf_counter()
+        _write_frame(i, fr, cap, gt, c.names, c.gains[i], depth_cap, c.depth_scale, pose_written, c.shader.shadows)
+        t_render += t1 - t0
+        t_write += time.perf_counter() - t1
+        if (i + 1) % max(1, n_frames // 10) == 0 or i + 1 == n_frames:
+            log.info("simulate %s: frame %d/%d", spec["name"], i + 1, n_frames)
+    return t_render, t_write
+
+
+def _write_nsa(spec: dict, c: _Capture, gt: Path) -> list[dict]:
+    """Each object's true never-seen area: its raster ``nsa/<obj>.png``; returns the JSON records."""
+    nsa = []
+    for k, obj in enumerate(c.names):
+        res = true_never_seen_area(c.scene, c.intr, c.poses_local, k, spec["nsa"]["cell_size"], spec["nsa"]["margin"])
+        _png(gt / "nsa" / f"{obj}.png", _mask(res.raster))
+        nsa.append(_nsa_json(c.scene, k, res))
+    return nsa
+
+
+def _scene_json(spec: dict, c: _Capture, nsa: list[dict], timing: dict) -> dict:
+    return {
+        "spec": spec,
+        "world_from_support": c.scene.frame.matrix,
+        "plane": _plane_json(c.scene),
+        "objects": _objects_json(c.scene),
+        "nsa": nsa,
+        "depth": {
+            "capture_depth_scale": c.depth_scale,
+            "gt_no_hit_value": 0.0,
+            "kind": "z-depth along camera z (m)",
+        },
+        "exposure_factors": c.gains,
+        "timing": timing,
+    }
+
+
 def simulate(spec: dict, capture_dir: str | Path, gt_dir: str | Path, progress: bool = True) -> dict:
     """Render ``spec`` (validated, see :func:`nerase.sim.spec.load_spec`) into ``capture_dir`` and ``gt_dir``.
 
@@ -154,87 +257,25 @@ def simulate(spec: dict, capture_dir: str | Path, gt_dir: str | Path, progress: 
     """
     t_start = time.perf_counter()
     timing: dict = {}
-    scene = build_scene(spec)
-    intr = Intrinsics.from_spec(spec)
-    effects = spec["effects"]
-    shader = Shader(spec["light"], effects)
-    renderer = FrameRenderer(scene, intr, shader)
-    n_frames, seed = spec["frames"], spec["seed"]
-    path = OrbitPath(spec["path"], n_frames, look_at_center(spec, scene), seed)
-    offsets = fx.shutter_offsets(effects)
-    poses_local = [path.pose(float(i)) for i in range(n_frames)]
-    poses_world = [scene.frame.pose(p) for p in poses_local]
-    # the farthest depth of the object-free scene (objects only bring depths closer)
-    max_depth = max(renderer.max_depth(p, [BACKGROUND, SUPPORT]) for p in poses_local)
-    depth_scale = 1e-4 if max_depth < FINE_DEPTH_LIMIT else 1e-3
-    gains = fx.exposure_factors(n_frames, effects.get("exposure"), fx.rng(seed, "exposure"))
-    names = [o.name for o in scene.objects]
+    c = _prepare(spec)
     timing["setup_s"] = time.perf_counter() - t_start
 
     capture_dir, gt_dir = Path(capture_dir), Path(gt_dir)
     with atomic_dir(capture_dir) as cap, atomic_dir(gt_dir) as gt:
-        for sub in ["depth", "removed_all", "nsa"] + [f"{d}/{o}" for d in ("masks", "removed") for o in names]:
-            (gt / sub).mkdir(parents=True, exist_ok=True)
-        if shader.shadows:
-            for o in names:
-                (gt / "shadow_masks" / o).mkdir(parents=True, exist_ok=True)
-        write_json(cap / "intrinsics.json", {**intr.to_json(), "depth_scale": depth_scale, "depth_shift": 0})
-        write_json(cap / "objects.json", [{"id": k + 1, "name": n} for k, n in enumerate(names)])
-
-        t_render = t_write = 0.0
-        frames = tqdm(range(n_frames), desc=f"simulate {spec['name']}", unit="frame", disable=not progress)
-        for i in frames:
-            t0 = time.perf_counter()
-            samples = [path.pose(i + float(o)) for o in offsets]
-            gens = [fx.rng(seed, "shadows", i, j) for j in range(len(samples))] if shader.softness > 0 else None
-            fr = renderer.render(samples, poses_local[i], gens)
-            depth_cap = fr.depth
-            if "depth_noise" in effects:
-                depth_cap = fx.noisy_depth(fr.depth, effects["depth_noise"], fx.rng(seed, "depth_noise", i))
-            pose_written = poses_world[i]
-            if "pose_noise" in effects:
-                pose_written = fx.perturb_pose(poses_world[i], effects["pose_noise"], fx.rng(seed, "pose_noise", i))
-            t1 = time.perf_counter()
-            _write_frame(i, fr, cap, gt, names, gains[i], depth_cap, depth_scale, pose_written, shader.shadows)
-            t_render += t1 - t0
-            t_write += time.perf_counter() - t1
-            if (i + 1) % max(1, n_frames // 10) == 0 or i + 1 == n_frames:
-                log.info("simulate %s: frame %d/%d", spec["name"], i + 1, n_frames)
-        timing["render_s"], timing["write_s"] = t_render, t_write
-
+        _make_folders(cap, gt, c)
+        timing["render_s"], timing["write_s"] = _render_frames(spec, c, cap, gt, progress)
         t0 = time.perf_counter()
-        nsa = []
-        for k, obj in enumerate(names):
-            res = never_seen_area(scene, intr, poses_local, k, spec["nsa"]["cell_size"], spec["nsa"]["margin"])
-            _png(gt / "nsa" / f"{obj}.png", _mask(res.raster))
-            nsa.append(_nsa_json(scene, k, res))
+        nsa = _write_nsa(spec, c, gt)
         timing["nsa_s"] = time.perf_counter() - t0
-
-        cams = [{"name": frame_name(i), "c2w": poses_world[i], **intr.to_json()} for i in range(n_frames)]
+        cams = [{"name": frame_name(i), "c2w": c.poses_world[i], **c.intr.to_json()} for i in range(spec["frames"])]
         write_json(gt / "cameras.json", {"frames": cams})
         timing["total_s"] = time.perf_counter() - t_start
-        timing["counters"] = dict(renderer.counters)
-        write_json(
-            gt / "scene.json",
-            {
-                "spec": spec,
-                "world_from_support": scene.frame.matrix,
-                "plane": _plane_json(scene),
-                "objects": _objects_json(scene),
-                "nsa": nsa,
-                "depth": {
-                    "capture_depth_scale": depth_scale,
-                    "gt_no_hit_value": 0.0,
-                    "kind": "z-depth along camera z (m)",
-                },
-                "exposure_factors": gains,
-                "timing": timing,
-            },
-        )
+        timing["counters"] = dict(c.renderer.counters)
+        write_json(gt / "scene.json", _scene_json(spec, c, nsa, timing))
     log.info(
         "simulate %s: %d frames in %.2f s (render %.2f, write %.2f, nsa %.2f)",
         spec["name"],
-        n_frames,
+        spec["frames"],
         timing["total_s"],
         timing["render_s"],
         timing["write_s"],

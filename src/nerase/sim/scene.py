@@ -17,7 +17,7 @@ import numpy as np
 import open3d as o3d
 
 from nerase.io import InputError
-from nerase.sim import geometry as geo
+from nerase.sim.geometry import BoxPrimitive, Cylinder, Quad, Sphere, TriangleMesh, mul3, rot_z, rotation_between
 from nerase.sim.textures import ValueNoise, albedo
 
 BACKGROUND, SUPPORT, FIRST_OBJECT = 0, 1, 2
@@ -39,7 +39,7 @@ class SupportFrame:
         c, s = np.cos(tilt), np.sin(tilt)
         rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
         n = rx @ (normal / np.linalg.norm(normal))
-        return cls(geo.rotation_between(np.array([0.0, 0.0, 1.0]), n), np.asarray(support["origin"], float))
+        return cls(rotation_between(np.array([0.0, 0.0, 1.0]), n), np.asarray(support["origin"], float))
 
     @property
     def matrix(self) -> np.ndarray:
@@ -91,7 +91,10 @@ class SceneObject:
 
 
 @dataclass
-class Scene:
+class SimScene:
+    """The simulator's procedural scene (not :class:`nerase.scene.Scene`, a normalized scene on disk):
+    its support frame, renderable surfaces, objects and the support's half extents."""
+
     frame: SupportFrame
     surfaces: list[Surface]
     objects: list[SceneObject]
@@ -109,7 +112,7 @@ def _object_material(obj: dict, seed: int, index: int, center, rot):
     noise = ValueNoise((seed, 101, index))
 
     def fn(points, aux):
-        coords = geo.mul3(points - center, rot)  # texture moves with the object
+        coords = mul3(points - center, rot)  # texture moves with the object
         return albedo(obj["texture"], obj["color"], coords, obj["texture_scale"], noise)
 
     return fn
@@ -139,31 +142,31 @@ def _load_mesh(obj: dict):
 
 def _build_object(obj: dict, seed: int, k: int) -> tuple[SceneObject, Surface]:
     px, py = obj["position"]
-    rot = geo.rot_z(np.deg2rad(obj["yaw_deg"]))
+    rot = rot_z(np.deg2rad(obj["yaw_deg"]))
     shape = obj["shape"]
     if shape == "box":
         half = np.asarray(obj["size"], float) / 2.0
         center = np.array([px, py, half[2]])
-        prim = geo.Box(center, rot, half)
+        prim = BoxPrimitive(center, rot, half)
         corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half[:2]
         footprint = corners @ rot[:2, :2].T + [px, py]
     elif shape == "cylinder":
         r, hz = float(obj["radius"]), float(obj["height"]) / 2.0
         half = np.array([r, r, hz])
         center = np.array([px, py, hz])
-        prim = geo.Cylinder(center, rot, r, hz)
+        prim = Cylinder(center, rot, r, hz)
         footprint = _circle((px, py), r)
     elif shape == "sphere":
         r = float(obj["radius"])
         half = np.array([r, r, r])
         center = np.array([px, py, r])
-        prim = geo.Sphere(center, r)
+        prim = Sphere(center, r)
         footprint = _circle((px, py), r)
     elif shape == "mesh":
         verts, tris, half = _load_mesh(obj)
         center = np.array([px, py, half[2]])
         world_verts = verts @ rot.T + center
-        prim = geo.TriangleMesh(world_verts, tris)
+        prim = TriangleMesh(world_verts, tris)
         hull = cv2.convexHull(world_verts[:, :2].astype(np.float32)).reshape(-1, 2)
         footprint = hull.astype(float)
     else:  # the schema forbids it
@@ -180,10 +183,10 @@ def _build_support(sup: dict, seed: int) -> tuple[Surface, np.ndarray]:
     side_color = np.asarray(sup["color"]) * 0.55
     if sup["kind"] == "table":
         th = sup["thickness"]
-        prim = geo.Box([0.0, 0.0, -th / 2.0], np.eye(3), [half_xy[0], half_xy[1], th / 2.0])
+        prim = BoxPrimitive([0.0, 0.0, -th / 2.0], np.eye(3), [half_xy[0], half_xy[1], th / 2.0])
         top_face = 2 * 2 + 1  # +z face
     else:
-        prim = geo.Quad([0.0, 0.0, 0.0], np.eye(3), half_xy)
+        prim = Quad([0.0, 0.0, 0.0], np.eye(3), half_xy)
         top_face = 0
 
     def fn(points, aux):
@@ -199,7 +202,7 @@ def _build_background(bg: dict, sup: dict, seed: int):
     half = bg["size"] / 2.0
     if bg["kind"] == "dome":
         center = np.zeros(3)
-        prim = geo.Sphere(center, half, inside=True)
+        prim = Sphere(center, half, inside=True)
 
         def fn(points, aux):
             return albedo(bg["texture"], bg["color"], points, bg["texture_scale"], noise)
@@ -209,7 +212,7 @@ def _build_background(bg: dict, sup: dict, seed: int):
     floor_z = -sup["table_height"] if sup["kind"] == "table" else -1e-3
     room_c = np.array([0.0, 0.0, floor_z + bg["height"] / 2.0])
     room_h = np.array([half, half, bg["height"] / 2.0])
-    prim = geo.Box(room_c, np.eye(3), room_h, inside=True)
+    prim = BoxPrimitive(room_c, np.eye(3), room_h, inside=True)
     floor_noise = ValueNoise((seed, 104))
     floor_face = 2 * 2  # the -z face
 
@@ -223,8 +226,8 @@ def _build_background(bg: dict, sup: dict, seed: int):
     return Surface("background", "background", prim, fn)
 
 
-def build_scene(spec: dict) -> Scene:
-    """The :class:`Scene` of a validated spec (see :func:`nerase.sim.spec.load_spec`)."""
+def build_scene(spec: dict) -> SimScene:
+    """The :class:`SimScene` of a validated spec (see :func:`nerase.sim.spec.load_spec`)."""
     seed = spec["seed"]
     frame = SupportFrame.from_spec(spec["support"])
     bg_surf = _build_background(spec["background"], spec["support"], seed)
@@ -234,4 +237,4 @@ def build_scene(spec: dict) -> Scene:
         sobj, surf = _build_object(obj, seed, k)
         objects.append(sobj)
         obj_surfs.append(surf)
-    return Scene(frame, [bg_surf, sup_surf, *obj_surfs], objects, half_xy)
+    return SimScene(frame, [bg_surf, sup_surf, *obj_surfs], objects, half_xy)

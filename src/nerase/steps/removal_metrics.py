@@ -1,4 +1,4 @@
-"""Removal metrics: object-free images against the truth, in the SPIn-NeRF protocol.
+"""Step ``removal_metrics``: object-free images against the truth, in the SPIn-NeRF protocol.
 
 For every frame that has a true object-free view (the simulator's ``gt/removed_all``; a real
 benchmark's views captured without the object): PSNR and SSIM of the whole image, and PSNR inside
@@ -17,16 +17,21 @@ ties its frames together. ``flicker_truth`` is the truth's own value on the same
 
 from __future__ import annotations
 
+import csv
+import logging
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from nerase.camera import plane_homography
+from nerase.geometry.records import load_plane
 from nerase.inpaint.carry import warp_patch
-from nerase.io import InputError
+from nerase.io import InputError, write_json
 from nerase.metrics import psnr, ssim
-from nerase.scene import Scene
+from nerase.scene import Scene, load_masks
+
+log = logging.getLogger("nerase.removal")
 
 
 def load_images(folder: str | Path, names: list[str]) -> list[np.ndarray]:
@@ -54,7 +59,7 @@ def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
 FLICKER_VALID = 0.04
 
 
-def _pair_diffs(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float):
+def _plane_warped_diffs(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float):
     """Per consecutive pair: |I_{i+1} - H_i(I_i)| (HxW, mean over channels) and the pixels inside both masks."""
     for i in range(len(scene) - 1):
         a, b = scene.frames[i], scene.frames[i + 1]
@@ -67,9 +72,9 @@ def _pair_diffs(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray],
 def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], normal, offset: float,
             truth_diffs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, float]:
     """(method, truth) mean plane-warped frame-to-frame difference over the valid filled pixels;
-    ``truth_diffs``: ``list(_pair_diffs(...))`` of the true object-free views (the same for every method)."""
+    ``truth_diffs``: ``list(_plane_warped_diffs(...))`` of the true object-free views (the same for every method)."""
     num = den = tnum = 0.0
-    for (d, both), (dt, _) in zip(_pair_diffs(scene, images, masks, normal, offset), truth_diffs, strict=True):
+    for (d, both), (dt, _) in zip(_plane_warped_diffs(scene, images, masks, normal, offset), truth_diffs, strict=True):
         valid = both & (dt < FLICKER_VALID)
         num += float(d[valid].sum())
         tnum += float(dt[valid].sum())
@@ -81,7 +86,7 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
                   plane: tuple[np.ndarray, float] | None = None) -> tuple[list[dict], dict]:
     """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables flicker."""
     rows, summary = [], {}
-    truth_diffs = list(_pair_diffs(scene, truth, masks, *plane)) if plane else None
+    truth_diffs = list(_plane_warped_diffs(scene, truth, masks, *plane)) if plane else None
     for name, images in methods.items():
         scores = []
         for f, img, gt, m in zip(scene.frames, images, truth, masks, strict=True):
@@ -100,3 +105,39 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
         if plane:
             summary[name]["flicker"], summary[name]["flicker_truth"] = flicker(scene, images, masks, *plane, truth_diffs)
     return rows, summary
+
+
+def score_removal(scene_dir: str | Path, masks_dir: str | Path, geometry_dir: str | Path, truth_dir: str | Path,
+                  labels: list[str], folders: list[str], held_out: bool, out_csv: str | Path,
+                  out_json: str | Path) -> dict:
+    """The ``removal_metrics`` step: every method's images (``folders``, named ``labels``) scored
+    against the true object-free views in ``truth_dir``; ``held_out`` (a real benchmark): the scene's
+    held-out frames are the photos without the object and only they are scored. Writes the rows to
+    ``out_csv`` and the summary to ``out_json``; returns the summary per method."""
+    scene = Scene(scene_dir)
+    # the object's own masks (as the mask step wrote them) decide the scored region
+    masks = load_masks(scene, masks_dir, strict=True)
+    if held_out:  # a real benchmark: the held-out frames are photos without the object
+        idx = scene.indices("eval")
+        if not idx:
+            raise InputError(f"{scene_dir}: removal_truth held_out but the scene holds no frame out")
+        scene, masks = scene.subset(idx), [masks[i] for i in idx]
+    names = scene.names
+    truth = load_images(truth_dir, names)
+    methods = {}
+    for label, folder in zip(labels, folders, strict=True):
+        methods[label] = load_images(folder, names)
+    plane = load_plane(f"{geometry_dir}/plane.json")
+    pl = (plane.normal, plane.offset) if plane else None
+    rows, summary = removal_table(scene, truth, masks, methods, plane=pl)
+    with open(out_csv, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    write_json(out_json, {"methods": summary, "truth": str(truth_dir),
+                          "protocol": "held-out object-free photos" if held_out else "simulator",
+                          "frames": names})
+    for k, v in summary.items():
+        log.info("%-22s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  flicker %.4f", k, v["psnr"], v["ssim"],
+                 v["masked_psnr"], v.get("flicker", float("nan")))
+    return summary

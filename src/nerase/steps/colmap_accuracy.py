@@ -1,29 +1,15 @@
-"""Accuracy of the COLMAP fallback: its poses against a scene's reference poses."""
+"""Step ``colmap_accuracy``: the COLMAP fallback's poses against a scene's reference poses."""
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 
 import numpy as np
 
 from nerase.align import pose_errors
-from nerase.colmap import reconstruction_to_cameras
+from nerase.colmap.model import reconstruction_to_cameras
 from nerase.importers import read_raw
-from nerase.io import InputError
-
-
-def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
+from nerase.io import InputError, describe_machine
 
 
 def evaluate_against_reference(source: Path, fmt: str, options: dict, model_dir: Path, sfm_report: dict) -> dict:
@@ -45,5 +31,5 @@ def evaluate_against_reference(source: Path, fmt: str, options: dict, model_dir:
         "image_size": [int(est[common[0]]["width"]), int(est[common[0]]["height"])],
         "sfm": {k: sfm_report.get(k) for k in ("timings", "num_images", "num_registered", "mean_reprojection_error",
                                                "num_points3d", "options", "threads")},
-        "machine": machine(),
+        "machine": describe_machine(),
     }

@@ -1,4 +1,4 @@
-"""Reference volume renderer (torch): the slow, careful implementation fast kernels are tested against.
+"""Volume compositing (torch): the reference emission-absorption renderer fast kernels are tested against.
 
 Model (emission-absorption quadrature, as in NeRF): a ray carries samples ``i = 0..S-1`` with
 density ``sigma_i >= 0``, interval length ``delta_i >= 0`` (ray distance) and value ``c_i``

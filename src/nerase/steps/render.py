@@ -1,4 +1,5 @@
-"""Render every view of a scene from a trained field, write images and per-view metrics."""
+"""Steps ``render_stage1`` / ``render_stage2``: every view of a scene rendered from a trained field,
+with images, depth, opacity and per-view metrics against the input photos."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from nerase.field.grid import load_checkpoint
 from nerase.field.render import render_view
 from nerase.io import atomic_dir
 from nerase.metrics import psnr, ssim
+from nerase.rays import Box
 from nerase.scene import Scene
 
 
@@ -25,8 +27,6 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     cfg = extra.get("train_config", {})
     near, far = cfg.get("near", NEAR_T), cfg.get("far", FAR_T)
     if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
-        from nerase.rays import Box
-
         boxes = [Box.from_dict(b) for b in extra["skip_boxes"]]
     views = []
     with atomic_dir(out_dir) as tmp:

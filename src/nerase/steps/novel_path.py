@@ -1,11 +1,11 @@
-"""A smooth novel camera path through a scene, and rendering it to PNG frames and an MP4.
+"""Step ``render_path``: a smooth novel camera path rendered from a field to PNG frames and MP4s.
 
-The path follows the capture: camera centres (in frame order) are smoothed with a Gaussian over
-the frame index (``smooth`` frames wide) and resampled to ``n`` poses by a natural cubic spline;
-orientations are the input rotations, smoothed the same way in quaternion space (signs aligned,
-then normalized) and interpolated by slerp. The smoothing moves the path off the input cameras,
-so every rendered view is a novel one, and it suits both object-centric orbits and forward-facing
-captures (an orbit around the object would leave a forward-facing capture's coverage).
+The poses come from :func:`nerase.camera.smooth_path` (the capture's trajectory smoothed, so every
+view is a novel one; it suits both object-centric orbits and forward-facing captures, where an
+orbit around the object would leave the capture's coverage). :func:`render_path` renders them
+with the scene's first camera's intrinsics, writes ``rgb/``, ``depth/`` and the two MP4s, and
+measures the path's temporal consistency (:func:`path_consistency`, inside the skip boxes'
+pixels too: :func:`box_regions`).
 """
 
 from __future__ import annotations
@@ -16,41 +16,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 from PIL import Image
-from scipy.interpolate import CubicSpline
-from scipy.ndimage import gaussian_filter1d
-from scipy.spatial.transform import Rotation, Slerp
 from tqdm import tqdm
 
+from nerase.camera import FAR_T, NEAR_T, camera_rays, in_image, project_points, sample_bilinear, smooth_path
+from nerase.field.grid import load_checkpoint
 from nerase.field.render import render_camera
-from nerase.io import atomic_dir
+from nerase.io import atomic_dir, write_json
+from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
-
-
-def smooth_path(c2ws: np.ndarray, n: int, smooth: float = 3.0) -> np.ndarray:
-    """``n`` camera-to-world poses (n, 4, 4) along the smoothed trajectory of ``c2ws`` (m, 4, 4)."""
-    c2ws = np.asarray(c2ws, float)
-    m = len(c2ws)
-    if m == 0 or n < 1:
-        raise ValueError(f"smooth_path: needs cameras and n >= 1, got {m} cameras and n = {n}")
-    if m == 1:
-        return np.repeat(c2ws[:1], n, axis=0)
-    centres = c2ws[:, :3, 3]
-    quats = Rotation.from_matrix(c2ws[:, :3, :3]).as_quat()
-    for k in range(1, m):  # one hemisphere, so that averaging neighbours is meaningful
-        if quats[k] @ quats[k - 1] < 0:
-            quats[k] = -quats[k]
-    if smooth > 0 and m > 2:
-        centres = gaussian_filter1d(centres, smooth, axis=0, mode="nearest")
-        quats = gaussian_filter1d(quats, smooth, axis=0, mode="nearest")
-    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
-    s = np.linspace(0.0, m - 1.0, m)
-    t = np.linspace(0.0, m - 1.0, n)
-    pos = CubicSpline(s, centres, bc_type="natural")(t) if m > 2 else np.array([np.interp(t, s, c) for c in centres.T]).T
-    rot = Slerp(s, Rotation.from_quat(quats))(t).as_matrix()
-    out = np.tile(np.eye(4), (n, 1, 1))
-    out[:, :3, :3] = rot
-    out[:, :3, 3] = pos
-    return out
 
 
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -81,8 +54,6 @@ def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np
     (normalized z, 0 = none), projected into frame k and compared with frame k's colour there:
     mean absolute difference (0-1 scale) over all pixels, and inside ``regions[k+1]`` (the filled
     area, e.g. the removed object's box) when given. Lower is steadier."""
-    from nerase.camera import in_image, project_points, sample_bilinear
-
     h, w = depths[0].shape
     vv, uu = np.mgrid[0:h, 0:w]
     rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones((h, w))], axis=2).reshape(-1, 3)
@@ -110,9 +81,6 @@ def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np
 
 def box_regions(boxes, poses: np.ndarray, K: np.ndarray, width: int, height: int) -> list[np.ndarray]:
     """Pixels whose rays cross any of ``boxes`` in each pose (the area a skip box erases)."""
-    from nerase.camera import camera_rays
-    from nerase.rays import ray_box_intersect
-
     out = []
     for pose in poses:
         o, d, _ = camera_rays(K, pose, width, height)
@@ -156,3 +124,19 @@ def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near:
         write_mp4(tmp / "depth.mp4", dcol, fps)
     return {"frames": len(poses), "seconds_per_frame": float(np.mean(secs)), "depth_range": list(depth_range),
             "fps": fps, "size": [f0.width, f0.height], "consistency": consistency}
+
+
+def novel_path(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Path, report_json: str | Path,
+               frames: int, smooth: float, fps: int, threads: int | None = None) -> dict:
+    """The ``render_path`` step: the capture's trajectory smoothed into ``frames`` novel poses and
+    rendered from the field in ``checkpoint`` (skipping its skip boxes, if it was trained with them)
+    into ``out_dir``; the report (timings, consistency, poses) goes to ``report_json``."""
+    scene = Scene(scene_dir)
+    fld, extra = load_checkpoint(checkpoint, threads=threads)
+    cfg = extra.get("train_config", {})
+    boxes = [Box.from_dict(b) for b in extra.get("skip_boxes") or []] or None
+    poses = smooth_path(np.stack([f.c2w for f in scene.frames]), frames, smooth)
+    report = render_path(fld, scene, poses, out_dir, cfg.get("near", NEAR_T), cfg.get("far", FAR_T), boxes, fps=fps)
+    write_json(report_json, {**report, "checkpoint": str(checkpoint), "skip_boxes": bool(boxes),
+                             "poses": poses.tolist()})
+    return report

@@ -1,0 +1,221 @@
+"""Colouring an object's pixels from the other photos that saw the surface behind it.
+
+:func:`reproject_fill` is what the erase step does with each masked pixel of the full method (and
+of baseline c): the pixel is lifted to 3D on the surface behind the object and coloured by the
+photos that saw that point (:func:`sample_sources`: in front of the source camera, off its object
+mask, at its own depth, landing back on the pixel; the median over sources). The depth comes from
+the other photos' own depth maps where the capture has depth (:func:`splat_depth`, refined along the
+ray by :func:`_refine_depth`), else from the skip render of the stage-one field, bounded by the
+support plane when there is one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
+from nerase.morphology import dilate
+from nerase.scene import Scene
+
+#: Reprojection: the most source frames tried (nearest cameras first; the surface behind an object is
+#: often seen only from the other side of it), the relative depth agreement a source must show (when
+#: it has depth), and the mask margin (px) a source pixel must keep.
+REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
+#: ... and how far (px) the source's own surface point may land from the pixel it fills.
+REPROJECT_ROUND_TRIP_PX = 1.5
+
+
+def _z_rays(fr, us, vs) -> np.ndarray:
+    """World directions through pixels ``(us, vs)`` of frame ``fr``, scaled to unit z-depth: the
+    point at z-depth ``z`` is ``centre + ray * z``."""
+    _, dirs, zscale = camera_rays(fr.K, fr.c2w, fr.width, fr.height, pixels=np.stack([us, vs], axis=1),
+                                  dtype=np.float64)
+    return dirs / zscale[:, None]
+
+
+def _nearest_frames(scene: Scene, i: int, k: int) -> list[int]:
+    """The ``k`` frames whose cameras are nearest frame ``i``'s, nearest first (``i`` excluded)."""
+    centres = np.array([g.c2w[:3, 3] for g in scene.frames])
+    return [j for j in np.argsort(np.linalg.norm(centres - centres[i], axis=1)) if j != i][:k]
+
+
+def _source(scene: Scene, j: int, masks: list[np.ndarray], cache: dict):
+    """Frame ``j`` as a source, read once per erase run: (float image, its object mask dilated by
+    :data:`REPROJECT_MASK_MARGIN` as float, normalized depth or None)."""
+    if j not in cache:
+        cache[j] = (scene.image(j).astype(np.float32) / 255.0,
+                    dilate(masks[j], REPROJECT_MASK_MARGIN).astype(np.float32), scene.depth(j, normalized=True))
+    return cache[j]
+
+
+def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], cache: dict | None = None,
+                   plane: tuple[np.ndarray, float] | None = None):
+    """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
+
+    First, when the capture has depth, each masked pixel is lifted to 3D at the depth the other
+    photos' own depth maps give there (:func:`splat_depth`) and coloured by :func:`sample_sources`:
+    the field's depth is blurred or wrong behind an object (far walls, grazing views). The masked
+    pixels this leaves, with opacity > 0.5, are lifted with the skip render's depth (normalized by
+    the opacity). With ``plane`` (normal, offset) that depth is clipped to the support plane: the
+    support is solid, and under the object the field has learned nothing (a ray leaving the box
+    through its bottom face runs on into the void). Returns ``(rgb, filled)``; ``rgb`` keeps the
+    skip render where nothing was filled.
+    """
+    cache = {} if cache is None else cache
+    rgb = render["rgb"].copy()
+    acc = render["acc"]
+    filled = np.zeros_like(masks[i])
+    vs, us = np.nonzero(masks[i] & (acc > 0.5))
+    z = render["depth"][vs, us] / acc[vs, us]
+    if plane is not None:
+        f = scene.frames[i]
+        n, off = np.asarray(plane[0], float), float(plane[1])
+        denom = _z_rays(f, us, vs) @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -(f.c2w[:3, 3] @ n + off) / denom
+        hit = np.isfinite(t) & (t > 0)
+        z = np.where(hit, np.minimum(z, t), z)
+    depth = splat_depth(scene, i, masks[i], masks, cache)
+    sv, su = np.nonzero(depth > 0)
+    col, good = sample_sources(scene, i, sv, su, depth[sv, su], masks, cache)
+    rgb[sv[good], su[good]] = col[good]
+    filled[sv[good], su[good]] = True
+    keep = ~filled[vs, us]
+    vs, us, z = vs[keep], us[keep], z[keep]
+    col, good = sample_sources(scene, i, vs, us, z, masks, cache)
+    rgb[vs[good], us[good]] = col[good]
+    filled[vs[good], us[good]] = True
+    return rgb, filled
+
+
+def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.ndarray, masks: list[np.ndarray],
+                   cache: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Colours of frame ``i``'s pixels ``(vs, us)`` lifted to z-depth ``z``, from the other photos.
+
+    Each point is projected into the :data:`REPROJECT_SOURCES` nearest other cameras; a source
+    counts when the point is in front of it, inside its image, off its object mask (dilated by
+    :data:`REPROJECT_MASK_MARGIN`) and, when the source has depth, within
+    :data:`REPROJECT_DEPTH_REL` of it (not hidden behind something else there) with its own surface
+    point there landing back within :data:`REPROJECT_ROUND_TRIP_PX` of the pixel. The colour is the
+    median over the counting sources (bilinear samples). Returns ``(colours [N, 3], counted [N])``.
+    """
+    f = scene.frames[i]
+    pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
+    order = _nearest_frames(scene, i, REPROJECT_SOURCES)
+    samples = np.full((len(order), len(pts), 3), np.nan, np.float32)
+    for k, j in enumerate(order):
+        g = scene.frames[j]
+        uv, zj = project_points(pts, g.K, g.c2w)
+        ok = (zj > 1e-6) & in_image(uv, g.width, g.height)
+        if not ok.any():
+            continue
+        img, mask_j, depth_j = _source(scene, j, masks, cache)
+        idx = np.flatnonzero(ok)
+        ok_idx = idx[sample_bilinear(mask_j, uv[idx]) == 0]
+        if depth_j is not None and ok_idx.size:
+            dj = sample_bilinear(depth_j, uv[ok_idx])
+            agree = (dj > 0) & (np.abs(dj - zj[ok_idx]) < REPROJECT_DEPTH_REL * zj[ok_idx])
+            ok_idx, dj = ok_idx[agree], dj[agree]
+            # round trip: the source's own surface point there must land back on the same pixel
+            # (at grazing angles a relative depth tolerance alone lets a point floating above the
+            # floor pass as the floor)
+            back = g.c2w[:3, 3] + _z_rays(g, uv[ok_idx, 0], uv[ok_idx, 1]) * dj[:, None]
+            uv_i, _ = project_points(back, f.K, f.c2w)
+            ok_idx = ok_idx[np.hypot(uv_i[:, 0] - us[ok_idx], uv_i[:, 1] - vs[ok_idx]) < REPROJECT_ROUND_TRIP_PX]
+        if ok_idx.size:
+            samples[k, ok_idx] = np.stack([sample_bilinear(img[..., c], uv[ok_idx]) for c in range(3)], axis=1)
+    good = np.isfinite(samples[..., 0]).any(axis=0)
+    col = np.zeros((len(pts), 3), np.float32)
+    if good.any():
+        col[good] = np.nanmedian(samples[:, good], axis=0)
+    return col, good
+
+
+#: Depth splatting: the nearest source cameras splatted, the relative depth within which sources
+#: count as showing the same surface, and how many must agree.
+SPLAT_SOURCES, SPLAT_DEPTH_REL, SPLAT_AGREE = 24, 0.03, 2
+
+
+def splat_depth(scene: Scene, i: int, need: np.ndarray, masks: list[np.ndarray], cache: dict | None = None) -> np.ndarray:
+    """The z-depth, in frame ``i``'s pixels ``need``, of the surface the other photos saw there.
+
+    For captures with depth: each of the :data:`SPLAT_SOURCES` nearest other cameras lifts its
+    pixels off its (dilated) object mask to 3D with its own depth and projects them into frame
+    ``i`` (to the nearest pixel, nearest surface kept; rounding to a pixel costs up to a pixel's
+    worth of depth on a slanted floor, which :func:`_refine_depth` removes). Where the object stood in frame ``i``, that is the
+    surface behind it as those photos saw it: found without the stage-one field's depth, which is
+    blurred there (far backgrounds, grazing views). A pixel gets a depth where at least
+    :data:`SPLAT_AGREE` sources put their nearest surface within :data:`SPLAT_DEPTH_REL` of the
+    nearest of all (their median); 0 elsewhere, and everywhere when the capture has no depth.
+    The colours are then sampled at that depth (:func:`sample_sources`, bilinear).
+    """
+    cache = {} if cache is None else cache
+    f = scene.frames[i]
+    h, w = need.shape
+    out = np.zeros((h, w), np.float64)
+    if not need.any():
+        return out
+    order = _nearest_frames(scene, i, SPLAT_SOURCES)
+    zbuf = []
+    for j in order:
+        g = scene.frames[j]
+        key = ("splat", j)
+        if key not in cache:
+            d = scene.depth(j, normalized=True)
+            if d is None:
+                cache[key] = None
+            else:
+                vs, us = np.nonzero((d > 0) & ~dilate(masks[j], REPROJECT_MASK_MARGIN))
+                cache[key] = g.c2w[:3, 3] + _z_rays(g, us, vs) * d[vs, us].astype(np.float64)[:, None]
+        if cache[key] is None:
+            continue
+        uv, z = project_points(cache[key], f.K, f.c2w)
+        zb = np.full(h * w, np.inf)
+        u, v = np.round(uv[:, 0]).astype(np.int64), np.round(uv[:, 1]).astype(np.int64)
+        ok = (z > 1e-6) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        ok[ok] &= need[v[ok], u[ok]]
+        np.minimum.at(zb, v[ok] * w + u[ok], z[ok])
+        if np.isfinite(zb).any():
+            zbuf.append(zb)
+    if len(zbuf) < SPLAT_AGREE:
+        return out
+    zs = np.stack(zbuf)
+    agree = np.isfinite(zs) & (zs <= zs.min(axis=0) * (1 + SPLAT_DEPTH_REL))
+    ok = agree.sum(axis=0) >= SPLAT_AGREE
+    if ok.any():
+        out.reshape(-1)[ok] = _refine_depth(scene, i, ok.reshape(h, w), np.nanmedian(np.where(agree[:, ok], zs[:, ok], np.nan), axis=0), order, masks, cache)
+    return out
+
+
+def _refine_depth(scene: Scene, i: int, where: np.ndarray, z0: np.ndarray, sources: list[int], masks, cache) -> np.ndarray:
+    """Splatted depths refined along each pixel's ray: per source, the depth at which the point
+    lands on that source's depth map (secant step on ``d_j(proj_j(X(z))) - z_j(X(z))``), median
+    over the sources; a splat's value is only good to the pixel it fell in (about 1 % of the depth
+    on a slanted floor at small resolution), which shifts the colours sampled there."""
+    f = scene.frames[i]
+    vs, us = np.nonzero(where)
+    rays = _z_rays(f, us, vs)
+    depths = [_source(scene, j, masks, cache)[2] for j in sources]
+    z = z0.astype(np.float64)
+    for _ in range(2):
+        est = np.full((len(sources), len(z)), np.nan)
+        for k, (j, d) in enumerate(zip(sources, depths, strict=True)):
+            g = scene.frames[j]
+            if d is None:
+                continue
+            res = []
+            for zz in (z, z * 1.01):
+                uv, zj = project_points(f.c2w[:3, 3] + rays * zz[:, None], g.K, g.c2w)
+                okj = (zj > 1e-6) & in_image(uv, g.width, g.height)
+                dj = np.where(okj, sample_bilinear(d, uv), 0.0)
+                okj &= (dj > 0) & ~masks[j][np.clip(np.round(uv[:, 1]).astype(int), 0, g.height - 1),
+                                            np.clip(np.round(uv[:, 0]).astype(int), 0, g.width - 1)]
+                res.append((dj - zj, okj))
+            (r0, a), (r1, b) = res
+            with np.errstate(divide="ignore", invalid="ignore"):
+                zn = z - r0 * (0.01 * z) / (r1 - r0)
+            good = a & b & np.isfinite(zn) & (np.abs(zn - z) < SPLAT_DEPTH_REL * z)
+            est[k, good] = zn[good]
+        have = np.isfinite(est).any(axis=0)
+        z[have] = np.nanmedian(est[:, have], axis=0)
+    return z

@@ -1,0 +1,183 @@
+"""Propagating the object's mask by depth: its 3D cloud, projected into each frame with an occlusion test.
+
+The first mask is lifted to 3D with its depth (normalized world) into the **object cloud**
+(:class:`ObjectCloud`). Frames are visited outwards from the prompt frame (forwards to the end,
+then backwards to the start). In each frame the cloud is projected, and a projected point counts
+as a seed only when the frame's own depth agrees with it (within :data:`OCC_REL` of the depth):
+points hidden behind something else, or on the object's far side, are dropped (the occlusion
+test). The seeds select the frame's depth-continuous regions off the support plane (the plane is
+fitted once around the first mask and refined per frame, :mod:`nerase.masks.support_plane`);
+these are cut to pixels whose 3D points lie within :data:`GROW_FRAC` of the object's size of the
+cloud (depth consistency with the object's 3D extent), and GrabCut refines the edges
+(:func:`~nerase.masks.refine.refine_region`). The refined mask's depth-confirmed pixels are added
+to the cloud, so that sides of the object not seen in the first frame join it as the camera moves
+around. A frame without depth gets the cloud's splat (closed, no occlusion test) refined by
+GrabCut.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from nerase.io import InputError
+from nerase.masks.depth import backproject, depth_components, fill_depth
+from nerase.masks.grabcut import BAND_PX, keep_connected
+from nerase.masks.refine import refine_region
+from nerase.masks.support_plane import plane_around_mask, refine_plane
+from nerase.morphology import close_splat, dilate, erode
+from nerase.scene import Scene
+
+log = logging.getLogger("nerase.masks")
+
+#: A projected cloud point is visible when the frame's depth is within this fraction of its depth.
+OCC_REL = 0.03
+#: A frame's region may extend this far (fraction of the first cloud's size) beyond the cloud.
+GROW_FRAC = 0.3
+#: Cloud voxel size, as a fraction of the first cloud's size.
+VOXEL_FRAC = 1.0 / 200.0
+#: A depth region needs this many seeds (and this fraction of all seeds) to be selected.
+MIN_SEEDS = 3
+SEED_FRAC = 0.02
+
+
+class ObjectCloud:
+    """The object's 3D points (normalized world), voxel-downsampled, with a lazily built KD-tree."""
+
+    def __init__(self, points: np.ndarray):
+        pts = points[np.isfinite(points).all(axis=1)]
+        if len(pts) == 0:
+            raise ValueError("the object cloud needs at least one point")
+        lo, hi = np.percentile(pts, [1, 99], axis=0)
+        self.size = max(float(np.linalg.norm(hi - lo)), 1e-9)
+        self.voxel = self.size * VOXEL_FRAC
+        self.points = self._downsample(pts)
+        self._tree: cKDTree | None = None
+
+    def _downsample(self, pts: np.ndarray) -> np.ndarray:
+        keys = np.floor(pts / self.voxel).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        return pts[np.sort(first)]
+
+    def add(self, points: np.ndarray) -> None:
+        pts = points[np.isfinite(points).all(axis=1)]
+        if len(pts):
+            self.points = self._downsample(np.concatenate([self.points, pts]))
+            self._tree = None
+
+    def distance(self, points: np.ndarray, upper: float) -> np.ndarray:
+        """Distance of each point to the cloud (``inf`` beyond ``upper``)."""
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        d, _ = self._tree.query(points, k=1, distance_upper_bound=upper)
+        return d
+
+    def project(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int):
+        """Pixels (int u, v) and z-depths of the cloud points in front of the camera and inside the image."""
+        w2c = np.linalg.inv(np.asarray(c2w, np.float64))
+        q = self.points @ w2c[:3, :3].T + w2c[:3, 3]
+        z = q[:, 2]
+        front = z > 1e-9
+        q, z = q[front], z[front]
+        u = np.round(K[0, 0] * q[:, 0] / z + K[0, 2]).astype(np.int64)
+        v = np.round(K[1, 1] * q[:, 1] / z + K[1, 2]).astype(np.int64)
+        inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        return u[inside], v[inside], z[inside]
+
+
+class DepthTracker:
+    """The depth method's state: the object cloud and the support plane; :meth:`frame` masks one frame."""
+
+    def __init__(self, scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None):
+        self.scene = scene
+        self.segmenter = segmenter
+        f = scene.frames[first_index]
+        depth = scene.depth(first_index, normalized=True)
+        d = fill_depth(depth)
+        pts = backproject(d, f.K, f.c2w)
+        inner = erode(first_mask, 1) & (d > 0)
+        if np.count_nonzero(inner) < 3:
+            inner = first_mask & (d > 0)
+        if not inner.any():
+            raise InputError(f"frame {f.name}: the object's mask has no depth; use method 'flow'")
+        self.cloud = ObjectCloud(pts[inner])
+        self.plane = plane_around_mask(first_mask, depth, f.K, f.c2w)
+        log.info(
+            "object cloud: %d points, size %.4g; support plane: %s",
+            len(self.cloud.points),
+            self.cloud.size,
+            "none" if self.plane is None else f"normal {np.round(self.plane.normal, 3).tolist()}",
+        )
+
+    def frame(self, i: int) -> np.ndarray:
+        scene, f = self.scene, self.scene.frames[i]
+        image = scene.image(i)
+        depth = scene.depth(i, normalized=True)
+        if depth is None:
+            return self._splat_frame(i, image)
+        d = fill_depth(depth)
+        valid = d > 0
+        u, v, z = self.cloud.project(f.K, f.c2w, f.width, f.height)
+        dz = np.abs(d[v, u] - z)
+        vis = valid[v, u] & (dz < OCC_REL * z)
+        seeds = np.zeros((f.height, f.width), bool)
+        seeds[v[vis], u[vis]] = True
+        n_seeds = int(np.count_nonzero(seeds))
+        if n_seeds < MIN_SEEDS:
+            return np.zeros((f.height, f.width), bool)
+        pts = backproject(d, f.K, f.c2w)
+        zs = float(np.median(z[vis]))
+        cand = valid
+        unsure_band = None
+        if self.plane is not None:
+            plane = refine_plane(self.plane, self._window_points(pts, seeds, valid), f.c2w[:3, 3], zs)
+            sd = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
+            cand = valid & (sd > plane.tau)
+            unsure_band = valid & (np.abs(sd) <= 3.0 * plane.tau)
+        lab = depth_components(d, cand)
+        counts = np.bincount(lab[seeds], minlength=lab.max() + 1)
+        counts[0] = 0
+        keep = np.nonzero(counts >= max(MIN_SEEDS, SEED_FRAC * n_seeds))[0]
+        region = np.isin(lab, keep)
+        if region.any():
+            dist = self.cloud.distance(pts[region], upper=GROW_FRAC * self.cloud.size)
+            near = np.zeros_like(region)
+            near[region] = np.isfinite(dist)
+            region = keep_connected(near, seeds & near)
+        if not region.any():
+            return np.zeros((f.height, f.width), bool)
+        unsure = None
+        if unsure_band is not None:
+            unsure = unsure_band & dilate(region, 2 * BAND_PX) & ~region
+        mask = refine_region(image, region, BAND_PX, unsure=unsure, segmenter=self.segmenter)
+        self.cloud.add(pts[erode(mask, 1) & region & (depth > 0)])
+        return mask
+
+    @staticmethod
+    def _window_points(pts: np.ndarray, seeds: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        vs, us = np.nonzero(seeds)
+        sv, su = vs.max() - vs.min() + 1, us.max() - us.min() + 1
+        win = np.zeros_like(valid)
+        win[max(0, vs.min() - sv) : vs.max() + sv + 1, max(0, us.min() - su) : us.max() + su + 1] = True
+        return pts[win & valid & ~dilate(seeds, 2)]
+
+    def _splat_frame(self, i: int, image: np.ndarray) -> np.ndarray:
+        f = self.scene.frames[i]
+        u, v, z = self.cloud.project(f.K, f.c2w, f.width, f.height)
+        closed, r = close_splat((f.height, f.width), u, v, z, self.cloud.voxel, f.K[0, 0])
+        if not closed.any():
+            return closed
+        return refine_region(image, closed, max(BAND_PX, r), segmenter=self.segmenter)
+
+
+def propagate_by_depth(scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None) -> list[np.ndarray]:
+    """Every frame's mask, from ``first_mask`` in frame ``first_index`` (returned as is for it), by depth."""
+    tracker = DepthTracker(scene, first_index, first_mask, segmenter=segmenter)
+    masks: list[np.ndarray | None] = [None] * len(scene)
+    masks[first_index] = first_mask
+    for order in (range(first_index + 1, len(scene)), range(first_index - 1, -1, -1)):
+        for i in order:
+            masks[i] = tracker.frame(i)
+    return masks

@@ -1,0 +1,303 @@
+"""The erase step: every frame with the object erased, written as a scene stage two trains on.
+
+Four ways to fill the object's pixels (:data:`VARIANTS`: the full method and the removal table's
+baselines), each written to ``erased/<name>``:
+
+``nsa`` (NeRaser, the method)
+    Every frame is rendered from the stage-one field with the object boxes skipped (rays start
+    past them): the skip render (the ``skip`` variant's renders, reused). Masked pixels whose
+    surface behind the object other photos saw take those photos' colours
+    (:func:`~nerase.inpaint.reproject.reproject_fill`: at the depth the other photos' own depth
+    maps put there, :func:`~nerase.inpaint.reproject.splat_depth`, else at the skip render's depth
+    bounded by the plane). The never-seen area (NSA) of each object is painted ONCE in a reference
+    frame (among the most frontal, largest views of it,
+    :func:`~nerase.inpaint.carry.choose_reference`, the one whose painting best matches the other
+    photos on the hole's rim) and carried into every other frame by the plane's homography,
+    Poisson-blended there (:func:`~nerase.inpaint.carry.carry_nsa`). What neither a photo nor a
+    carried NSA fills is painted in its own frame (``rest``), not left to the field's blurred
+    colours.
+``skip`` (baseline b)
+    The skip render alone (:func:`skip_render_frames`), no inpainting: the NSA keeps whatever the
+    field guesses there.
+``per_frame`` (baseline a)
+    Each photo's whole object mask inpainted in 2D, frame by frame, without the field
+    (:func:`~nerase.inpaint.per_frame.per_frame_inpaint`, what video inpainting does): nothing
+    ties the frames together.
+``unrectified`` (baseline c), NeRaser's ablation without plane estimation
+    The full method without the plane: the occupancy's principal-axes box
+    (:func:`~nerase.geometry.box.unrectified_boxes`) grown on every side, the reprojection not
+    bounded by a plane, and, with no plane to carry it by, what no photo saw painted in each frame
+    (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
+
+The skip box is the geometry step's box grown by a margin on its sides and top
+(:func:`~nerase.geometry.box.skip_box_for`; default two voxels of the stage-one grid: the field's
+surfaces are that blurred). In every variant the pixels outside the object's (dilated) mask keep
+the photo. The output is a copy of the scene folder with the images replaced and the depth inside
+the mask dropped (the sensor saw the object there), plus ``inpaint_report.json``. Held-out photos
+without the object (``removal_truth: held_out``) are the truth, not the capture: they are neither
+erased nor a source of what lies behind the object, and are copied through unchanged.
+
+The stage-one field (``nerase.field``, which imports torch) is imported when a variant renders it,
+not with this module: the workflow reads :data:`VARIANTS` from here when it starts.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from tqdm import tqdm
+
+from nerase.geometry.box import skip_box_for, unrectified_boxes
+from nerase.geometry.plane import PlaneFit
+from nerase.geometry.ply import read_ply_points
+from nerase.geometry.records import load_boxes, load_nsas, load_plane
+from nerase.inpaint.backends import OnnxInpainter
+from nerase.inpaint.carry import carry_nsa
+from nerase.inpaint.per_frame import inpaint_rest, per_frame_inpaint
+from nerase.inpaint.reproject import reproject_fill
+from nerase.io import atomic_dir, read_json, write_json
+from nerase.rays import Box
+from nerase.scene import Scene, load_masks
+
+
+@dataclass(frozen=True)
+class EraseVariant:
+    """One way of erasing the object: what it is, what it needs and what it does."""
+
+    #: the folder under ``erased/`` and the ``kind`` of its report
+    name: str
+    #: what it is in the removal table
+    role: str
+    #: the stage-one field renders the masked pixels with the object boxes skipped (needs the
+    #: geometry folder and the stage-one checkpoint); False: 2D inpainting of the whole mask
+    field: bool = False
+    #: the ``skip`` variant's field renders are reused (needs its folder), not rendered again
+    skip_renders: bool = False
+    #: its field renders are written to ``field/NAME.npz``, for the variants that reuse them
+    keeps_renders: bool = False
+    #: masked pixels take the colours of the other photos that saw the surface behind the object
+    reproject: bool = False
+    #: the support plane is used (the geometry step's box stands on it and the reprojection is
+    #: bounded by it); False: the occupancy's principal-axes box grown on every side, and no plane
+    plane: bool = True
+    #: each never-seen area is painted once and carried to every frame by the plane's homography;
+    #: False (or a scene without a plane): what no photo saw is painted in each frame
+    carry: bool = False
+
+
+#: The variants by name: the method first, then the removal table's baselines (a), (b), (c).
+VARIANTS: dict[str, EraseVariant] = {
+    v.name: v
+    for v in (
+        EraseVariant("nsa", "the method (NeRaser)", field=True, skip_renders=True, reproject=True, carry=True),
+        EraseVariant("per_frame", "baseline (a): per-frame 2D inpainting"),
+        EraseVariant("skip", "baseline (b): the skip render", field=True, keeps_renders=True),
+        EraseVariant("unrectified", "baseline (c): no plane estimation", field=True, reproject=True, plane=False),
+    )
+}
+
+
+def erase_frames(
+    variant: str,
+    scene_dir: str | Path,
+    masks_dir: str | Path,
+    out_dir: str | Path,
+    inpaint_options: dict,
+    truth_kind: str,
+    geometry_dir: str | Path | None = None,
+    checkpoint: str | Path | None = None,
+    skip_dir: str | Path | None = None,
+    threads: int | None = None,
+) -> tuple[int, dict]:
+    """Erase the object from every frame of ``scene_dir`` (masks ``masks_dir``) the way ``variant``
+    (a name in :data:`VARIANTS`) does, into the scene folder ``out_dir``.
+
+    ``inpaint_options`` is the config's ``removal.inpaint`` (``method``, ``radius``, ``box_margin``,
+    optional ``model`` and ``rest``); ``truth_kind`` what the removal is scored against
+    (``held_out``: the held-out frames are object-free photos, kept as they are). Variants that
+    render the field need ``geometry_dir`` and the stage-one ``checkpoint`` (loaded with
+    ``threads``), ``nsa`` also the ``skip`` variant's folder ``skip_dir``. Returns the number of
+    frames written and the report (``inpaint_report.json``).
+    """
+    v = _variant(variant, geometry_dir, checkpoint, skip_dir)
+    full = Scene(scene_dir)
+    all_masks = load_masks(full, masks_dir, strict=True)
+    capture = capture_frames(full, truth_kind)
+    scene = full.subset(capture)
+    masks = [all_masks[i] for i in capture]
+    opts = dict(inpaint_options)
+    model = OnnxInpainter(opts["model"]) if opts.get("model") else None
+    method = "onnx" if model else opts["method"]
+    report = {"kind": variant}
+    renders = None
+    if v.field:
+        images, renders = _erase_with_field(v, scene, masks, opts, method, model, report, geometry_dir, checkpoint,
+                                            skip_dir, threads)
+    else:
+        images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
+    if len(capture) < len(full):
+        images, masks = _with_object_free_frames(full, capture, images, all_masks)
+        report.update(object_free_frames_kept=len(full) - len(capture))
+    write_erased_scene(full, images, masks, out_dir, report, extra=renders if v.keeps_renders else None)
+    return len(images), report
+
+
+def _variant(name: str, geometry_dir, checkpoint, skip_dir) -> EraseVariant:
+    """The variant ``name``, checked against the inputs it needs."""
+    if name not in VARIANTS:
+        raise ValueError(f"erase variant must be one of {', '.join(VARIANTS)}, got {name!r}")
+    v = VARIANTS[name]
+    if v.field and (geometry_dir is None or checkpoint is None):
+        raise ValueError(f"erase variant {name} renders the stage-one field: it needs geometry_dir and checkpoint")
+    if v.skip_renders and skip_dir is None:
+        raise ValueError(f"erase variant {name} reuses the skip variant's renders: it needs skip_dir")
+    return v
+
+
+def capture_frames(scene: Scene, truth_kind: str) -> list[int]:
+    """The frames to erase: all but, with ``truth_kind`` ``held_out``, the held-out (``eval``)
+    frames, which are photos without the object (the truth, neither erased nor a source)."""
+    return [i for i, f in enumerate(scene.frames) if not (truth_kind == "held_out" and f.split == "eval")]
+
+
+def _with_object_free_frames(full: Scene, capture: list[int], images: list[np.ndarray], all_masks: list[np.ndarray]):
+    """The erased ``capture`` frames put back among all of ``full``'s frames: the others keep their
+    photo and get an empty mask (their depth is kept whole)."""
+    done = dict(zip(capture, images, strict=True))
+    images = [done[i] if i in done else full.image(i).astype(np.float32) / 255.0 for i in range(len(full))]
+    masks = [all_masks[i] if i in done else np.zeros_like(all_masks[i]) for i in range(len(full))]
+    return images, masks
+
+
+def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], opts: dict, method: str, model,
+                      report: dict, geometry_dir, checkpoint, skip_dir, threads) -> tuple[list[np.ndarray], dict | None]:
+    """The variants that render the stage-one field: the skip render (reprojected from the other
+    photos for ``nsa`` and ``unrectified``), then the never-seen areas carried or what no photo saw
+    painted per frame. Adds to ``report``; returns the images and the field renders made here
+    (None where the skip variant's were reused)."""
+    from nerase.field.grid import load_checkpoint
+
+    plane = load_plane(f"{geometry_dir}/plane.json")  # None with geometry.plane: none
+    fld, extra = load_checkpoint(checkpoint, threads=threads)
+    boxes, margin = _skip_boxes(v, scene, geometry_dir, plane, fld.n, opts["box_margin"])
+    nsas = load_nsas(f"{geometry_dir}/nsa.json")
+    if not v.plane:  # no plane to bound the reprojection or carry a never-seen area
+        plane = None
+    report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
+    render, renders = _field_renderer(v, scene, masks, fld, extra, skip_dir)
+    skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=v.reproject, plane=plane)
+    report.update(rep)
+    if not v.reproject:
+        images = skipped
+    elif not v.carry or plane is None:  # no plane, no never-seen area to carry: inpaint what no photo saw
+        images, n = inpaint_rest(skipped, masks, filled, method, model, opts["radius"])
+        report.update(inpainted_rest_px=n)
+    else:
+        images, rep = carry_nsa(
+            scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
+            opts["radius"], grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
+        )
+        report.update(rep)
+    return images, renders
+
+
+def _skip_boxes(v: EraseVariant, scene: Scene, geometry_dir, plane: PlaneFit | None, field_resolution: int,
+                box_margin) -> tuple[list[Box], float]:
+    """The boxes the field's rays skip and their margin: the geometry step's boxes grown
+    (:func:`~nerase.geometry.box.skip_box_for`); for a variant without the plane (baseline c) the
+    occupancy's principal-axes boxes (:func:`~nerase.geometry.box.unrectified_boxes`), grown by
+    the same margin on every side."""
+    tight = load_boxes(f"{geometry_dir}/box.json")
+    grown = [skip_box_for(b, plane, field_resolution, box_margin) for b in tight]
+    boxes, margin = [g[0] for g in grown], grown[0][1]
+    if not v.plane:
+        tight = unrectified_boxes(scene.to_normalized(read_ply_points(f"{geometry_dir}/occupancy.ply")), tight, 0.0)
+        boxes = [Box(b.center, b.axes, np.asarray(b.half_extents) + margin) for b in tight]
+    return boxes, margin
+
+
+def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld, extra: dict, skip_dir):
+    """``render(i, boxes) -> {"rgb", "depth", "acc"}`` for :func:`skip_render_frames`, and the dict
+    its renders are collected in (None when they are the skip variant's, read from ``skip_dir``)."""
+    if v.skip_renders:  # the skip baseline's renders of the same field and boxes
+
+        def read(i, b):
+            with np.load(f"{skip_dir}/field/{scene.names[i]}.npz") as z:
+                return {k: z[k] for k in ("rgb", "depth", "acc")}
+
+        return read, None
+    from nerase.field.render import render_view
+
+    near, far = extra["train_config"]["near"], extra["train_config"]["far"]
+    renders = {}
+
+    def render(i, b):
+        renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i])
+        return renders[scene.names[i]]
+
+    return render, renders
+
+
+def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: list[Box], reproject: bool = False,
+                       plane: PlaneFit | None = None,
+                       progress: bool = True) -> tuple[list[np.ndarray], dict, list[np.ndarray]]:
+    """Inside each mask the scene behind the object, the photo elsewhere.
+
+    ``render(i, boxes) -> {"rgb", "depth", "acc"}`` renders frame ``i`` from the stage-one field with
+    ``boxes`` (every object's) skipped. With ``reproject`` (the full method), each masked pixel whose
+    surface behind the object another photo saw takes that photo's colour
+    (:func:`~nerase.inpaint.reproject.reproject_fill`): the field's geometry is good where its
+    colours are blurred; ``plane`` (``plane.json``) bounds that geometry. Without it (baseline b),
+    the field's colours. Returns the images, a report (share of masked pixels filled from photos)
+    and, per frame, the pixels filled from photos.
+    """
+    out, filled, total, filled_masks = [], 0, 0, []
+    cache: dict[int, np.ndarray] = {}
+    pl = (plane.normal, plane.offset) if plane else None
+    for i in tqdm(range(len(scene)), desc="skip render", disable=not progress, mininterval=5.0):
+        photo = scene.image(i).astype(np.float32) / 255.0
+        ok = np.zeros(masks[i].shape, bool)
+        if masks[i].any():
+            r = render(i, list(boxes))
+            rgb = r["rgb"]
+            if reproject:
+                rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
+                filled += int(ok.sum())
+            total += int(masks[i].sum())
+            photo = np.where(masks[i][..., None], rgb, photo).astype(np.float32)
+        out.append(photo)
+        filled_masks.append(ok)
+    return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}, filled_masks
+
+
+def write_erased_scene(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], out_dir: str | Path,
+                       report: dict, extra: dict | None = None) -> None:
+    """A copy of the scene folder with ``images`` and the depth inside ``masks`` dropped; ``extra``
+    (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
+    with atomic_dir(out_dir) as tmp:
+        if extra:
+            (tmp / "field").mkdir()
+            for name, r in extra.items():
+                np.savez_compressed(tmp / "field" / f"{name}.npz", **{k: r[k] for k in ("rgb", "depth", "acc")})
+        for name in ("cameras.json", "import_report.json"):
+            if (scene.root / name).is_file():
+                shutil.copy2(scene.root / name, tmp / name)
+        cams = read_json(scene.root / "cameras.json")
+        for fr, img, m in zip(cams["frames"], images, masks, strict=True):
+            p = tmp / fr["image"]
+            p.parent.mkdir(parents=True, exist_ok=True)
+            Image.fromarray(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(p)
+            if fr.get("depth"):
+                d = np.load(scene.root / fr["depth"]).copy()
+                d[m] = 0.0
+                (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
+                np.save(tmp / fr["depth"], d)
+            for key in ("mask", "segm"):
+                if fr.get(key) and (scene.root / fr[key]).is_file():
+                    (tmp / fr[key]).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy2(scene.root / fr[key], tmp / fr[key])
+        write_json(tmp / "inpaint_report.json", report)

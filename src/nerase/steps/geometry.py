@@ -1,0 +1,146 @@
+"""The removal-geometry step: plane, occupancy, box and never-seen area files of a scene.
+
+The records it writes are :mod:`nerase.geometry.records` (which also reads them back).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from nerase.geometry.box import fit_box, principal_axes_box
+from nerase.geometry.nsa import never_seen_area
+from nerase.geometry.occupancy import vote_occupancy
+from nerase.geometry.plane import fit_plane
+from nerase.geometry.plot import draw_geometry
+from nerase.geometry.ply import write_ply
+from nerase.geometry.records import box_record, no_nsa_record, no_plane_record, nsa_record, plane_record
+from nerase.geometry.support_points import sample_support_points
+from nerase.io import InputError, atomic_dir, write_json
+from nerase.scene import Scene, load_masks
+
+#: Masks over several objects: an occupied component counts as an object (its own box and NSA)
+#: when it has at least this fraction of the largest one's vertices; smaller ones are stray votes.
+MIN_OBJECT_FRACTION = 0.05
+
+
+def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,
+                     plane_mode: str = "fit") -> dict:
+    """Write ``plane.json``, ``occupancy.ply`` (occupied vertices, source world), ``box.json``,
+    ``nsa.json`` and ``geometry.png`` (all in normalized coordinates plus source-world copies).
+
+    ``plane_mode="none"`` (scene option ``geometry: {plane: none}``, for objects with no support
+    plane the depth can show, e.g. a statue on a plinth seen from the front): no plane is fitted,
+    the box follows the occupancy's principal axes, and there is no never-seen area to carry
+    (``plane.json`` and ``nsa.json`` say so; the erase step then inpaints what no photo saw per frame).
+    """
+    if plane_mode not in ("fit", "none"):
+        raise ValueError(f"plane_mode must be fit or none, got {plane_mode!r}")
+    scene = Scene(scene_dir)
+    masks = load_masks(scene, masks_dir)
+    if all(m is None or not m.any() for m in masks):
+        raise InputError(f"{masks_dir}: no frame has an object mask")
+    sensor = all(f.depth is not None for f in scene.frames)
+    if not sensor and checkpoint is None:
+        raise InputError(f"{scene.root}: no sensor depth and no stage-one field to take depth from")
+    depth = "sensor" if sensor else _field_depth(scene, checkpoint)
+    if plane_mode == "none":
+        return _geometry_without_plane(scene, masks, out_dir, depth, sensor, tau, margin)
+    t: dict[str, float] = {}
+    t0 = time.perf_counter()
+    support, plane = _support_plane(scene, masks, depth, sensor, checkpoint)
+    t["plane_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    voted = vote_occupancy(scene, masks, tau=tau, depth=depth)
+    objects = voted.components(MIN_OBJECT_FRACTION)  # masks over several objects: one box each
+    grid = replace(voted, occupied=np.logical_or.reduce([g.occupied for g in objects]))
+    t["occupancy_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    boxes = [fit_box(g.occupied_points, plane, margin=margin) for g in objects]
+    t["box_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nsas = [never_seen_area(scene, b, plane, masks=masks) for b in boxes]
+    t["nsa_s"] = time.perf_counter() - t0
+    s = scene.scale
+    box, nsa = boxes[0], nsas[0]
+    with atomic_dir(out_dir) as tmp:
+        write_json(tmp / "plane.json", plane_record(scene, plane, _depth_source(sensor)))
+        write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
+        # the top level is the largest object (what single-object readers use); ``objects`` lists all
+        records = [box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]
+        write_json(tmp / "box.json", {**records[0], "objects": records})
+        nsa_records = [nsa_record(scene, a) for a in nsas]
+        write_json(tmp / "nsa.json", {**nsa_records[0], "objects": nsa_records})
+        i = _best_masked_frame(masks)
+        fr = scene.frames[i]
+        draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
+                      path=tmp / "geometry.png", more_boxes=boxes[1:], more_nsas=nsas[1:])
+    return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
+            "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
+            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+
+
+def _field_depth(scene: Scene, checkpoint: str | Path):
+    """depth_fn(i) -> normalized z-depth rendered by the stage-one field (0 where opacity < 0.5)."""
+    # imported here: the field loads torch, which a scene with sensor depth never needs
+    from nerase.field.grid import load_checkpoint
+    from nerase.field.render import render_view
+
+    fld, _ = load_checkpoint(checkpoint)
+    cache: dict[int, np.ndarray] = {}
+
+    def depth_fn(i: int) -> np.ndarray:
+        if i not in cache:
+            out = render_view(fld, scene, i)
+            cache[i] = np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
+        return cache[i]
+
+    return depth_fn
+
+
+def _depth_source(sensor: bool) -> str:
+    return "sensor" if sensor else "stage-one field"
+
+
+def _best_masked_frame(masks) -> int:
+    """The frame the picture is drawn over: the one with the largest mask."""
+    return int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
+
+
+def _support_plane(scene: Scene, masks, depth, sensor: bool, checkpoint):
+    """The support points and the plane fitted to them, its normal towards the mean camera centre;
+    an :class:`~nerase.io.InputError` saying where the points came from when no plane fits."""
+    support = sample_support_points(scene, masks, depth)
+    try:
+        plane = fit_plane(support.points).oriented_toward(np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0))
+    except InputError as exc:
+        source = "sensor depth" if sensor else f"the stage-one field's rendered depth ({checkpoint})"
+        regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
+        raise InputError(
+            f"{scene.root}: no support plane under the object from {source}, sampled in the "
+            f"{'/'.join(regions) or 'side'} region(s) next to the masks: {exc}"
+        ) from None
+    return support, plane
+
+
+def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: float, margin: float) -> dict:
+    t0 = time.perf_counter()
+    grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
+    if not grid.occupied.any():
+        raise InputError(f"{scene.root}: the masks share no occupied 3D region (tau {tau}); check the masks and poses")
+    box = principal_axes_box(grid.occupied_points, margin)
+    s = scene.scale
+    reason = "scene option geometry.plane: none"
+    with atomic_dir(out_dir) as tmp:
+        write_json(tmp / "plane.json", no_plane_record(reason, _depth_source(sensor)))
+        write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
+        write_json(tmp / "box.json", {**box_record(scene, box, grid), "rectified": False})
+        write_json(tmp / "nsa.json", no_nsa_record(reason))
+        i = _best_masked_frame(masks)
+        fr = scene.frames[i]
+        draw_geometry(scene.image(i), fr.K, fr.c2w, None, box, None, path=tmp / "geometry.png")
+    return {"timing_s": {"occupancy_and_box_s": time.perf_counter() - t0}, "plane": None,
+            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}

@@ -1,0 +1,106 @@
+"""Which jobs an option change reruns: a rule's params hold only the options it uses.
+
+A tiny simulated scene is really imported and its stage-one field really trained (a few steps),
+then dry runs with one option changed each must plan no new import and no new stage one unless
+the option belongs to them (Snakemake reruns a job whose params changed).
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+from test_workflow import snakemake
+
+pytestmark = pytest.mark.integration
+
+TINY_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 5, "resolution_schedule": [[0, 8]], "batch_rays": 256,
+              "eval_max_views": 1}
+SPEC = {
+    "name": "tinydag",
+    "seed": 1,
+    "frames": 6,
+    "image": {"width": 48, "height": 36, "fov_deg": 60},
+    "path": {"radius": 0.6, "height": 0.4, "arc_deg": 60},
+    "support": {"kind": "floor", "size": [6.0, 6.0], "texture": "checker", "color": [0.5, 0.5, 0.5]},
+    "background": {"kind": "dome", "size": 12.0},
+    "objects": [{"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "color": [0.9, 0.15, 0.1]}],
+}
+
+
+def planned(proc) -> dict[str, int]:
+    """Job counts per rule from a dry run's job stats table (empty: nothing to be done)."""
+    lines = (proc.stdout + proc.stderr).splitlines()
+    counts: dict[str, int] = {}
+    if "Job stats:" not in lines:
+        assert any("Nothing to be done" in ln for ln in lines), proc.stdout + proc.stderr
+        return counts
+    for ln in lines[lines.index("Job stats:") + 3 :]:
+        words = ln.split()
+        if len(words) != 2 or words[0] == "total":
+            break
+        counts[words[0]] = int(words[1])
+    return counts
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, dict]:
+    """A workdir whose tiny scene is simulated, imported and trained (stage one), and its config."""
+    work = tmp_path_factory.mktemp("dag")
+    (work / "tiny.yaml").write_text(yaml.safe_dump(SPEC))
+    cfg = {
+        "scenes": {"demo": {"enabled": False}, "tiny": {"simulate": str(work / "tiny.yaml"), "masks": {"dilation_px": 1}}},
+        "field": TINY_FIELD,
+        "removal": {"inpaint": {"radius": 3}, "stage2": {"max_steps": 5}},
+    }
+    snakemake(work, cfg, "results/tiny/stage1/field.pt")
+    return work, cfg
+
+
+def changed(cfg: dict, where: tuple[str, ...], value) -> dict:
+    out = copy.deepcopy(cfg)
+    node = out
+    for key in where[:-1]:
+        node = node.setdefault(key, {})
+    node[where[-1]] = value
+    return out
+
+
+def test_unchanged_config_plans_no_import_and_no_stage_one(trained) -> None:
+    work, cfg = trained
+    jobs = planned(snakemake(work, cfg, "-n", "--quiet", "rules"))
+    assert "object_masks" in jobs and "removal_metrics" in jobs  # the removal chain is still to run
+    assert "import_scene" not in jobs and "train_stage1" not in jobs and "simulate" not in jobs, jobs
+
+
+@pytest.mark.parametrize(
+    "where, value",
+    [
+        (("scenes", "tiny", "geometry"), {"plane": "none"}),
+        (("scenes", "tiny", "geometry"), {"tau": 0.8}),
+        (("scenes", "tiny", "masks", "dilation_px"), 2),
+        (("scenes", "tiny", "removal_truth"), "none"),
+        (("removal", "inpaint", "radius"), 4),
+        (("removal", "stage2", "max_steps"), 6),
+    ],
+    ids=["geometry.plane", "geometry.tau", "masks.dilation_px", "removal_truth", "inpaint.radius", "stage2.max_steps"],
+)
+def test_removal_options_rerun_no_import_and_no_stage_one(trained, where, value) -> None:
+    work, cfg = trained
+    jobs = planned(snakemake(work, changed(cfg, where, value), "-n", "--quiet", "rules"))
+    assert "import_scene" not in jobs and "train_stage1" not in jobs, jobs
+
+
+def test_field_option_reruns_stage_one_but_not_the_import(trained) -> None:
+    work, cfg = trained
+    jobs = planned(snakemake(work, changed(cfg, ("field", "max_steps"), 6), "-n", "--quiet", "rules"))
+    assert jobs.get("train_stage1") == 1 and "import_scene" not in jobs, jobs
+
+
+def test_downscale_reruns_the_import_and_everything_after_it(trained) -> None:
+    work, cfg = trained
+    jobs = planned(snakemake(work, changed(cfg, ("scenes", "tiny", "downscale"), 2), "-n", "--quiet", "rules"))
+    assert jobs.get("import_scene") == 1 and jobs.get("train_stage1") == 1 and jobs.get("render_stage1") == 1, jobs
+    assert "simulate" not in jobs, jobs

@@ -1,0 +1,168 @@
+"""The scene decisions of nerase.discovery: truth, removal, depth, methods, each step's options."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from nerase.discovery import (
+    BASELINE_LABELS,
+    GEOMETRY_TAU,
+    IMPORT_OPTIONS,
+    SceneSpec,
+    removal_methods,
+    stage2_variants,
+)
+from nerase.io import InputError
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE_SCHEMA = yaml.safe_load((ROOT / "config" / "schemas" / "scene.schema.yaml").read_text())
+
+#: Scene options that are not the import's, and what reads them instead.
+NOT_IMPORTED = {
+    "path": "discovery (the import's input)",
+    "simulate": "discovery and the simulate rule (the import's input)",
+    "enabled": "discovery",
+    "format": "discovery (the import gets the detected format)",
+    "colmap": "SceneSpec.colmap_mode (the import's inputs)",
+    "field": "SceneSpec.field_options (stage one)",
+    "masks": "the mask step",
+    "geometry": "the geometry step",
+    "removal_truth": "SceneSpec.truth_kind",
+    "remove": "SceneSpec.removes",
+    "prompt": "the mask step, SceneSpec.truth_folder",
+}
+
+
+def spec(options: dict | None = None, fmt: str = "rgbd", simulate: Path | None = None) -> SceneSpec:
+    return SceneSpec("s", Path("capture"), fmt, dict(options or {}), simulate=simulate)
+
+
+@pytest.fixture
+def sim_spec(tmp_path: Path) -> Path:
+    p = tmp_path / "sim.yaml"
+    p.write_text(yaml.safe_dump({"name": "sim", "objects": [{"name": "box"}, {"name": "can"}, {"name": "ball"}]}))
+    return p
+
+
+def test_truth_kind(sim_spec: Path) -> None:
+    assert spec(simulate=sim_spec).truth_kind == "simulator"
+    assert spec().truth_kind == "none"
+    assert spec({"removal_truth": "held_out"}).truth_kind == "held_out"
+    assert spec({"removal_truth": "none"}, simulate=sim_spec).truth_kind == "none"
+    assert spec({"removal_truth": "simulator"}, simulate=sim_spec).truth_kind == "simulator"
+    with pytest.raises(InputError, match="^scene s: removal_truth simulator needs a simulated scene$"):
+        spec({"removal_truth": "simulator"}).truth_kind  # noqa: B018
+
+
+def test_truth_folder(sim_spec: Path) -> None:
+    def folder(prompt, **opts):
+        return spec({"prompt": prompt, **opts}, simulate=sim_spec).truth_folder()
+
+    assert folder(None) == "removed_all"  # the scene's own (all-object) masks
+    assert folder({"frame": "f", "points": [[1, 2]]}) == "removed_all"
+    assert folder({"frame": "f", "object": "can"}) == "removed/can"
+    assert folder([{"object": "box"}]) == "removed/box"
+    assert folder([{"object": o} for o in ("ball", "box", "can")]) == "removed_all"
+    assert folder({"object": "can"}, removal_truth="held_out") == "images"
+    with pytest.raises(InputError, match="no truth without exactly box, can .it renders each object removed alone "
+                                         "and all of box, can, ball removed.$"):
+        folder([{"object": "box"}, {"object": "can"}])
+
+
+def test_sensor_depth_comes_from_the_format() -> None:
+    assert spec(fmt="rgbd").has_sensor_depth and spec(fmt="polycam").has_sensor_depth
+    for fmt in ("transforms", "llff", "colmap", "images"):
+        assert not spec(fmt=fmt).has_sensor_depth
+
+
+def test_removes(sim_spec: Path) -> None:
+    assert spec(simulate=sim_spec).removes
+    assert spec({"prompt": {"frame": "f"}}).removes
+    assert not spec().removes
+    assert spec({"remove": True}).removes
+    assert not spec({"remove": False, "prompt": {"frame": "f"}}, simulate=sim_spec).removes
+
+
+def test_colmap_mode() -> None:
+    assert spec(fmt="images").colmap_mode == "pose"
+    assert spec({"colmap": "always"}, fmt="llff").colmap_mode == "pose"
+    assert spec({"colmap": "evaluate"}, fmt="transforms").colmap_mode == "evaluate"
+    assert spec(fmt="transforms").colmap_mode == "none"
+
+
+def test_import_options_are_the_imports_only() -> None:
+    opts = {"downscale": 2, "holdout": {"every": 8}, "depth": {"scale": 1e-4}, "masks": {"dilation_px": 2},
+            "geometry": {"plane": "none"}, "prompt": {"frame": "f"}, "field": {"max_steps": 3}, "format": "rgbd",
+            "removal_truth": "none", "remove": True, "colmap": "evaluate"}
+    s = spec(opts)
+    assert s.import_options() == {"downscale": 2, "holdout": {"every": 8}, "depth": {"scale": 1e-4}}
+    assert spec().import_options() == {}
+    s.import_options()["holdout"]["every"] = 3
+    assert s.options["holdout"] == {"every": 8}  # a copy
+
+
+def test_every_option_the_importers_read_is_an_import_option() -> None:
+    """The importers, and the steps that call them (the COLMAP accuracy check reads the scene's
+    own poses with ``read_raw``), read no scene option outside ``IMPORT_OPTIONS``."""
+    src = ROOT / "src" / "nerase"
+    files = [*(src / "importers").rglob("*.py")]
+    files += [p for p in src.rglob("*.py") if p not in files and re.search(r"\b(read_raw|import_scene)\(", p.read_text())]
+    read = set()
+    for path in files:
+        read |= set(re.findall(r"options(?:\.get\(|\[)\s*[\"'](\w+)[\"']", path.read_text()))
+    assert read, "the importers read no option: the pattern is stale"
+    assert read - {"format"} <= set(IMPORT_OPTIONS), read - set(IMPORT_OPTIONS)
+
+
+def test_every_scene_option_belongs_to_a_step() -> None:
+    keys = set(SCENE_SCHEMA["properties"])
+    assert not set(IMPORT_OPTIONS) & set(NOT_IMPORTED)
+    assert keys == set(IMPORT_OPTIONS) | set(NOT_IMPORTED)
+
+
+def test_geometry_options_and_their_schema_defaults() -> None:
+    geo = SCENE_SCHEMA["properties"]["geometry"]["properties"]
+    assert geo["tau"]["default"] == GEOMETRY_TAU == 0.9 and geo["plane"]["default"] == "fit"
+    assert (spec().geometry_plane, spec().geometry_tau) == ("fit", 0.9)
+    assert (spec({"geometry": {"plane": "none"}}).geometry_plane, spec({"geometry": {"plane": "none"}}).geometry_tau) == (
+        "none", 0.9)
+    assert spec({"geometry": {"tau": 0.75}}).geometry_tau == 0.75
+
+
+def test_mask_options() -> None:
+    assert spec().prompt is None and spec().mask_options == {}
+    s = spec({"prompt": {"frame": "f"}, "masks": {"dilation_px": 2}})
+    assert s.prompt == {"frame": "f"} and s.mask_options == {"dilation_px": 2}
+
+
+def test_field_options_merge_over_the_config() -> None:
+    base = {"preset": "balanced", "max_time_s": 240}
+    assert spec().field_options(base) == base
+    assert spec({"field": {"max_time_s": 10, "appearance": True}}).field_options(base) == {
+        "preset": "balanced", "max_time_s": 10, "appearance": True}
+    assert base == {"preset": "balanced", "max_time_s": 240}
+
+
+def test_removal_methods(sim_spec: Path) -> None:
+    baselines = ["per_frame", "skip", "unrectified"]
+    assert removal_methods(spec(simulate=sim_spec), baselines) == [
+        ("nerase (stage two)", "nsa", "stage2"),
+        ("nerase (erased frames)", "nsa", "erased"),
+        ("per-frame 2D inpainting (a)", "per_frame", "erased"),
+        ("skip render, no inpainting (b)", "skip", "erased"),
+        ("box not on the plane (c)", "unrectified", "erased"),
+    ]
+    assert removal_methods(spec({"removal_truth": "held_out"}), ["skip"]) == [
+        ("nerase (stage two)", "nsa", "stage2"),
+        ("skip render, no inpainting (b), stage two", "skip", "stage2"),
+    ]
+    assert set(BASELINE_LABELS) == {"per_frame", "skip", "unrectified"}
+
+
+def test_stage2_variants() -> None:
+    assert stage2_variants({"baselines": ["skip"], "stage2_baselines": False}) == ["nsa"]
+    assert stage2_variants({"baselines": ["skip", "per_frame"], "stage2_baselines": True}) == ["nsa", "skip", "per_frame"]
