@@ -12,22 +12,16 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_workflow import snakemake
+from tiny_scene import GREY, RED, box, floor, orbit, tiny_spec
+from workflow_runner import snakemake
 
 pytestmark = pytest.mark.integration
 
 TINY_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 5, "resolution_schedule": [[0, 8]], "batch_rays": 256,
               "eval_max_views": 1}
-SPEC = {
-    "name": "tinydag",
-    "seed": 1,
-    "frames": 6,
-    "image": {"width": 48, "height": 36, "fov_deg": 60},
-    "path": {"radius": 0.6, "height": 0.4, "arc_deg": 60},
-    "support": {"kind": "floor", "size": [6.0, 6.0], "texture": "checker", "color": [0.5, 0.5, 0.5]},
-    "background": {"kind": "dome", "size": 12.0},
-    "objects": [{"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "color": [0.9, 0.15, 0.1]}],
-}
+SPEC = tiny_spec("tinydag", frames=6, size=(48, 36), path=orbit(height_jitter=None, jitter=None, arc_deg=60),
+                 support=floor(color=list(GREY)), objects=[box(yaw_deg=None, texture=None, color=list(RED))],
+                 validate=False)  # raw, as a spec file holds it: the workflow validates it
 
 
 def planned(proc) -> dict[str, int]:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import camera_rays
 from nerase.field.appearance import AppearanceCodes
@@ -16,12 +17,9 @@ from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField, render_torch
 from nerase.field.train import RayBank, make_config, train
-from nerase.importers import import_scene
 from nerase.io import InputError
 from nerase.metrics import psnr
 from nerase.scene import Scene
-from nerase.sim.render import simulate
-from nerase.sim.spec import validate_spec
 
 RNG = np.random.default_rng(0)
 
@@ -146,26 +144,10 @@ def test_skip_box_renders_what_is_behind_and_handles_camera_inside() -> None:
     assert not empty["rgb"].any() and empty["acc"].shape == (32, 32)
 
 
-def tiny_spec(frames=10, **over):
-    spec = {
-        "name": "tiny", "seed": 1, "frames": frames,
-        "image": {"width": 64, "height": 48, "fov_deg": 60},
-        "path": {"radius": 0.6, "height": 0.45, "height_jitter": 0.02, "jitter": 0.005},
-        "support": {"kind": "floor", "size": [6.0, 6.0], "texture": "checker"},
-        "background": {"kind": "dome", "size": 12.0},
-        "objects": [{"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "yaw_deg": 20, "texture": "checker"}],
-    }
-    spec.update(over)
-    return validate_spec(spec)
-
-
 @pytest.fixture(scope="module")
 def tiny_scene(tmp_path_factory) -> Scene:
-    root = tmp_path_factory.mktemp("tiny")
-    spec = tiny_spec(support={"kind": "floor", "size": [6.0, 6.0], "texture": "plain"})
-    simulate(spec, root / "capture", root / "gt", progress=False)
-    import_scene(root / "capture", root / "scene", "tiny", {"holdout": {"every": 5}})
-    return Scene(root / "scene")
+    spec = tiny_spec(path=orbit(height=0.45), support=floor(texture="plain"))
+    return simulate_and_import(tmp_path_factory.mktemp("tiny"), spec, "tiny", {"holdout": {"every": 5}})
 
 
 FAST = {"resolution_schedule": [[0, 32], [60, 48]], "batch_rays": 1024, "max_steps": 150, "max_time_s": 60,
@@ -240,11 +222,8 @@ def test_unknown_options_and_presets_are_errors() -> None:
 
 def test_world_scale_1e4_trains_in_float32(tmp_path: Path) -> None:
     """A scene far from the origin normalizes into the unit box; float32 rays stay accurate."""
-    spec = tiny_spec(frames=6, support={"kind": "floor", "size": [6.0, 6.0], "texture": "checker",
-                                        "origin": [1.0e4, -2.0e4, 5.0e3], "tilt_deg": 15.0})
-    simulate(spec, tmp_path / "capture", tmp_path / "gt", progress=False)
-    import_scene(tmp_path / "capture", tmp_path / "scene", "far", {})
-    scene = Scene(tmp_path / "scene")
+    spec = tiny_spec(frames=6, path=orbit(height=0.45), support=floor(origin=[1.0e4, -2.0e4, 5.0e3], tilt_deg=15.0))
+    scene = simulate_and_import(tmp_path, spec, "far")
     bank = RayBank.from_scene(scene, scene.indices("train"))
     assert np.abs(bank.origins).max() <= 1.0 + 1e-6 and np.isfinite(bank.depth).all()
     cfg = make_config("fast", **{**FAST, "max_steps": 40})

@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from tiny_scene import floor, simulate_and_import, tiny_spec
 
 from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
 from nerase.geometry import (
@@ -32,12 +33,11 @@ from nerase.geometry import (
 from nerase.geometry.box import intersection_volume
 from nerase.geometry.nsa import raster_polygons
 from nerase.geometry.plane import PlaneFit
-from nerase.importers import import_scene
+from nerase.geometry.records import load_plane
 from nerase.io import InputError, write_json
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene, load_masks
-from nerase.sim.render import simulate
-from nerase.sim.spec import validate_spec
+from nerase.steps.geometry import removal_geometry
 
 # --------------------------------------------------------------------------------------------
 # an analytic scene: cameras around a box standing on the plane z = 0
@@ -294,14 +294,13 @@ def test_plane_world_coordinates_1e4_in_float32() -> None:
 
 def test_plane_record_roundtrip(tmp_path) -> None:
     """plane.json holds a PlaneFit: as_dict, written and read back, gives the same plane."""
-    from nerase.geometry.records import load_plane
-
     pts, _ = plane_points([0.2, -0.3, 0.9], [0.1, 0.2, -0.4], noise=1e-3)
     fit = fit_plane(pts)
     rec = fit.as_dict()
     assert list(rec) == ["normal", "offset", "inlier_residual", "inlier_fraction", "confidence", "n_points"]
     write_json(tmp_path / "plane.json", {**rec, "depth_source": "sensor"})
-    back = PlaneFit.from_dict(load_plane(tmp_path / "plane.json"))
+    back = load_plane(tmp_path / "plane.json")  # read back through PlaneFit.from_dict
+    assert isinstance(back, PlaneFit)
     assert np.array_equal(back.normal, fit.normal) and back.offset == fit.offset and back.inliers is None
     assert (back.inlier_residual, back.inlier_fraction, back.confidence, back.n_points) == (
         fit.inlier_residual, fit.inlier_fraction, fit.confidence, fit.n_points)
@@ -518,38 +517,28 @@ def test_draw_geometry_writes_a_png(analytic, tmp_path) -> None:
 # --------------------------------------------------------------------------------------------
 
 
-def tiny_spec(name, **over):
-    spec = {
-        "name": name, "seed": 3, "frames": 24,
-        "image": {"width": 128, "height": 96, "fov_deg": 60},
-        "path": {"radius": 0.6, "height": 0.4, "height_jitter": 0.02, "jitter": 0.005},
-        "support": {"kind": "floor", "size": [6.0, 6.0], "texture": "checker"},
-        "background": {"kind": "dome", "size": 12.0},
-        "objects": [{"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "yaw_deg": 20, "texture": "checker"}],
-    }
-    spec.update(over)
-    return validate_spec(spec)
+def geometry_spec(name: str, size=(128, 96), **over) -> dict:
+    return tiny_spec(name, seed=3, frames=24, size=size, **over)
 
 
 SIM_CASES = {
-    "box": tiny_spec("tbox"),
+    "box": geometry_spec("tbox"),
     # a tilted support around world coordinates of 1e4 m, and a round object
-    "far_can": tiny_spec("tfar", support={"kind": "floor", "size": [6.0, 6.0], "texture": "checker",
-                                          "origin": [1.0e4, -2.0e4, 5.0e3], "tilt_deg": 15.0},
-                         objects=[{"name": "can", "shape": "cylinder", "radius": 0.06, "height": 0.15}]),
+    "far_can": geometry_spec("tfar", support=floor(origin=[1.0e4, -2.0e4, 5.0e3], tilt_deg=15.0),
+                             objects=[{"name": "can", "shape": "cylinder", "radius": 0.06, "height": 0.15}]),
     # a ball: its NSA is ~3 px across at 256 x 192 (22 % area error at 128 x 96, where it is 1.5 px)
-    "ball": tiny_spec("tball", image={"width": 256, "height": 192, "fov_deg": 60}, objects=[{"name": "ball", "shape": "sphere", "radius": 0.07, "texture": "noise"}]),
+    "ball": geometry_spec("tball", size=(256, 192),
+                          objects=[{"name": "ball", "shape": "sphere", "radius": 0.07, "texture": "noise"}]),
 }
 
 
 @pytest.fixture(scope="module", params=sorted(SIM_CASES))
 def simulated(request, tmp_path_factory):
     root = tmp_path_factory.mktemp(request.param)
-    simulate(SIM_CASES[request.param], root / "capture", root / "gt", progress=False)
-    import_scene(root / "capture", root / "scene", request.param, {})
+    scene = simulate_and_import(root, SIM_CASES[request.param], request.param)
     with open(root / "gt" / "scene.json") as fh:
         truth = json.load(fh)
-    return Scene(root / "scene"), truth, root
+    return scene, truth, root
 
 
 def test_geometry_on_simulated_capture_meets_targets(simulated) -> None:
@@ -595,8 +584,6 @@ def test_geometry_on_simulated_capture_meets_targets(simulated) -> None:
 def test_geometry_without_a_plane_writes_a_principal_axes_box_and_no_nsa(simulated, tmp_path) -> None:
     """geometry.plane: none (objects on no plane the depth can show): no plane is fitted, the box
     follows the occupancy's principal axes and still covers the object, and there is no NSA."""
-    from nerase.steps.geometry import removal_geometry
-
     scene, truth, root = simulated
     obj = truth["objects"][0]
     masks_dir = tmp_path / "masks"

@@ -8,8 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from onnx_models import fill_model, red_model
+from PIL import Image
+from tiny_scene import orbit, red_box_spec, simulate_and_import
 
 from nerase.camera import plane_homography
+from nerase.geometry.box import box_iou, grow_box
+from nerase.geometry.box import principal_axes_box as pca_box
+from nerase.geometry.nsa import project_polygon
+from nerase.geometry.ply import read_ply_points, write_ply
+from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint import (
     METHODS,
     OnnxInpainter,
@@ -19,7 +27,17 @@ from nerase.inpaint import (
     polygon_mask,
     warp_patch,
 )
+from nerase.inpaint.carry import carry_nsa, plane_region_mask
+from nerase.inpaint.per_frame import inpaint_rest, per_frame_inpaint
+from nerase.inpaint.reproject import reproject_fill, splat_depth
 from nerase.io import InputError
+from nerase.morphology import dilate
+from nerase.rays import Box
+from nerase.scene import Scene
+from nerase.steps.erase import VARIANTS, erase_frames
+from nerase.steps.geometry import removal_geometry
+from nerase.steps.masks import scene_masks
+from nerase.steps.removal_metrics import load_images, removal_table
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -168,34 +186,6 @@ def test_inpaint_bad_input() -> None:
     assert np.array_equal(inpaint(img, np.zeros(img.shape[:2], bool)), img)
 
 
-def fill_model(path: Path, value: float = 0.5, fixed: tuple[int, int] | None = None, scale: float = 1.0) -> Path:
-    """out = scale * (image * (1 - mask) + value * mask): a 'model' with LaMa's contract."""
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
-    h, w = fixed if fixed else ("H", "W")
-    consts = [numpy_helper.from_array(np.array(v, np.float32), name) for name, v in
-              (("one", 1.0), ("value", value), ("scale", scale))]
-    nodes = [
-        helper.make_node("Sub", ["one", "mask"], ["keep"]),
-        helper.make_node("Mul", ["image", "keep"], ["kept"]),
-        helper.make_node("Mul", ["mask", "value"], ["filled"]),
-        helper.make_node("Add", ["kept", "filled"], ["sum"]),
-        helper.make_node("Mul", ["sum", "scale"], ["out"]),
-    ]
-    graph = helper.make_graph(
-        nodes, "fill",
-        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, h, w]),
-         helper.make_tensor_value_info("mask", TensorProto.FLOAT, [1, 1, h, w])],
-        [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, h, w])],
-        initializer=consts,
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
-    return path
-
-
 def test_onnx_inpainter_contract(tmp_path: Path) -> None:
     img = smooth_image(45, 61)  # not multiples of 8: padded and cropped back
     hole = np.zeros(img.shape[:2], bool)
@@ -219,8 +209,6 @@ def test_onnx_inpainter_bad_models(tmp_path: Path) -> None:
     junk.write_bytes(b"not a model")
     with pytest.raises(InputError, match="not a loadable ONNX model"):
         OnnxInpainter(junk)
-    from tests.test_masks import red_model
-
     with pytest.raises(InputError, match="2 inputs"):
         OnnxInpainter(red_model(tmp_path / "red.onnx"))
 
@@ -267,22 +255,12 @@ def test_polygon_mask_pixel_centres() -> None:
 
 @pytest.fixture(scope="module")
 def sim_capture(tmp_path_factory):
-    from nerase.importers import import_scene
-    from nerase.scene import Scene
-    from nerase.sim.render import simulate
-    from tests.test_masks import mask_spec
-
     root = tmp_path_factory.mktemp("erase")
-    simulate(mask_spec(frames=12, path={"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003}),
-             root / "capture", root / "gt", progress=False)
-    import_scene(root / "capture", root / "scene", "tinyerase", {})
-    return Scene(root / "scene"), root
+    spec = red_box_spec(frames=12, path=orbit(height_jitter=0.01, jitter=0.003))  # the full circle
+    return simulate_and_import(root, spec, "tinyerase"), root
 
 
 def test_grow_box_keeps_its_bottom_face_on_the_plane() -> None:
-    from nerase.geometry.box import grow_box
-    from nerase.rays import Box
-
     c = 0.3
     yaw = np.array([[c, np.sqrt(1 - c * c), 0], [-np.sqrt(1 - c * c), c, 0], [0, 0, 1.0]])
     for axes in (yaw, yaw[[2, 0, 1]], -yaw):  # the vertical axis in any slot, either sign
@@ -299,9 +277,6 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     """With the depth of the support behind the object (what a skip render gives), each masked
     pixel takes its colour from the photos that saw that spot: close to the true object-free view,
     far better than the blank 'field colours' it started from; the never-seen spots stay unfilled."""
-    from nerase.inpaint.reproject import reproject_fill
-    from nerase.steps.removal_metrics import load_images
-
     scene, root = sim_capture
     truth = json.loads((root / "gt" / "scene.json").read_text())
     masks = [scene.mask(i) for i in range(len(scene))]
@@ -325,10 +300,6 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
 
 
 def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
-    from nerase.geometry.box import principal_axes_box as pca_box
-    from nerase.geometry.ply import read_ply_points, write_ply
-    from nerase.rays import Box
-
     rng = np.random.default_rng(0)
     pts = rng.uniform(-1, 1, (4000, 3)) * [0.3, 0.2, 0.1]
     rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
@@ -351,8 +322,6 @@ def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> No
 def test_removal_table_scores_and_flicker(sim_capture) -> None:
     """The truth scores perfectly; a fill that changes from frame to frame flickers more than one
     that is steady on the plane; masked PSNR pools the errors of all frames."""
-    from nerase.steps.removal_metrics import load_images, removal_table
-
     scene, root = sim_capture
     truth = json.loads((root / "gt" / "scene.json").read_text())
     masks = [scene.mask(i) for i in range(len(scene))]
@@ -372,8 +341,6 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
 
 
 def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
-    from nerase.inpaint.per_frame import inpaint_rest
-
     img = smooth_image()
     mask = np.zeros(img.shape[:2], bool)
     mask[10:30, 10:40] = True
@@ -391,9 +358,6 @@ def test_splat_depth_recovers_the_surface_behind_without_the_field(sim_capture, 
     """With no usable field depth at all (opacity 0 everywhere), the other photos' own depth,
     splatted into the frame, still colours most of the object's pixels close to the true
     object-free view; without depth in the capture nothing is filled."""
-    from nerase.inpaint.reproject import reproject_fill, splat_depth
-    from nerase.steps.removal_metrics import load_images
-
     scene, root = sim_capture
     masks = [scene.mask(i) for i in range(len(scene))]
     removed = load_images(root / "gt" / "removed_all", scene.names)
@@ -419,10 +383,6 @@ def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
     """A square on the ground seen at a grazing angle: grown by 0 it is the projected polygon;
     grown on the plane it stays below the horizon (a pixel dilation reaches up past it) and holds
     exactly the plane points within the growth of the square."""
-    from nerase.geometry.nsa import project_polygon
-    from nerase.inpaint.carry import plane_region_mask
-    from nerase.morphology import dilate
-
     sq = np.array([[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]], float)
     w, h = 96, 72
     top = look_at((0.0, -0.2, 1.0), (0, 0, 0))
@@ -449,24 +409,11 @@ def test_plane_region_is_grown_on_the_plane_not_in_the_image() -> None:
 def test_several_objects_removed_together(tmp_path: Path) -> None:
     """Masks over two objects: the geometry step gives each its own box (close to the truth) and
     NSA, and the carry step paints each NSA once, from its own reference frame, into every frame."""
-    from nerase.geometry.box import box_iou
-    from nerase.geometry.records import load_boxes, load_nsas, load_plane
-    from nerase.inpaint.carry import carry_nsa
-    from nerase.rays import Box
-    from nerase.scene import Scene
-    from nerase.sim.render import simulate
-    from nerase.steps.geometry import removal_geometry
-    from nerase.steps.masks import scene_masks
-    from tests.test_masks import mask_spec
-
     objs = [{"name": "box", "shape": "box", "size": [0.16, 0.12, 0.1], "position": [-0.15, 0.0], "color": [0.9, 0.1, 0.1]},
             {"name": "cube", "shape": "box", "size": [0.1, 0.1, 0.1], "position": [0.17, 0.05], "color": [0.1, 0.2, 0.9]}]
-    spec = mask_spec(frames=16, objects=objs, image={"width": 128, "height": 96, "fov_deg": 60},
-                     path={"radius": 0.7, "height": 0.45, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 360})
-    simulate(spec, tmp_path / "capture", tmp_path / "gt", progress=False)
-    from nerase.importers import import_scene
-
-    import_scene(tmp_path / "capture", tmp_path / "scene", "two", {})
+    spec = red_box_spec(frames=16, objects=objs, size=(128, 96),
+                        path=orbit(radius=0.7, height=0.45, height_jitter=0.01, jitter=0.003, arc_deg=360))
+    simulate_and_import(tmp_path, spec, "two")
     scene_masks(tmp_path / "scene", tmp_path / "masks", tmp_path / "sheet.png", None)  # the capture's all-object masks
     report = removal_geometry(tmp_path / "scene", tmp_path / "masks", tmp_path / "geo")
     assert report["objects"] == 2
@@ -500,16 +447,12 @@ def test_several_objects_removed_together(tmp_path: Path) -> None:
 
 
 def dilate_mask(m):
-    from nerase.morphology import dilate
-
     return dilate(m, 1)
 
 
 def test_erase_variants_say_what_each_needs() -> None:
     """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
     (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing."""
-    from nerase.steps.erase import VARIANTS
-
     assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified"}
     assert all(name == v.name for name, v in VARIANTS.items())
     assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
@@ -524,12 +467,6 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
     """Baseline (a) through the step: a scene folder with the photos inpainted inside the masks
     (as :func:`per_frame_inpaint` does, nothing outside them changed), the depth inside the masks
     dropped and the report; a variant without the inputs it needs is refused."""
-    from PIL import Image
-
-    from nerase.inpaint.per_frame import per_frame_inpaint
-    from nerase.scene import Scene
-    from nerase.steps.erase import erase_frames
-
     scene, _ = sim_capture
     (tmp_path / "masks").mkdir()
     masks = [scene.mask(i) for i in range(len(scene))]

@@ -8,54 +8,26 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from onnx_models import prior_model, red_model
 from PIL import Image
 from scipy import ndimage
+from tiny_scene import red_box_spec, simulate_and_import
 
-from nerase.importers import import_scene
 from nerase.io import InputError
 from nerase.masks import OnnxSegmenter, contact_sheet, first_frame_mask, object_masks, parse_prompt
 from nerase.masks.depth_region import depth_region
 from nerase.masks.prompt import check_first_mask
 from nerase.masks.propagate import choose_method, propagate
+from nerase.masks.reanchor import reanchor, refine_on_colour
 from nerase.masks.sheet import LABEL_HEIGHT
 from nerase.masks.soft_edge import add_soft_edge
 from nerase.scene import Scene, load_masks
-from nerase.sim.render import simulate
-from nerase.sim.spec import validate_spec
 from nerase.steps.masks import scene_masks
-
-
-def mask_spec(**over) -> dict:
-    """A red box on a grey checker floor, 8 frames on a 70 degree arc at 96x72."""
-    spec = {
-        "name": "tinymask",
-        "seed": 1,
-        "frames": 8,
-        "image": {"width": 96, "height": 72, "fov_deg": 60},
-        "path": {"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 70},
-        "support": {"kind": "floor", "size": [6.0, 6.0], "texture": "checker", "color": [0.5, 0.5, 0.5]},
-        "background": {"kind": "dome", "size": 12.0},
-        "objects": [
-            {
-                "name": "box",
-                "shape": "box",
-                "size": [0.2, 0.14, 0.12],
-                "yaw_deg": 20,
-                "texture": "checker",
-                "color": [0.9, 0.15, 0.1],
-            }
-        ],
-    }
-    spec.update(over)
-    return validate_spec(spec)
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory) -> Scene:
-    root = tmp_path_factory.mktemp("masks")
-    simulate(mask_spec(), root / "capture", root / "gt", progress=False)
-    import_scene(root / "capture", root / "scene", "tinymask", {})
-    return Scene(root / "scene")
+    return simulate_and_import(tmp_path_factory.mktemp("masks"), red_box_spec(), "tinymask")
 
 
 @pytest.fixture()
@@ -265,47 +237,6 @@ def test_the_mask_step_grows_every_mask_once(scene: Scene, tmp_path: Path) -> No
 # --------------------------------------------------------------------------------------------
 
 
-def _save(model, path: Path) -> Path:
-    import onnx
-
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
-    return path
-
-
-def red_model(path: Path, channels: int = 3) -> Path:
-    """logits = 30 * (R - G) - 3: a 1x1 convolution that finds red things (dynamic size)."""
-    from onnx import TensorProto, helper, numpy_helper
-
-    w = np.zeros((1, channels, 1, 1), np.float32)
-    w[0, 0], w[0, 1] = 30.0, -30.0
-    graph = helper.make_graph(
-        [helper.make_node("Conv", ["image", "w", "b"], ["logits"])],
-        "red",
-        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, channels, "H", "W"])],
-        [helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 1, "H", "W"])],
-        initializer=[numpy_helper.from_array(w, "w"), numpy_helper.from_array(np.array([-3.0], np.float32), "b")],
-    )
-    return _save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)]), path)
-
-
-def prior_model(path: Path, fixed: tuple[int, int] | None = None) -> Path:
-    """Returns its prior input unchanged (a second input), optionally at a fixed size (W, H)."""
-    from onnx import TensorProto, helper
-
-    h, w = (fixed[1], fixed[0]) if fixed else ("H", "W")
-    graph = helper.make_graph(
-        [helper.make_node("Identity", ["prior"], ["out"])],
-        "prior",
-        [
-            helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, h, w]),
-            helper.make_tensor_value_info("prior", TensorProto.FLOAT, [1, 1, h, w]),
-        ],
-        [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 1, h, w])],
-    )
-    return _save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)]), path)
-
-
 def test_onnx_segmenter_contract(tmp_path: Path) -> None:
     img = np.zeros((24, 32, 3), np.uint8)
     img[4:12, 6:20] = (230, 20, 20)
@@ -367,8 +298,6 @@ def test_contact_sheet_size_and_overlay(scene: Scene, tmp_path: Path) -> None:
 def test_reanchoring_on_the_poses_cuts_drift_off(no_depth: Scene) -> None:
     """Masks that leaked onto the floor in a few frames are cut back to the pose-consistent hull;
     masks that agree with the hull are kept as they are, and a too-short sequence is left alone."""
-    from nerase.masks.reanchor import reanchor, refine_on_colour
-
     gts = true_masks(no_depth)
     drifted = [g.copy() for g in gts]
     bad = (2, 5)

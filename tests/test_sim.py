@@ -18,6 +18,8 @@ import numpy as np
 import open3d as o3d
 import pytest
 import yaml
+from tiny_scene import box as box_object
+from tiny_scene import dome, floor, orbit, tiny_spec
 
 import nerase.sim.render as render
 from nerase.io import InputError
@@ -31,21 +33,11 @@ BUILTIN = sorted((ROOT / "config" / "sim").glob("*.yaml"))
 # -- helpers ----------------------------------------------------------------------------------------
 
 
-def tiny(**over) -> dict:
+def tiny(*, frames: int = 6, path=None, support=None, background=None, **over) -> dict:
     """A small valid spec: a box (and optionally more) on a large floor under a dome, seen from above."""
-    spec = {
-        "name": "tiny",
-        "seed": 1,
-        "frames": 6,
-        "image": {"width": 64, "height": 48, "fov_deg": 60},
-        "path": {"radius": 0.6, "height": 0.5, "height_jitter": 0.02, "jitter": 0.005},
-        "support": {"kind": "floor", "size": [20.0, 20.0], "texture": "noise"},
-        "background": {"kind": "dome", "size": 40.0},
-        "objects": [{"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "yaw_deg": 20, "texture": "checker"}],
-    }
-    for key, value in over.items():
-        spec[key] = value
-    return validate_spec(spec)
+    return tiny_spec(frames=frames, path=orbit(height=0.5) if path is None else path,
+                     support=floor(20.0, texture="noise") if support is None else support,
+                     background=dome(40.0) if background is None else background, **over)
 
 
 def run(spec: dict, out: Path):
@@ -98,12 +90,7 @@ def folder_hashes(root: Path) -> dict:
 @pytest.fixture(scope="module")
 def clean(tmp_path_factory):
     """The clean (no effect) tiny scene with two objects, rendered once for the whole module."""
-    spec = tiny(
-        objects=[
-            {"name": "box", "shape": "box", "size": [0.2, 0.14, 0.12], "yaw_deg": 20, "texture": "checker"},
-            {"name": "ball", "shape": "sphere", "radius": 0.06, "position": [0.2, -0.15], "specular": 1.0},
-        ]
-    )
+    spec = tiny(objects=[box_object(), {"name": "ball", "shape": "sphere", "radius": 0.06, "position": [0.2, -0.15], "specular": 1.0}])
     cap, gt, timing = run(spec, tmp_path_factory.mktemp("clean"))
     return spec, cap, gt, timing
 
@@ -255,7 +242,7 @@ def test_depth_is_metric(clean):
 
 
 def test_depth_is_metric_tilted_far_away(tmp_path):
-    spec = tiny(support={"kind": "floor", "size": [20.0, 20.0], "tilt_deg": 20, "origin": [1e4, 2e4, 5e3]})
+    spec = tiny(support=floor(20.0, texture=None, tilt_deg=20, origin=[1e4, 2e4, 5e3]))  # the default texture
     cap, gt, _ = run(spec, tmp_path)
     _check_metric_depth(spec, cap, gt)
     scene = json.loads((gt / "scene.json").read_text())
@@ -448,11 +435,7 @@ def test_specular_brightens_only_glossy_objects(clean, tmp_path):
 
 
 def test_lens_distortion(tmp_path):
-    base = tiny(
-        frames=3,
-        image={"width": 96, "height": 72, "fov_deg": 60},
-        support={"kind": "floor", "size": [20.0, 20.0], "texture": "noise", "texture_scale": 0.3},
-    )
+    base = tiny(frames=3, size=(96, 72), support=floor(20.0, texture="noise", texture_scale=0.3))
     cap, _, _ = run(base, tmp_path / "clean")
     coeffs = {"k1": -0.3, "k2": 0.08, "p1": 0.002, "p2": -0.001, "k3": 0.0}
     cap2, gt2, _ = run(with_effects(base, lens_distortion=coeffs), tmp_path / "dist")
@@ -616,13 +599,8 @@ def test_failed_simulation_leaves_no_output(tmp_path, monkeypatch):
 
 
 def test_shadows_on_a_table_in_a_room(tmp_path):
-    spec = tiny(
-        frames=3,
-        path={"radius": 0.9, "height": 0.3},
-        support={"kind": "table", "size": [0.8, 0.6]},
-        background={"kind": "walls", "size": 4.0},
-        effects={"shadows": {}},
-    )
+    spec = tiny(frames=3, path={"radius": 0.9, "height": 0.3}, support={"kind": "table", "size": [0.8, 0.6]},
+                background={"kind": "walls", "size": 4.0}, effects={"shadows": {}})
     cap, gt, timing = run(spec, tmp_path)
     assert timing["counters"]["shadow_rays"] > 0
     for n in names(spec):

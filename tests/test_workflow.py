@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -10,25 +11,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from capture_factory import K_matrix, cameras, write_colmap, write_polycam, write_rgbd, write_transforms
+from conftest import shared_scene
+from PIL import Image
+from tiny_scene import GREY, box, orbit, red_box_spec
+from workflow_runner import ROOT, snakemake
 
-ROOT = Path(__file__).resolve().parents[1]
+from nerase.sim.render import simulate
+
 K = K_matrix()
 
 pytestmark = pytest.mark.integration
-
-
-def snakemake(workdir: Path, config: dict, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    cfg = workdir / "test_config.yaml"
-    cfg.write_text(yaml.safe_dump(config))
-    # targets and flags first: --configfile takes every word that follows it
-    cmd = [sys.executable, "-m", "snakemake", *args, "-s", str(ROOT / "Snakefile"), "-d", str(workdir), "--cores", "2",
-           "--configfile", str(cfg)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"snakemake failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}")
-    return proc
 
 
 @pytest.fixture(scope="module")
@@ -132,9 +125,6 @@ def test_lint_and_format_clean() -> None:
 @pytest.mark.shared
 def test_plain_photos_are_posed_by_the_colmap_fallback(tmp_path: Path) -> None:
     """A scene of photos without poses runs colmap_sfm, then imports with COLMAP's cameras."""
-    from conftest import shared_scene
-    from PIL import Image
-
     fox = shared_scene("fox")
     photos = tmp_path / "data" / "photos" / "images"
     photos.mkdir(parents=True)
@@ -217,16 +207,10 @@ def spin_layout(root: Path, free: int = 6) -> Path:
     """A real-benchmark layout made by the simulator (SPIn-NeRF's: views photographed WITHOUT the
     object, sorted first, next to the capture with it): a 12-frame capture of a box, and ``free``
     object-free views of the same room from other cameras (the box shrunk to 2 mm, invisible)."""
-    import shutil
-
-    from test_masks import mask_spec
-
-    from nerase.sim.render import simulate
-
-    path = {"radius": 0.6, "height": 0.4, "height_jitter": 0.01, "jitter": 0.003, "arc_deg": 150}
-    simulate(mask_spec(frames=12, path=path), root / "with", root / "gt_with", progress=False)
-    tiny = {"name": "box", "shape": "box", "size": [0.002, 0.002, 0.002], "color": [0.5, 0.5, 0.5]}
-    simulate(mask_spec(frames=free, objects=[tiny], path={**path, "start_deg": 9.0, "arc_deg": 130, "height": 0.45}),
+    path = orbit(height_jitter=0.01, jitter=0.003, arc_deg=150)
+    simulate(red_box_spec(frames=12, path=path), root / "with", root / "gt_with", progress=False)
+    speck = box(size=[0.002, 0.002, 0.002], yaw_deg=None, texture=None, color=list(GREY))
+    simulate(red_box_spec(frames=free, objects=[speck], path={**path, "start_deg": 9.0, "arc_deg": 130, "height": 0.45}),
              root / "without", root / "gt_without", progress=False)
     out = root / "bench"
     shutil.copytree(root / "with", out)
@@ -260,8 +244,6 @@ def test_held_out_object_free_photos_are_the_truth(tmp_path: Path) -> None:
     cover = dict(zip([f["name"] for f in meta["frames"]], masks["coverage"], strict=True))
     capture = np.mean([v for k, v in cover.items() if k not in free])
     assert all(0.4 * capture < cover[n] < 2.5 * capture for n in free), cover  # the box's place, not empty
-    from PIL import Image
-
     for kind in ("nsa", "per_frame"):
         rep = json.loads((res / "erased" / kind / "inpaint_report.json").read_text())
         assert rep["object_free_frames_kept"] == 6
