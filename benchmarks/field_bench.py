@@ -24,7 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from nerase.camera import camera_rays  # noqa: E402
+from nerase.camera import FAR_T, NEAR_T, camera_rays  # noqa: E402
 from nerase.field.render import render_view  # noqa: E402
 from nerase.field.train import make_config, train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
@@ -58,11 +58,11 @@ def render_speed(fld, scene: Scene, width: int = 256, height: int = 192, repeats
     K[0] *= width / f.width
     K[1] *= height / f.height
     o, d, _ = camera_rays(K, f.c2w, width, height)
-    fld.render(o, d, 0.05, 1e4)  # warm-up (kernels compiled)
+    fld.render(o, d, NEAR_T, FAR_T)  # warm-up (kernels compiled)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        fld.render(o, d, 0.05, 1e4)
+        fld.render(o, d, NEAR_T, FAR_T)
         times.append(time.perf_counter() - t0)
     return {"size": [width, height], "seconds": float(np.median(times))}
 

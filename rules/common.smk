@@ -16,7 +16,8 @@ sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 from nerase import discovery  # noqa: E402
 from nerase.discovery import discover, merge  # noqa: E402
 from nerase.io import InputError  # noqa: E402
-from nerase.steps.erase import VARIANTS as ERASE_VARIANTS  # noqa: E402
+from nerase.steps.variants import METHOD  # noqa: E402
+from nerase.steps.variants import VARIANTS as ERASE_VARIANTS  # noqa: E402
 
 validate(config, schema="../config/schemas/config.schema.yaml", set_default=True)
 
@@ -80,8 +81,9 @@ def geometry_inputs(wildcards):
 
 
 def erase_inputs(wildcards):
-    """The erase step's inputs for one variant, as its entry in nerase.steps.erase.VARIANTS
-    needs them: the field's variants the geometry and the stage-one field, nsa the skip renders.
+    """The erase step's inputs for one variant, as its entry in nerase.steps.variants.VARIANTS
+    needs them: the field's variants the geometry and the stage-one field, a variant that reuses
+    another's renders (nsa: skip's) that variant's folder.
     """
     base = f"{RESULTS}/{wildcards.scene}"
     variant = ERASE_VARIANTS[wildcards.variant]
@@ -89,9 +91,14 @@ def erase_inputs(wildcards):
     if variant.field:
         inputs["geometry"] = f"{base}/geometry"
         inputs["checkpoint"] = f"{base}/stage1/field.pt"
-    if variant.skip_renders:
-        inputs["skipped"] = f"{base}/erased/skip"
+    if variant.renders_from:
+        inputs["renders"] = f"{base}/erased/{variant.renders_from}"
     return inputs
+
+
+def erase_options(wildcards):
+    """The removal.inpaint options the variant reads (EraseVariant.options)."""
+    return ERASE_VARIANTS[wildcards.variant].options(config["removal"]["inpaint"])
 
 
 def truth_kind(s):
@@ -121,7 +128,8 @@ def removal_methods(wildcards):
 
 
 def path_checkpoint(wildcards):
-    stage = "stage1" if wildcards.which == "with_object" else "stage2/nsa"
+    """With the object: the stage-one field; without it: the method's stage-two field."""
+    stage = "stage1" if wildcards.which == "with_object" else f"stage2/{METHOD}"
     return f"{RESULTS}/{wildcards.scene}/{stage}/field.pt"
 
 

@@ -3,7 +3,7 @@
 
 rule erase_frames:
     # every frame with the object erased: the method (nsa) and the removal table's baselines
-    # (per_frame: a, skip: b, unrectified: c), see nerase.steps.erase
+    # (per_frame: a, skip: b, unrectified: c), see nerase.steps.variants and nerase.steps.erase
     input:
         unpack(erase_inputs),
     output:
@@ -21,8 +21,9 @@ rule erase_frames:
         mem_mb=4000,
         runtime=30,
     params:
-        inpaint=config["removal"]["inpaint"],
-        truth=lambda wc: truth_kind(scene(wc)),
+        # only what the variant reads: changing an option reruns only the variants that use it
+        inpaint=erase_options,
+        held_out=lambda wc: truth_kind(scene(wc)) == "held_out",
     script:
         "../scripts/erase_frames.py"
 

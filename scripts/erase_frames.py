@@ -12,10 +12,10 @@ with logged_step(sm.log[0]) as log:
         sm.input.masks,
         sm.output.scene,
         sm.params.inpaint,
-        sm.params.truth,
+        sm.params.held_out,
         geometry_dir=sm.input.get("geometry"),
         checkpoint=sm.input.get("checkpoint"),
-        skip_dir=sm.input.get("skipped"),
+        renders_dir=sm.input.get("renders"),
         threads=sm.threads,
     )
     log.info("erased %d frames (%s): %s", frames, variant, {k: v for k, v in report.items() if k != "areas"})

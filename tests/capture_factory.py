@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from PIL import Image
+from scipy.spatial.transform import Rotation
 
 W, H = 64, 48
 POINTS = np.array([[0.0, 0.0, 0.0], [0.7, -0.5, 0.3], [-0.6, 0.5, -0.3]])
@@ -132,7 +133,6 @@ def write_llff(root: Path, cams, K) -> Path:
 
 
 def _quat(r: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
 
     x, y, z, w = Rotation.from_matrix(r).as_quat()
     return np.array([w, x, y, z])

@@ -2,18 +2,24 @@
 
 A tiny simulated scene is really imported and its stage-one field really trained (a few steps),
 then dry runs with one option changed each must plan no new import and no new stage one unless
-the option belongs to them (Snakemake reruns a job whose params changed).
+the option belongs to them (Snakemake reruns a job whose params changed). A copy of that workdir
+whose four erase variants have run too shows that a ``removal.inpaint`` option reruns exactly the
+variants that read it (``EraseVariant.options``).
 """
 
 from __future__ import annotations
 
 import copy
+import re
+import shutil
 from pathlib import Path
 
 import pytest
 import yaml
 from tiny_scene import GREY, RED, box, floor, orbit, tiny_spec
 from workflow_runner import snakemake
+
+from nerase.steps.variants import VARIANTS
 
 pytestmark = pytest.mark.integration
 
@@ -39,6 +45,21 @@ def planned(proc) -> dict[str, int]:
     return counts
 
 
+def planned_jobs(proc) -> set[tuple[str, str]]:
+    """``(rule, wildcards)`` of every job a (not quiet) dry run plans."""
+    jobs, rule = set(), None
+    for ln in (proc.stdout + proc.stderr).splitlines():
+        if m := re.fullmatch(r"(?:local)?rule (\w+):", ln.strip()):
+            rule = m.group(1)
+            jobs.add((rule, ""))
+        elif rule and ln.strip().startswith("wildcards: "):
+            jobs.discard((rule, ""))
+            jobs.add((rule, ln.strip().removeprefix("wildcards: ")))
+        elif not ln.strip():
+            rule = None
+    return jobs
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory) -> tuple[Path, dict]:
     """A workdir whose tiny scene is simulated, imported and trained (stage one), and its config."""
@@ -50,6 +71,17 @@ def trained(tmp_path_factory) -> tuple[Path, dict]:
         "removal": {"inpaint": {"radius": 3}, "stage2": {"max_steps": 5}},
     }
     snakemake(work, cfg, "results/tiny/stage1/field.pt")
+    return work, cfg
+
+
+@pytest.fixture(scope="module")
+def erased(trained, tmp_path_factory) -> tuple[Path, dict]:
+    """A copy of the ``trained`` workdir (mtimes and Snakemake's records kept) whose masks,
+    geometry and four erase variants have run too, and its config."""
+    src, cfg = trained
+    work = tmp_path_factory.mktemp("dag_erased")
+    shutil.copytree(src, work, symlinks=True, dirs_exist_ok=True)
+    snakemake(work, cfg, *[f"results/tiny/erased/{v}" for v in VARIANTS])
     return work, cfg
 
 
@@ -98,3 +130,30 @@ def test_downscale_reruns_the_import_and_everything_after_it(trained) -> None:
     jobs = planned(snakemake(work, changed(cfg, ("scenes", "tiny", "downscale"), 2), "-n", "--quiet", "rules"))
     assert jobs.get("import_scene") == 1 and jobs.get("train_stage1") == 1 and jobs.get("render_stage1") == 1, jobs
     assert "simulate" not in jobs, jobs
+
+
+def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
+    return {wc.removeprefix("scene=tiny, variant=") for rule, wc in jobs if rule == "erase_frames"}
+
+
+@pytest.mark.parametrize(
+    "where, value, rerun",
+    [
+        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified"}),
+        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified"}),
+        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified"}),
+        (("removal", "inpaint", "rest"), "field", {"nsa"}),
+    ],
+    ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest"],
+)
+def test_an_inpaint_option_reruns_only_the_erase_variants_that_read_it(erased, where, value, rerun) -> None:
+    """The skip render paints nothing (a painting option leaves it, and so the nsa variant's input,
+    alone); baseline (a) renders no field (the box margin leaves it alone); only the method carries
+    never-seen areas (``rest``). Nothing else is planned that was not planned before: stage two,
+    the removal table and the novel paths have not run in this workdir, so they are planned either way."""
+    work, cfg = erased
+    before = planned_jobs(snakemake(work, cfg, "-n"))
+    assert before and not erase_jobs(before), before  # the erase variants are done, the rest is to run
+    after = planned_jobs(snakemake(work, changed(cfg, where, value), "-n"))
+    assert erase_jobs(after) == rerun, after
+    assert after - before == {("erase_frames", f"scene=tiny, variant={v}") for v in rerun} and before <= after

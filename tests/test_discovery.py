@@ -9,7 +9,6 @@ import pytest
 import yaml
 
 from nerase.discovery import (
-    BASELINE_LABELS,
     GEOMETRY_TAU,
     IMPORT_OPTIONS,
     SceneSpec,
@@ -17,9 +16,13 @@ from nerase.discovery import (
     stage2_variants,
 )
 from nerase.io import InputError
+from nerase.steps.variants import METHOD, VARIANTS
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE_SCHEMA = yaml.safe_load((ROOT / "config" / "schemas" / "scene.schema.yaml").read_text())
+CONFIG_SCHEMA = yaml.safe_load((ROOT / "config" / "schemas" / "config.schema.yaml").read_text())
+#: The baselines the config may name (``removal.baselines``).
+CONFIG_SCHEMA_BASELINES = CONFIG_SCHEMA["properties"]["removal"]["properties"]["baselines"]["items"]["enum"]
 
 #: Scene options that are not the import's, and what reads them instead.
 NOT_IMPORTED = {
@@ -160,7 +163,8 @@ def test_removal_methods(sim_spec: Path) -> None:
         ("nerase (stage two)", "nsa", "stage2"),
         ("skip render, no inpainting (b), stage two", "skip", "stage2"),
     ]
-    assert set(BASELINE_LABELS) == {"per_frame", "skip", "unrectified"}
+    # every baseline the config schema allows has its rows in the variant table, next to the method
+    assert set(VARIANTS) - {METHOD} == set(CONFIG_SCHEMA_BASELINES)
 
 
 def test_stage2_variants() -> None:

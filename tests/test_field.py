@@ -11,7 +11,7 @@ import pytest
 import torch
 from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
-from nerase.camera import camera_rays
+from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
 from nerase.field.render import render_camera, render_view
@@ -37,7 +37,7 @@ def rays(n=48, origin=(0.0, 0.0, -1.5)):
     o = (np.asarray(origin) + rng.normal(0, 0.2, (n, 3))).astype(np.float32)
     d = rng.normal(0, 0.3, (n, 3)) + [0, 0, 1]
     d = (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32)
-    return o, d, np.full(n, 0.05, np.float32), np.full(n, 1e4, np.float32)
+    return o, d, np.full(n, NEAR_T, np.float32), np.full(n, FAR_T, np.float32)
 
 
 @pytest.mark.parametrize("channel_kind", ["density", "color"])
@@ -102,7 +102,7 @@ def test_zero_length_and_grazing_rays() -> None:
     g = np.array([[1.0, 1e-9, 0.0], [0.0, 1.0, 1e-12], [1e-7, 0.0, 1.0]], np.float32)
     g /= np.linalg.norm(g, axis=1, keepdims=True)
     og = np.array([[-1.5, 0.0, 0.0], [0.0, -1.5, 0.5], [0.25, 0.25, -1.5]], np.float32)
-    out = f.render(og, g, np.zeros(3, np.float32), np.full(3, 1e4, np.float32))
+    out = f.render(og, g, np.zeros(3, np.float32), np.full(3, FAR_T, np.float32))
     assert all(np.isfinite(v).all() for v in out.values())
 
 
@@ -295,8 +295,8 @@ def test_checkpoint_loads_into_the_torch_backend(tiny_scene: Scene, tmp_path: Pa
     f = tiny_scene.frames[0]
     o, d, _ = camera_rays(f.K, f.c2w, f.width, f.height)
     fld.spec.t_stop = 0.0  # the torch path never stops early
-    a = fld.render(o, d, 0.05, 1e4)
-    b = tf.render(o, d, 0.05, 1e4)
+    a = fld.render(o, d, NEAR_T, FAR_T)
+    b = tf.render(o, d, NEAR_T, FAR_T)
     np.testing.assert_allclose(a["rgb"], b["rgb"], atol=1e-3)
 
 

@@ -34,10 +34,12 @@ from nerase.io import InputError
 from nerase.morphology import dilate
 from nerase.rays import Box
 from nerase.scene import Scene
-from nerase.steps.erase import VARIANTS, erase_frames
+from nerase.steps import erase
+from nerase.steps.erase import erase_frames
 from nerase.steps.geometry import removal_geometry
 from nerase.steps.masks import scene_masks
 from nerase.steps.removal_metrics import load_images, removal_table
+from nerase.steps.variants import INPAINT_KEYS, METHOD, VARIANTS
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -453,14 +455,52 @@ def dilate_mask(m):
 def test_erase_variants_say_what_each_needs() -> None:
     """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
     (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing."""
-    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified"}
+    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified"} and next(iter(VARIANTS)) == METHOD == "nsa"
     assert all(name == v.name for name, v in VARIANTS.items())
     assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
-    assert [n for n, v in VARIANTS.items() if v.skip_renders] == ["nsa"]
+    assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"nsa": "skip"}
+    for v in VARIANTS.values():
+        if v.renders_from:  # the renders reused are of the same field and boxes
+            assert VARIANTS[v.renders_from].field and VARIANTS[v.renders_from].plane == v.plane
     assert VARIANTS["nsa"].reproject and VARIANTS["nsa"].carry and VARIANTS["nsa"].plane
     assert not VARIANTS["per_frame"].field and not VARIANTS["skip"].reproject
     assert not VARIANTS["unrectified"].plane and not VARIANTS["unrectified"].carry and VARIANTS["unrectified"].reproject
-    assert all(v.field for v in VARIANTS.values() if v.skip_renders or v.reproject or v.carry or v.keeps_renders)
+    assert all(v.field for v in VARIANTS.values() if v.renders_from or v.reproject or v.carry or v.keeps_renders)
+
+
+def test_erase_variants_read_only_their_inpaint_options() -> None:
+    """What each variant's rule params hold (and its code reads) of ``removal.inpaint``: the skip
+    render only the box margin, baseline (a) only the 2D painter, baseline (c) both, the method
+    everything; an option the config does not set is not made up."""
+    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "inpaint"}
+    assert set(full) == set(INPAINT_KEYS)
+    assert {n: v.options(full) for n, v in VARIANTS.items()} == {
+        "nsa": full,
+        "per_frame": {"method": "telea", "model": None, "radius": 5},
+        "skip": {"box_margin": "auto"},
+        "unrectified": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto"},
+    }
+    assert VARIANTS["nsa"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
+    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified"]
+
+
+def test_removal_table_labels_are_the_metrics_keys() -> None:
+    """The removal table's rows (keys of removal/metrics.json), exactly as they have always been."""
+    assert {n: (v.label("erased"), v.label("stage2")) for n, v in VARIANTS.items()} == {
+        "nsa": ("nerase (erased frames)", "nerase (stage two)"),
+        "per_frame": ("per-frame 2D inpainting (a)", "per-frame 2D inpainting (a), stage two"),
+        "skip": ("skip render, no inpainting (b)", "skip render, no inpainting (b), stage two"),
+        "unrectified": ("box not on the plane (c)", "box not on the plane (c), stage two"),
+    }
+
+
+def write_masks(scene: Scene, folder: Path) -> list[np.ndarray]:
+    """The scene's own masks as the mask step writes them (``folder/NAME.png``)."""
+    folder.mkdir()
+    masks = [scene.mask(i) for i in range(len(scene))]
+    for name, m in zip(scene.names, masks, strict=True):
+        Image.fromarray(m.astype(np.uint8) * 255).save(folder / f"{name}.png")
+    return masks
 
 
 def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: Path) -> None:
@@ -468,12 +508,9 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
     (as :func:`per_frame_inpaint` does, nothing outside them changed), the depth inside the masks
     dropped and the report; a variant without the inputs it needs is refused."""
     scene, _ = sim_capture
-    (tmp_path / "masks").mkdir()
-    masks = [scene.mask(i) for i in range(len(scene))]
-    for name, m in zip(scene.names, masks, strict=True):
-        Image.fromarray(m.astype(np.uint8) * 255).save(tmp_path / "masks" / f"{name}.png")
+    masks = write_masks(scene, tmp_path / "masks")
     opts = {"method": "telea", "radius": 5, "box_margin": "auto"}
-    frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts, "none")
+    frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts, False)
     assert frames == len(scene) and report == {"kind": "per_frame"}
     assert json.loads((tmp_path / "out" / "inpaint_report.json").read_text()) == report
     out = Scene(tmp_path / "out")
@@ -483,9 +520,34 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
         assert np.array_equal(out.image(i)[~m], scene.image(i)[~m])
         assert not out.depth(i)[m].any() and np.array_equal(out.depth(i)[~m], scene.depth(i)[~m])
     with pytest.raises(ValueError, match="needs geometry_dir and checkpoint"):
-        erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, "none")
-    with pytest.raises(ValueError, match="needs skip_dir"):
-        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, "none", geometry_dir=tmp_path,
+        erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, False)
+    with pytest.raises(ValueError, match="reuses the skip variant's renders: it needs renders_dir"):
+        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, False, geometry_dir=tmp_path,
                      checkpoint=tmp_path / "field.pt")
     with pytest.raises(ValueError, match="must be one of"):
-        erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts, "none")
+        erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts, False)
+
+
+def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(sim_capture, tmp_path: Path,
+                                                                                monkeypatch) -> None:
+    """Given the whole ``removal.inpaint`` with an ONNX model, the skip render (which paints
+    nothing) reads only the box margin and loads no model; baseline (c) loads it and paints with
+    it (``onnx``). The field part is stubbed: only what reaches it is checked."""
+    scene, _ = sim_capture
+    write_masks(scene, tmp_path / "masks")
+    loaded, seen = [], {}
+    monkeypatch.setattr(erase, "OnnxInpainter", lambda path: loaded.append(path) or "the model")
+
+    def field_part(v, scene, masks, opts, method, model, report, *rest):
+        seen[v.name] = (opts, method, model)
+        return [scene.image(i).astype(np.float32) / 255.0 for i in range(len(scene))], None
+
+    monkeypatch.setattr(erase, "_erase_with_field", field_part)
+    opts = {"method": "telea", "radius": 5, "model": "lama.onnx", "box_margin": "auto", "rest": "inpaint"}
+    inputs = {"geometry_dir": tmp_path, "checkpoint": tmp_path / "field.pt"}
+    erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, False, **inputs)
+    assert loaded == [] and seen["skip"] == ({"box_margin": "auto"}, None, None)
+    erase_frames("unrectified", scene.root, tmp_path / "masks", tmp_path / "unrect", opts, False, **inputs)
+    assert loaded == ["lama.onnx"]
+    assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin")}, "onnx",
+                                   "the model")

@@ -1,4 +1,4 @@
-"""Tests for nerase.camera.camera_rays and nerase.rays: ray/oriented-box intersection, NeRaser box skipping."""
+"""Tests for nerase.rays: ray/oriented-box intersection, NeRaser box skipping (camera_rays: tests/test_camera.py)."""
 
 from __future__ import annotations
 
@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from nerase.camera import camera_rays
-from nerase.rays import (
-    Box,
-    ray_box_intersect,
-    ray_box_intersect_torch,
-    skip_box_near,
-    skip_box_near_torch,
-)
+from nerase.field.torch_rays import ray_box_intersect_torch, skip_box_near_torch
+from nerase.rays import Box, ray_box_intersect, skip_box_near
 
 UNIT = Box(np.zeros(3), np.eye(3), np.ones(3))  # the box [-1, 1]^3
 
@@ -27,13 +21,6 @@ def rot(axis: str, deg: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def pose(r: np.ndarray, t) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, :3] = r
-    m[:3, 3] = t
-    return m
-
-
 def unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -42,59 +29,6 @@ def unit(v) -> np.ndarray:
 def intersect1(o, d, box=UNIT, dtype=np.float64):
     te, tx, hit = ray_box_intersect(np.asarray([o], dtype=np.float64), unit([d]), *box, dtype=dtype)
     return float(te[0]), float(tx[0]), bool(hit[0])
-
-
-# --------------------------------------------------------------------------------------------
-# camera_rays
-# --------------------------------------------------------------------------------------------
-
-
-def test_centre_pixel_looks_forward_and_rays_are_unit():
-    w, h = 7, 5
-    K = np.array([[50.0, 0, (w - 1) / 2], [0, 60.0, (h - 1) / 2], [0, 0, 1]])
-    c2w = pose(rot("y", 30) @ rot("x", -20), [1.0, -2.0, 3.0])
-    o, d, z = camera_rays(K, c2w, w, h)
-    assert o.shape == (w * h, 3) and d.shape == (w * h, 3) and z.shape == (w * h,)
-    assert o.dtype == np.float32 and d.dtype == np.float32 and z.dtype == np.float32
-    centre = (h - 1) // 2 * w + (w - 1) // 2  # row-major index of pixel ((w-1)/2, (h-1)/2)
-    np.testing.assert_allclose(d[centre], c2w[:3, 2], atol=1e-6)
-    assert z[centre] == pytest.approx(1.0, abs=1e-6)
-    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-6)
-    np.testing.assert_allclose(o, np.broadcast_to(c2w[:3, 3], o.shape), atol=1e-6)
-    # identity pose: the centre pixel looks along +z, pixel (0, 0) up-left (x < 0, y < 0)
-    _, d0, _ = camera_rays(K, np.eye(4), w, h)
-    np.testing.assert_allclose(d0[centre], [0, 0, 1], atol=1e-7)
-    assert d0[0, 0] < 0 and d0[0, 1] < 0
-
-
-def test_rays_project_back_to_their_pixels_and_zscale():
-    w, h = 32, 24
-    K = np.array([[40.0, 0, 15.3], [0, 42.0, 11.7], [0, 0, 1]])
-    c2w = pose(rot("z", 10) @ rot("y", -40) @ rot("x", 25), [0.5, 0.2, -3.0])
-    o, d, zs = camera_rays(K, c2w, w, h, dtype=np.float64)
-    assert d.dtype == np.float64
-    t = np.linspace(0.5, 4.0, w * h)
-    p = o + t[:, None] * d
-    x_cam = (p - c2w[:3, 3]) @ c2w[:3, :3]  # R^T (p - C)
-    uv = (x_cam @ K.T)[:, :2] / x_cam[:, 2:3]
-    vv, uu = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
-    np.testing.assert_allclose(uv, np.stack([uu.ravel(), vv.ravel()], axis=1), atol=1e-9)
-    # z-depth = ray distance * zscale
-    np.testing.assert_allclose(x_cam[:, 2], t * zs, rtol=1e-12)
-    assert np.all(zs > 0) and np.all(zs <= 1)
-
-
-def test_pixels_argument_matches_row_major_order():
-    w, h = 9, 6
-    K = np.array([[20.0, 0, 4.0], [0, 20.0, 2.5], [0, 0, 1]])
-    c2w = pose(rot("x", 15), [0, 1, 0])
-    _, d_all, z_all = camera_rays(K, c2w, w, h)
-    pix = np.array([[0, 0], [8, 0], [3, 4], [8, 5]])
-    o, d, z = camera_rays(K, c2w, w, h, pixels=pix)
-    idx = pix[:, 1] * w + pix[:, 0]
-    np.testing.assert_array_equal(d, d_all[idx])
-    np.testing.assert_array_equal(z, z_all[idx])
-    assert o.shape == (4, 3)
 
 
 # --------------------------------------------------------------------------------------------

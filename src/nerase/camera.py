@@ -1,6 +1,6 @@
-"""Camera math, the ground floor every package builds on: pixel-to-ray lift, projection, image
-sampling, plane-induced homographies, look-at poses, smoothed camera paths and the default ray
-bounds.
+"""Camera math, the ground floor every package builds on: pixel-to-ray lift, z-depth lift,
+projection (world to camera to pixels), image sampling, plane-induced homographies, look-at poses,
+smoothed camera paths and the default ray bounds.
 
 Conventions (those of :mod:`nerase.scene`):
 
@@ -87,21 +87,72 @@ def camera_rays(
     return origins.astype(dtype), dirs.astype(dtype), zscale.astype(dtype)
 
 
+def lift_depth(
+    z: np.ndarray,
+    K: np.ndarray,
+    c2w: np.ndarray,
+    u: np.ndarray | None = None,
+    v: np.ndarray | None = None,
+) -> np.ndarray:
+    """World points (float64) of pixels at the given z-depths: the inverse of :func:`project_points`.
+
+    Args:
+        z: z-depths (any float dtype, computed in float64). Without ``u`` and ``v``: a z-depth
+            image [H, W], every pixel lifted. With them: one z per (u, v), any shape.
+        K: 3x3 intrinsics; a skew ``K[0, 1]`` is honoured.
+        c2w: 4x4 (or 3x4) camera-to-world matrix.
+        u, v: pixel coordinates (integers or floats, pixel centres at integers), the shape of ``z``.
+
+    Returns:
+        ``z.shape + (3,)`` world points ``R (x, y, z) + C`` with ``x = (u - cx) / fx * z`` and
+        ``y = (v - cy) / fy * z`` (less the skew's share ``K[0, 1] (v - cy) / fy`` in ``u`` when
+        there is a skew). No validity test: a z <= 0 or NaN gives a meaningless point, callers mask.
+    """
+    k = np.asarray(K, dtype=np.float64)
+    m = np.asarray(c2w, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    if u is None and v is None:
+        h, w = z.shape
+        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    elif u is None or v is None:
+        raise ValueError("lift_depth: give both u and v, or neither")
+    yn = (v - k[1, 2]) / k[1, 1]
+    xu = u - k[0, 2]
+    if k[0, 1] != 0.0:  # skew: K^-1 (u, v, 1) has x = (u - cx - s * yn) / fx
+        xu = xu - k[0, 1] * yn
+    cam = np.stack([xu / k[0, 0] * z, yn * z, z], axis=-1)
+    return cam @ m[:3, :3].T + m[:3, 3]
+
+
+def world_to_camera(points: np.ndarray, c2w: np.ndarray) -> np.ndarray:
+    """Camera coordinates [N, 3] (float64) of world points: ``R^T (x - C)``."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    m = np.asarray(c2w, dtype=np.float64)
+    return (p - m[:3, 3]) @ m[:3, :3]  # rows: R^T (x - C)
+
+
+def camera_to_pixels(cam: np.ndarray, K: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+    """Pixel coordinates [N, 2] (float64) of camera-space points [N, 3], divided by ``z``.
+
+    ``z`` defaults to the points' own z (``cam[:, 2]``); there is no behind-camera test here
+    (:func:`project_points` clamps ``z`` to :data:`NEAR`, polygon clipping clips to a near plane).
+    """
+    k = np.asarray(K, dtype=np.float64)
+    z = cam[:, 2] if z is None else z
+    u = (k[0, 0] * cam[:, 0] + k[0, 1] * cam[:, 1]) / z + k[0, 2]
+    v = k[1, 1] * cam[:, 1] / z + k[1, 2]
+    return np.stack([u, v], axis=1)
+
+
 def project_points(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Project world points into a camera (float64).
 
     Returns ``(uv [N, 2], z [N])`` with ``z`` the z-depth along the camera axis. Points with
     ``z <= NEAR`` are behind the camera: their ``uv`` are finite but meaningless (never NaN).
     """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    m = np.asarray(c2w, dtype=np.float64)
-    k = np.asarray(K, dtype=np.float64)
-    cam = (p - m[:3, 3]) @ m[:3, :3]  # rows: R^T (x - C)
+    cam = world_to_camera(points, c2w)
     z = cam[:, 2]
-    zs = np.where(z > NEAR, z, NEAR)
-    u = (k[0, 0] * cam[:, 0] + k[0, 1] * cam[:, 1]) / zs + k[0, 2]
-    v = k[1, 1] * cam[:, 1] / zs + k[1, 2]
-    return np.stack([u, v], axis=1), z
+    return camera_to_pixels(cam, K, np.where(z > NEAR, z, NEAR)), z
 
 
 def in_image(uv: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -135,8 +186,9 @@ def _w2c(c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
-    """The 3x3 homography from camera 1's pixels to camera 2's for points on ``normal . X + offset = 0``.
+    """The 3x3 homography from camera 1's pixels to camera 2's for points on ``n . X + offset = 0``.
 
+    ``n = normal / |normal|``: the normal need not be unit, ``offset`` is that of the unit normal.
     Raises ``ValueError`` when the plane passes through camera 1's centre (no homography).
     """
     n = np.asarray(normal, dtype=np.float64)

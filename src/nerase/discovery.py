@@ -24,6 +24,7 @@ import yaml
 from nerase.importers import detect_format
 from nerase.io import InputError
 from nerase.sim.spec import load_spec
+from nerase.steps.variants import METHOD, VARIANTS
 
 NAME_RE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -49,14 +50,6 @@ GEOMETRY_TAU = 0.9
 
 #: Formats whose captures bring sensor depth: their geometry step needs no stage-one field.
 DEPTH_FORMATS = ("rgbd", "polycam")
-
-#: Row labels of the removal table (metrics.json's method keys) for each baseline.
-BASELINE_LABELS = {
-    "per_frame": "per-frame 2D inpainting (a)",
-    "skip": "skip render, no inpainting (b)",
-    "unrectified": "box not on the plane (c)",
-}
-
 
 @dataclass
 class SceneSpec:
@@ -161,22 +154,21 @@ class SceneSpec:
 def removal_methods(spec: SceneSpec, baselines: list[str]) -> list[tuple[str, str, str]]:
     """``(label, variant, output)`` per scored method, in the removal table's order; ``output``
     is ``stage2`` (the variant's stage-two field rendered at the truth's cameras) or ``erased``
-    (its erased frames). Against the simulator's truth (the same cameras): stage two of the full
-    method, its erased frames, and the baselines' erased frames. Against held-out object-free
-    photos (other cameras): every method's stage-two field (the SPIn-NeRF protocol)."""
+    (its erased frames), ``label`` the variant's row for it (``EraseVariant.label``, a key of
+    metrics.json). Against the simulator's truth (the same cameras): stage two of the full method
+    (``METHOD``), its erased frames, and the baselines' erased frames. Against held-out
+    object-free photos (other cameras): every method's stage-two field (the SPIn-NeRF protocol)."""
     if spec.truth_kind == "held_out":
-        return [("nerase (stage two)", "nsa", "stage2")] + [
-            (f"{BASELINE_LABELS[b]}, stage two", b, "stage2") for b in baselines
-        ]
-    methods = [("nerase (stage two)", "nsa", "stage2"), ("nerase (erased frames)", "nsa", "erased")]
-    methods += [(BASELINE_LABELS[b], b, "erased") for b in baselines]
-    return methods
+        rows = [(METHOD, "stage2")] + [(b, "stage2") for b in baselines]
+    else:
+        rows = [(METHOD, "stage2"), (METHOD, "erased")] + [(b, "erased") for b in baselines]
+    return [(VARIANTS[v].label(output), v, output) for v, output in rows]
 
 
 def stage2_variants(removal: dict) -> list[str]:
-    """Erase methods whose frames train a stage-two field: the full method (``nsa``), and the
+    """Erase methods whose frames train a stage-two field: the full method (``METHOD``), and the
     baselines too with ``removal.stage2_baselines``."""
-    return ["nsa"] + (removal["baselines"] if removal["stage2_baselines"] else [])
+    return [METHOD] + (removal["baselines"] if removal["stage2_baselines"] else [])
 
 
 def scene_name(path: Path) -> str:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import onnxruntime as ort
+
 from nerase.io import InputError
 
 
 def open_session(path: str | os.PathLike, what: str, threads: int = 0):
     """An ``onnxruntime.InferenceSession`` for ``path``; ``what`` names the model in errors."""
-    import onnxruntime as ort
-
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: {what} not found")

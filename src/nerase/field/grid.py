@@ -10,6 +10,7 @@ import numba as nb
 import numpy as np
 import torch
 
+from nerase.camera import FAR_T, NEAR_T
 from nerase.field import kernels
 from nerase.io import atomic_file
 
@@ -182,5 +183,13 @@ def save_checkpoint(path: str | Path, field_: VoxelField, extra: dict) -> None:
 
 
 def load_checkpoint(path: str | Path, threads: int | None = None) -> tuple[VoxelField, dict]:
+    """The field saved at ``path`` and the rest of the checkpoint (``train_config``, ...)."""
     state = torch.load(path, map_location="cpu", weights_only=False)
     return VoxelField.from_state(state.pop("field"), threads=threads), state
+
+
+def checkpoint_bounds(extra: dict) -> tuple[float, float]:
+    """The ray bounds ``(near, far)`` a checkpoint's field was trained with (``extra`` from
+    :func:`load_checkpoint`: its ``train_config``), ``NEAR_T``/``FAR_T`` where it holds none."""
+    cfg = extra.get("train_config") or {}
+    return cfg.get("near", NEAR_T), cfg.get("far", FAR_T)

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from nerase.camera import NEAR, in_image, project_points, sample_bilinear
+from nerase.camera import NEAR, camera_to_pixels, in_image, project_points, sample_bilinear, world_to_camera
 from nerase.geometry.box import box_corners
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.sources import MaskSource, mask_getter
@@ -116,14 +116,10 @@ def project_polygon(poly3d: np.ndarray, K: np.ndarray, c2w: np.ndarray, width: i
 
     Returns (M, 2) pixel coordinates (pixel centres at integers), empty when nothing is visible.
     """
-    m = np.asarray(c2w, dtype=np.float64)
-    k = np.asarray(K, dtype=np.float64)
-    cam = (np.asarray(poly3d, dtype=np.float64).reshape(-1, 3) - m[:3, 3]) @ m[:3, :3]
-    cam = _axis_clip(cam, 2, near, keep_greater=True)
+    cam = _axis_clip(world_to_camera(poly3d, c2w), 2, near, keep_greater=True)
     if len(cam) < 3:
         return np.zeros((0, 2))
-    uv = np.stack([(k[0, 0] * cam[:, 0] + k[0, 1] * cam[:, 1]) / cam[:, 2] + k[0, 2],
-                   k[1, 1] * cam[:, 1] / cam[:, 2] + k[1, 2]], axis=1)
+    uv = camera_to_pixels(cam, K)  # clipped to z >= near, so not project_points' clamp to NEAR
     for axis, value, greater in ((0, -0.5, True), (0, width - 0.5, False), (1, -0.5, True), (1, height - 0.5, False)):
         uv = _axis_clip(uv, axis, value, greater)
         if len(uv) < 3:

@@ -110,6 +110,7 @@ def sample_support_points(
             vv, uu = vv[pick], uu[pick]
         fr = scene.frames[i]
         z = d[vv, uu]
+        # not camera.lift_depth: K^-1 by np.linalg.solve gives other float bits than its (u - cx) / fx
         cam = np.linalg.solve(fr.K, np.stack([uu, vv, np.ones_like(uu)]).astype(np.float64)).T * z[:, None]
         pts.append(cam @ fr.c2w[:3, :3].T + fr.c2w[:3, 3])
         fidx.append(np.full(vv.size, i))

@@ -17,6 +17,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from nerase.camera import lift_depth
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.scene import CONVENTION, SCENE_FORMAT_VERSION, RawFrame, RawScene
 
@@ -258,9 +259,7 @@ def _depth_points(depth: np.ndarray, K: np.ndarray, c2w: np.ndarray, stride: int
     v, u = np.mgrid[h * 3 // 8 : h * 5 // 8 + 1 : stride, w * 3 // 8 : w * 5 // 8 + 1 : stride]
     z = depth[v, u].astype(np.float64)
     ok = z > 0
-    u, v, z = u[ok], v[ok], z[ok]
-    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
-    return cam @ c2w[:3, :3].T + c2w[:3, 3]
+    return lift_depth(z[ok], K, c2w, u[ok], v[ok])
 
 
 def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[str]]:

@@ -11,6 +11,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from nerase.camera import lift_depth
+
 #: Depth holes up to this many pixels from a valid depth are filled with the nearest valid depth.
 FILL_PX = 2
 #: Neighbouring pixels belong to one surface when their depths differ by less than this fraction.
@@ -30,15 +32,10 @@ def fill_depth(depth: np.ndarray, max_px: float = FILL_PX) -> np.ndarray:
 
 
 def backproject(depth: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
-    """World points [H, W, 3] (float64) of every pixel's z-depth; NaN where there is no depth."""
-    h, w = depth.shape
-    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
-    z = depth.astype(np.float64)
-    x = (u - K[0, 2]) / K[0, 0] * z
-    y = (v - K[1, 2]) / K[1, 1] * z
-    cam = np.stack([x, y, z], axis=-1)
-    pts = cam @ np.asarray(c2w, np.float64)[:3, :3].T + np.asarray(c2w, np.float64)[:3, 3]
-    pts[z <= 0] = np.nan
+    """World points [H, W, 3] (float64) of every pixel's z-depth (:func:`nerase.camera.lift_depth`);
+    NaN where there is no depth (z <= 0)."""
+    pts = lift_depth(depth, K, c2w)
+    pts[depth <= 0] = np.nan
     return pts
 
 

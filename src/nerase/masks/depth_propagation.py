@@ -22,6 +22,7 @@ import logging
 import numpy as np
 from scipy.spatial import cKDTree
 
+from nerase.camera import camera_to_pixels
 from nerase.io import InputError
 from nerase.masks.depth import backproject, depth_components, fill_depth
 from nerase.masks.grabcut import BAND_PX, keep_connected
@@ -41,6 +42,8 @@ VOXEL_FRAC = 1.0 / 200.0
 #: A depth region needs this many seeds (and this fraction of all seeds) to be selected.
 MIN_SEEDS = 3
 SEED_FRAC = 0.02
+#: Cloud points with a z-depth (normalized) up to this count as behind the camera in :meth:`ObjectCloud.project`.
+CLOUD_NEAR = 1e-9
 
 
 class ObjectCloud:
@@ -75,14 +78,20 @@ class ObjectCloud:
         return d
 
     def project(self, K: np.ndarray, c2w: np.ndarray, width: int, height: int):
-        """Pixels (int u, v) and z-depths of the cloud points in front of the camera and inside the image."""
+        """Pixels (int u, v) and z-depths of the cloud points in front of the camera and inside the image.
+
+        Not :func:`nerase.camera.project_points`: the camera coordinates come from the inverted
+        ``c2w`` (other float operations than ``camera.world_to_camera``'s ``R^T (x - C)``, so other
+        pixels at rounding ties), points count as in front beyond :data:`CLOUD_NEAR` (not
+        ``camera.NEAR``) and pixels are rounded to the nearest integer (``np.round``).
+        """
         w2c = np.linalg.inv(np.asarray(c2w, np.float64))
         q = self.points @ w2c[:3, :3].T + w2c[:3, 3]
         z = q[:, 2]
-        front = z > 1e-9
+        front = z > CLOUD_NEAR
         q, z = q[front], z[front]
-        u = np.round(K[0, 0] * q[:, 0] / z + K[0, 2]).astype(np.int64)
-        v = np.round(K[1, 1] * q[:, 1] / z + K[1, 2]).astype(np.int64)
+        uv = np.round(camera_to_pixels(q, K)).astype(np.int64)
+        u, v = uv[:, 0], uv[:, 1]
         inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
         return u[inside], v[inside], z[inside]
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from nerase.camera import in_image, project_points
+from nerase.camera import NEAR, in_image, project_points
 from nerase.geometry.occupancy import vote_occupancy
 from nerase.masks.grabcut import BAND_PX
 from nerase.masks.refine import refine_region
@@ -58,7 +58,7 @@ def hull_masks(scene: Scene, points: np.ndarray, voxel: float) -> list[np.ndarra
     out = []
     for fr in scene.frames:
         uv, z = project_points(points, fr.K, fr.c2w)
-        ok = (z > 1e-6) & in_image(uv, fr.width, fr.height)
+        ok = (z > NEAR) & in_image(uv, fr.width, fr.height)
         u = np.clip(np.rint(uv[ok, 0]).astype(int), 0, fr.width - 1)
         v = np.clip(np.rint(uv[ok, 1]).astype(int), 0, fr.height - 1)
         cover, _ = close_splat((fr.height, fr.width), u, v, z[ok], voxel, fr.K[0, 0])

@@ -1,7 +1,7 @@
 """The erase step: every frame with the object erased, written as a scene stage two trains on.
 
-Four ways to fill the object's pixels (:data:`VARIANTS`: the full method and the removal table's
-baselines), each written to ``erased/<name>``:
+Four ways to fill the object's pixels (:data:`~nerase.steps.variants.VARIANTS`: the full method
+and the removal table's baselines), each written to ``erased/<name>``:
 
 ``nsa`` (NeRaser, the method)
     Every frame is rendered from the stage-one field with the object boxes skipped (rays start
@@ -37,20 +37,21 @@ the mask dropped (the sensor saw the object there), plus ``inpaint_report.json``
 without the object (``removal_truth: held_out``) are the truth, not the capture: they are neither
 erased nor a source of what lies behind the object, and are copied through unchanged.
 
-The stage-one field (``nerase.field``, which imports torch) is imported when a variant renders it,
-not with this module: the workflow reads :data:`VARIANTS` from here when it starts.
+The variants' table (what each needs, does and reads) is :data:`nerase.steps.variants.VARIANTS`, a
+light module the workflow reads when it starts.
 """
 
 from __future__ import annotations
 
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from nerase.field.grid import checkpoint_bounds, load_checkpoint
+from nerase.field.render import render_view
 from nerase.geometry.box import skip_box_for, unrectified_boxes
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.ply import read_ply_points
@@ -62,43 +63,7 @@ from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.rays import Box
 from nerase.scene import Scene, load_masks
-
-
-@dataclass(frozen=True)
-class EraseVariant:
-    """One way of erasing the object: what it is, what it needs and what it does."""
-
-    #: the folder under ``erased/`` and the ``kind`` of its report
-    name: str
-    #: what it is in the removal table
-    role: str
-    #: the stage-one field renders the masked pixels with the object boxes skipped (needs the
-    #: geometry folder and the stage-one checkpoint); False: 2D inpainting of the whole mask
-    field: bool = False
-    #: the ``skip`` variant's field renders are reused (needs its folder), not rendered again
-    skip_renders: bool = False
-    #: its field renders are written to ``field/NAME.npz``, for the variants that reuse them
-    keeps_renders: bool = False
-    #: masked pixels take the colours of the other photos that saw the surface behind the object
-    reproject: bool = False
-    #: the support plane is used (the geometry step's box stands on it and the reprojection is
-    #: bounded by it); False: the occupancy's principal-axes box grown on every side, and no plane
-    plane: bool = True
-    #: each never-seen area is painted once and carried to every frame by the plane's homography;
-    #: False (or a scene without a plane): what no photo saw is painted in each frame
-    carry: bool = False
-
-
-#: The variants by name: the method first, then the removal table's baselines (a), (b), (c).
-VARIANTS: dict[str, EraseVariant] = {
-    v.name: v
-    for v in (
-        EraseVariant("nsa", "the method (NeRaser)", field=True, skip_renders=True, reproject=True, carry=True),
-        EraseVariant("per_frame", "baseline (a): per-frame 2D inpainting"),
-        EraseVariant("skip", "baseline (b): the skip render", field=True, keeps_renders=True),
-        EraseVariant("unrectified", "baseline (c): no plane estimation", field=True, reproject=True, plane=False),
-    )
-}
+from nerase.steps.variants import VARIANTS, EraseVariant
 
 
 def erase_frames(
@@ -107,36 +72,37 @@ def erase_frames(
     masks_dir: str | Path,
     out_dir: str | Path,
     inpaint_options: dict,
-    truth_kind: str,
+    held_out: bool,
     geometry_dir: str | Path | None = None,
     checkpoint: str | Path | None = None,
-    skip_dir: str | Path | None = None,
+    renders_dir: str | Path | None = None,
     threads: int | None = None,
 ) -> tuple[int, dict]:
     """Erase the object from every frame of ``scene_dir`` (masks ``masks_dir``) the way ``variant``
-    (a name in :data:`VARIANTS`) does, into the scene folder ``out_dir``.
+    (a name in :data:`~nerase.steps.variants.VARIANTS`) does, into the scene folder ``out_dir``.
 
     ``inpaint_options`` is the config's ``removal.inpaint`` (``method``, ``radius``, ``box_margin``,
-    optional ``model`` and ``rest``); ``truth_kind`` what the removal is scored against
-    (``held_out``: the held-out frames are object-free photos, kept as they are). Variants that
-    render the field need ``geometry_dir`` and the stage-one ``checkpoint`` (loaded with
-    ``threads``), ``nsa`` also the ``skip`` variant's folder ``skip_dir``. Returns the number of
-    frames written and the report (``inpaint_report.json``).
+    optional ``model`` and ``rest``), or the part of it the variant reads
+    (:meth:`~nerase.steps.variants.EraseVariant.options`: only that part is read either way);
+    ``held_out``: the removal is scored against held-out frames, object-free photos kept as they
+    are. Variants that render the field need ``geometry_dir`` and the stage-one ``checkpoint``
+    (loaded with ``threads``); one that reuses another variant's renders (``nsa``: the ``skip``
+    variant's) that variant's folder ``renders_dir``. Returns the number of frames written and the
+    report (``inpaint_report.json``).
     """
-    v = _variant(variant, geometry_dir, checkpoint, skip_dir)
+    v = _variant(variant, geometry_dir, checkpoint, renders_dir)
     full = Scene(scene_dir)
     all_masks = load_masks(full, masks_dir, strict=True)
-    capture = capture_frames(full, truth_kind)
+    capture = capture_frames(full, held_out)
     scene = full.subset(capture)
     masks = [all_masks[i] for i in capture]
-    opts = dict(inpaint_options)
-    model = OnnxInpainter(opts["model"]) if opts.get("model") else None
-    method = "onnx" if model else opts["method"]
+    opts = v.options(inpaint_options)
+    method, model = _painter(opts) if v.paints else (None, None)
     report = {"kind": variant}
     renders = None
     if v.field:
         images, renders = _erase_with_field(v, scene, masks, opts, method, model, report, geometry_dir, checkpoint,
-                                            skip_dir, threads)
+                                            renders_dir, threads)
     else:
         images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
     if len(capture) < len(full):
@@ -146,22 +112,30 @@ def erase_frames(
     return len(images), report
 
 
-def _variant(name: str, geometry_dir, checkpoint, skip_dir) -> EraseVariant:
+def _variant(name: str, geometry_dir, checkpoint, renders_dir) -> EraseVariant:
     """The variant ``name``, checked against the inputs it needs."""
     if name not in VARIANTS:
         raise ValueError(f"erase variant must be one of {', '.join(VARIANTS)}, got {name!r}")
     v = VARIANTS[name]
     if v.field and (geometry_dir is None or checkpoint is None):
         raise ValueError(f"erase variant {name} renders the stage-one field: it needs geometry_dir and checkpoint")
-    if v.skip_renders and skip_dir is None:
-        raise ValueError(f"erase variant {name} reuses the skip variant's renders: it needs skip_dir")
+    if v.renders_from and renders_dir is None:
+        raise ValueError(f"erase variant {name} reuses the {v.renders_from} variant's renders: it needs renders_dir")
     return v
 
 
-def capture_frames(scene: Scene, truth_kind: str) -> list[int]:
-    """The frames to erase: all but, with ``truth_kind`` ``held_out``, the held-out (``eval``)
-    frames, which are photos without the object (the truth, neither erased nor a source)."""
-    return [i for i, f in enumerate(scene.frames) if not (truth_kind == "held_out" and f.split == "eval")]
+def _painter(opts: dict) -> tuple[str, OnnxInpainter | None]:
+    """The 2D inpainting method and model of ``opts`` (``removal.inpaint``): the ONNX model when
+    one is given (method ``onnx``), else ``method``."""
+    model = OnnxInpainter(opts["model"]) if opts.get("model") else None
+    return ("onnx" if model else opts["method"]), model
+
+
+def capture_frames(scene: Scene, held_out: bool) -> list[int]:
+    """The frames to erase: all but, with ``held_out`` (the removal is scored against held-out
+    frames), the held-out (``eval``) frames, which are photos without the object (the truth,
+    neither erased nor a source)."""
+    return [i for i, f in enumerate(scene.frames) if not (held_out and f.split == "eval")]
 
 
 def _with_object_free_frames(full: Scene, capture: list[int], images: list[np.ndarray], all_masks: list[np.ndarray]):
@@ -173,14 +147,13 @@ def _with_object_free_frames(full: Scene, capture: list[int], images: list[np.nd
     return images, masks
 
 
-def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], opts: dict, method: str, model,
-                      report: dict, geometry_dir, checkpoint, skip_dir, threads) -> tuple[list[np.ndarray], dict | None]:
+def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], opts: dict, method: str | None, model,
+                      report: dict, geometry_dir, checkpoint, renders_dir,
+                      threads) -> tuple[list[np.ndarray], dict | None]:
     """The variants that render the stage-one field: the skip render (reprojected from the other
     photos for ``nsa`` and ``unrectified``), then the never-seen areas carried or what no photo saw
     painted per frame. Adds to ``report``; returns the images and the field renders made here
-    (None where the skip variant's were reused)."""
-    from nerase.field.grid import load_checkpoint
-
+    (None where another variant's were reused)."""
     plane = load_plane(f"{geometry_dir}/plane.json")  # None with geometry.plane: none
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     boxes, margin = _skip_boxes(v, scene, geometry_dir, plane, fld.n, opts["box_margin"])
@@ -188,7 +161,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     if not v.plane:  # no plane to bound the reprojection or carry a never-seen area
         plane = None
     report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
-    render, renders = _field_renderer(v, scene, masks, fld, extra, skip_dir)
+    render, renders = _field_renderer(v, scene, masks, fld, extra, renders_dir)
     skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=v.reproject, plane=plane)
     report.update(rep)
     if not v.reproject:
@@ -220,19 +193,17 @@ def _skip_boxes(v: EraseVariant, scene: Scene, geometry_dir, plane: PlaneFit | N
     return boxes, margin
 
 
-def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld, extra: dict, skip_dir):
+def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld, extra: dict, renders_dir):
     """``render(i, boxes) -> {"rgb", "depth", "acc"}`` for :func:`skip_render_frames`, and the dict
-    its renders are collected in (None when they are the skip variant's, read from ``skip_dir``)."""
-    if v.skip_renders:  # the skip baseline's renders of the same field and boxes
+    its renders are collected in (None when they are another variant's, read from ``renders_dir``)."""
+    if v.renders_from:  # that variant's renders of the same field and boxes
 
         def read(i, b):
-            with np.load(f"{skip_dir}/field/{scene.names[i]}.npz") as z:
+            with np.load(f"{renders_dir}/field/{scene.names[i]}.npz") as z:
                 return {k: z[k] for k in ("rgb", "depth", "acc")}
 
         return read, None
-    from nerase.field.render import render_view
-
-    near, far = extra["train_config"]["near"], extra["train_config"]["far"]
+    near, far = checkpoint_bounds(extra)
     renders = {}
 
     def render(i, b):

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from nerase.field.grid import checkpoint_bounds, load_checkpoint
+from nerase.field.render import render_view
 from nerase.geometry.box import fit_box, principal_axes_box
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
@@ -84,17 +86,15 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
 
 
 def _field_depth(scene: Scene, checkpoint: str | Path):
-    """depth_fn(i) -> normalized z-depth rendered by the stage-one field (0 where opacity < 0.5)."""
-    # imported here: the field loads torch, which a scene with sensor depth never needs
-    from nerase.field.grid import load_checkpoint
-    from nerase.field.render import render_view
-
-    fld, _ = load_checkpoint(checkpoint)
+    """depth_fn(i) -> normalized z-depth rendered by the stage-one field between the ray bounds it
+    was trained with (0 where opacity < 0.5)."""
+    fld, extra = load_checkpoint(checkpoint)
+    near, far = checkpoint_bounds(extra)
     cache: dict[int, np.ndarray] = {}
 
     def depth_fn(i: int) -> np.ndarray:
         if i not in cache:
-            out = render_view(fld, scene, i)
+            out = render_view(fld, scene, i, near, far)
             cache[i] = np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
         return cache[i]
 

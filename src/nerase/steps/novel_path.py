@@ -18,8 +18,8 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from nerase.camera import FAR_T, NEAR_T, camera_rays, in_image, project_points, sample_bilinear, smooth_path
-from nerase.field.grid import load_checkpoint
+from nerase.camera import NEAR, camera_rays, in_image, lift_depth, project_points, sample_bilinear, smooth_path
+from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_camera
 from nerase.io import atomic_dir, write_json
 from nerase.rays import Box, ray_box_intersect
@@ -56,14 +56,14 @@ def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np
     area, e.g. the removed object's box) when given. Lower is steadier."""
     h, w = depths[0].shape
     vv, uu = np.mgrid[0:h, 0:w]
-    rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones((h, w))], axis=2).reshape(-1, 3)
+    uu, vv = uu.reshape(-1), vv.reshape(-1)
     all_d, reg_d = [], []
     for k in range(len(rgbs) - 1):
         z = depths[k + 1].reshape(-1)
         ok = z > 0
-        pts = (rays[ok] * z[ok, None]) @ poses[k + 1][:3, :3].T + poses[k + 1][:3, 3]
+        pts = lift_depth(z[ok], K, poses[k + 1], uu[ok], vv[ok])
         uv, zk = project_points(pts, K, poses[k])
-        vis = (zk > 1e-6) & in_image(uv, w, h)
+        vis = (zk > NEAR) & in_image(uv, w, h)
         idx = np.flatnonzero(ok)[vis]
         prev = rgbs[k].astype(np.float64) / 255.0
         here = rgbs[k + 1].reshape(-1, 3)[idx].astype(np.float64) / 255.0
@@ -133,10 +133,10 @@ def novel_path(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pat
     into ``out_dir``; the report (timings, consistency, poses) goes to ``report_json``."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
-    cfg = extra.get("train_config", {})
+    near, far = checkpoint_bounds(extra)
     boxes = [Box.from_dict(b) for b in extra.get("skip_boxes") or []] or None
     poses = smooth_path(np.stack([f.c2w for f in scene.frames]), frames, smooth)
-    report = render_path(fld, scene, poses, out_dir, cfg.get("near", NEAR_T), cfg.get("far", FAR_T), boxes, fps=fps)
+    report = render_path(fld, scene, poses, out_dir, near, far, boxes, fps=fps)
     write_json(report_json, {**report, "checkpoint": str(checkpoint), "skip_boxes": bool(boxes),
                              "poses": poses.tolist()})
     return report

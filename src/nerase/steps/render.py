@@ -9,8 +9,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from nerase.camera import FAR_T, NEAR_T
-from nerase.field.grid import load_checkpoint
+from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
 from nerase.io import atomic_dir
 from nerase.metrics import psnr, ssim
@@ -24,8 +23,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     render times, and means per split."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
-    cfg = extra.get("train_config", {})
-    near, far = cfg.get("near", NEAR_T), cfg.get("far", FAR_T)
+    near, far = checkpoint_bounds(extra)
     if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
         boxes = [Box.from_dict(b) for b in extra["skip_boxes"]]
     views = []
