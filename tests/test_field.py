@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField, render_torch
-from nerase.field.train import RayBank, make_config, train
+from nerase.field.train import RayBank, evaluate, make_config, scene_background, train
 from nerase.io import InputError
 from nerase.metrics import psnr
 from nerase.scene import Scene
@@ -280,11 +281,25 @@ def test_torch_reference_matches_the_kernels_forward_and_backward() -> None:
 
 
 def test_torch_backend_trains_on_cpu(tiny_scene: Scene) -> None:
-    cfg = make_config("fast", **{**FAST, "max_steps": 15, "backend": "torch", "device": "cpu", "depth_weight": 0.0,
+    cfg = make_config("fast", **{**FAST, "max_steps": 40, "backend": "torch", "device": "cpu", "depth_weight": 0.0,
                                  "resolution_schedule": [[0, 24], [10, 32]]})
     fld, rep = train(tiny_scene, cfg, progress=False)
-    assert rep["steps"] == 15 and np.isfinite(rep["final_loss"]) and fld.n == 32
-    assert rep["final_loss"] < 0.1  # untrained grey field: ~0.1 on this scene
+    assert rep["steps"] == 40 and np.isfinite(rep["final_loss"]) and fld.n == 32
+    # the untrained field, measured here: a fresh field of the trained one's resolution and settings
+    # on the held-out views, and the loss of the first batch (a one-step run's last loss is computed
+    # before its only update)
+    spec = FieldSpec(resolution=fld.n, sh_degree=cfg.sh_degree, density_shift=cfg.density_shift,
+                     step_ratio=cfg.step_ratio, background=scene_background(tiny_scene, cfg.background))
+    eval_idx = tiny_scene.indices("eval")
+    before = evaluate(TorchVoxelField(spec, device="cpu"), tiny_scene, eval_idx, cfg)["psnr"]
+    after = rep["curve"][-1]["psnr"]
+    assert rep["curve"][-1]["step"] == 40 and after == pytest.approx(evaluate(fld, tiny_scene, eval_idx, cfg)["psnr"])
+    _, first = train(tiny_scene, replace(cfg, max_steps=1), progress=False)
+    # measured: 11.7 dB untrained -> 14.5 dB after 40 steps (+2.8 dB; other seeds within 0.03 dB),
+    # the loss down to 0.49x the first batch's. With the learning rates at 0 the PSNR gain is 0 and
+    # the loss ends at 1.05x; a single step gains 0.23 dB: both bounds fail for a field that does not learn
+    assert after > before + 1.5, (before, after)
+    assert rep["final_loss"] < 0.7 * first["final_loss"], (first["final_loss"], rep["final_loss"])
 
 
 def test_checkpoint_loads_into_the_torch_backend(tiny_scene: Scene, tmp_path: Path) -> None:

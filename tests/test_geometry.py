@@ -7,6 +7,7 @@ cast exactly); accuracy targets run on tiny simulated captures against the simul
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -603,3 +604,49 @@ def test_geometry_without_a_plane_writes_a_principal_axes_box_and_no_nsa(simulat
     assert (tmp_path / "geo" / "geometry.png").is_file()
     with pytest.raises(ValueError, match="plane_mode"):
         removal_geometry(scene.root, masks_dir, tmp_path / "geo2", plane_mode="guess")
+
+
+# --------------------------------------------------------------------------------------------
+# the geometry step's mask folder
+# --------------------------------------------------------------------------------------------
+
+
+def write_sensor_scene(root: Path, poses: list[np.ndarray]) -> tuple[Scene, list[np.ndarray]]:
+    """The analytic scene as an imported scene folder: grey images and exact sensor depth (a
+    frame in three held out, as ``holdout`` splits them); returns it and its exact masks."""
+    scene = write_scene(root, poses)
+    masks, depths = render(scene)
+    (root / "images").mkdir()
+    (root / "depth").mkdir()
+    cams = json.loads((root / "cameras.json").read_text())
+    for k, (f, m, d) in enumerate(zip(cams["frames"], masks, depths, strict=True)):
+        cv2.imwrite(str(root / f["image"]), np.where(m[..., None], 200, 90).astype(np.uint8).repeat(3, axis=2))
+        f["depth"] = f"depth/{f['name']}.npy"
+        np.save(root / f["depth"], d)
+        f["split"] = "eval" if k % 3 == 2 else "train"
+    write_json(root / "cameras.json", cams)
+    return Scene(root), masks
+
+
+def test_geometry_step_refuses_a_frame_without_a_mask(tmp_path) -> None:
+    """The mask step writes a mask for every frame of every split; a mask folder that lacks one
+    (of a training or a held-out frame) is an error naming the missing file, not a frame the
+    occupancy vote, the plane and the never-seen area silently leave out."""
+    scene, masks = write_sensor_scene(tmp_path / "scene", orbit(12))
+    folder = tmp_path / "masks"
+    folder.mkdir()
+    for name, m in zip(scene.names, masks, strict=True):
+        cv2.imwrite(str(folder / f"{name}.png"), m.astype(np.uint8) * 255)
+    report = removal_geometry(scene.root, folder, tmp_path / "geo")  # every frame masked: the step runs
+    assert report["objects"] == 1 and report["depth"] == "sensor"
+    for k in (scene.indices("train")[1], scene.indices("eval")[0]):
+        gone = folder / f"{scene.names[k]}.png"
+        gone.rename(tmp_path / "aside.png")
+        with pytest.raises(InputError, match=re.escape(f"{gone}: mask missing for frame {scene.names[k]}")):
+            removal_geometry(scene.root, folder, tmp_path / "geo2")
+        (tmp_path / "aside.png").rename(gone)
+    small = folder / f"{scene.names[0]}.png"
+    cv2.imwrite(str(small), cv2.resize(masks[0].astype(np.uint8) * 255, (W // 2, H // 2)))
+    with pytest.raises(InputError, match=re.escape(f"{small}: mask is {W // 2}x{H // 2}")):
+        removal_geometry(scene.root, folder, tmp_path / "geo3")
+    assert not (tmp_path / "geo2").exists() and not (tmp_path / "geo3").exists()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -204,6 +205,38 @@ def test_onnx_inpainter_contract(tmp_path: Path) -> None:
     assert np.allclose(out[core], 0.75, atol=1e-5) and out.shape == img.shape
 
 
+def test_onnx_output_scale_is_logged_and_an_output_on_neither_scale_is_refused(tmp_path: Path, caplog) -> None:
+    """``output_scale="auto"`` says which scale it read and why (once, and again when a later
+    output is read otherwise); an output that fits neither [0, 1] nor [0, 255] (a tanh model's
+    [-1, 1], values in the thousands, an infinity) is an error naming the model file, as is one
+    outside the scale set explicitly."""
+    img = smooth_image(24, 32)
+    hole = np.zeros(img.shape[:2], bool)
+    hole[5:15, 10:20] = True
+    m255 = OnnxInpainter(fill_model(tmp_path / "f255.onnx", 0.25, scale=255.0))
+    with caplog.at_level("INFO", logger="nerase.inpaint"):
+        for _ in range(2):
+            assert np.allclose(inpaint(img, hole, "onnx", model=m255)[hole], 0.25, atol=1e-5)
+    assert m255.scale == "255" and caplog.text.count("output read as 0-255") == 1
+    assert "f255.onnx: output read as 0-255 (output_scale auto: largest value 174.5 > 1.5" in caplog.text
+    dark = OnnxInpainter(fill_model(tmp_path / "dark.onnx", 0.0, scale=255.0))  # 0-255, but nearly black
+    caplog.clear()
+    with caplog.at_level("INFO", logger="nerase.inpaint"):
+        inpaint(img, hole, "onnx", model=dark)
+        inpaint(img * 0.004, hole, "onnx", model=dark)
+    assert "output read as 0-255" in caplog.text and "unlike the previous output" in caplog.text
+    for name, value, scale in (("tanh", -1.0, 1.0), ("big", 4.0, 255.0), ("inf", np.inf, 1.0)):
+        model = OnnxInpainter(fill_model(tmp_path / f"{name}.onnx", value, scale=scale))
+        with pytest.raises(InputError, match=rf"{name}\.onnx: the inpainting model's output spans .* fits neither "
+                                             r"\[0, 1\] nor \[0, 255\]"):
+            inpaint(img, hole, "onnx", model=model)
+    unit = OnnxInpainter(tmp_path / "f255.onnx", output_scale="unit")
+    with pytest.raises(InputError, match=r"f255\.onnx: .* does not fit \[0, 1\] \(output_scale unit"):
+        inpaint(img, hole, "onnx", model=unit)
+    assert np.allclose(inpaint(img, hole, "onnx", model=OnnxInpainter(tmp_path / "f255.onnx", output_scale="255"))[hole],
+                       0.25, atol=1e-5)
+
+
 def test_onnx_inpainter_bad_models(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         OnnxInpainter(tmp_path / "missing.onnx")
@@ -342,6 +375,49 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
     assert summ["flicker"]["flicker"] > summ["grey"]["flicker"] + 0.2
 
 
+def test_removal_table_says_why_flicker_is_not_computed(sim_capture, caplog) -> None:
+    """No plane, one frame, masks that never overlap through the warp, true views that disagree
+    through it everywhere: every method's summary names the reason (``flicker_reason``), logged once;
+    a scene where flicker is computed has no such key."""
+    scene, root = sim_capture
+    truth = json.loads((root / "gt" / "scene.json").read_text())
+    masks = [scene.mask(i) for i in range(len(scene))]
+    removed = load_images(root / "gt" / "removed_all", scene.names)
+    n = np.asarray(truth["plane"]["normal"], float)
+    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)
+    plane = (n, -float(n @ p0))
+    methods = {"a": removed, "b": [r * 0.9 for r in removed]}
+
+    def reasons(scene, truth, masks, methods, **kw):
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="nerase.removal"):
+            _, summ = removal_table(scene, truth, masks, methods, **kw)
+        why = {v.get("flicker_reason") for v in summ.values()}
+        assert len(why) == 1
+        why = why.pop()
+        assert (why is None) == ("flicker not computed" not in caplog.text)
+        if why:
+            assert caplog.text.count("flicker not computed") == 1 and why in caplog.text
+        return why, summ
+
+    why, summ = reasons(scene, removed, masks, methods, plane=plane)
+    assert why is None and np.isfinite(summ["a"]["flicker"])
+    why, summ = reasons(scene, removed, masks, methods, no_plane="scene option geometry.plane: none")
+    assert why.startswith("no support plane (scene option geometry.plane: none)") and "flicker" not in summ["a"]
+    one = scene.subset([0])
+    why, summ = reasons(one, removed[:1], masks[:1], {k: v[:1] for k, v in methods.items()}, plane=plane)
+    assert why.startswith("1 frame(s) scored") and np.isnan(summ["a"]["flicker"])
+    apart = [np.zeros_like(m) for m in masks]
+    for k, m in enumerate(apart):
+        (m[:8, :8] if k % 2 else m[-8:, -8:])[:] = True  # opposite corners: no overlap through the warp
+    why, summ = reasons(scene, removed, apart, methods, plane=plane)
+    assert "overlap" in why and np.isnan(summ["b"]["flicker"])
+    noise = [np.where(m[..., None], np.float32(k % 2), r).astype(np.float32)  # black, white, black...
+             for k, (m, r) in enumerate(zip(masks, removed, strict=True))]
+    why, summ = reasons(scene, noise, masks, {"a": noise}, plane=plane)
+    assert "true object-free views differ" in why and np.isnan(summ["a"]["flicker_truth"])
+
+
 def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
     img = smooth_image()
     mask = np.zeros(img.shape[:2], bool)
@@ -350,10 +426,45 @@ def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
     filled[10:30, 25:40] = False  # the right half: nobody saw behind the object
     damaged = img.copy()
     damaged[mask & ~filled] = (1.0, 0.0, 1.0)
-    (out,), n = inpaint_rest([damaged], [mask], [filled])
-    assert n == int((mask & ~filled).sum())
+    (out,), n, whole = inpaint_rest([damaged], [mask], [filled])
+    assert n == int((mask & ~filled).sum()) and whole == []
     assert np.array_equal(out[filled | ~mask], damaged[filled | ~mask])
     assert np.abs(out[mask & ~filled] - img[mask & ~filled]).mean() < 0.06
+
+
+def test_a_hole_over_the_whole_image_is_kept_logged_and_counted(caplog) -> None:
+    """A frame masked everywhere with no pixel filled from a photo has nothing to inpaint from: it
+    keeps its skip render, the warning names it, its pixels are not counted as inpainted, and the
+    report of the step that painted the rest (here the carry's, with no never-seen area) counts it."""
+    img = smooth_image()
+    part = np.zeros(img.shape[:2], bool)
+    part[10:30, 10:40] = True
+    whole_mask = np.ones(img.shape[:2], bool)
+    none = np.zeros(img.shape[:2], bool)
+    images, masks, filled = [img, img * 0.5, img], [part, whole_mask, whole_mask], [none, none, whole_mask]
+    names = ["f0", "f1", "f2"]
+    with caplog.at_level("WARNING", logger="nerase.inpaint"):
+        out, n, whole = inpaint_rest(images, masks, filled, names=names)
+    assert whole == [1] and n == int(part.sum())  # f2 is masked everywhere but photo-filled: nothing to paint
+    assert out[1] is images[1] and out[2] is images[2] and not np.array_equal(out[0], img)
+    assert "f1" in caplog.text and "whole image" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="nerase.inpaint"):
+        assert inpaint_rest(images, masks, filled, warn=False)[2] == [1] and not caplog.text
+    scene = SimpleNamespace(frames=[SimpleNamespace(name=nm) for nm in names])
+    _, rep = carry_nsa(scene, images, masks, None, [], [], filled=filled, progress=False)
+    assert rep["frames_fully_masked"] == 1 and rep["fully_masked_frames"] == ["f1"]
+    assert rep["inpainted_rest_px"] == int(part.sum())
+    _, rep = carry_nsa(scene, images, [part, part, part], None, [], [], filled=[none] * 3, progress=False)
+    assert "frames_fully_masked" not in rep  # the valid case: the report as it always was
+
+
+def test_per_frame_inpainting_refuses_a_mask_over_the_whole_image(sim_capture, tmp_path: Path) -> None:
+    scene, _ = sim_capture
+    masks = [scene.mask(i) for i in range(len(scene))]
+    masks[3] = np.ones_like(masks[3])
+    with pytest.raises(InputError, match=f"frame {scene.names[3]}: the object mask covers the whole image"):
+        per_frame_inpaint(scene, masks, progress=False)
 
 
 def test_splat_depth_recovers_the_surface_behind_without_the_field(sim_capture, monkeypatch) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import shutil
 from pathlib import Path
 
 import cv2
@@ -13,7 +14,7 @@ from PIL import Image
 from scipy import ndimage
 from tiny_scene import red_box_spec, simulate_and_import
 
-from nerase.io import InputError
+from nerase.io import InputError, read_json, write_json
 from nerase.masks import OnnxSegmenter, contact_sheet, first_frame_mask, object_masks, parse_prompt
 from nerase.masks.depth_region import depth_region
 from nerase.masks.prompt import check_first_mask
@@ -230,6 +231,25 @@ def test_the_mask_step_grows_every_mask_once(scene: Scene, tmp_path: Path) -> No
                 assert ndimage.distance_transform_edt(~g)[ring].max() <= np.sqrt(5) + 1e-6  # a radius-2 disk
     with pytest.raises(ValueError, match="dilation_px"):
         scene_masks(scene.root, tmp_path / "bad", tmp_path / "bad.png", None, dilation_px=-1)
+
+
+def test_the_mask_step_writes_a_mask_for_every_frame_of_every_split(scene: Scene, tmp_path: Path) -> None:
+    """What the geometry, erase and scoring steps read strictly (a missing mask is an error there):
+    one mask per frame, training and held-out alike, also when the held-out frames are object-free
+    photos (``removal_truth: held_out``: where the object stood)."""
+    root = tmp_path / "scene"
+    shutil.copytree(scene.root, root)
+    cams = read_json(root / "cameras.json")
+    for k, f in enumerate(cams["frames"]):
+        f["split"] = "eval" if k % 4 == 3 else "train"
+    write_json(root / "cameras.json", cams)
+    held = Scene(root)
+    assert held.indices("eval")
+    for free in (False, True):
+        out = tmp_path / f"m{free}"
+        report = scene_masks(root, out, tmp_path / f"s{free}.png", None, held_out_object_free=free)
+        assert sorted(p.stem for p in out.glob("*.png")) == sorted(held.names) and report["frames"] == len(held)
+        assert all(m is not None for m in load_masks(held, out, strict=True))
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Tests for nerase.metrics: PSNR, masked PSNR and SSIM.
 
-scikit-image is not a dependency, so SSIM is checked against its defining properties, a
-hand-computed constant-image value and an independent implementation with an explicit 11x11
-window; when scikit-image happens to be installed it is compared directly as well.
+SSIM is checked against its defining properties, a hand-computed constant-image value, an
+independent implementation with an explicit 11x11 window, and scikit-image's
+``structural_similarity`` with the matching settings (scikit-image is a dev extra; that
+cross-check is skipped only where it is not installed).
 """
 
 from __future__ import annotations
@@ -70,6 +71,32 @@ def test_psnr_errors():
         masked_psnr(a, a, None)
     with pytest.raises(ValueError, match="uint8"):
         psnr(a.astype(np.uint16), a.astype(np.uint16))
+
+
+def test_float_images_outside_the_unit_range_are_refused():
+    """A float image on another scale (0-255 floats, a signed residual) is a ValueError naming the
+    range seen, for PSNR and SSIM alike; uint8 images, in-range floats (the end points included)
+    and an explicit ``max_val`` / ``data_range`` score as before."""
+    a = rng_image(10)
+    a[0, 0], a[0, 1] = 0.0, 1.0  # the full range
+    with pytest.raises(ValueError, match=r"b: float image values span \[0, 255\], outside \[0, 1\]"):
+        psnr(a, np.round(a * 255))
+    with pytest.raises(ValueError, match=r"a: float image values span \[-0\.5, 0\.5\], outside \[0, 1\]"):
+        psnr(a - 0.5, a)
+    with pytest.raises(ValueError, match=r"b: float image values span \[1\.5, 1\.5\], outside \[0, 1\]"):
+        psnr(np.zeros((4, 4)), np.full((4, 4), 1.5), mask=np.ones((4, 4), bool))
+    with pytest.raises(ValueError, match=r"a: float image values span \[\S+, 255\], outside \[0, 1\]"):
+        ssim(a * 255, a)
+    with pytest.raises(ValueError, match=r"outside \[0, 2\]"):
+        ssim(a * 3, a * 2, data_range=2.0)
+    with pytest.raises(ValueError, match="outside"):
+        psnr(torch.full((6, 6, 3), 2.0), torch.zeros(6, 6, 3))
+    edge = np.zeros((12, 12, 3))
+    edge[::2] = 1.0
+    assert np.isfinite(psnr(edge, np.zeros_like(edge))) and np.isfinite(ssim(edge, np.zeros_like(edge)))
+    u = (a * 200).round().astype(np.uint8)
+    assert psnr(u, u + 1) == pytest.approx(psnr(u / 255.0, (u + 1) / 255.0))  # uint8: converted, not refused
+    assert psnr(a * 200, a * 200 + 25.5, max_val=255.0) == pytest.approx(20.0)  # in [0, max_val]: accepted
 
 
 # --------------------------------------------------------------------------------------------
@@ -155,11 +182,94 @@ def test_ssim_errors():
         ssim(np.zeros((12, 12, 3, 2)), np.zeros((12, 12, 3, 2)))
 
 
-def test_ssim_matches_skimage_when_installed():
-    metrics = pytest.importorskip("skimage.metrics")
-    a = rng_image(8)
-    b = np.clip(a + np.random.default_rng(9).normal(0, 0.05, a.shape), 0, 1)
-    want = metrics.structural_similarity(
-        a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, channel_axis=-1, data_range=1.0
+def skimage_ssim(a, b, data_range=1.0):
+    """scikit-image's SSIM with the settings :func:`nerase.metrics.ssim` reproduces (Wang et al.'s:
+    Gaussian window, sigma 1.5, population covariances, explicit data range, channels last)."""
+    metrics = pytest.importorskip("skimage.metrics", reason="scikit-image (a dev extra) is not installed")
+    return float(
+        metrics.structural_similarity(
+            a,
+            b,
+            gaussian_weights=True,
+            sigma=1.5,
+            use_sample_covariance=False,
+            channel_axis=-1 if a.ndim == 3 else None,
+            data_range=data_range,
+        )
     )
-    assert ssim(a, b) == pytest.approx(want, abs=1e-10)
+
+
+def _disk(shape, centre, radius):
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    return (yy - centre[0]) ** 2 + (xx - centre[1]) ** 2 <= radius**2
+
+
+def _noisy(a, sigma, seed):
+    return np.clip(a + np.random.default_rng(seed).normal(0, sigma, a.shape), 0, 1)
+
+
+def _fill_inside(seed):
+    """The removal table's case: a prediction equal to the truth outside an object mask, a flat
+    fill (the truth's mean there) inside it."""
+    truth = rng_image(seed, (48, 64, 3))
+    m = _disk(truth.shape[:2], (24, 30), 10)
+    pred = truth.copy()
+    pred[m] = truth[m].mean(axis=0)
+    return truth, pred
+
+
+#: (a, b, data_range) per case: textured pairs, constant images, the smallest images, masks.
+SKIMAGE_CASES = {
+    "textured, light noise": lambda: (rng_image(8), _noisy(rng_image(8), 0.05, 9), 1.0),
+    "textured, heavy noise": lambda: (rng_image(10), _noisy(rng_image(10), 0.3, 11), 1.0),
+    "unrelated textures": lambda: (rng_image(12), np.random.default_rng(13).random((40, 48, 3)), 1.0),
+    "constant pair": lambda: (np.full((16, 20, 3), 0.2), np.full((16, 20, 3), 0.7), 1.0),
+    "constant identical": lambda: (np.full((16, 20, 3), 0.5), np.full((16, 20, 3), 0.5), 1.0),
+    "black vs white": lambda: (np.zeros((14, 15, 3)), np.ones((14, 15, 3)), 1.0),
+    "constant vs textured": lambda: (np.full((40, 48, 3), 0.5), rng_image(14), 1.0),
+    "tiny 11x11 (one window)": lambda: (rng_image(15, (11, 11, 3)), _noisy(rng_image(15, (11, 11, 3)), 0.1, 16), 1.0),
+    "tiny 11x17 gray": lambda: (
+        rng_image(17, (11, 17, 1))[..., 0],
+        _noisy(rng_image(17, (11, 17, 1)), 0.1, 18)[..., 0],
+        1.0,
+    ),
+    "tiny 13x11x1": lambda: (rng_image(19, (13, 11, 1)), _noisy(rng_image(19, (13, 11, 1)), 0.1, 20), 1.0),
+    "binary masks, shifted": lambda: (
+        _disk((32, 40), (16, 20), 8).astype(np.float64),
+        _disk((32, 40), (17, 22), 8).astype(np.float64),
+        1.0,
+    ),
+    "binary mask vs empty": lambda: (_disk((24, 24), (12, 12), 6).astype(np.float64), np.zeros((24, 24)), 1.0),
+    "fill inside a mask": lambda: (*_fill_inside(21), 1.0),
+    "four channels, range 255": lambda: (
+        255 * rng_image(22, (20, 30, 4)),
+        255 * _noisy(rng_image(22, (20, 30, 4)), 0.1, 23),
+        255.0,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(SKIMAGE_CASES))
+def test_ssim_matches_skimage(case):
+    a, b, data_range = SKIMAGE_CASES[case]()
+    want = skimage_ssim(a, b, data_range)
+    assert ssim(a, b, data_range=data_range) == pytest.approx(want, abs=1e-10), case
+    assert ssim(b, a, data_range=data_range) == pytest.approx(skimage_ssim(b, a, data_range), abs=1e-10), case
+
+
+def test_ssim_matches_skimage_for_uint8_masks_and_float32():
+    # uint8 0/255 masks: nerase divides by 255, skimage keeps the values with data_range 255
+    a = np.where(_disk((30, 36), (15, 18), 9), 255, 0).astype(np.uint8)
+    b = np.where(_disk((30, 36), (14, 16), 9), 255, 0).astype(np.uint8)
+    assert ssim(a, b) == pytest.approx(skimage_ssim(a, b, 255.0), abs=1e-10)
+    img = (rng_image(24) * 255).round().astype(np.uint8)
+    noisy = (_noisy(rng_image(24), 0.05, 25) * 255).round().astype(np.uint8)
+    assert ssim(img, noisy) == pytest.approx(skimage_ssim(img, noisy, 255.0), abs=1e-10)
+    # float32: skimage computes in float32, nerase in float64 (the module docstring's 1e-6)
+    a32, b32 = rng_image(26).astype(np.float32), _noisy(rng_image(26), 0.05, 27).astype(np.float32)
+    assert ssim(a32, b32) == pytest.approx(skimage_ssim(a32, b32), abs=1e-6)
+    # both reject an image smaller than the 11x11 window
+    with pytest.raises(ValueError):
+        skimage_ssim(np.zeros((10, 20, 3)), np.zeros((10, 20, 3)))
+    with pytest.raises(ValueError, match="at least 11x11"):
+        ssim(np.zeros((10, 20, 3)), np.zeros((10, 20, 3)))

@@ -153,20 +153,39 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
     metrics = json.loads((res / "demo" / "stage1" / "render_metrics.json").read_text())
-    assert len(metrics["views"]) == 60 and metrics["summary"]["train"]["psnr"] > 12
+    # measured: 19.7 dB on the training views, 19.5 dB held out (an untrained field: 13.8 dB)
+    assert len(metrics["views"]) == 60
+    assert metrics["summary"]["train"]["psnr"] > 17.5 and metrics["summary"]["eval"]["psnr"] > 17.5, metrics["summary"]
     assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 60
     # the removal chain: erased frames of the method and the baselines, stage two, the metrics table
     for kind in ("nsa", "skip", "per_frame"):
         assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 60, kind
     erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
-    assert erased["reference"] and erased["carried_frames"] > 30 and erased["reprojected_share"] > 0.2
+    # measured: 59 frames carried (all but the reference), 65% of the masked pixels reprojected
+    assert erased["reference"] and erased["carried_frames"] >= 55 and erased["reprojected_share"] > 0.5, erased
     s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
     assert s2["steps"] > 0
     assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 60
     summary = json.loads((res / "demo" / "removal" / "metrics.json").read_text())["methods"]
     assert len(summary) == 5 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
-    # even with a tiny stage one, the photos carried in beat the field's own colours inside the mask
-    assert summary["nerase (erased frames)"]["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 3
+    # masked PSNR measured: the method's erased frames 32.5 dB, (a) per-frame 2D inpainting 25.2,
+    # (b) skip render 18.3, (c) the box not on the plane 32.9; stage two 19.2 (21.0 on the whole image)
+    # (a one-step stage one, measured: stage one 14.0 dB, the method's erased frames 30.4, 2.5 dB
+    # behind (c), flicker 1.24x the truth's, stage two 13.9: each bound below but the (a)/(b) ones fails)
+    method = summary["nerase (erased frames)"]
+    assert method["masked_psnr"] > 31.0, summary
+    # the photos carried in beat painting each frame, and (even with a tiny stage one) the field's own colours
+    assert method["masked_psnr"] > summary["per-frame 2D inpainting (a)"]["masked_psnr"] + 4, summary
+    assert method["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 10, summary
+    # (c) ties on this tiny scene (measured 0.3 dB ahead): both reproject the photos that saw the floor
+    # (65% and 63% of the masked pixels) and (c)'s per-frame painting of the rest scores as well there
+    # as the one carried fill; what holds robustly is that the plane costs nothing (c does not use the
+    # stage-one field: with a one-step stage one it stays at 32.9 while the method drops 2.1 dB)
+    assert method["masked_psnr"] > summary["box not on the plane (c)"]["masked_psnr"] - 1.5, summary
+    # carried fills are as steady as the truth (0.95x its flicker); per-frame painting flickers (3.2x the method's)
+    assert method["flicker"] < 1.2 * method["flicker_truth"], method
+    assert method["flicker"] < 0.5 * summary["per-frame 2D inpainting (a)"]["flicker"], summary
+    assert summary["nerase (stage two)"]["psnr"] > 18.5, summary  # measured 21.0 (an untrained field: 13.8)
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 5 * 60
     # the novel path, with and without the object, as PNG frames and MP4s
@@ -189,7 +208,11 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
         assert (geo / name).is_file()
     box = json.loads((geo / "box.json").read_text())["world"]
     truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
-    assert np.allclose(box["half_extents"], truth["half_extents"], atol=0.02)  # the 2 px mask dilation grows it
+    # measured: half extents within 1.2 mm of the truth (the 2 px mask dilation grows them), the centre
+    # within 0.3 mm, the axes within 0.1 degree
+    assert np.allclose(box["half_extents"], truth["half_extents"], atol=0.005), (box, truth)
+    assert np.allclose(box["center"], truth["center"], atol=0.005), (box, truth)
+    assert np.allclose(np.abs(np.asarray(box["axes"]) @ np.asarray(truth["axes"]).T), np.eye(3), atol=0.01), (box, truth)
     for rule in ("simulate", "import_scene", "object_masks", "removal_geometry", "train_stage1", "render_stage1"):
         assert (res / "logs" / rule / "demo.log").is_file()
         assert (res / "benchmarks" / rule / "demo.tsv").is_file()
@@ -243,7 +266,8 @@ def test_held_out_object_free_photos_are_the_truth(tmp_path: Path) -> None:
     assert masks["object_free_masks"] == "projected hull" and masks["object_free_frames"] == free
     cover = dict(zip([f["name"] for f in meta["frames"]], masks["coverage"], strict=True))
     capture = np.mean([v for k, v in cover.items() if k not in free])
-    assert all(0.4 * capture < cover[n] < 2.5 * capture for n in free), cover  # the box's place, not empty
+    # the box's place, not empty: measured 0.92-1.05x the capture's mean coverage
+    assert all(0.75 * capture < cover[n] < 1.33 * capture for n in free), cover
     for kind in ("nsa", "per_frame"):
         rep = json.loads((res / "erased" / kind / "inpaint_report.json").read_text())
         assert rep["object_free_frames_kept"] == 6
@@ -256,5 +280,9 @@ def test_held_out_object_free_photos_are_the_truth(tmp_path: Path) -> None:
     assert set(summary["methods"]) == {"nerase (stage two)", "per-frame 2D inpainting (a), stage two",
                                        "skip render, no inpainting (b), stage two"}
     assert all(np.isfinite(v["masked_psnr"]) and v["frames"] == 6 for v in summary["methods"].values())
+    # no ranking: at this field budget every stage two learns about the mean colours (masked PSNR
+    # measured 17.0-17.1 dB for all three, SSIM 0.05; a flat mean-colour image scores 17.1), so the
+    # methods tie; what holds is that each learned that much (an untrained field scores 14.1)
+    assert all(v["masked_psnr"] > 16.0 for v in summary["methods"].values()), summary
     rows = (res / "removal" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 * 6

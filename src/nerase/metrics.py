@@ -3,9 +3,12 @@
 Conventions:
 
 * images are HxW (grayscale) or HxWxC arrays, channels last;
-* float images are expected in [0, 1]; ``uint8`` images are converted to [0, 1] by dividing by
-  255 (so keep ``max_val`` / ``data_range`` at 1.0 for them); torch tensors are accepted and
-  converted to numpy; all arithmetic runs in float64;
+* float images must lie in [0, 1] (in [0, ``max_val``] / [0, ``data_range``] when those are set):
+  a float value outside is a ``ValueError`` naming the range seen (an image on another scale, e.g.
+  0-255 floats, would otherwise score as nonsense); NaN is not range-checked; ``uint8`` images are
+  converted to [0, 1] by dividing by 255 (so keep ``max_val`` / ``data_range`` at 1.0 for them);
+  other integer types are refused; torch tensors are accepted and converted to numpy; all
+  arithmetic runs in float64;
 * masks are boolean HxW (or any shape that is a leading part of the image shape, or the image
   shape itself); non-boolean masks count ``> 0`` as inside.
 
@@ -30,20 +33,28 @@ SSIM_K1 = 0.01
 SSIM_K2 = 0.03
 
 
-def _as_float_image(x, name: str) -> np.ndarray:
+def _as_float_image(x, name: str, peak: float = 1.0) -> np.ndarray:
+    """``x`` as float64: uint8 divided by 255; a float image as it is, its values (NaN aside) checked
+    to lie in [0, ``peak``] (a ``ValueError`` naming the range seen)."""
     if hasattr(x, "detach") and hasattr(x, "cpu"):  # torch tensor, without importing torch
         x = x.detach().cpu().numpy()
     arr = np.asarray(x)
     if arr.dtype == np.uint8:
         return arr.astype(np.float64) / 255.0
     if np.issubdtype(arr.dtype, np.floating):
+        if arr.size:
+            lo, hi = float(np.fmin.reduce(arr, axis=None)), float(np.fmax.reduce(arr, axis=None))
+            if lo < 0.0 or hi > peak:
+                raise ValueError(f"{name}: float image values span [{lo:.6g}, {hi:.6g}], outside [0, {peak:g}]; "
+                                 f"scale it to [0, {peak:g}] (or pass a uint8 image for 0-255 values)")
         return arr.astype(np.float64, copy=False)
     raise ValueError(f"{name}: expected a float image in [0, 1] or a uint8 image, got dtype {arr.dtype}")
 
 
-def _pair(a, b) -> tuple[np.ndarray, np.ndarray]:
-    x = _as_float_image(a, "a")
-    y = _as_float_image(b, "b")
+def _pair(a, b, peak: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Both images as float64 of equal, non-empty shape (float inputs in [0, ``peak``])."""
+    x = _as_float_image(a, "a", peak)
+    y = _as_float_image(b, "b", peak)
     if x.shape != y.shape:
         raise ValueError(f"image shapes differ: {x.shape} vs {y.shape}")
     if x.size == 0:
@@ -61,9 +72,10 @@ def psnr(a, b, mask=None, max_val: float = 1.0) -> float:
         max_val: peak value of the (converted) images.
 
     Raises:
-        ValueError: for differing shapes, a mask of the wrong shape or an empty mask.
+        ValueError: for differing shapes, float values outside [0, ``max_val``], a mask of the
+            wrong shape or an empty mask.
     """
-    x, y = _pair(a, b)
+    x, y = _pair(a, b, max_val)
     sq = (x - y) ** 2
     if mask is None:
         mse = float(sq.mean())
@@ -116,9 +128,10 @@ def ssim(a, b, data_range: float = 1.0) -> float:
     use_sample_covariance=False, channel_axis=-1`` (see the module docstring).
 
     Raises:
-        ValueError: for differing shapes, other ranks, or images smaller than 11x11.
+        ValueError: for differing shapes, float values outside [0, ``data_range``], other ranks,
+            or images smaller than 11x11.
     """
-    x, y = _pair(a, b)
+    x, y = _pair(a, b, data_range)
     if x.ndim == 2:
         x, y = x[..., None], y[..., None]
     if x.ndim != 3:

@@ -14,13 +14,23 @@ and returns a float32 image in [0, 1] equal to the input outside the hole.
     ``cv2.xphoto.inpaint`` shift-map: copies patches from elsewhere in the image.
 ``onnx``
     :class:`OnnxInpainter`: a model with inputs ``image [1, 3, H, W]`` (RGB, [0, 1]) and
-    ``mask [1, 1, H, W]`` (1 = hole), output ``[1, 3, H, W]`` in [0, 1] (LaMa's export contract).
-    Inputs are padded to a multiple of ``pad_to`` (8) by reflection, or resized to the model's fixed
-    size when it has one.
+    ``mask [1, 1, H, W]`` (1 = hole), output ``[1, 3, H, W]`` in [0, 1] (LaMa's export contract;
+    many exports answer in 0-255 instead: ``output_scale``, below). Inputs are padded to a multiple
+    of ``pad_to`` (8) by reflection, or resized to the model's fixed size when it has one.
+
+The ONNX output's scale (``OnnxInpainter(output_scale=...)``): ``"unit"`` reads it as 0-1,
+``"255"`` as 0-255, and ``"auto"`` (the default, what ``removal.inpaint.model`` uses) decides on
+each output: largest value above :data:`AUTO_255_ABOVE` (1.5) means 0-255, else 0-1. Whichever
+scale is read, the output must fit it (:data:`OUTPUT_RANGES`: 0-1 from -0.05 to 1.5, 0-255 from
+-12.75 to 267.75, the rest clipped as always); one that fits neither (a tanh model's [-1, 1],
+logits, 16-bit values) is an :class:`~nerase.io.InputError` naming the model file. The scale read
+is logged (logger ``nerase.inpaint``) with the reason the first time, and again whenever an
+``auto`` guess differs from the previous output's.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -31,6 +41,14 @@ from nerase.io import InputError
 from nerase.onnxrt import open_session
 
 METHODS = ("telea", "ns", "fsr_fast", "fsr_best", "shiftmap", "onnx")
+
+log = logging.getLogger("nerase.inpaint")
+
+#: ``output_scale="auto"``: an ONNX output whose largest value is above this is read as 0-255.
+AUTO_255_ABOVE = 1.5
+#: The values an ONNX output read on each scale may take (outside its nominal range they are
+#: clipped); outside these it fits neither scale and is refused. 0-1 reaches up to the auto threshold.
+OUTPUT_RANGES = {"unit": (-0.05, AUTO_255_ABOVE), "255": (-0.05 * 255.0, 1.05 * 255.0)}
 
 
 def _as_float(image: np.ndarray) -> np.ndarray:
@@ -94,8 +112,12 @@ class OnnxInpainter:
     Args:
         path: the ``.onnx`` file (user-supplied; nothing is downloaded).
         pad_to: dynamic-size models get inputs padded (reflect) to a multiple of this.
-        output_scale: ``"auto"`` (outputs above 1.5 are read as 0-255), ``"unit"`` or ``"255"``.
+        output_scale: ``"auto"`` (an output whose largest value is above 1.5 is read as 0-255,
+            else as 0-1), ``"unit"`` (0-1) or ``"255"`` (0-255); an output that fits neither
+            range is an :class:`~nerase.io.InputError` (see the module docstring).
         threads: onnxruntime intra-op threads (0: its default).
+
+    ``scale`` is the scale the last output was read on (``"unit"`` or ``"255"``; None before the first).
     """
 
     def __init__(self, path: str | os.PathLike, pad_to: int = 8, output_scale: str = "auto", threads: int = 0):
@@ -114,6 +136,7 @@ class OnnxInpainter:
         self.fixed = tuple(hw) if all(isinstance(x, int) and x > 0 for x in hw) else None
         self.pad_to = int(pad_to)
         self.output_scale = output_scale
+        self.scale: str | None = None
 
     def __call__(self, image: np.ndarray, hole: np.ndarray) -> np.ndarray:
         img, h = _check(image, hole)
@@ -131,8 +154,38 @@ class OnnxInpainter:
         y = np.asarray(self.session.run(None, {self.names[0]: x, self.names[1]: m})[0], np.float32)
         if y.ndim != 4 or y.shape[:2] != (1, 3):
             raise InputError(f"{self.path}: the output must be [1, 3, H, W], got {list(y.shape)}")
-        if self.output_scale == "255" or (self.output_scale == "auto" and float(np.nanmax(y)) > 1.5):
+        if self._read_scale(y) == "255":
             y = y / 255.0
         y = y[0].transpose(1, 2, 0)
         y = cv2.resize(y, (W, H), interpolation=cv2.INTER_LINEAR) if self.fixed else y[:H, :W]
         return np.clip(y, 0.0, 1.0)
+
+    def _read_scale(self, y: np.ndarray) -> str:
+        """The scale output ``y`` is read on (``"unit"`` or ``"255"``), logged with the reason;
+        an :class:`~nerase.io.InputError` naming the model when ``y`` fits neither range."""
+        if np.isnan(y).all():
+            raise InputError(f"{self.path}: the inpainting model's output is NaN everywhere")
+        lo, hi = float(np.nanmin(y)), float(np.nanmax(y))  # an infinite value fits no scale
+        if self.output_scale == "auto":
+            scale = "255" if hi > AUTO_255_ABOVE else "unit"
+            why = f"output_scale auto: largest value {hi:.4g} {'>' if scale == '255' else '<='} {AUTO_255_ABOVE}"
+        else:
+            scale, why = self.output_scale, f"output_scale {self.output_scale}"
+        low, high = OUTPUT_RANGES[scale]
+        if lo < low or hi > high:
+            fits = "fits neither [0, 1] nor [0, 255]" if self.output_scale == "auto" else (
+                f"does not fit [0, {'255' if scale == '255' else '1'}]")
+            raise InputError(
+                f"{self.path}: the inpainting model's output spans [{lo:.4g}, {hi:.4g}], which {fits} ({why}: "
+                f"read as {'0-255' if scale == '255' else '0-1'}, values allowed in [{low:.4g}, {high:.4g}]); "
+                "the model must answer in [0, 1] or [0, 255]"
+            )
+        if scale != self.scale:
+            msg = "%s: output read as %s (%s; values span [%.4g, %.4g])"
+            args = (self.path, "0-255" if scale == "255" else "0-1", why, lo, hi)
+            if self.scale is None:
+                log.info(msg, *args)
+            else:
+                log.warning(msg + ", unlike the previous output: check the model's output scale", *args)
+            self.scale = scale
+        return scale

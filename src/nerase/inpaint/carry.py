@@ -41,7 +41,7 @@ from nerase.camera import camera_rays, plane_homography
 from nerase.geometry.nsa import points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
-from nerase.inpaint.per_frame import inpaint_rest
+from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
 from nerase.morphology import dilate
 from nerase.scene import Scene
 
@@ -262,7 +262,7 @@ def carry_nsa(
     def context() -> list[np.ndarray]:
         """The skip renders with what no photo saw painted (once, when a candidate is first judged):
         what the candidate references are painted in."""
-        return inpaint_rest(list(skipped), masks, filled, method, model, radius)[0]
+        return inpaint_rest(list(skipped), masks, filled, method, model, radius, warn=False)[0]
 
     plans = []  # per NSA: reference, hole, homographies and regions in the other frames
     for nsa, center in zip(nsas, object_centers, strict=True):
@@ -273,8 +273,8 @@ def carry_nsa(
             plans.append(plan)
     out = list(skipped)
     if filled is not None:  # what neither a photo nor a carried NSA fills: painted in its own frame
-        out, n = inpaint_rest(out, masks, _known(filled, plans), method, model, radius)
-        report.update(inpainted_rest_px=n)
+        out, n, whole = inpaint_rest(out, masks, _known(filled, plans), method, model, radius, names=names)
+        report.update(inpainted_rest_px=n, **fully_masked_report(whole, names))
     for plan in plans:
         report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})

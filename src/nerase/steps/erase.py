@@ -58,7 +58,7 @@ from nerase.geometry.ply import read_ply_points
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint.backends import OnnxInpainter
 from nerase.inpaint.carry import carry_nsa
-from nerase.inpaint.per_frame import inpaint_rest, per_frame_inpaint
+from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_frame_inpaint
 from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.rays import Box
@@ -167,8 +167,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     if not v.reproject:
         images = skipped
     elif not v.carry or plane is None:  # no plane, no never-seen area to carry: inpaint what no photo saw
-        images, n = inpaint_rest(skipped, masks, filled, method, model, opts["radius"])
-        report.update(inpainted_rest_px=n)
+        images, n, whole = inpaint_rest(skipped, masks, filled, method, model, opts["radius"], names=scene.names)
+        report.update(inpainted_rest_px=n, **fully_masked_report(whole, scene.names))
     else:
         images, rep = carry_nsa(
             scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
@@ -248,7 +248,13 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
 def write_erased_scene(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], out_dir: str | Path,
                        report: dict, extra: dict | None = None) -> None:
     """A copy of the scene folder with ``images`` and the depth inside ``masks`` dropped; ``extra``
-    (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
+    (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``.
+
+    ``cameras.json`` is copied as it is, and with it the scene's OWN ``masks/`` and ``segm/`` files
+    (what the importer found; for a simulated capture the simulator's true masks and labels of the
+    object erased here), not ``masks`` (the mask step's, which decide what was erased): a reader of
+    the erased scene's ``Scene.mask`` (stage two with ``field.exclude_mask``) gets those. Kept so
+    (the erased scenes' masks are part of the behaviour fingerprint, benchmarks/behaviour_check.py)."""
     with atomic_dir(out_dir) as tmp:
         if extra:
             (tmp / "field").mkdir()

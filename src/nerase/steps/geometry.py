@@ -38,12 +38,18 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     plane the depth can show, e.g. a statue on a plinth seen from the front): no plane is fitted,
     the box follows the occupancy's principal axes, and there is no never-seen area to carry
     (``plane.json`` and ``nsa.json`` say so; the erase step then inpaints what no photo saw per frame).
+
+    ``masks_dir`` is the mask step's output: a mask for every frame of the scene, at the frame's
+    size; a frame without one is an :class:`~nerase.io.InputError` naming the missing file.
     """
     if plane_mode not in ("fit", "none"):
         raise ValueError(f"plane_mode must be fit or none, got {plane_mode!r}")
     scene = Scene(scene_dir)
-    masks = load_masks(scene, masks_dir)
-    if all(m is None or not m.any() for m in masks):
+    # the mask step's folder: one mask per frame of the scene, every split (it writes the held-out
+    # object-free frames of ``removal_truth: held_out`` too, where the object stood), so a missing
+    # mask or one of another size is an error naming the file, not a frame silently left out
+    masks = load_masks(scene, masks_dir, strict=True)
+    if not any(m.any() for m in masks):
         raise InputError(f"{masks_dir}: no frame has an object mask")
     sensor = all(f.depth is not None for f in scene.frames)
     if not sensor and checkpoint is None:

@@ -13,6 +13,10 @@ both masks where that warp is valid: where the true object-free views themselves
 (within :data:`FLICKER_VALID`; elsewhere the surface behind is not the plane, or is seen from one
 side only). Lower is steadier (0-1 colour scale); per-frame 2D inpainting flickers because nothing
 ties its frames together. ``flicker_truth`` is the truth's own value on the same pixels (resampling).
+Where flicker cannot be computed, the summary says why in ``flicker_reason`` (and the step logs it):
+no support plane (``geometry.plane: none``; no ``flicker`` key then), or no valid pixel in any
+consecutive pair (``flicker`` NaN: fewer than two frames, masks that do not overlap through the
+warp, or true views that disagree through it everywhere).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from PIL import Image
 from nerase.camera import plane_homography
 from nerase.geometry.records import load_plane
 from nerase.inpaint.carry import warp_patch
-from nerase.io import InputError, write_json
+from nerase.io import InputError, read_json, write_json
 from nerase.metrics import psnr, ssim
 from nerase.scene import Scene, load_masks
 
@@ -82,11 +86,35 @@ def flicker(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], nor
     return (num / den, tnum / den) if den else (float("nan"), float("nan"))
 
 
+def flicker_unavailable(n_frames: int, truth_diffs: list[tuple[np.ndarray, np.ndarray]] | None,
+                        no_plane: str | None = None) -> str | None:
+    """Why :func:`flicker` has no pixel to average over (the same for every method: the valid
+    pixels depend on the masks and the truth alone), or None when it has some; ``truth_diffs``
+    None: there is no plane (``no_plane``: why, e.g. ``plane.json``'s reason)."""
+    if truth_diffs is None:
+        return f"no support plane ({no_plane or 'none given'}): the fill cannot be warped between frames"
+    if n_frames < 2:
+        return f"{n_frames} frame(s) scored: no consecutive pair to compare"
+    if not any(both.any() for _, both in truth_diffs):
+        return (f"no consecutive pair of the {n_frames} scored frames has mask pixels that overlap through "
+                "the plane homography")
+    if not any((both & (dt < FLICKER_VALID)).any() for dt, both in truth_diffs):
+        return (f"on every overlapping mask pixel of every consecutive pair the true object-free views differ "
+                f"by {FLICKER_VALID} or more through the plane warp (the surface there is not the plane)")
+    return None
+
+
 def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray], methods: dict[str, list[np.ndarray]],
-                  plane: tuple[np.ndarray, float] | None = None) -> tuple[list[dict], dict]:
-    """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables flicker."""
+                  plane: tuple[np.ndarray, float] | None = None,
+                  no_plane: str | None = None) -> tuple[list[dict], dict]:
+    """Rows (method, frame, scores) and a summary per method; ``plane`` (normal, offset) enables
+    flicker. Where flicker cannot be computed every method's summary gets ``flicker_reason``
+    (:func:`flicker_unavailable`; ``no_plane``: why there is no plane), logged once as a warning."""
     rows, summary = [], {}
     truth_diffs = list(_plane_warped_diffs(scene, truth, masks, *plane)) if plane else None
+    why = flicker_unavailable(len(scene), truth_diffs, no_plane)
+    if why:
+        log.warning("flicker not computed: %s", why)
     for name, images in methods.items():
         scores = []
         for f, img, gt, m in zip(scene.frames, images, truth, masks, strict=True):
@@ -104,6 +132,8 @@ def removal_table(scene: Scene, truth: list[np.ndarray], masks: list[np.ndarray]
         }
         if plane:
             summary[name]["flicker"], summary[name]["flicker_truth"] = flicker(scene, images, masks, *plane, truth_diffs)
+        if why:
+            summary[name]["flicker_reason"] = why
     return rows, summary
 
 
@@ -129,7 +159,8 @@ def score_removal(scene_dir: str | Path, masks_dir: str | Path, geometry_dir: st
         methods[label] = load_images(folder, names)
     plane = load_plane(f"{geometry_dir}/plane.json")
     pl = (plane.normal, plane.offset) if plane else None
-    rows, summary = removal_table(scene, truth, masks, methods, plane=pl)
+    no_plane = None if plane else read_json(f"{geometry_dir}/plane.json").get("reason")
+    rows, summary = removal_table(scene, truth, masks, methods, plane=pl, no_plane=no_plane)
     with open(out_csv, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
