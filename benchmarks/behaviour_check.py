@@ -8,6 +8,9 @@ records (box.json, plane.json, nsa.json) and the removal metrics (metrics.json, 
 each scene; ``compare`` lists every file whose hash differs or that only one side has, and exits 1
 when any does. Training must be step-limited (``max_steps`` with a large ``max_time_s``) for the
 numbers to repeat: a time budget trains a different number of steps on each run.
+``benchmarks/behaviour_check.yaml`` is such a config (demo, multi_all, grazing; 46 jobs, about 13
+minutes on 2 cores); run it with the old code (a worktree with its own ``src`` first on
+``PYTHONPATH``) and the new into two results folders, ``write`` each, ``compare``.
 """
 
 from __future__ import annotations
