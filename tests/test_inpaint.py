@@ -295,6 +295,17 @@ def sim_capture(tmp_path_factory):
     return simulate_and_import(root, spec, "tinyerase"), root
 
 
+def true_views(scene, root) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, np.ndarray]:
+    """The simulated capture's masks, its true object-free views and its true support plane in
+    normalized coordinates: ``(masks, removed, normal, point)``."""
+    truth = json.loads((root / "gt" / "scene.json").read_text())
+    masks = [scene.mask(i) for i in range(len(scene))]
+    removed = load_images(root / "gt" / "removed_all", scene.names)
+    n = np.asarray(truth["plane"]["normal"], float)
+    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)  # normalized
+    return masks, removed, n, p0
+
+
 def test_grow_box_keeps_its_bottom_face_on_the_plane() -> None:
     c = 0.3
     yaw = np.array([[c, np.sqrt(1 - c * c), 0], [-np.sqrt(1 - c * c), c, 0], [0, 0, 1.0]])
@@ -313,11 +324,7 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     pixel takes its colour from the photos that saw that spot: close to the true object-free view,
     far better than the blank 'field colours' it started from; the never-seen spots stay unfilled."""
     scene, root = sim_capture
-    truth = json.loads((root / "gt" / "scene.json").read_text())
-    masks = [scene.mask(i) for i in range(len(scene))]
-    removed = load_images(root / "gt" / "removed_all", scene.names)
-    n = np.asarray(truth["plane"]["normal"], float)
-    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)  # normalized
+    masks, removed, n, p0 = true_views(scene, root)
     i = 6
     f = scene.frames[i]
     vv, uu = np.mgrid[0 : f.height, 0 : f.width]
@@ -358,11 +365,7 @@ def test_removal_table_scores_and_flicker(sim_capture) -> None:
     """The truth scores perfectly; a fill that changes from frame to frame flickers more than one
     that is steady on the plane; masked PSNR pools the errors of all frames."""
     scene, root = sim_capture
-    truth = json.loads((root / "gt" / "scene.json").read_text())
-    masks = [scene.mask(i) for i in range(len(scene))]
-    removed = load_images(root / "gt" / "removed_all", scene.names)
-    n = np.asarray(truth["plane"]["normal"], float)
-    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)
+    masks, removed, n, p0 = true_views(scene, root)
     grey = [np.where(m[..., None], 0.5, r).astype(np.float32) for m, r in zip(masks, removed, strict=True)]
     noisy = [np.where(m[..., None], np.float32(k % 2), r).astype(np.float32)
              for k, (m, r) in enumerate(zip(masks, removed, strict=True))]
@@ -380,11 +383,7 @@ def test_removal_table_says_why_flicker_is_not_computed(sim_capture, caplog) -> 
     through it everywhere: every method's summary names the reason (``flicker_reason``), logged once;
     a scene where flicker is computed has no such key."""
     scene, root = sim_capture
-    truth = json.loads((root / "gt" / "scene.json").read_text())
-    masks = [scene.mask(i) for i in range(len(scene))]
-    removed = load_images(root / "gt" / "removed_all", scene.names)
-    n = np.asarray(truth["plane"]["normal"], float)
-    p0 = scene.scale * (np.asarray(truth["plane"]["origin"], float) - scene.center)
+    masks, removed, n, p0 = true_views(scene, root)
     plane = (n, -float(n @ p0))
     methods = {"a": removed, "b": [r * 0.9 for r in removed]}
 

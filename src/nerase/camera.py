@@ -190,6 +190,11 @@ def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
 
     ``n = normal / |normal|``: the normal need not be unit, ``offset`` is that of the unit normal.
     Raises ``ValueError`` when the plane passes through camera 1's centre (no homography).
+
+    With world-to-camera maps ``X_k = R_k X + t_k`` the plane in camera 1 is ``n1 . X_1 + d1 = 0``
+    with ``n1 = R_1 n``, ``d1 = offset - n1 . t_1``; the relative motion ``R = R_2 R_1^T``,
+    ``t = t_2 - R t_1`` maps points of that plane by ``X_2 = (R - t n1^T / d1) X_1``, so
+    ``H = K_2 (R - t n1^T / d1) K_1^-1`` (pixel centres at integer coordinates, as everywhere here).
     """
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)

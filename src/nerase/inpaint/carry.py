@@ -2,11 +2,7 @@
 
 NeRaser section 3.7: the NSA lies on the support plane, so a patch painted in one reference frame
 maps into any other frame by the homography that plane induces between the two cameras
-(:func:`nerase.camera.plane_homography`). With world-to-camera maps ``X_k = R_k X + t_k`` (OpenCV
-axes) and the plane ``n . X + d = 0`` (world), the plane in camera 1 is ``n1 . X_1 + d1 = 0`` with
-``n1 = R_1 n``, ``d1 = d - n1 . t_1``; the relative motion ``R = R_2 R_1^T``, ``t = t_2 - R t_1`` maps
-points of that plane by ``X_2 = (R - t n1^T / d1) X_1``, so ``H = K_2 (R - t n1^T / d1) K_1^-1`` (pixel
-centres at integer coordinates, as everywhere here).
+(:func:`nerase.camera.plane_homography`, derived there).
 
 The warped patch is blended into the target frame by Poisson image editing (Perez et al. 2003):
 inside the region the result keeps the patch's gradients (its texture) while its boundary values
