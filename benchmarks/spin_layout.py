@@ -4,14 +4,18 @@
     .venv/bin/python benchmarks/spin_layout.py --build-only
 
 The layout of SPIn-NeRF's benchmark scenes: the training views WITH the object and, posed in the
-same frame, views photographed WITHOUT it, sorted first. Here: the demo scene's 60-frame orbit
-with its box (``config/sim/demo.yaml``), and 40 views of the same room without the box (the box
-shrunk to 2 mm, invisible) from other cameras: the orbit started half a step later, 4 cm higher.
-Both are RGB-D frame folders; the object-free ones are renamed ``a-free-NNNNNN`` and have no
-masks. The scene is imported with ``holdout: {first: 40}`` and ``removal_truth: held_out``, so
-the object-free photos are the truth: every method's stage-two field (the method and the
-baselines (a), (b), (c)) is rendered at their cameras and scored there (masked PSNR inside where
-the object stood, projected from the capture's masks).
+same frame, views photographed WITHOUT it, sorted first, with masks of where the object stood in
+them (SPIn-NeRF's ``test_label/``). Here: the demo scene's 60-frame orbit with its box
+(``config/sim/demo.yaml``), and 40 views of the same room without the box (the box shrunk to
+2 mm, invisible) from other cameras: the orbit started half a step later, 4 cm higher. Both are
+RGB-D frame folders; the object-free ones are renamed ``a-free-NNNNNN`` and bring no masks of
+their own. Their masks come from the simulator's truth: the object-free cameras simulated a third
+time WITH the box at full size; its ground-truth masks (``masks/box/``) are saved, one pixel wider
+and taller (nearest, like SPIn-NeRF's off-by-one labels), as ``test_label/a-free-NNNNNN.png``.
+The scene is imported with ``holdout: {first: 40}``, ``test_mask_folder: test_label`` and
+``removal_truth: held_out``, so the object-free photos are the truth: every method's stage-two
+field (the method and the baselines (a), (b), (c)) is rendered at their cameras and scored there
+(masked PSNR inside the test_label masks, where the object stood).
 
 Outputs under ``benchmarks/out/spin_layout/``: the scene folder ``bench/``, the config
 ``config.yaml`` and the workflow's ``results/`` (``results/bench/removal/metrics.{csv,json}``).
@@ -27,12 +31,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from nerase.sim.render import simulate  # noqa: E402
+from nerase.sim.render import look_at_center, simulate  # noqa: E402
+from nerase.sim.scene import build_scene  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "out" / "spin_layout"
@@ -50,6 +56,12 @@ def build(out: Path) -> Path:
     free["objects"][0]["size"] = [0.002, 0.002, 0.002]
     free["path"] = {**free["path"], "start_deg": 3.0, "height": free["path"]["height"] + 0.04}
     simulate(free, work / "without", work / "gt_without", progress=False)
+    # the same object-free cameras with the box at full size: where it stood there (the test masks);
+    # the orbit looks at the objects' centre, so pin it to the object-free run's (the 2 mm box's)
+    free_with = json.loads(json.dumps(free))
+    free_with["objects"][0]["size"] = list(spec["objects"][0]["size"])
+    free_with["path"] = {**free["path"], "look_at": look_at_center(free, build_scene(free)).tolist()}
+    simulate(free_with, work / "free_with", work / "gt_free_with", progress=False)
     bench = out / "bench"
     if bench.exists():
         shutil.rmtree(bench)
@@ -57,6 +69,14 @@ def build(out: Path) -> Path:
     for p in sorted((work / "without").iterdir()):
         if p.name.startswith("frame-") and p.name.endswith((".color.png", ".depth.png", ".pose.txt")):
             shutil.copy2(p, bench / p.name.replace("frame-", "a-free-"))
+    labels = bench / "test_label"
+    labels.mkdir()
+    obj = spec["objects"][0]["name"]
+    for p in sorted((work / "gt_free_with" / "masks" / obj).glob("frame-*.png")):
+        m = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)  # 0/255
+        h, w = m.shape
+        m = cv2.resize(m, (w + 1, h + 1), interpolation=cv2.INTER_NEAREST)  # SPIn-NeRF's labels are off by one
+        cv2.imwrite(str(labels / p.name.replace("frame-", "a-free-")), m)
     return bench
 
 
@@ -71,7 +91,8 @@ def main() -> int:
         "results": str(OUT / "results"),
         "scenes": {
             "demo": {"enabled": False},
-            "bench": {"path": str(bench), "holdout": {"first": FREE}, "removal_truth": "held_out", "remove": True,
+            "bench": {"path": str(bench), "holdout": {"first": FREE}, "test_mask_folder": "test_label",
+                      "removal_truth": "held_out", "remove": True,
                       "prompt": {"frame": "frame-000000", "points": [[128, 95]]}, "masks": {"dilation_px": 2}},
         },
         "field": {"preset": "balanced", "max_time_s": 120},

@@ -19,7 +19,7 @@ scenes:
     # one click on the box in the first frame; the mask step propagates it to every frame
     prompt: {frame: frame-000000, points: [[128, 95]], object: box}
     masks: {dilation_px: 2}
-    holdout: {every: 10}   # 6 views for the held-out accuracy-versus-time curve
+    holdout: {every: 10, offset: 5}   # 6 views held out of every step: the accuracy curve and scoring
 
 # Radiance field training (stage one and two): a preset plus any knob of
 # config/schemas/field.schema.yaml. balanced is a 5-minute budget; the demo trains 4 minutes
@@ -33,7 +33,7 @@ field:
 removal:
   inpaint: {method: telea, radius: 5, box_margin: auto}
   stage2: {max_time_s: 180}
-  baselines: [per_frame, skip, unrectified]  # (a), (b), (c) of the removal table
+  baselines: [per_frame, skip, unrectified, pca_box]  # (a) to (d) of the removal table
 
 colmap:
   matcher: exhaustive

@@ -113,16 +113,18 @@ METHOD_FOLDERS = {"stage2": "stage2/{}/renders/rgb", "erased": "erased/{}/images
 
 
 def removal_methods(wildcards):
-    """(label, folder of object-free images) per scored method (nerase.discovery.removal_methods)."""
+    """(label, folder of object-free images, output) per scored method (nerase.discovery.removal_methods)."""
     base = f"{RESULTS}/{wildcards.scene}"
     try:
         methods = discovery.removal_methods(
-            scene(wildcards), config["removal"]["baselines"]
+            scene(wildcards),
+            config["removal"]["baselines"],
+            config["removal"]["stage2_baselines"],
         )
     except InputError as exc:
         raise WorkflowError(str(exc)) from None
     return [
-        (label, f"{base}/{METHOD_FOLDERS[output].format(variant)}")
+        (label, f"{base}/{METHOD_FOLDERS[output].format(variant)}", output)
         for label, variant, output in methods
     ]
 
@@ -134,9 +136,19 @@ def path_checkpoint(wildcards):
 
 
 def removal_truth(wildcards):
-    """The true object-free views' folder in the truth folder (SceneSpec.truth_folder)."""
+    """The truth the removal is scored against: protocol, the object-free views' folder in the
+    simulator's truth folder and the objects removed (SceneSpec.truth_folder, removed_objects).
+    """
+    s = scene(wildcards)
+    protocol = truth_kind(s)
+    if protocol == "held_out":
+        return {"protocol": protocol, "folder": "", "removed": []}
     try:
-        return scene(wildcards).truth_folder()
+        return {
+            "protocol": protocol,
+            "folder": s.truth_folder(),
+            "removed": s.removed_objects(),
+        }
     except InputError as exc:
         raise WorkflowError(str(exc)) from None
 
@@ -144,15 +156,15 @@ def removal_truth(wildcards):
 def removal_metric_inputs(wildcards):
     base = f"{RESULTS}/{wildcards.scene}"
     methods = removal_methods(wildcards)
-    held_out = truth_kind(scene(wildcards)) == "held_out"
-    return {
+    inputs = {
         "scene": f"{base}/scene",
-        "masks": f"{base}/masks",
         "geometry": f"{base}/geometry",
-        # held out: the object-free photos are the scene's own held-out frames
-        "truth": f"{base}/scene" if held_out else f"{RESULTS}/sim/{wildcards.scene}/gt",
         "methods": [m[1].rsplit("/", 1)[0] for m in methods],
     }
+    # held out: the truth is the scene's own held-out photos; simulator: its truth folder
+    if truth_kind(scene(wildcards)) != "held_out":
+        inputs["truth"] = f"{RESULTS}/sim/{wildcards.scene}/gt"
+    return inputs
 
 
 def all_targets():

@@ -22,6 +22,5 @@ rule object_masks:
         prompt=lambda wc: scene(wc).prompt,
         masks=lambda wc: scene(wc).mask_options,
         base_dir=workflow.basedir,
-        held_out_object_free=lambda wc: truth_kind(scene(wc)) == "held_out",
     script:
         "../scripts/object_masks.py"

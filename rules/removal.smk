@@ -2,8 +2,8 @@
 
 
 rule erase_frames:
-    # every frame with the object erased: the method (nsa) and the removal table's baselines
-    # (per_frame: a, skip: b, unrectified: c), see nerase.steps.variants and nerase.steps.erase
+    # every training frame with the object erased: the method (nsa) and the removal table's
+    # baselines (per_frame: a, skip: b, unrectified: c, pca_box: d), see nerase.steps.variants
     input:
         unpack(erase_inputs),
     output:
@@ -23,7 +23,6 @@ rule erase_frames:
     params:
         # only what the variant reads: changing an option reruns only the variants that use it
         inpaint=erase_options,
-        held_out=lambda wc: truth_kind(scene(wc)) == "held_out",
     script:
         "../scripts/erase_frames.py"
 
@@ -94,8 +93,9 @@ rule removal_metrics:
     params:
         labels=lambda wc: [m[0] for m in removal_methods(wc)],
         folders=lambda wc: [m[1] for m in removal_methods(wc)],
-        truth=lambda wc: removal_truth(wc),
-        held_out=lambda wc: truth_kind(scene(wc)) == "held_out",
+        outputs=lambda wc: [m[2] for m in removal_methods(wc)],
+        truth=removal_truth,
+        inputs=lambda wc: scene(wc).input_quality(),
     script:
         "../scripts/removal_metrics.py"
 

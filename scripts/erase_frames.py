@@ -12,7 +12,6 @@ with logged_step(sm.log[0]) as log:
         sm.input.masks,
         sm.output.scene,
         sm.params.inpaint,
-        sm.params.held_out,
         geometry_dir=sm.input.get("geometry"),
         checkpoint=sm.input.get("checkpoint"),
         renders_dir=sm.input.get("renders"),

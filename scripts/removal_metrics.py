@@ -5,7 +5,9 @@ from nerase.steps.removal_metrics import score_removal
 
 sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]):
+    truth = sm.params.truth
     score_removal(
-        sm.input.scene, sm.input.masks, sm.input.geometry, f"{sm.input.truth}/{sm.params.truth}",
-        sm.params.labels, sm.params.folders, sm.params.held_out, sm.output.csv, sm.output.summary,
+        sm.input.scene, sm.input.geometry, sm.input.get("truth", ""), truth["folder"], truth["removed"],
+        sm.params.labels, sm.params.folders, sm.params.outputs, truth["protocol"], sm.params.inputs,
+        sm.output.csv, sm.output.summary,
     )

@@ -77,7 +77,7 @@ def trained(tmp_path_factory) -> tuple[Path, dict]:
 @pytest.fixture(scope="module")
 def erased(trained, tmp_path_factory) -> tuple[Path, dict]:
     """A copy of the ``trained`` workdir (mtimes and Snakemake's records kept) whose masks,
-    geometry and four erase variants have run too, and its config."""
+    geometry and every erase variant have run too, and its config."""
     src, cfg = trained
     work = tmp_path_factory.mktemp("dag_erased")
     shutil.copytree(src, work, symlinks=True, dirs_exist_ok=True)
@@ -139,18 +139,19 @@ def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
 @pytest.mark.parametrize(
     "where, value, rerun",
     [
-        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified"}),
-        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified"}),
-        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified"}),
-        (("removal", "inpaint", "rest"), "field", {"nsa"}),
+        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "rest"), "field", {"nsa", "pca_box"}),
     ],
     ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest"],
 )
 def test_an_inpaint_option_reruns_only_the_erase_variants_that_read_it(erased, where, value, rerun) -> None:
     """The skip render paints nothing (a painting option leaves it, and so the nsa variant's input,
-    alone); baseline (a) renders no field (the box margin leaves it alone); only the method carries
-    never-seen areas (``rest``). Nothing else is planned that was not planned before: stage two,
-    the removal table and the novel paths have not run in this workdir, so they are planned either way."""
+    alone); baseline (a) renders no field (the box margin leaves it alone); only the method and
+    baseline (d), the method with another box, carry never-seen areas (``rest``). Nothing else is
+    planned that was not planned before: stage two, the removal table and the novel paths have not
+    run in this workdir, so they are planned either way."""
     work, cfg = erased
     before = planned_jobs(snakemake(work, cfg, "-n"))
     assert before and not erase_jobs(before), before  # the erase variants are done, the rest is to run

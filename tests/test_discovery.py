@@ -157,7 +157,12 @@ def test_removal_methods(sim_spec: Path) -> None:
         ("nerase (erased frames)", "nsa", "erased"),
         ("per-frame 2D inpainting (a)", "per_frame", "erased"),
         ("skip render, no inpainting (b)", "skip", "erased"),
-        ("box not on the plane (c)", "unrectified", "erased"),
+        ("no plane estimation (c)", "unrectified", "erased"),
+    ]
+    # stage2_baselines: the baselines' stage-two fields are trained, and scored
+    assert removal_methods(spec(simulate=sim_spec), ["skip", "pca_box"], True)[-2:] == [
+        ("skip render, no inpainting (b), stage two", "skip", "stage2"),
+        ("box on principal axes (d), stage two", "pca_box", "stage2"),
     ]
     assert removal_methods(spec({"removal_truth": "held_out"}), ["skip"]) == [
         ("nerase (stage two)", "nsa", "stage2"),
@@ -165,6 +170,20 @@ def test_removal_methods(sim_spec: Path) -> None:
     ]
     # every baseline the config schema allows has its rows in the variant table, next to the method
     assert set(VARIANTS) - {METHOD} == set(CONFIG_SCHEMA_BASELINES)
+
+
+def test_input_quality_says_which_inputs_are_perfect() -> None:
+    """The removal table's label of perfect inputs: a simulated capture without a prompt uses the
+    simulator's true masks; its depth and poses are exact unless the spec adds noise to them."""
+    clean, noisy = ROOT / "config" / "sim" / "demo.yaml", ROOT / "config" / "sim" / "phone_box.yaml"
+    q = spec(simulate=clean).input_quality()
+    assert q["masks"] == "the simulator's true masks" and q["perfect"] == ["masks", "depth", "poses"]
+    q = spec({"prompt": {"frame": "f", "points": [[1, 2]]}}, simulate=clean).input_quality()
+    assert q["masks"] == "from a prompt (click), propagated" and q["perfect"] == ["depth", "poses"]
+    q = spec({"prompt": {"frame": "f", "box": [1, 2, 3, 4]}}, simulate=noisy).input_quality()
+    assert q["perfect"] == [] and "noise" in q["depth"] and "noise" in q["poses"] and "(box)" in q["masks"]
+    q = spec({"prompt": {"frame": "f", "points": [[1, 2]]}}).input_quality()
+    assert q["perfect"] == [] and q["masks"].startswith("from a prompt") and q["depth"] == "sensor"
 
 
 def test_stage2_variants() -> None:

@@ -306,3 +306,67 @@ def test_importers_and_the_colmap_fallback_list_the_same_images(tmp_path: Path) 
         (webp_only / name).write_bytes(b"x")
     assert detect_format(webp_only) == "images"
     assert sfm_image_names(webp_only) == ["a.webp", "b.webp", "c.webp"]
+
+
+# ---------------------------------------------------------------- test_mask_folder (SPIn-NeRF's test_label)
+
+
+def _label(w: int, h: int, rows: slice, cols: slice) -> np.ndarray:
+    m = np.zeros((h, w), np.uint8)
+    m[rows, cols] = 255
+    return m
+
+
+def test_test_mask_folder_gives_eval_frames_their_masks(tmp_path: Path, caplog) -> None:
+    src = write_rgbd(tmp_path / "cap", cameras(n=5), K)  # 64x48, every frame masked at [10:20, 10:30]
+    labels = src / "test_label"
+    labels.mkdir()
+    # frame 0: off-by-one size as SPIn-NeRF ships them (65x49: aspect within ASPECT_TOL), resized on import
+    m0 = _label(65, 49, slice(25, 41), slice(30, 56))
+    cv2.imwrite(str(labels / "frame-000000.png"), m0)
+    # frame 1: the image's size, a "_mask" suffix and an upper-case extension
+    m1 = _label(64, 48, slice(2, 8), slice(40, 60))
+    cv2.imwrite(str(labels / "frame-000001_mask.PNG"), m1)
+    cv2.imwrite(str(labels / "stray.png"), m1)  # matches no held-out frame: a warning
+    opts = {"holdout": {"first": 2}, "test_mask_folder": "test_label"}
+    with caplog.at_level("WARNING", logger="nerase.import"):
+        rep = import_scene(src, tmp_path / "out", "t", opts)
+    assert "stray.png" in caplog.text and "match no held-out frame" in caplog.text
+    assert rep["eval_frames"] == ["frame-000000", "frame-000001"]
+    assert rep["test_masks"] == 2 and rep["test_mask_resized"] == 1
+    scene = Scene(tmp_path / "out")
+    assert scene.indices("eval") == [0, 1]
+    e0, e1 = scene.mask(0), scene.mask(1)
+    assert e0.shape == e1.shape == (48, 64)
+    np.testing.assert_array_equal(e0, cv2.resize(m0, (64, 48), interpolation=cv2.INTER_NEAREST) > 0)
+    np.testing.assert_array_equal(e1, m1 > 0)
+    # the content after the resize: the label's rectangle, not the capture's own mask
+    assert e0[33, 43] and e0[25, 30] and not e0[15, 20] and not e0[0, 0] and not e0[45, 60]
+    assert 15 * 25 <= e0.sum() <= 17 * 27
+    assert e1[5, 50] and not e1[15, 20] and e1.sum() == 6 * 20
+    # training frames keep the capture's own masks
+    own = _label(64, 48, slice(10, 20), slice(10, 30)) > 0
+    for i in scene.indices("train"):
+        np.testing.assert_array_equal(scene.mask(i), own)
+
+
+def test_test_mask_folder_missing_mask_names_the_frame(tmp_path: Path) -> None:
+    src = write_rgbd(tmp_path / "cap", cameras(n=5), K)
+    (src / "test_label").mkdir()
+    cv2.imwrite(str(src / "test_label" / "frame-000000.png"), _label(64, 48, slice(0, 5), slice(0, 5)))
+    with pytest.raises(InputError, match=r"test_label: no test mask for 1 held-out frame\(s\).*: frame-000001$"):
+        import_scene(src, tmp_path / "out", "t", {"holdout": {"first": 2}, "test_mask_folder": "test_label"})
+    assert not (tmp_path / "out").exists()
+
+
+def test_test_mask_folder_missing_folder(tmp_path: Path) -> None:
+    src = write_llff(tmp_path / "cap", cameras(n=5), LLFF_K)
+    with pytest.raises(InputError, match=r"cap/no_such_labels: test_mask_folder does not exist"):
+        import_scene(src, tmp_path / "out", "t", {"holdout": {"first": 2}, "test_mask_folder": "no_such_labels"})
+
+
+def test_test_mask_folder_needs_a_holdout(tmp_path: Path) -> None:
+    src = write_rgbd(tmp_path / "cap", cameras(n=5), K)
+    (src / "test_label").mkdir()
+    with pytest.raises(InputError, match=r"test_mask_folder 'test_label' is set but no frame is held out"):
+        import_scene(src, tmp_path / "out", "t", {"test_mask_folder": "test_label"})

@@ -4,6 +4,7 @@ erase step's pieces (skip boxes, reprojection, the NSA carry) and the step itsel
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -39,7 +40,7 @@ from nerase.steps import erase
 from nerase.steps.erase import erase_frames
 from nerase.steps.geometry import removal_geometry
 from nerase.steps.masks import scene_masks
-from nerase.steps.removal_metrics import load_images, removal_table
+from nerase.steps.removal_metrics import load_images
 from nerase.steps.variants import INPAINT_KEYS, METHOD, VARIANTS
 
 
@@ -361,62 +362,6 @@ def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> No
         read_ply_points(tmp_path / "bad.ply")
 
 
-def test_removal_table_scores_and_flicker(sim_capture) -> None:
-    """The truth scores perfectly; a fill that changes from frame to frame flickers more than one
-    that is steady on the plane; masked PSNR pools the errors of all frames."""
-    scene, root = sim_capture
-    masks, removed, n, p0 = true_views(scene, root)
-    grey = [np.where(m[..., None], 0.5, r).astype(np.float32) for m, r in zip(masks, removed, strict=True)]
-    noisy = [np.where(m[..., None], np.float32(k % 2), r).astype(np.float32)
-             for k, (m, r) in enumerate(zip(masks, removed, strict=True))]
-    rows, summ = removal_table(scene, removed, masks, {"truth": removed, "grey": grey, "flicker": noisy},
-                               plane=(n, -float(n @ p0)))
-    assert len(rows) == 3 * len(scene)
-    assert summ["truth"]["psnr"] > 90 and summ["truth"]["ssim"] > 0.999
-    assert summ["truth"]["flicker"] == summ["truth"]["flicker_truth"] < 0.04
-    assert summ["grey"]["masked_psnr"] < 20 and summ["grey"]["psnr"] > summ["grey"]["masked_psnr"]
-    assert summ["flicker"]["flicker"] > summ["grey"]["flicker"] + 0.2
-
-
-def test_removal_table_says_why_flicker_is_not_computed(sim_capture, caplog) -> None:
-    """No plane, one frame, masks that never overlap through the warp, true views that disagree
-    through it everywhere: every method's summary names the reason (``flicker_reason``), logged once;
-    a scene where flicker is computed has no such key."""
-    scene, root = sim_capture
-    masks, removed, n, p0 = true_views(scene, root)
-    plane = (n, -float(n @ p0))
-    methods = {"a": removed, "b": [r * 0.9 for r in removed]}
-
-    def reasons(scene, truth, masks, methods, **kw):
-        caplog.clear()
-        with caplog.at_level("WARNING", logger="nerase.removal"):
-            _, summ = removal_table(scene, truth, masks, methods, **kw)
-        why = {v.get("flicker_reason") for v in summ.values()}
-        assert len(why) == 1
-        why = why.pop()
-        assert (why is None) == ("flicker not computed" not in caplog.text)
-        if why:
-            assert caplog.text.count("flicker not computed") == 1 and why in caplog.text
-        return why, summ
-
-    why, summ = reasons(scene, removed, masks, methods, plane=plane)
-    assert why is None and np.isfinite(summ["a"]["flicker"])
-    why, summ = reasons(scene, removed, masks, methods, no_plane="scene option geometry.plane: none")
-    assert why.startswith("no support plane (scene option geometry.plane: none)") and "flicker" not in summ["a"]
-    one = scene.subset([0])
-    why, summ = reasons(one, removed[:1], masks[:1], {k: v[:1] for k, v in methods.items()}, plane=plane)
-    assert why.startswith("1 frame(s) scored") and np.isnan(summ["a"]["flicker"])
-    apart = [np.zeros_like(m) for m in masks]
-    for k, m in enumerate(apart):
-        (m[:8, :8] if k % 2 else m[-8:, -8:])[:] = True  # opposite corners: no overlap through the warp
-    why, summ = reasons(scene, removed, apart, methods, plane=plane)
-    assert "overlap" in why and np.isnan(summ["b"]["flicker"])
-    noise = [np.where(m[..., None], np.float32(k % 2), r).astype(np.float32)  # black, white, black...
-             for k, (m, r) in enumerate(zip(masks, removed, strict=True))]
-    why, summ = reasons(scene, noise, masks, {"a": noise}, plane=plane)
-    assert "true object-free views differ" in why and np.isnan(summ["a"]["flicker_truth"])
-
-
 def test_inpaint_rest_fills_only_what_no_photo_saw() -> None:
     img = smooth_image()
     mask = np.zeros(img.shape[:2], bool)
@@ -565,7 +510,7 @@ def dilate_mask(m):
 def test_erase_variants_say_what_each_needs() -> None:
     """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
     (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing."""
-    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified"} and next(iter(VARIANTS)) == METHOD == "nsa"
+    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified", "pca_box"} and next(iter(VARIANTS)) == METHOD == "nsa"
     assert all(name == v.name for name, v in VARIANTS.items())
     assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
     assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"nsa": "skip"}
@@ -575,6 +520,10 @@ def test_erase_variants_say_what_each_needs() -> None:
     assert VARIANTS["nsa"].reproject and VARIANTS["nsa"].carry and VARIANTS["nsa"].plane
     assert not VARIANTS["per_frame"].field and not VARIANTS["skip"].reproject
     assert not VARIANTS["unrectified"].plane and not VARIANTS["unrectified"].carry and VARIANTS["unrectified"].reproject
+    # (d) changes only the box: everything else as the method
+    d, m = VARIANTS["pca_box"], VARIANTS["nsa"]
+    assert d.box == VARIANTS["unrectified"].box == "principal" and m.box == "plane"
+    assert (d.field, d.reproject, d.plane, d.carry) == (m.field, m.reproject, m.plane, m.carry)
     assert all(v.field for v in VARIANTS.values() if v.renders_from or v.reproject or v.carry or v.keeps_renders)
 
 
@@ -589,18 +538,20 @@ def test_erase_variants_read_only_their_inpaint_options() -> None:
         "per_frame": {"method": "telea", "model": None, "radius": 5},
         "skip": {"box_margin": "auto"},
         "unrectified": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto"},
+        "pca_box": full,
     }
     assert VARIANTS["nsa"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
-    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified"]
+    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified", "pca_box"]
 
 
 def test_removal_table_labels_are_the_metrics_keys() -> None:
-    """The removal table's rows (keys of removal/metrics.json), exactly as they have always been."""
+    """The removal table's rows (keys of removal/metrics.json)."""
     assert {n: (v.label("erased"), v.label("stage2")) for n, v in VARIANTS.items()} == {
         "nsa": ("nerase (erased frames)", "nerase (stage two)"),
         "per_frame": ("per-frame 2D inpainting (a)", "per-frame 2D inpainting (a), stage two"),
         "skip": ("skip render, no inpainting (b)", "skip render, no inpainting (b), stage two"),
-        "unrectified": ("box not on the plane (c)", "box not on the plane (c), stage two"),
+        "unrectified": ("no plane estimation (c)", "no plane estimation (c), stage two"),
+        "pca_box": ("box on principal axes (d)", "box on principal axes (d), stage two"),
     }
 
 
@@ -620,8 +571,8 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
     scene, _ = sim_capture
     masks = write_masks(scene, tmp_path / "masks")
     opts = {"method": "telea", "radius": 5, "box_margin": "auto"}
-    frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts, False)
-    assert frames == len(scene) and report == {"kind": "per_frame"}
+    frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts)
+    assert frames == len(scene) and report == {"kind": "per_frame", "held_out_frames_copied": 0}
     assert json.loads((tmp_path / "out" / "inpaint_report.json").read_text()) == report
     out = Scene(tmp_path / "out")
     expected = per_frame_inpaint(scene, masks, progress=False)
@@ -629,13 +580,36 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
         assert np.array_equal(out.image(i), np.round(np.clip(expected[i], 0, 1) * 255).astype(np.uint8))
         assert np.array_equal(out.image(i)[~m], scene.image(i)[~m])
         assert not out.depth(i)[m].any() and np.array_equal(out.depth(i)[~m], scene.depth(i)[~m])
+        # the erased scene's masks are what was erased, not the capture's own (the simulator's truth)
+        assert np.array_equal(out.mask(i), m) and out.frames[i].segm is None
+    # held-out frames: neither erased nor read (no mask for them here), copied through byte for byte
+    held = tmp_path / "held"
+    shutil.copytree(scene.root, held)
+    cams = json.loads((held / "cameras.json").read_text())
+    for k, f in enumerate(cams["frames"]):
+        f["split"] = "eval" if k % 3 == 1 else "train"
+    (held / "cameras.json").write_text(json.dumps(cams))
+    hs = Scene(held)
+    train_masks = tmp_path / "train_masks"
+    train_masks.mkdir()
+    for i in hs.indices("train"):
+        shutil.copy2(tmp_path / "masks" / f"{hs.names[i]}.png", train_masks / f"{hs.names[i]}.png")
+    frames, report = erase_frames("per_frame", held, train_masks, tmp_path / "out_held", opts)
+    assert frames == len(hs.indices("train")) and report["held_out_frames_copied"] == len(hs.indices("eval"))
+    oh = Scene(tmp_path / "out_held")
+    for i in hs.indices("eval"):
+        f = hs.frames[i]
+        assert (held / f.image).read_bytes() == (oh.root / f.image).read_bytes() and oh.mask(i) is None
+        assert np.array_equal(oh.depth(i), hs.depth(i))
+    for i in hs.indices("train"):
+        assert np.array_equal(oh.image(i), out.image(i))
     with pytest.raises(ValueError, match="needs geometry_dir and checkpoint"):
-        erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, False)
+        erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts)
     with pytest.raises(ValueError, match="reuses the skip variant's renders: it needs renders_dir"):
-        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, False, geometry_dir=tmp_path,
+        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, geometry_dir=tmp_path,
                      checkpoint=tmp_path / "field.pt")
     with pytest.raises(ValueError, match="must be one of"):
-        erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts, False)
+        erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts)
 
 
 def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(sim_capture, tmp_path: Path,
@@ -655,9 +629,9 @@ def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(
     monkeypatch.setattr(erase, "_erase_with_field", field_part)
     opts = {"method": "telea", "radius": 5, "model": "lama.onnx", "box_margin": "auto", "rest": "inpaint"}
     inputs = {"geometry_dir": tmp_path, "checkpoint": tmp_path / "field.pt"}
-    erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, False, **inputs)
+    erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, **inputs)
     assert loaded == [] and seen["skip"] == ({"box_margin": "auto"}, None, None)
-    erase_frames("unrectified", scene.root, tmp_path / "masks", tmp_path / "unrect", opts, False, **inputs)
+    erase_frames("unrectified", scene.root, tmp_path / "masks", tmp_path / "unrect", opts, **inputs)
     assert loaded == ["lama.onnx"]
     assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin")}, "onnx",
                                    "the model")

@@ -233,10 +233,10 @@ def test_the_mask_step_grows_every_mask_once(scene: Scene, tmp_path: Path) -> No
         scene_masks(scene.root, tmp_path / "bad", tmp_path / "bad.png", None, dilation_px=-1)
 
 
-def test_the_mask_step_writes_a_mask_for_every_frame_of_every_split(scene: Scene, tmp_path: Path) -> None:
-    """What the geometry, erase and scoring steps read strictly (a missing mask is an error there):
-    one mask per frame, training and held-out alike, also when the held-out frames are object-free
-    photos (``removal_truth: held_out``: where the object stood)."""
+def test_the_mask_step_never_reads_a_held_out_frame(scene: Scene, tmp_path: Path) -> None:
+    """One mask per TRAINING frame (what the geometry and erase steps read strictly); the held-out
+    frames get none and are never opened (their images are deleted here), and a prompt on a
+    held-out frame is refused by name."""
     root = tmp_path / "scene"
     shutil.copytree(scene.root, root)
     cams = read_json(root / "cameras.json")
@@ -245,11 +245,16 @@ def test_the_mask_step_writes_a_mask_for_every_frame_of_every_split(scene: Scene
     write_json(root / "cameras.json", cams)
     held = Scene(root)
     assert held.indices("eval")
-    for free in (False, True):
-        out = tmp_path / f"m{free}"
-        report = scene_masks(root, out, tmp_path / f"s{free}.png", None, held_out_object_free=free)
-        assert sorted(p.stem for p in out.glob("*.png")) == sorted(held.names) and report["frames"] == len(held)
-        assert all(m is not None for m in load_masks(held, out, strict=True))
+    for i in held.indices("eval"):  # a step that opened one would fail
+        (root / held.frames[i].image).unlink()
+    out = tmp_path / "m"
+    report = scene_masks(root, out, tmp_path / "s.png", None)
+    train = held.training()
+    assert sorted(p.stem for p in out.glob("*.png")) == sorted(train.names) and report["frames"] == len(train)
+    assert report["held_out_frames_unmasked"] == len(held) - len(train)
+    assert all(m is not None for m in load_masks(train, out, strict=True))
+    with pytest.raises(InputError, match=f"prompt's frame {held.names[3]} is a held-out frame"):
+        scene_masks(root, tmp_path / "p", tmp_path / "p.png", {"frame": held.names[3], "points": [[10, 10]]})
 
 
 # --------------------------------------------------------------------------------------------

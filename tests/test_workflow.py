@@ -9,8 +9,10 @@ import sys
 import zipfile
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
+import torch
 from capture_factory import K_matrix, cameras, write_colmap, write_polycam, write_rgbd, write_transforms
 from conftest import shared_scene
 from PIL import Image
@@ -246,43 +248,106 @@ def spin_layout(root: Path, free: int = 6) -> Path:
     return out
 
 
-def test_held_out_object_free_photos_are_the_truth(tmp_path: Path) -> None:
+def poison_held_out(bench: Path, out: Path) -> None:
+    """A copy of the layout whose object-free (held-out) photos and depth maps are noise: any step
+    upstream of the scoring that read one would change its outputs."""
+    shutil.copytree(bench, out)
+    rng = np.random.default_rng(1)
+    for p in sorted(out.glob("a-free-*.color.png")):
+        shape = np.asarray(Image.open(p)).shape
+        Image.fromarray(rng.integers(0, 256, shape, dtype=np.uint8)).save(p)
+    for p in sorted(out.glob("a-free-*.depth.png")):
+        shape = np.asarray(Image.open(p)).shape
+        cv2.imwrite(str(p), rng.integers(1, 60000, shape[:2], dtype=np.uint16))
+
+
+def upstream_of_scoring(res: Path, held: set[str]) -> dict[str, object]:
+    """Everything the workflow made before the scoring, as comparable values: the normalization and
+    cameras, the masks, the geometry records, every erase variant's training frames (images and
+    masks) and every field's weights. Held-out frames' own copies (their photo in the imported
+    and the erased scenes) are the truth, not an upstream result, and are left out."""
+    out: dict[str, object] = {}
+    meta = json.loads((res / "scene" / "cameras.json").read_text())
+    out["normalization"] = meta["normalization"]
+    out["cameras"] = [(f["name"], f["split"], f["c2w"], f["fx"], f["cx"]) for f in meta["frames"]]
+    for folder in ("masks", "geometry"):
+        for p in sorted((res / folder).iterdir()):
+            out[f"{folder}/{p.name}"] = json.loads(p.read_text()) if p.suffix == ".json" else p.read_bytes()
+    for variant in sorted((res / "erased").iterdir()):
+        for sub in ("images", "masks", "depth"):
+            for p in sorted((variant / sub).glob("*")) if (variant / sub).is_dir() else []:
+                if p.stem not in held:
+                    out[f"erased/{variant.name}/{sub}/{p.name}"] = p.read_bytes()
+    for ckpt in sorted(res.glob("stage*/**/field.pt")):
+        out[str(ckpt.relative_to(res))] = tensors(torch.load(ckpt, map_location="cpu", weights_only=False))
+    return out
+
+
+def tensors(obj, prefix: str = "") -> dict[str, bytes]:
+    """Every tensor (and numpy array) in a checkpoint's nested dicts and lists, by its path."""
+    if torch.is_tensor(obj):
+        return {prefix: obj.numpy().tobytes()}
+    if isinstance(obj, np.ndarray):
+        return {prefix: obj.tobytes()}
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list | tuple) else []
+    return {k: v for key, val in items for k, v in tensors(val, f"{prefix}/{key}").items()}
+
+
+def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Path) -> None:
     """removal_truth: held_out on a SPIn-NeRF-like layout: the object-free views (holdout first N)
-    get where the object stood from the capture's masks, are neither erased nor used as sources,
-    and every method's stage-two field is scored against them at their own cameras."""
+    are the truth. Poisoned (their photos and depth replaced by noise), every output upstream of
+    the scoring is unchanged: normalization, masks, geometry, erased frames, both stages' fields.
+    The box is the truth's; every method's stage-two field is scored at the held-out cameras,
+    inside the projected occupancy (this layout ships no test masks)."""
     bench = spin_layout(tmp_path / "data")
-    cfg = {
-        "scenes": {"demo": {"enabled": False},
-                   "bench": {"path": str(bench), "holdout": {"first": 6}, "removal_truth": "held_out", "remove": True}},
-        "field": FAST_FIELD,
-        "removal": {"path": {"frames": 4}, "baselines": ["per_frame", "skip"]},
-    }
-    snakemake(tmp_path, cfg)
-    res = tmp_path / "results" / "bench"
+    poison_held_out(bench, tmp_path / "data" / "poisoned")
+    field = {**FAST_FIELD, "max_time_s": 100000}  # steps, not seconds: the same training on both runs
+    runs = {}
+    for name, path in (("clean", bench), ("poisoned", tmp_path / "data" / "poisoned")):
+        cfg = {
+            "scenes": {"demo": {"enabled": False},
+                       "bench": {"path": str(path), "holdout": {"first": 6}, "removal_truth": "held_out", "remove": True}},
+            "field": field,
+            "removal": {"path": {"frames": 4}, "baselines": ["per_frame", "skip", "unrectified", "pca_box"],
+                        "stage2": {"max_steps": 60, "max_time_s": 100000}},
+        }
+        (tmp_path / name).mkdir()
+        snakemake(tmp_path / name, cfg)
+        runs[name] = tmp_path / name / "results" / "bench"
+    res = runs["clean"]
     meta = json.loads((res / "scene" / "cameras.json").read_text())
     free = [f["name"] for f in meta["frames"] if f["split"] == "eval"]
     assert free == [f"a-free-{i:06d}" for i in range(6)]
-    masks = json.loads((res / "masks_report.json").read_text())
-    assert masks["object_free_masks"] == "projected hull" and masks["object_free_frames"] == free
-    cover = dict(zip([f["name"] for f in meta["frames"]], masks["coverage"], strict=True))
-    capture = np.mean([v for k, v in cover.items() if k not in free])
-    # the box's place, not empty: measured 0.92-1.05x the capture's mean coverage
-    assert all(0.75 * capture < cover[n] < 1.33 * capture for n in free), cover
+    clean, poisoned = upstream_of_scoring(res, set(free)), upstream_of_scoring(runs["poisoned"], set(free))
+    assert sum(k.endswith("field.pt") for k in clean) == 1 + 5 and any(k.startswith("erased/pca_box") for k in clean)
+    assert clean.keys() == poisoned.keys()
+    changed = sorted(k for k in clean if clean[k] != poisoned[k])
+    assert not changed, changed
+    # the held-out frames get no mask and are not erased: their photos go through untouched
+    assert sorted(p.stem for p in (res / "masks").glob("*.png")) == sorted(f["name"] for f in meta["frames"]
+                                                                           if f["split"] == "train")
     for kind in ("nsa", "per_frame"):
         rep = json.loads((res / "erased" / kind / "inpaint_report.json").read_text())
-        assert rep["object_free_frames_kept"] == 6
-        for n in free:  # the truth photos go through untouched
+        assert rep["held_out_frames_copied"] == 6
+        for n in free:
             a = np.asarray(Image.open(res / "erased" / kind / "images" / f"{n}.png"))
             b = np.asarray(Image.open(res / "scene" / "images" / f"{n}.png"))
             assert np.array_equal(a, b), (kind, n)
+    # the box from the training frames alone: measured within 2 mm of the truth
+    box = json.loads((res / "geometry" / "box.json").read_text())["world"]
+    truth = json.loads((tmp_path / "data" / "gt_with" / "scene.json").read_text())["objects"][0]["box"]
+    assert np.allclose(box["half_extents"], truth["half_extents"], atol=0.005), (box, truth)
+    assert np.allclose(box["center"], truth["center"], atol=0.005), (box, truth)
     summary = json.loads((res / "removal" / "metrics.json").read_text())
     assert summary["protocol"] == "held-out object-free photos" and summary["frames"] == free
+    assert "occupancy" in summary["mask_source"]
     assert set(summary["methods"]) == {"nerase (stage two)", "per-frame 2D inpainting (a), stage two",
-                                       "skip render, no inpainting (b), stage two"}
-    assert all(np.isfinite(v["masked_psnr"]) and v["frames"] == 6 for v in summary["methods"].values())
-    # no ranking: at this field budget every stage two learns about the mean colours (masked PSNR
-    # measured 17.0-17.1 dB for all three, SSIM 0.05; a flat mean-colour image scores 17.1), so the
-    # methods tie; what holds is that each learned that much (an untrained field scores 14.1)
+                                       "skip render, no inpainting (b), stage two",
+                                       "no plane estimation (c), stage two", "box on principal axes (d), stage two"}
+    assert all(np.isfinite(v["masked_psnr"]) and v["frames"] == 6 and set(v["splits"]) == {"eval"}
+               and "real benchmark" in v["flicker_reason"] for v in summary["methods"].values())
+    # no ranking: at this field budget every stage two learns about the mean colours; what holds is
+    # that each learned that much (an untrained field scores 14.1)
     assert all(v["masked_psnr"] > 16.0 for v in summary["methods"].values()), summary
     rows = (res / "removal" / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + 3 * 6
+    assert len(rows) == 1 + 5 * 6

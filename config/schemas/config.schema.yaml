@@ -78,8 +78,8 @@ properties:
         description: stage-two field options (over the field section)
       baselines:
         type: array
-        default: [per_frame, skip, unrectified]
-        items: {type: string, enum: [per_frame, skip, unrectified]}
+        default: [per_frame, skip, unrectified, pca_box]
+        items: {type: string, enum: [per_frame, skip, unrectified, pca_box]}
         description: baselines whose erased frames are scored next to the full method
       path:
         type: object

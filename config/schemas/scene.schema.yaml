@@ -55,6 +55,13 @@ properties:
   mask_folder:
     type: string
     description: mask folder relative to the scene
+  test_mask_folder:
+    type: string
+    description: >
+      folder relative to the scene holding the object masks of the held-out (eval) frames of a
+      removal benchmark laid out as SPIn-NeRF's (its test_label/): photos taken without the object,
+      the masks saying where it stood, which removal scoring scores inside; a mask is NAME.ext or
+      NAME_mask.ext (NAME the frame or its image's stem), resized to its image (nearest); needs a holdout
   background:
     type: string
     enum: [white, black]

@@ -40,6 +40,7 @@ IMPORT_OPTIONS = (
     "sequence",
     "image_folder",
     "mask_folder",
+    "test_mask_folder",
     "background",
     "depth",
     "polycam_corrected",
@@ -121,6 +122,35 @@ class SceneSpec:
             )
         return "removed_all"
 
+    def removed_objects(self) -> list[str]:
+        """The simulator objects the removal takes away (its truth folder's): the prompted object,
+        or every object of the spec (``removed_all``)."""
+        folder = self.truth_folder()
+        if folder.startswith("removed/"):
+            return [folder.split("/", 1)[1]]
+        return [o["name"] for o in load_spec(self.simulate).get("objects", [])]
+
+    def input_quality(self) -> dict:
+        """How perfect the removal chain's inputs are, for the removal table: ``masks``, ``depth``
+        and ``poses`` described, and ``perfect`` listing those that are exact (a simulator's truth:
+        its own masks without a prompt, depth without ``depth_noise``, poses without ``pose_noise``)."""
+        prompts = self.prompt if isinstance(self.prompt, list) else [self.prompt] if self.prompt else []
+        kinds = sorted({"click" if p.get("points") else "box" if p.get("box") else "mask" for p in prompts})
+        effects = (load_spec(self.simulate).get("effects") or {}) if self.simulate else {}
+        if prompts:
+            masks = f"from a prompt ({', '.join(kinds)}), propagated"
+        else:
+            masks = "the simulator's true masks" if self.simulate else "the capture's own masks"
+        if self.simulate:
+            depth = "sensor, simulated phone noise and holes" if "depth_noise" in effects else "sensor, exact (simulator)"
+            poses = "simulated tracking noise" if "pose_noise" in effects else "exact (simulator)"
+        else:
+            depth = "sensor" if self.has_sensor_depth else "none (the stage-one field's)"
+            poses = "COLMAP" if self.colmap_mode == "pose" else "the capture's"
+        perfect = [k for k, exact in (("masks", self.simulate and not prompts), ("depth", self.simulate and "depth_noise" not in effects),
+                                      ("poses", self.simulate and "pose_noise" not in effects)) if exact]
+        return {"masks": masks, "depth": depth, "poses": poses, "perfect": perfect}
+
     def import_options(self) -> dict:
         """The scene options the import reads (``IMPORT_OPTIONS``, those the scene sets): the
         mask, geometry, field and removal options stay out, so changing them re-imports nothing."""
@@ -151,17 +181,20 @@ class SceneSpec:
         return merge(field_config, self.options.get("field") or {})
 
 
-def removal_methods(spec: SceneSpec, baselines: list[str]) -> list[tuple[str, str, str]]:
+def removal_methods(spec: SceneSpec, baselines: list[str], stage2_baselines: bool = False) -> list[tuple[str, str, str]]:
     """``(label, variant, output)`` per scored method, in the removal table's order; ``output``
     is ``stage2`` (the variant's stage-two field rendered at the truth's cameras) or ``erased``
     (its erased frames), ``label`` the variant's row for it (``EraseVariant.label``, a key of
     metrics.json). Against the simulator's truth (the same cameras): stage two of the full method
-    (``METHOD``), its erased frames, and the baselines' erased frames. Against held-out
+    (``METHOD``), its erased frames, and the baselines' erased frames (and their stage-two fields
+    with ``stage2_baselines``). Against held-out
     object-free photos (other cameras): every method's stage-two field (the SPIn-NeRF protocol)."""
     if spec.truth_kind == "held_out":
         rows = [(METHOD, "stage2")] + [(b, "stage2") for b in baselines]
     else:
         rows = [(METHOD, "stage2"), (METHOD, "erased")] + [(b, "erased") for b in baselines]
+        if stage2_baselines:  # their stage-two fields are trained: score them too
+            rows += [(b, "stage2") for b in baselines]
     return [(VARIANTS[v].label(output), v, output) for v, output in rows]
 
 

@@ -152,6 +152,12 @@ class Scene:
     def indices(self, split: str) -> list[int]:
         return [i for i, f in enumerate(self.frames) if f.split == split]
 
+    def training(self) -> Scene:
+        """The training frames only (split ``train``): all that the mask, geometry, erase and
+        training steps see. Held-out frames reach nothing but rendering at their cameras and the
+        scoring, so a held-out view can never inform what it is scored against."""
+        return self.subset(self.indices("train"))
+
     def image(self, i: int) -> np.ndarray:
         """uint8 HxWx3 RGB."""
         return np.asarray(Image.open(self.root / self.frames[i].image).convert("RGB"))

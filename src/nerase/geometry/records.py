@@ -42,6 +42,7 @@ def box_record(scene: Scene, box: Box, grid: OccupancyGrid) -> dict:
         "world": {"center": scene.to_world(np.asarray(box.center)[None])[0], "axes": box.axes,
                   "half_extents": np.asarray(box.half_extents) / scene.scale},
         "occupied_vertices": int(grid.occupied.sum()), "resolution": list(grid.resolution),
+        "voxel": float(grid.voxel),
     }
 
 

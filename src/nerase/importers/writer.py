@@ -9,7 +9,7 @@ from __future__ import annotations
 import fnmatch
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -63,6 +63,87 @@ def select_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[st
     if all(s == "eval" for s in splits):
         raise InputError(f"{raw.source}: the hold-out options leave no training frame")
     return frames, splits
+
+
+#: File types a ``test_mask_folder`` mask may have (compared case-insensitively).
+TEST_MASK_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def _test_mask_index(folder: Path) -> dict[str, list[Path]]:
+    """The mask files of ``folder`` by the stems they answer to: their own stem and, for a stem
+    ending in ``_mask``, the stem without it."""
+    index: dict[str, list[Path]] = {}
+    for p in sorted(folder.iterdir()):
+        if not p.is_file() or p.suffix.lower() not in TEST_MASK_EXTENSIONS:
+            continue
+        index.setdefault(p.stem, []).append(p)
+        if p.stem.endswith("_mask") and len(p.stem) > len("_mask"):
+            index.setdefault(p.stem[: -len("_mask")], []).append(p)
+    return index
+
+
+def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], options: dict) -> list[RawFrame]:
+    """Give every held-out (eval) frame its mask from the ``test_mask_folder`` option, if set.
+
+    The folder (relative to the capture folder ``raw.source``) holds the object masks of the
+    held-out frames of a removal benchmark laid out like SPIn-NeRF's (its ``test_label/``): the
+    held-out photos were taken without the object and the masks say where it stood. A frame's
+    mask is the file (.png .jpg .jpeg .bmp .tif .tiff, any case) whose stem is the frame's name
+    or its image's stem, or is one of those followed by ``_mask``; a mask of another size than its
+    image is resized to it (nearest) like any mask. Training frames keep their own masks.
+    Errors: no eval frame, the folder missing, an eval frame without a mask (all listed), two
+    files answering to one frame; a file matching no eval frame is only a warning.
+    """
+    rel = options.get("test_mask_folder")
+    if not rel:
+        return frames
+    folder = Path(raw.source) / rel
+    evals = [i for i, s in enumerate(splits) if s == "eval"]
+    if not evals:
+        raise InputError(
+            f"{raw.source}: test_mask_folder {rel!r} is set but no frame is held out "
+            "(the option needs a holdout, e.g. holdout: {first: N})"
+        )
+    if not folder.is_dir():
+        raise InputError(f"{folder}: test_mask_folder does not exist (or is not a folder)")
+    index = _test_mask_index(folder)
+    out, missing, ambiguous, used = list(frames), [], [], set()
+    for i in evals:
+        f = frames[i]
+        keys = dict.fromkeys((f.name, f.image.stem))  # ordered, no duplicates
+        exact = sorted({p for k in keys for p in index.get(k, []) if p.stem == k})
+        found = exact or sorted({p for k in keys for p in index.get(k, [])})
+        if not found:
+            missing.append(f.name)
+        elif len(found) > 1:
+            ambiguous.append(f"{f.name}: {', '.join(p.name for p in found)}")
+        else:
+            used.add(found[0])
+            out[i] = replace(f, mask=found[0], mask_from_alpha=False)
+    if missing:
+        raise InputError(
+            f"{folder}: no test mask for {len(missing)} held-out frame(s) (expected NAME.png or NAME_mask.png, "
+            f"NAME the frame or its image's stem): {', '.join(missing)}"
+        )
+    if ambiguous:
+        raise InputError(f"{folder}: several test masks for one held-out frame:\n  " + "\n  ".join(ambiguous))
+    unused = sorted({p.name for ps in index.values() for p in ps if p not in used})
+    if unused:
+        log.warning("%s: %d mask file(s) match no held-out frame (ignored): %s", folder, len(unused), ", ".join(unused))
+    return out
+
+
+def _test_mask_stats(frames: list[RawFrame], splits: list[str], options: dict) -> dict:
+    """How many eval frames got a ``test_mask_folder`` mask, and how many of those differ in size
+    from their image (resized on import)."""
+    if not options.get("test_mask_folder"):
+        return {"test_masks": 0, "test_mask_resized": 0}
+    evals = [f for f, s in zip(frames, splits, strict=True) if s == "eval"]
+    resized = 0
+    for f in evals:
+        with Image.open(f.mask) as m, Image.open(f.image) as im:  # header reads only: validated already
+            resized += m.size != im.size
+    return {"test_masks": len(evals), "test_mask_resized": resized}
 
 
 def _load_rgb(frame: RawFrame, background: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray | None, bool]:
@@ -262,9 +343,9 @@ def _depth_points(depth: np.ndarray, K: np.ndarray, c2w: np.ndarray, stride: int
     return lift_depth(z[ok], K, c2w, u[ok], v[ok])
 
 
-def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[str]]:
-    """The frames to import and their splits, after the missing-image, selection, duplicate-name and
-    file checks (every file opened once)."""
+def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[str], dict]:
+    """The frames to import, their splits and the test-mask counts for the report, after the
+    missing-image, selection, test-mask, duplicate-name and file checks (every file decoded once)."""
     if raw.missing:
         if not options.get("skip_missing_images", False):
             raise InputError(
@@ -275,19 +356,20 @@ def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[
     if not raw.frames:
         raise InputError(f"{raw.source}: the capture has no usable frame")
     frames, splits = select_frames(raw, options)
+    frames = apply_test_masks(raw, frames, splits, options)
     names = [f.name for f in frames]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"{raw.source}: duplicate frame names: {', '.join(dup)}")
     validate_files(frames)
-    return frames, splits
+    return frames, splits, _test_mask_stats(frames, splits, options)
 
 
 def _write_frames(tmp: Path, raw: RawScene, frames: list[RawFrame], splits: list[str], scene_name: str,
                   options: dict) -> tuple[list[dict], list[np.ndarray], bool]:
     """Process and write every frame's image, depth, mask and labels under ``tmp``; return the frame
-    records (cameras in world units), the depth maps' central points and whether any RGBA image
-    was composited on the background."""
+    records (cameras in world units), the training frames' depth maps' central points and whether
+    any RGBA image was composited on the background."""
     records, depth_pts, composited = [], [], False
     for sub in ("images", "depth", "masks", "segm"):
         (tmp / sub).mkdir()
@@ -299,7 +381,8 @@ def _write_frames(tmp: Path, raw: RawScene, frames: list[RawFrame], splits: list
         if p.depth is not None:
             np.save(tmp / "depth" / f"{f.name}.npy", p.depth)
             rec["depth"] = f"depth/{f.name}.npy"
-            depth_pts.append(_depth_points(p.depth, p.K, f.c2w))
+            if split == "train":  # a held-out frame's content never shapes the scene (it may show what
+                depth_pts.append(_depth_points(p.depth, p.K, f.c2w))  # the removal is scored against)
         if p.mask is not None:
             Image.fromarray(p.mask.astype(np.uint8) * 255).save(tmp / "masks" / f"{f.name}.png")
             rec["mask"] = f"masks/{f.name}.png"
@@ -315,13 +398,16 @@ def _write_frames(tmp: Path, raw: RawScene, frames: list[RawFrame], splits: list
     return records, depth_pts, composited
 
 
-def _normalize(raw: RawScene, frames: list[RawFrame], records: list[dict], depth_pts: list[np.ndarray]) -> dict:
+def _normalize(raw: RawScene, frames: list[RawFrame], splits: list[str], records: list[dict],
+               depth_pts: list[np.ndarray]) -> dict:
     """The scene's normalization (cameras and content into [-1, 1]^3); adds each record's
-    normalized ``c2w`` (rotation unchanged)."""
+    normalized ``c2w`` (rotation unchanged). Every camera centre is kept inside (held-out views
+    are rendered at their cameras); the content comes from the training frames alone (their depth,
+    or the focus point of their cameras), never from a held-out frame's pixels or depth."""
     centers = np.array([f.c2w[:3, 3] for f in frames])
     content = [raw.content_points, *depth_pts]
     if all(c is None or not len(c) for c in content):
-        focus = focus_point([f.c2w for f in frames])
+        focus = focus_point([f.c2w for f, s in zip(frames, splits, strict=True) if s == "train"])
         if focus is not None:
             content = [focus[None]]
             raw.notes.append("no depth or sparse points: the cameras' focus point outlines the content")
@@ -337,12 +423,12 @@ def _normalize(raw: RawScene, frames: list[RawFrame], records: list[dict], depth
 def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) -> dict:
     """Validate, process and write ``raw`` into ``out_dir`` atomically; return the import report."""
     t0 = time.perf_counter()
-    frames, splits = _checked_frames(raw, options)
+    frames, splits, test_masks = _checked_frames(raw, options)
     t_check = time.perf_counter() - t0
 
     with atomic_dir(out_dir) as tmp:
         records, depth_pts, composited = _write_frames(tmp, raw, frames, splits, scene_name, options)
-        norm = _normalize(raw, frames, records, depth_pts)
+        norm = _normalize(raw, frames, splits, records, depth_pts)
         has_depth = any("depth" in r for r in records)
         has_masks = any("mask" in r for r in records)
         if has_depth and not all("depth" in r for r in records):
@@ -372,6 +458,8 @@ def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) ->
             "skipped_missing": raw.missing,
             "has_depth": has_depth,
             "has_masks": has_masks,
+            # eval frames given a test_mask_folder mask, and how many of those were resized to their image
+            **test_masks,
             "image_size": [records[0]["width"], records[0]["height"]],
             "notes": raw.notes,
             "seconds_check": t_check,

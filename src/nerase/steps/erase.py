@@ -1,6 +1,6 @@
 """The erase step: every frame with the object erased, written as a scene stage two trains on.
 
-Four ways to fill the object's pixels (:data:`~nerase.steps.variants.VARIANTS`: the full method
+Five ways to fill the object's pixels (:data:`~nerase.steps.variants.VARIANTS`: the full method
 and the removal table's baselines), each written to ``erased/<name>``:
 
 ``nsa`` (NeRaser, the method)
@@ -24,18 +24,24 @@ and the removal table's baselines), each written to ``erased/<name>``:
     (:func:`~nerase.inpaint.per_frame.per_frame_inpaint`, what video inpainting does): nothing
     ties the frames together.
 ``unrectified`` (baseline c), NeRaser's ablation without plane estimation
-    The full method without the plane: the occupancy's principal-axes box
-    (:func:`~nerase.geometry.box.unrectified_boxes`) grown on every side, the reprojection not
+    The full method without the plane: the occupancy's principal-axes box (``box_pca.json``,
+    :func:`~nerase.geometry.box.unrectified_boxes`) grown on every side, the reprojection not
     bounded by a plane, and, with no plane to carry it by, what no photo saw painted in each frame
     (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
+``pca_box`` (baseline d), the box alone changed
+    The full method (plane-bounded reprojection, never-seen areas carried by the plane) with the
+    principal-axes box of (c) instead of the box standing on the plane, and the never-seen areas
+    of that box (``nsa_pca.json``): what the box's rectification buys.
 
 The skip box is the geometry step's box grown by a margin on its sides and top
 (:func:`~nerase.geometry.box.skip_box_for`; default two voxels of the stage-one grid: the field's
 surfaces are that blurred). In every variant the pixels outside the object's (dilated) mask keep
 the photo. The output is a copy of the scene folder with the images replaced and the depth inside
-the mask dropped (the sensor saw the object there), plus ``inpaint_report.json``. Held-out photos
-without the object (``removal_truth: held_out``) are the truth, not the capture: they are neither
-erased nor a source of what lies behind the object, and are copied through unchanged.
+the mask dropped (the sensor saw the object there) and the masks the erase used as its masks,
+plus ``inpaint_report.json``. Only training frames are erased or read: held-out frames (split
+``eval``: views the stage-two field is scored at, or, with ``removal_truth: held_out``, photos
+without the object) are neither erased nor a source of what lies behind the object, and are
+copied through unread.
 
 The variants' table (what each needs, does and reads) is :data:`nerase.steps.variants.VARIANTS`, a
 light module the workflow reads when it starts.
@@ -52,9 +58,8 @@ from tqdm import tqdm
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
-from nerase.geometry.box import skip_box_for, unrectified_boxes
+from nerase.geometry.box import skip_box_for
 from nerase.geometry.plane import PlaneFit
-from nerase.geometry.ply import read_ply_points
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint.backends import OnnxInpainter
 from nerase.inpaint.carry import carry_nsa
@@ -72,7 +77,6 @@ def erase_frames(
     masks_dir: str | Path,
     out_dir: str | Path,
     inpaint_options: dict,
-    held_out: bool,
     geometry_dir: str | Path | None = None,
     checkpoint: str | Path | None = None,
     renders_dir: str | Path | None = None,
@@ -83,19 +87,19 @@ def erase_frames(
 
     ``inpaint_options`` is the config's ``removal.inpaint`` (``method``, ``radius``, ``box_margin``,
     optional ``model`` and ``rest``), or the part of it the variant reads
-    (:meth:`~nerase.steps.variants.EraseVariant.options`: only that part is read either way);
-    ``held_out``: the removal is scored against held-out frames, object-free photos kept as they
-    are. Variants that render the field need ``geometry_dir`` and the stage-one ``checkpoint``
+    (:meth:`~nerase.steps.variants.EraseVariant.options`: only that part is read either way).
+    Only the training frames are erased and read (:meth:`~nerase.scene.Scene.training`); the
+    held-out frames are copied through unread (their cameras are where stage two is rendered for
+    the scoring). Variants that render the field need ``geometry_dir`` and the stage-one ``checkpoint``
     (loaded with ``threads``); one that reuses another variant's renders (``nsa``: the ``skip``
     variant's) that variant's folder ``renders_dir``. Returns the number of frames written and the
     report (``inpaint_report.json``).
     """
     v = _variant(variant, geometry_dir, checkpoint, renders_dir)
     full = Scene(scene_dir)
-    all_masks = load_masks(full, masks_dir, strict=True)
-    capture = capture_frames(full, held_out)
+    capture = full.indices("train")
     scene = full.subset(capture)
-    masks = [all_masks[i] for i in capture]
+    masks = load_masks(scene, masks_dir, strict=True)
     opts = v.options(inpaint_options)
     method, model = _painter(opts) if v.paints else (None, None)
     report = {"kind": variant}
@@ -105,10 +109,9 @@ def erase_frames(
                                             renders_dir, threads)
     else:
         images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
-    if len(capture) < len(full):
-        images, masks = _with_object_free_frames(full, capture, images, all_masks)
-        report.update(object_free_frames_kept=len(full) - len(capture))
-    write_erased_scene(full, images, masks, out_dir, report, extra=renders if v.keeps_renders else None)
+    report.update(held_out_frames_copied=len(full) - len(capture))
+    write_erased_scene(full, dict(zip(scene.names, zip(images, masks, strict=True), strict=True)), out_dir, report,
+                       extra=renders if v.keeps_renders else None)
     return len(images), report
 
 
@@ -131,22 +134,6 @@ def _painter(opts: dict) -> tuple[str, OnnxInpainter | None]:
     return ("onnx" if model else opts["method"]), model
 
 
-def capture_frames(scene: Scene, held_out: bool) -> list[int]:
-    """The frames to erase: all but, with ``held_out`` (the removal is scored against held-out
-    frames), the held-out (``eval``) frames, which are photos without the object (the truth,
-    neither erased nor a source)."""
-    return [i for i, f in enumerate(scene.frames) if not (held_out and f.split == "eval")]
-
-
-def _with_object_free_frames(full: Scene, capture: list[int], images: list[np.ndarray], all_masks: list[np.ndarray]):
-    """The erased ``capture`` frames put back among all of ``full``'s frames: the others keep their
-    photo and get an empty mask (their depth is kept whole)."""
-    done = dict(zip(capture, images, strict=True))
-    images = [done[i] if i in done else full.image(i).astype(np.float32) / 255.0 for i in range(len(full))]
-    masks = [all_masks[i] if i in done else np.zeros_like(all_masks[i]) for i in range(len(full))]
-    return images, masks
-
-
 def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], opts: dict, method: str | None, model,
                       report: dict, geometry_dir, checkpoint, renders_dir,
                       threads) -> tuple[list[np.ndarray], dict | None]:
@@ -156,8 +143,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     (None where another variant's were reused)."""
     plane = load_plane(f"{geometry_dir}/plane.json")  # None with geometry.plane: none
     fld, extra = load_checkpoint(checkpoint, threads=threads)
-    boxes, margin = _skip_boxes(v, scene, geometry_dir, plane, fld.n, opts["box_margin"])
-    nsas = load_nsas(f"{geometry_dir}/nsa.json")
+    boxes, margin = _skip_boxes(v, geometry_dir, plane, fld.n, opts["box_margin"])
+    nsas = load_nsas(f"{geometry_dir}/{'nsa_pca' if v.box == 'principal' else 'nsa'}.json")
     if not v.plane:  # no plane to bound the reprojection or carry a never-seen area
         plane = None
     report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
@@ -178,18 +165,18 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     return images, renders
 
 
-def _skip_boxes(v: EraseVariant, scene: Scene, geometry_dir, plane: PlaneFit | None, field_resolution: int,
+def _skip_boxes(v: EraseVariant, geometry_dir, plane: PlaneFit | None, field_resolution: int,
                 box_margin) -> tuple[list[Box], float]:
-    """The boxes the field's rays skip and their margin: the geometry step's boxes grown
-    (:func:`~nerase.geometry.box.skip_box_for`); for a variant without the plane (baseline c) the
-    occupancy's principal-axes boxes (:func:`~nerase.geometry.box.unrectified_boxes`), grown by
-    the same margin on every side."""
+    """The boxes the field's rays skip and their margin: the geometry step's boxes standing on the
+    plane grown on their sides and top (:func:`~nerase.geometry.box.skip_box_for`), or for a variant
+    with ``box="principal"`` (baselines c, d) the occupancy's principal-axes boxes
+    (``box_pca.json``) grown by the same margin on every side."""
     tight = load_boxes(f"{geometry_dir}/box.json")
     grown = [skip_box_for(b, plane, field_resolution, box_margin) for b in tight]
     boxes, margin = [g[0] for g in grown], grown[0][1]
-    if not v.plane:
-        tight = unrectified_boxes(scene.to_normalized(read_ply_points(f"{geometry_dir}/occupancy.ply")), tight, 0.0)
-        boxes = [Box(b.center, b.axes, np.asarray(b.half_extents) + margin) for b in tight]
+    if v.box == "principal":
+        boxes = [Box(b.center, b.axes, np.asarray(b.half_extents) + margin)
+                 for b in load_boxes(f"{geometry_dir}/box_pca.json")]
     return boxes, margin
 
 
@@ -245,36 +232,42 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
     return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}, filled_masks
 
 
-def write_erased_scene(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], out_dir: str | Path,
+def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndarray]], out_dir: str | Path,
                        report: dict, extra: dict | None = None) -> None:
-    """A copy of the scene folder with ``images`` and the depth inside ``masks`` dropped; ``extra``
-    (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``.
-
-    ``cameras.json`` is copied as it is, and with it the scene's OWN ``masks/`` and ``segm/`` files
-    (what the importer found; for a simulated capture the simulator's true masks and labels of the
-    object erased here), not ``masks`` (the mask step's, which decide what was erased): a reader of
-    the erased scene's ``Scene.mask`` (stage two with ``field.exclude_mask``) gets those. Kept so
-    (the erased scenes' masks are part of the behaviour fingerprint, benchmarks/behaviour_check.py)."""
+    """A copy of the scene folder whose frames in ``erased`` (frame name -> (image, mask)) have that
+    image, their depth inside the mask dropped and that mask as their ``Scene.mask`` (what was
+    erased: stage two with ``field.exclude_mask`` leaves it out); the scene's own masks and labels
+    (for a simulated capture the simulator's truth) are not carried. The other frames (held out)
+    are copied through byte for byte, without mask or labels. ``extra`` (frame name -> {"rgb",
+    "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
     with atomic_dir(out_dir) as tmp:
         if extra:
             (tmp / "field").mkdir()
             for name, r in extra.items():
                 np.savez_compressed(tmp / "field" / f"{name}.npz", **{k: r[k] for k in ("rgb", "depth", "acc")})
-        for name in ("cameras.json", "import_report.json"):
-            if (scene.root / name).is_file():
-                shutil.copy2(scene.root / name, tmp / name)
+        if (scene.root / "import_report.json").is_file():
+            shutil.copy2(scene.root / "import_report.json", tmp / "import_report.json")
         cams = read_json(scene.root / "cameras.json")
-        for fr, img, m in zip(cams["frames"], images, masks, strict=True):
+        for fr in cams["frames"]:
+            fr.pop("segm", None)
+            fr.pop("mask", None)
             p = tmp / fr["image"]
             p.parent.mkdir(parents=True, exist_ok=True)
+            if fr["name"] not in erased:
+                shutil.copy2(scene.root / fr["image"], p)
+                if fr.get("depth"):
+                    (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy2(scene.root / fr["depth"], tmp / fr["depth"])
+                continue
+            img, m = erased[fr["name"]]
             Image.fromarray(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(p)
+            fr["mask"] = f"masks/{fr['name']}.png"
+            (tmp / "masks").mkdir(exist_ok=True)
+            Image.fromarray(m.astype(np.uint8) * 255).save(tmp / fr["mask"])
             if fr.get("depth"):
                 d = np.load(scene.root / fr["depth"]).copy()
                 d[m] = 0.0
                 (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
                 np.save(tmp / fr["depth"], d)
-            for key in ("mask", "segm"):
-                if fr.get(key) and (scene.root / fr[key]).is_file():
-                    (tmp / fr[key]).parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copy2(scene.root / fr[key], tmp / fr[key])
+        write_json(tmp / "cameras.json", cams)
         write_json(tmp / "inpaint_report.json", report)

@@ -13,7 +13,7 @@ import numpy as np
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
-from nerase.geometry.box import fit_box, principal_axes_box
+from nerase.geometry.box import fit_box, principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
 from nerase.geometry.plane import fit_plane
@@ -32,22 +32,25 @@ MIN_OBJECT_FRACTION = 0.05
 def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,
                      plane_mode: str = "fit") -> dict:
     """Write ``plane.json``, ``occupancy.ply`` (occupied vertices, source world), ``box.json``,
-    ``nsa.json`` and ``geometry.png`` (all in normalized coordinates plus source-world copies).
+    ``nsa.json``, ``box_pca.json`` and ``nsa_pca.json`` (the occupancy's principal-axes boxes and
+    their never-seen areas: the removal table's baseline d) and ``geometry.png`` (all in
+    normalized coordinates plus source-world copies).
 
     ``plane_mode="none"`` (scene option ``geometry: {plane: none}``, for objects with no support
     plane the depth can show, e.g. a statue on a plinth seen from the front): no plane is fitted,
     the box follows the occupancy's principal axes, and there is no never-seen area to carry
     (``plane.json`` and ``nsa.json`` say so; the erase step then inpaints what no photo saw per frame).
 
-    ``masks_dir`` is the mask step's output: a mask for every frame of the scene, at the frame's
-    size; a frame without one is an :class:`~nerase.io.InputError` naming the missing file.
+    Only the scene's training frames are read (:meth:`~nerase.scene.Scene.training`): their images,
+    depth and poses. ``masks_dir`` is the mask step's output: a mask for every training frame, at
+    the frame's size; a frame without one is an :class:`~nerase.io.InputError` naming the missing file.
     """
     if plane_mode not in ("fit", "none"):
         raise ValueError(f"plane_mode must be fit or none, got {plane_mode!r}")
-    scene = Scene(scene_dir)
-    # the mask step's folder: one mask per frame of the scene, every split (it writes the held-out
-    # object-free frames of ``removal_truth: held_out`` too, where the object stood), so a missing
-    # mask or one of another size is an error naming the file, not a frame silently left out
+    # the training frames alone (held-out views reach nothing but the scoring), each with the mask
+    # step's mask: a missing mask or one of another size is an error naming the file, not a frame
+    # silently left out
+    scene = Scene(scene_dir).training()
     masks = load_masks(scene, masks_dir, strict=True)
     if not any(m.any() for m in masks):
         raise InputError(f"{masks_dir}: no frame has an object mask")
@@ -72,6 +75,11 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     t0 = time.perf_counter()
     nsas = [never_seen_area(scene, b, plane, masks=masks) for b in boxes]
     t["nsa_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    # baseline (d) of the removal table: the same occupancy's principal-axes boxes, not on the plane
+    pca_boxes = unrectified_boxes(grid.occupied_points, boxes, 0.0)
+    pca_nsas = [never_seen_area(scene, b, plane, masks=masks) for b in pca_boxes]
+    t["principal_axes_s"] = time.perf_counter() - t0
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
@@ -82,6 +90,10 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         write_json(tmp / "box.json", {**records[0], "objects": records})
         nsa_records = [nsa_record(scene, a) for a in nsas]
         write_json(tmp / "nsa.json", {**nsa_records[0], "objects": nsa_records})
+        records = [{**box_record(scene, b, g), "rectified": False} for b, g in zip(pca_boxes, objects, strict=True)]
+        write_json(tmp / "box_pca.json", {**records[0], "objects": records})
+        nsa_records = [nsa_record(scene, a) for a in pca_nsas]
+        write_json(tmp / "nsa_pca.json", {**nsa_records[0], "objects": nsa_records})
         i = _best_masked_frame(masks)
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
@@ -145,6 +157,9 @@ def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: flo
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         write_json(tmp / "box.json", {**box_record(scene, box, grid), "rectified": False})
         write_json(tmp / "nsa.json", no_nsa_record(reason))
+        # without a plane every box is on principal axes: baseline (d) is baseline (c) here
+        write_json(tmp / "box_pca.json", {**box_record(scene, box, grid), "rectified": False})
+        write_json(tmp / "nsa_pca.json", no_nsa_record(reason))
         i = _best_masked_frame(masks)
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, None, box, None, path=tmp / "geometry.png")

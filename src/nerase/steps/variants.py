@@ -41,6 +41,10 @@ class EraseVariant:
     #: the support plane is used (the geometry step's box stands on it and the reprojection is
     #: bounded by it); False: the occupancy's principal-axes box grown on every side, and no plane
     plane: bool = True
+    #: the boxes it skips: ``plane`` (the geometry step's boxes standing on the support plane,
+    #: ``box.json`` with ``nsa.json``) or ``principal`` (the occupancy's principal-axes boxes grown
+    #: on every side, ``box_pca.json`` with their never-seen areas ``nsa_pca.json``)
+    box: str = "plane"
     #: each never-seen area is painted once and carried to every frame by the plane's homography;
     #: False (or a scene without a plane): what no photo saw is painted in each frame
     carry: bool = False
@@ -74,7 +78,11 @@ class EraseVariant:
         return {"erased": self.erased_label, "stage2": self.stage2_label}[output]
 
 
-#: The variants by name: the method first, then the removal table's baselines (a), (b), (c).
+#: The variants by name: the method first, then the removal table's baselines (a) to (d), each one
+#: change from the method or from another baseline: (a) no field, 2D inpainting of each photo;
+#: (b) the skip render alone (no reprojection, no painting); (c) NeRaser's ablation without plane
+#: estimation (principal-axes box, reprojection unbounded, what no photo saw painted per frame);
+#: (d) the method with only its box changed (principal axes instead of standing on the plane).
 VARIANTS: dict[str, EraseVariant] = {
     v.name: v
     for v in (
@@ -83,7 +91,9 @@ VARIANTS: dict[str, EraseVariant] = {
         EraseVariant("per_frame", "per-frame 2D inpainting (a)", "per-frame 2D inpainting (a), stage two"),
         EraseVariant("skip", "skip render, no inpainting (b)", "skip render, no inpainting (b), stage two",
                      field=True),
-        EraseVariant("unrectified", "box not on the plane (c)", "box not on the plane (c), stage two", field=True,
-                     reproject=True, plane=False),
+        EraseVariant("unrectified", "no plane estimation (c)", "no plane estimation (c), stage two", field=True,
+                     reproject=True, plane=False, box="principal"),
+        EraseVariant("pca_box", "box on principal axes (d)", "box on principal axes (d), stage two", field=True,
+                     reproject=True, carry=True, box="principal"),
     )
 }
