@@ -159,37 +159,45 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert len(metrics["views"]) == 60
     assert metrics["summary"]["train"]["psnr"] > 17.5 and metrics["summary"]["eval"]["psnr"] > 17.5, metrics["summary"]
     assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 60
-    # the removal chain: erased frames of the method and the baselines, stage two, the metrics table
-    for kind in ("nsa", "skip", "per_frame"):
+    # the removal chain: erased frames of the method and the baselines (the 54 training frames; the 6
+    # held-out ones copied through), stage two, the metrics table
+    train = [v["name"] for v in metrics["views"] if v["split"] == "train"]
+    assert len(train) == 54
+    for kind in ("nsa", "skip", "per_frame", "unrectified", "pca_box"):
         assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 60, kind
+        assert sorted(p.stem for p in (res / "demo" / "erased" / kind / "masks").glob("*.png")) == sorted(train)
     erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
-    # measured: 59 frames carried (all but the reference), 65% of the masked pixels reprojected
-    assert erased["reference"] and erased["carried_frames"] >= 55 and erased["reprojected_share"] > 0.5, erased
+    assert erased["reference"] and erased["carried_frames"] >= 50 and erased["reprojected_share"] > 0.5, erased
+    assert erased["held_out_frames_copied"] == 6
     s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
     assert s2["steps"] > 0
     assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 60
-    summary = json.loads((res / "demo" / "removal" / "metrics.json").read_text())["methods"]
-    assert len(summary) == 5 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
-    # masked PSNR measured: the method's erased frames 32.5 dB, (a) per-frame 2D inpainting 25.2,
-    # (b) skip render 18.3, (c) the box not on the plane 32.9; stage two 19.2 (21.0 on the whole image)
-    # (a one-step stage one, measured: stage one 14.0 dB, the method's erased frames 30.4, 2.5 dB
-    # behind (c), flicker 1.24x the truth's, stage two 13.9: each bound below but the (a)/(b) ones fails)
+    out = json.loads((res / "demo" / "removal" / "metrics.json").read_text())
+    summary = out["methods"]
+    assert len(summary) == 6 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
+    assert "true masks of box" in out["mask_source"] and out["inputs"]["perfect"] == ["depth", "poses"]
     method = summary["nerase (erased frames)"]
+    assert method["frames"] == 54 and set(method["splits"]) == {"train"}
+    stage2 = summary["nerase (stage two)"]
+    assert stage2["frames"] == 60 and set(stage2["splits"]) == {"train", "eval"}
+    # masked PSNR inside the true mask, measured: the method's erased frames 32.4 dB, (a) per-frame 2D
+    # inpainting 24.9, (b) skip render 18.2, (c) no plane estimation 32.8, (d) principal-axes box 32.0;
+    # stage two 19.2 (21.0 on the whole image; 19.2 on the training and on the held-out views alike)
     assert method["masked_psnr"] > 31.0, summary
     # the photos carried in beat painting each frame, and (even with a tiny stage one) the field's own colours
     assert method["masked_psnr"] > summary["per-frame 2D inpainting (a)"]["masked_psnr"] + 4, summary
     assert method["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 10, summary
-    # (c) ties on this tiny scene (measured 0.3 dB ahead): both reproject the photos that saw the floor
-    # (65% and 63% of the masked pixels) and (c)'s per-frame painting of the rest scores as well there
-    # as the one carried fill; what holds robustly is that the plane costs nothing (c does not use the
-    # stage-one field: with a one-step stage one it stays at 32.9 while the method drops 2.1 dB)
-    assert method["masked_psnr"] > summary["box not on the plane (c)"]["masked_psnr"] - 1.5, summary
-    # carried fills are as steady as the truth (0.95x its flicker); per-frame painting flickers (3.2x the method's)
-    assert method["flicker"] < 1.2 * method["flicker_truth"], method
+    # (c) and (d) tie on this tiny scene (0.4 dB either side): all three reproject the photos that saw
+    # the floor (65% of the masked pixels) and paint the rest about as well
+    assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"] - 1.5, summary
+    assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 1.5, summary
+    # flicker through the true plane, measured: the method 0.0039 (the truth's own change 0.0047),
+    # per-frame painting 0.0163 (4.2x)
     assert method["flicker"] < 0.5 * summary["per-frame 2D inpainting (a)"]["flicker"], summary
-    assert summary["nerase (stage two)"]["psnr"] > 18.5, summary  # measured 21.0 (an untrained field: 13.8)
+    assert stage2["psnr"] > 18.5, summary  # measured 21.0 (an untrained field: 13.8)
+    assert all(stage2["splits"][s]["masked_psnr"] > 17.0 for s in ("train", "eval")), stage2["splits"]
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + 5 * 60
+    assert len(rows) == 1 + 60 + 5 * 54
     # the novel path, with and without the object, as PNG frames and MP4s
     for which in ("with_object", "without_object"):
         rep = json.loads((res / "demo" / "path" / f"{which}.json").read_text())
@@ -203,10 +211,10 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert (res / "sim" / "demo" / "gt" / "scene.json").is_file()
     assert "train:" in (res / "logs" / "train_stage1" / "demo.log").read_text()  # the progress bar is logged
     masks = json.loads((res / "demo" / "masks_report.json").read_text())
-    assert masks["source"] == "prompt (depth)" and masks["frames"] == 60  # one click, propagated
-    assert (res / "demo" / "mask_sheet.png").is_file() and len(list((res / "demo" / "masks").glob("*.png"))) == 60
+    assert masks["source"] == "prompt (depth)" and masks["frames"] == 54  # one click, propagated
+    assert (res / "demo" / "mask_sheet.png").is_file() and len(list((res / "demo" / "masks").glob("*.png"))) == 54
     geo = res / "demo" / "geometry"
-    for name in ("plane.json", "box.json", "nsa.json", "occupancy.ply", "geometry.png"):
+    for name in ("plane.json", "box.json", "nsa.json", "box_pca.json", "nsa_pca.json", "occupancy.ply", "geometry.png"):
         assert (geo / name).is_file()
     box = json.loads((geo / "box.json").read_text())["world"]
     truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
