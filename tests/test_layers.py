@@ -22,6 +22,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("rays", "scene"),  # rays against boxes; the normalized scene on disk
     ("colmap", "sim"),  # structure from motion; the simulator
     ("importers",),  # every capture format into the normalized scene
+    ("depth",),  # multi-view depth estimation (plane sweep) for captures without depth
     ("field",),  # the radiance field: kernels, training, rendering
     ("geometry",),  # occupancy, plane, box, never-seen area
     ("masks",),  # object masks from a prompt
