@@ -25,7 +25,7 @@ pytestmark = pytest.mark.integration
 
 TINY_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 5, "resolution_schedule": [[0, 8]], "batch_rays": 256,
               "eval_max_views": 1}
-SPEC = tiny_spec("tinydag", frames=6, size=(48, 36), path=orbit(height_jitter=None, jitter=None, arc_deg=60),
+SPEC = tiny_spec("tinydag", frames=6, size=(48, 36), path=orbit(height_jitter=None, jitter=None, arc_deg=90),
                  support=floor(color=list(GREY)), objects=[box(yaw_deg=None, texture=None, color=list(RED))],
                  validate=False)  # raw, as a spec file holds it: the workflow validates it
 

@@ -629,9 +629,10 @@ def write_sensor_scene(root: Path, poses: list[np.ndarray]) -> tuple[Scene, list
 
 
 def test_geometry_step_refuses_a_frame_without_a_mask(tmp_path) -> None:
-    """The mask step writes a mask for every frame of every split; a mask folder that lacks one
-    (of a training or a held-out frame) is an error naming the missing file, not a frame the
-    occupancy vote, the plane and the never-seen area silently leave out."""
+    """The mask step writes a mask for every training frame; a mask folder that lacks one is an
+    error naming the missing file, not a frame the occupancy vote, the plane and the never-seen
+    area silently leave out. A held-out frame's mask is never read: without it the outputs are
+    the same."""
     scene, masks = write_sensor_scene(tmp_path / "scene", orbit(12))
     folder = tmp_path / "masks"
     folder.mkdir()
@@ -639,12 +640,17 @@ def test_geometry_step_refuses_a_frame_without_a_mask(tmp_path) -> None:
         cv2.imwrite(str(folder / f"{name}.png"), m.astype(np.uint8) * 255)
     report = removal_geometry(scene.root, folder, tmp_path / "geo")  # every frame masked: the step runs
     assert report["objects"] == 1 and report["depth"] == "sensor"
-    for k in (scene.indices("train")[1], scene.indices("eval")[0]):
-        gone = folder / f"{scene.names[k]}.png"
-        gone.rename(tmp_path / "aside.png")
-        with pytest.raises(InputError, match=re.escape(f"{gone}: mask missing for frame {scene.names[k]}")):
-            removal_geometry(scene.root, folder, tmp_path / "geo2")
-        (tmp_path / "aside.png").rename(gone)
+    k = scene.indices("train")[1]
+    gone = folder / f"{scene.names[k]}.png"
+    gone.rename(tmp_path / "aside.png")
+    with pytest.raises(InputError, match=re.escape(f"{gone}: mask missing for frame {scene.names[k]}")):
+        removal_geometry(scene.root, folder, tmp_path / "geo2")
+    (tmp_path / "aside.png").rename(gone)
+    for k in scene.indices("eval"):
+        (folder / f"{scene.names[k]}.png").unlink()
+    removal_geometry(scene.root, folder, tmp_path / "geo_no_eval")
+    for name in ("box.json", "plane.json", "nsa.json", "box_pca.json", "nsa_pca.json", "occupancy.ply"):
+        assert (tmp_path / "geo" / name).read_bytes() == (tmp_path / "geo_no_eval" / name).read_bytes(), name
     small = folder / f"{scene.names[0]}.png"
     cv2.imwrite(str(small), cv2.resize(masks[0].astype(np.uint8) * 255, (W // 2, H // 2)))
     with pytest.raises(InputError, match=re.escape(f"{small}: mask is {W // 2}x{H // 2}")):
