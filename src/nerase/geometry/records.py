@@ -46,6 +46,12 @@ def box_record(scene: Scene, box: Box, grid: OccupancyGrid) -> dict:
     }
 
 
+def objects_record(records: list[dict]) -> dict:
+    """``box.json`` / ``nsa.json`` over several objects: the top level is the largest object's record
+    (what single-object readers use), ``objects`` lists every one (:func:`load_boxes`, :func:`load_nsas`)."""
+    return {**records[0], "objects": records}
+
+
 def nsa_record(scene: Scene, nsa: NSA) -> dict:
     """One object's entry of ``nsa.json``: the never-seen area, its polygons (normalized, source
     world, and per frame in pixels)."""

@@ -97,8 +97,7 @@ def erase_frames(
     """
     v = _variant(variant, geometry_dir, checkpoint, renders_dir)
     full = Scene(scene_dir)
-    capture = full.indices("train")
-    scene = full.subset(capture)
+    scene = full.training()
     masks = load_masks(scene, masks_dir, strict=True)
     opts = v.options(inpaint_options)
     method, model = _painter(opts) if v.paints else (None, None)
@@ -109,7 +108,7 @@ def erase_frames(
                                             renders_dir, threads)
     else:
         images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
-    report.update(held_out_frames_copied=len(full) - len(capture))
+    report.update(held_out_frames_copied=len(full) - len(scene))
     write_erased_scene(full, dict(zip(scene.names, zip(images, masks, strict=True), strict=True)), out_dir, report,
                        extra=renders if v.keeps_renders else None)
     return len(images), report

@@ -19,7 +19,14 @@ from nerase.geometry.occupancy import vote_occupancy
 from nerase.geometry.plane import fit_plane
 from nerase.geometry.plot import draw_geometry
 from nerase.geometry.ply import write_ply
-from nerase.geometry.records import box_record, no_nsa_record, no_plane_record, nsa_record, plane_record
+from nerase.geometry.records import (
+    box_record,
+    no_nsa_record,
+    no_plane_record,
+    nsa_record,
+    objects_record,
+    plane_record,
+)
 from nerase.geometry.support_points import sample_support_points
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.scene import Scene, load_masks
@@ -85,15 +92,13 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     with atomic_dir(out_dir) as tmp:
         write_json(tmp / "plane.json", plane_record(scene, plane, _depth_source(sensor)))
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
-        # the top level is the largest object (what single-object readers use); ``objects`` lists all
-        records = [box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]
-        write_json(tmp / "box.json", {**records[0], "objects": records})
-        nsa_records = [nsa_record(scene, a) for a in nsas]
-        write_json(tmp / "nsa.json", {**nsa_records[0], "objects": nsa_records})
-        records = [{**box_record(scene, b, g), "rectified": False} for b, g in zip(pca_boxes, objects, strict=True)]
-        write_json(tmp / "box_pca.json", {**records[0], "objects": records})
-        nsa_records = [nsa_record(scene, a) for a in pca_nsas]
-        write_json(tmp / "nsa_pca.json", {**nsa_records[0], "objects": nsa_records})
+        for name, records in (
+            ("box", [box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]),
+            ("nsa", [nsa_record(scene, a) for a in nsas]),
+            ("box_pca", [{**box_record(scene, b, g), "rectified": False} for b, g in zip(pca_boxes, objects, strict=True)]),
+            ("nsa_pca", [nsa_record(scene, a) for a in pca_nsas]),
+        ):
+            write_json(tmp / f"{name}.json", objects_record(records))
         i = _best_masked_frame(masks)
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
@@ -155,11 +160,10 @@ def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: flo
     with atomic_dir(out_dir) as tmp:
         write_json(tmp / "plane.json", no_plane_record(reason, _depth_source(sensor)))
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
-        write_json(tmp / "box.json", {**box_record(scene, box, grid), "rectified": False})
-        write_json(tmp / "nsa.json", no_nsa_record(reason))
         # without a plane every box is on principal axes: baseline (d) is baseline (c) here
-        write_json(tmp / "box_pca.json", {**box_record(scene, box, grid), "rectified": False})
-        write_json(tmp / "nsa_pca.json", no_nsa_record(reason))
+        for suffix in ("", "_pca"):
+            write_json(tmp / f"box{suffix}.json", {**box_record(scene, box, grid), "rectified": False})
+            write_json(tmp / f"nsa{suffix}.json", no_nsa_record(reason))
         i = _best_masked_frame(masks)
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, None, box, None, path=tmp / "geometry.png")

@@ -205,26 +205,33 @@ def held_out_truth(scene: Scene, geometry_dir: str | Path) -> Truth:
                  split={n: "eval" for n in names})
 
 
-def _pair_changes(views: PlaneViews, a: str, b: str, img_a: np.ndarray, img_b: np.ndarray):
-    H = plane_homography(views.K[a], views.c2w[a], views.K[b], views.c2w[b], views.normal, views.offset)
-    h, w = img_b.shape[:2]
-    warped = warp_patch(img_a, H, (w, h))
-    return warped - img_b, H
+def _truth_pair(truth: Truth, a: str, b: str, pairs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The true plane's homography from frame ``a`` to ``b``, the truth's own change through it and
+    the valid pixels of ``b``; computed once per pair (``pairs``: the cache of one scoring)."""
+    if (a, b) not in pairs:
+        v = truth.plane
+        H = plane_homography(v.K[a], v.c2w[a], v.K[b], v.c2w[b], v.normal, v.offset)
+        h, w = truth.images[b].shape[:2]
+        e_t = warp_patch(truth.images[a], H, (w, h)) - truth.images[b]
+        valid = (warp_patch(v.valid[a].astype(np.float32), H, (w, h), border=0.0) > 0.99) & v.valid[b]
+        pairs[(a, b)] = (H, e_t, valid)
+    return pairs[(a, b)]
 
 
-def flicker(truth: Truth, names: list[str], images: dict[str, np.ndarray]) -> dict:
+def flicker(truth: Truth, names: list[str], images: dict[str, np.ndarray], pairs: dict | None = None) -> dict:
     """Flicker of ``images`` (frame name -> image) over the consecutive pairs of ``names``
-    (module docstring); the same valid pixels for every method scored on the same frames."""
-    views = truth.plane
+    (module docstring); the same valid pixels for every method scored on the same frames.
+    ``pairs``: the truth's per-pair warps already computed (:func:`_truth_pair`), shared by every
+    method of one scoring."""
+    pairs = {} if pairs is None else pairs
     num = raw = tnum = 0.0
     den = 0
     for a, b in zip(names[:-1], names[1:], strict=True):
-        e_t, H = _pair_changes(views, a, b, truth.images[a], truth.images[b])
-        h, w = e_t.shape[:2]
-        valid = (warp_patch(views.valid[a].astype(np.float32), H, (w, h), border=0.0) > 0.99) & views.valid[b]
+        H, e_t, valid = _truth_pair(truth, a, b, pairs)
         if not valid.any():
             continue
-        e, _ = _pair_changes(views, a, b, images[a], images[b])
+        h, w = e_t.shape[:2]
+        e = warp_patch(images[a], H, (w, h)) - images[b]
         num += float(np.abs(e - e_t)[valid].sum())
         raw += float(np.abs(e)[valid].sum())
         tnum += float(np.abs(e_t)[valid].sum())
@@ -244,7 +251,7 @@ def flicker_unavailable(truth: Truth, names: list[str]) -> str | None:
     return None
 
 
-def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[str, np.ndarray]) -> dict:
+def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[str, np.ndarray], pairs: dict) -> dict:
     se = sum(s["masked_se"] for s in scores)
     n = sum(s["masked_n"] for s in scores)
     out = {
@@ -255,7 +262,7 @@ def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[st
     }
     why = flicker_unavailable(truth, names)
     if why is None:
-        out.update(flicker(truth, names, images))
+        out.update(flicker(truth, names, images, pairs))
         if not out["flicker_px"]:
             why = "no consecutive pair has a pixel inside both true masks where the true view shows the support plane"
     if why:
@@ -267,7 +274,7 @@ def removal_table(truth: Truth, methods: dict[str, tuple[list[str], list[np.ndar
     """Rows (method, frame, split, scores) and a summary per method: over its frames, and per split
     (``splits``: ``train`` and ``eval`` views apart). ``methods``: label -> (frame names scored,
     their images), the names a subset of ``truth.names`` in scene order."""
-    rows, summary = [], {}
+    rows, summary, pairs = [], {}, {}  # pairs: the truth's warps, once per consecutive pair
     for name, (names, images) in methods.items():
         by_name = dict(zip(names, images, strict=True))
         scores = {}
@@ -276,12 +283,12 @@ def removal_table(truth: Truth, methods: dict[str, tuple[list[str], list[np.ndar
             scores[n] = s
             rows.append({"method": name, "frame": n, "split": truth.split.get(n, ""),
                          **{k: v for k, v in s.items() if k not in ("masked_se", "masked_n")}})
-        summary[name] = _summary(truth, names, [scores[n] for n in names], by_name)
+        summary[name] = _summary(truth, names, [scores[n] for n in names], by_name, pairs)
         splits = {}
         for split in ("train", "eval"):
             sub = [n for n in names if truth.split.get(n) == split]
             if sub:
-                splits[split] = _summary(truth, sub, [scores[n] for n in sub], by_name)
+                splits[split] = _summary(truth, sub, [scores[n] for n in sub], by_name, pairs)
         summary[name]["splits"] = splits
     reasons = {v["flicker_reason"] for v in summary.values() if "flicker_reason" in v}
     for why in sorted(reasons):
