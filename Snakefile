@@ -9,6 +9,7 @@ configfile: os.path.join(workflow.basedir, "config", "config.yaml")
 include: "rules/common.smk"
 include: "rules/simulate.smk"
 include: "rules/import.smk"
+include: "rules/depth.smk"
 include: "rules/field.smk"
 include: "rules/masks.smk"
 include: "rules/geometry.smk"

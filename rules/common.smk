@@ -68,14 +68,30 @@ def stage2_field_options(wildcards):
     return merge(field_options(wildcards), config["removal"]["stage2"])
 
 
+def depth_source(wildcards):
+    """Where the scene's depth comes from: sensor, estimated or none (SceneSpec.depth_source)."""
+    try:
+        return scene(wildcards).depth_source
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
+
+
+def depth_inputs(wildcards):
+    """The depth step's folder, for the steps that read depth, when the depth is estimated."""
+    if depth_source(wildcards) == "estimated":
+        return {"depth": f"{RESULTS}/{wildcards.scene}/depth"}
+    return {}
+
+
 def geometry_inputs(wildcards):
-    """Scene and masks; the stage-one field too when the capture brings no depth."""
+    """Scene, masks and the depth; the stage-one field when the scene has no depth at all."""
     s = scene(wildcards)
     inputs = {
         "scene": f"{RESULTS}/{s.name}/scene",
         "masks": f"{RESULTS}/{s.name}/masks",
+        **depth_inputs(wildcards),
     }
-    if not s.has_sensor_depth:
+    if depth_source(wildcards) == "none":
         inputs["checkpoint"] = f"{RESULTS}/{s.name}/stage1/field.pt"
     return inputs
 
@@ -87,7 +103,13 @@ def erase_inputs(wildcards):
     """
     base = f"{RESULTS}/{wildcards.scene}"
     variant = ERASE_VARIANTS[wildcards.variant]
-    inputs = {"scene": f"{base}/scene", "masks": f"{base}/masks"}
+    # the depth: the field's variants reproject other photos through it, and every erased scene
+    # carries it to stage two (each baseline changes one thing)
+    inputs = {
+        "scene": f"{base}/scene",
+        "masks": f"{base}/masks",
+        **depth_inputs(wildcards),
+    }
     if variant.field:
         inputs["geometry"] = f"{base}/geometry"
         inputs["checkpoint"] = f"{base}/stage1/field.pt"

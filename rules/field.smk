@@ -3,6 +3,7 @@
 
 rule train_stage1:
     input:
+        unpack(depth_inputs),
         scene=f"{RESULTS}/{{scene}}/scene",
     output:
         checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
@@ -22,6 +23,7 @@ rule train_stage1:
         field=field_options,
         seed=config["seed"],
         device=config["device"],
+        depth=depth_source,
     script:
         "../scripts/train_field.py"
 

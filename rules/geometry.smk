@@ -20,5 +20,6 @@ rule removal_geometry:
     params:
         tau=lambda wc: scene(wc).geometry_tau,
         plane=lambda wc: scene(wc).geometry_plane,
+        depth=depth_source,
     script:
         "../scripts/removal_geometry.py"

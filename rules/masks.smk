@@ -3,6 +3,7 @@
 
 rule object_masks:
     input:
+        unpack(depth_inputs),
         scene=f"{RESULTS}/{{scene}}/scene",
     output:
         masks=directory(f"{RESULTS}/{{scene}}/masks"),
@@ -22,5 +23,6 @@ rule object_masks:
         prompt=lambda wc: scene(wc).prompt,
         masks=lambda wc: scene(wc).mask_options,
         base_dir=workflow.basedir,
+        depth=depth_source,
     script:
         "../scripts/object_masks.py"

@@ -23,6 +23,7 @@ rule erase_frames:
     params:
         # only what the variant reads: changing an option reruns only the variants that use it
         inpaint=erase_options,
+        depth=depth_source,
     script:
         "../scripts/erase_frames.py"
 

@@ -16,5 +16,7 @@ with logged_step(sm.log[0]) as log:
         checkpoint=sm.input.get("checkpoint"),
         renders_dir=sm.input.get("renders"),
         threads=sm.threads,
+        depth=sm.params.depth,
+        depth_dir=sm.input.get("depth"),
     )
     log.info("erased %d frames (%s): %s", frames, variant, {k: v for k, v in report.items() if k != "areas"})

@@ -9,6 +9,7 @@ with logged_step(sm.log[0]) as log:
     report = scene_masks(
         sm.input.scene, sm.output.masks, sm.output.sheet, sm.params.prompt, method=opts.get("method", "auto"),
         dilation_px=int(opts.get("dilation_px", 0)), segmenter=opts.get("segmenter"), base_dir=sm.params.base_dir,
+        depth=sm.params.depth, depth_dir=sm.input.get("depth"),
     )
     write_json(sm.output.report, report)
     log.info("masks from %s: %d frames in %.1f s", report["source"], report["frames"], report["seconds"])

@@ -7,7 +7,7 @@ sm = snakemake  # noqa: F821 - provided by Snakemake
 with logged_step(sm.log[0]) as log:
     report = removal_geometry(
         sm.input.scene, sm.input.masks, sm.output.geometry, checkpoint=sm.input.get("checkpoint"), tau=sm.params.tau,
-        plane_mode=sm.params.plane
+        plane_mode=sm.params.plane, depth=sm.params.depth, depth_dir=sm.input.get("depth"),
     )
     write_json(sm.output.report, report)
     log.info("geometry: %s", report)

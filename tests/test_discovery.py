@@ -32,6 +32,8 @@ NOT_IMPORTED = {
     "format": "discovery (the import gets the detected format)",
     "colmap": "SceneSpec.colmap_mode (the import's inputs)",
     "field": "SceneSpec.field_options (stage one)",
+    "depth_source": "SceneSpec.depth_source (every step that uses depth; the import only through depth.withhold)",
+    "depth_estimation": "SceneSpec.depth_estimation (the estimate_depth rule)",
     "masks": "the mask step",
     "geometry": "the geometry step",
     "removal_truth": "SceneSpec.truth_kind",

@@ -74,6 +74,24 @@ properties:
       scale: {type: number, exclusiveMinimum: 0, description: "metres per depth unit"}
       shift: {type: integer, minimum: 0, maximum: 15, description: "right bit-shift before scaling"}
       min_confidence: {type: integer, minimum: 0, maximum: 2, default: 1}
+  depth_source:
+    type: string
+    enum: [auto, sensor, estimated, none]
+    default: auto
+    description: >
+      the depth every step uses (field supervision, mask lift, plane, occupancy, reprojection):
+      auto: the capture's sensor depth when it has some, else estimated; sensor: the capture's
+      (an error when it has none); estimated: multi-view depth from the photos and poses (rule
+      estimate_depth), the capture's own depth withheld at import, never read; none: no depth
+      (the field trains without, the geometry uses the stage-one field's rendered depth)
+  depth_estimation:
+    type: object
+    additionalProperties: false
+    description: options of the multi-view depth step (nerase.steps.depth)
+    properties:
+      n_depths: {type: integer, minimum: 8, maximum: 512, description: "depth planes of the sweep"}
+      window: {type: integer, minimum: 3, maximum: 31, description: "NCC window edge in pixels (odd)"}
+      neighbours: {type: integer, minimum: 1, maximum: 16, description: "source views per frame"}
   polycam_corrected:
     type: boolean
     default: true
@@ -103,12 +121,26 @@ properties:
     description: the removal geometry step
     properties:
       plane:
-        type: string
-        enum: [fit, none]
         default: fit
+        oneOf:
+          - type: string
+            enum: [fit, none]
+          - type: object
+            additionalProperties: false
+            required: [frame, points]
+            properties:
+              frame: {type: string, description: "a training frame's name"}
+              points:
+                type: array
+                minItems: 3
+                maxItems: 3
+                items: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
         description: >
-          fit: the support plane under the object (fails clearly when the depth shows none);
-          none: no plane (principal-axes box, no never-seen area; what no photo saw is inpainted per frame)
+          fit: the support plane under (or behind) the object, fitted to the depth beside it (fails
+          with what to do when the depth shows none); {frame, points}: the plane through three
+          clicked pixels [u, v] on the support in one training frame, lifted by the depth (the last
+          resort); none: no plane (principal-axes box, no never-seen area; what no photo saw is
+          inpainted per frame)
       tau:
         type: number
         exclusiveMinimum: 0

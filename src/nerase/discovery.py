@@ -75,6 +75,30 @@ class SceneSpec:
         return self.format in DEPTH_FORMATS
 
     @property
+    def depth_source(self) -> str:
+        """Where every step's depth comes from (scene option ``depth_source``): ``sensor`` (the
+        capture's), ``estimated`` (rule ``estimate_depth``: multi-view depth from the photos, the
+        capture's own depth withheld at import) or ``none`` (the geometry takes the stage-one
+        field's rendered depth). ``auto`` (default): ``sensor`` when the capture's format brings
+        depth, else ``estimated``.
+
+        Raises:
+            InputError: ``sensor`` for a capture whose format brings no depth.
+        """
+        source = self.options.get("depth_source", "auto")
+        if source == "auto":
+            return "sensor" if self.has_sensor_depth else "estimated"
+        if source == "sensor" and not self.has_sensor_depth:
+            raise InputError(f"scene {self.name}: depth_source sensor, but a {self.format} capture brings no depth "
+                             "(use auto or estimated: multi-view depth from the photos)")
+        return source
+
+    @property
+    def depth_estimation(self) -> dict:
+        """The depth step's options (scene option ``depth_estimation``), ``{}`` when unset."""
+        return dict(self.options.get("depth_estimation") or {})
+
+    @property
     def removes(self) -> bool:
         """Whether the removal chain runs (scene option ``remove``; default: the scene has a
         prompt or is simulated, i.e. has masks)."""
@@ -141,20 +165,28 @@ class SceneSpec:
             masks = f"from a prompt ({', '.join(kinds)}), propagated"
         else:
             masks = "the simulator's true masks" if self.simulate else "the capture's own masks"
+        source = self.depth_source
+        depth = {"estimated": "estimated (multi-view, from the photos; sensor depth withheld)" if self.has_sensor_depth
+                 else "estimated (multi-view, from the photos)", "none": "none (the stage-one field's)"}.get(source, "sensor")
         if self.simulate:
-            depth = "sensor, simulated phone noise and holes" if "depth_noise" in effects else "sensor, exact (simulator)"
+            if source == "sensor":
+                depth = "sensor, simulated phone noise and holes" if "depth_noise" in effects else "sensor, exact (simulator)"
             poses = "simulated tracking noise" if "pose_noise" in effects else "exact (simulator)"
         else:
-            depth = "sensor" if self.has_sensor_depth else "none (the stage-one field's)"
             poses = "COLMAP" if self.colmap_mode == "pose" else "the capture's"
-        perfect = [k for k, exact in (("masks", self.simulate and not prompts), ("depth", self.simulate and "depth_noise" not in effects),
+        exact_depth = self.simulate and source == "sensor" and "depth_noise" not in effects
+        perfect = [k for k, exact in (("masks", self.simulate and not prompts), ("depth", exact_depth),
                                       ("poses", self.simulate and "pose_noise" not in effects)) if exact]
         return {"masks": masks, "depth": depth, "poses": poses, "perfect": perfect}
 
     def import_options(self) -> dict:
         """The scene options the import reads (``IMPORT_OPTIONS``, those the scene sets): the
         mask, geometry, field and removal options stay out, so changing them re-imports nothing."""
-        return {k: copy.deepcopy(self.options[k]) for k in IMPORT_OPTIONS if k in self.options}
+        opts = {k: copy.deepcopy(self.options[k]) for k in IMPORT_OPTIONS if k in self.options}
+        if self.has_sensor_depth and self.depth_source != "sensor":
+            # depth withheld: the import never reads it, so it shapes nothing (not even the normalization)
+            opts["depth"] = {**opts.get("depth", {}), "withhold": True}
+        return opts
 
     @property
     def prompt(self):
@@ -167,8 +199,8 @@ class SceneSpec:
         return self.options.get("masks") or {}
 
     @property
-    def geometry_plane(self) -> str:
-        """``geometry.plane``: ``fit`` (default) or ``none``."""
+    def geometry_plane(self) -> str | dict:
+        """``geometry.plane``: ``fit`` (default), ``none`` or three clicks ``{frame, points}``."""
         return (self.options.get("geometry") or {}).get("plane", "fit")
 
     @property

@@ -6,6 +6,8 @@ Layout of ``results/{scene}/scene/``::
     images/NAME.png     undistorted, downscaled 8-bit RGB
     depth/NAME.npy      optional, float32 z-depth in SOURCE-WORLD units (metres for metric
                         captures); 0 marks pixels without depth
+    confidence/NAME.npy optional, float32 confidence of that depth in [0, 1] (0 where no depth;
+                        absent: 1 wherever there is depth)
     masks/NAME.png      optional, uint8 object mask, 0 or 255
     segm/NAME.png       optional, uint8 label image (0 = background, k = object k)
     import_report.json  what was imported, skipped and how long it took
@@ -27,7 +29,7 @@ from __future__ import annotations
 
 import copy
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -105,6 +107,12 @@ class SceneFrame:
     depth: str | None
     mask: str | None
     segm: str | None
+    confidence: str | None = None
+
+
+#: Where the depth of a scene's frames comes from (:meth:`Scene.with_depth`): the capture's own
+#: (``sensor``), the depth step's multi-view estimate (``estimated``) or none at all (``none``).
+DEPTH_ORIGINS = ("sensor", "estimated", "none")
 
 
 class Scene:
@@ -132,9 +140,12 @@ class Scene:
                 depth=f.get("depth"),
                 mask=f.get("mask"),
                 segm=f.get("segm"),
+                confidence=f.get("confidence"),
             )
             for f in meta["frames"]
         ]
+        #: ``sensor`` (the folder's own depth), ``estimated`` or ``none`` (:meth:`with_depth`)
+        self.depth_origin = "sensor"
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -170,6 +181,48 @@ class Scene:
         d = np.load(self.root / rel)
         return (d * self.scale).astype(np.float32) if normalized else d
 
+    def confidence(self, i: int) -> np.ndarray | None:
+        """float32 HxW confidence in [0, 1] of frame ``i``'s depth (1 wherever there is depth when
+        the depth comes without one); None without depth."""
+        f = self.frames[i]
+        if f.depth is None:
+            return None
+        if f.confidence is None:
+            return (self.depth(i) > 0).astype(np.float32)
+        c = np.load(self.root / f.confidence).astype(np.float32)
+        return np.where(self.depth(i) > 0, np.clip(c, 0.0, 1.0), 0.0).astype(np.float32)
+
+    def with_depth(self, origin: str, folder: str | os.PathLike | None = None) -> Scene:
+        """The same scene with the depth every step is to use (one place decides it for all):
+
+        * ``sensor``: the folder's own depth maps (the capture's), as imported;
+        * ``estimated``: ``folder/depth/NAME.npy`` and ``folder/confidence/NAME.npy`` (the depth
+          step's output, source-world units like the scene's own); a frame without a file there
+          (held-out frames are never estimated) has no depth, and the scene's own depth is never read;
+        * ``none``: no frame has depth.
+
+        Raises:
+            InputError: ``estimated`` without a readable ``folder``.
+        """
+        if origin not in DEPTH_ORIGINS:
+            raise ValueError(f"depth origin must be one of {', '.join(DEPTH_ORIGINS)}, got {origin!r}")
+        out = copy.copy(self)
+        out.depth_origin = origin
+        if origin == "sensor":
+            return out
+        if origin == "none":
+            out.frames = [replace(f, depth=None, confidence=None) for f in self.frames]
+            return out
+        if folder is None or not os.path.isdir(folder):
+            raise InputError(f"{self.root}: estimated depth needs the depth step's folder, got {folder}")
+        root = Path(folder).resolve()
+        frames = []
+        for f in self.frames:
+            d, c = root / "depth" / f"{f.name}.npy", root / "confidence" / f"{f.name}.npy"
+            frames.append(replace(f, depth=str(d) if d.is_file() else None, confidence=str(c) if d.is_file() and c.is_file() else None))
+        out.frames = frames
+        return out
+
     def mask(self, i: int) -> np.ndarray | None:
         """bool HxW object mask."""
         rel = self.frames[i].mask
@@ -183,6 +236,11 @@ class Scene:
 
     def to_normalized(self, points: np.ndarray) -> np.ndarray:
         return (np.asarray(points, dtype=np.float64) - self.center) * self.scale
+
+
+def open_scene(root: str | os.PathLike, depth: str = "sensor", depth_dir: str | os.PathLike | None = None) -> Scene:
+    """``Scene(root).with_depth(depth, depth_dir)``: the scene as every step opens it."""
+    return Scene(root).with_depth(depth, depth_dir)
 
 
 def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) -> list[np.ndarray | None]:

@@ -12,15 +12,22 @@ def rgb_loss(pred: np.ndarray, gt: np.ndarray) -> tuple[float, np.ndarray, np.nd
     return loss, diff, (2.0 / diff.size) * diff
 
 
-def depth_huber_loss(depth: np.ndarray, target: np.ndarray, weight: float, sigma: float) -> tuple[float, np.ndarray]:
+def depth_huber_loss(depth: np.ndarray, target: np.ndarray, weight: float, sigma: float,
+                     confidence: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """``weight`` times the mean Huber loss of ``(depth - target) / sigma`` over the rays with a target
     (``target > 0``; the mean divides by at least 1): quadratic within one sigma, linear beyond, so
     rays whose expected depth is still far off (background not yet learned) do not dominate.
+    ``confidence`` (per ray, in [0, 1]; estimated depth's) scales each ray's term; None: 1.
     Returns ``(loss, dloss/ddepth)`` (float32)."""
     valid = target > 0
     nv = max(int(valid.sum()), 1)
     r = np.where(valid, (depth - target) / sigma, 0.0)
     ar = np.abs(r)
-    loss = weight * float(np.sum(np.where(ar <= 1, 0.5 * r * r, ar - 0.5))) / nv
-    grad = (weight / nv / sigma * np.clip(r, -1.0, 1.0)).astype(np.float32)
+    per_ray = np.where(ar <= 1, 0.5 * r * r, ar - 0.5)
+    g = np.clip(r, -1.0, 1.0)
+    if confidence is not None:
+        per_ray = per_ray * confidence
+        g = g * confidence
+    loss = weight * float(np.sum(per_ray)) / nv
+    grad = (weight / nv / sigma * g).astype(np.float32)
     return loss, grad

@@ -98,11 +98,14 @@ class RayBank:
     rgb: np.ndarray
     depth: np.ndarray | None  # ray distance in normalized units, 0 = none
     image: np.ndarray
+    #: per ray, the depth's confidence in [0, 1] (estimated depth's; None: every depth counts fully)
+    confidence: np.ndarray | None = None
 
     @classmethod
     def from_scene(cls, scene: Scene, indices: list[int], exclude_mask: bool = False) -> RayBank:
-        o, d, c, dep, img = [], [], [], [], []
+        o, d, c, dep, img, conf = [], [], [], [], [], []
         with_depth = all(scene.frames[i].depth is not None for i in indices)
+        weighted = with_depth and any(scene.frames[i].confidence is not None for i in indices)
         for i in indices:
             f = scene.frames[i]
             oi, di, zs = camera_rays(f.K, f.c2w, f.width, f.height)
@@ -120,6 +123,8 @@ class RayBank:
             if with_depth:
                 z = scene.depth(i, normalized=True).reshape(-1)
                 dep.append(np.where(z > 0, z / np.maximum(zs, 1e-6), 0.0).astype(np.float32)[keep])
+                if weighted:
+                    conf.append(scene.confidence(i).reshape(-1)[keep])
         if not o or sum(len(x) for x in o) == 0:
             raise InputError(f"{scene.root}: no training rays (empty scene or every pixel masked)")
         return cls(
@@ -128,6 +133,7 @@ class RayBank:
             rgb=np.concatenate(c),
             depth=np.concatenate(dep) if with_depth else None,
             image=np.concatenate(img),
+            confidence=np.concatenate(conf).astype(np.float32) if weighted else None,
         )
 
     def __len__(self) -> int:
@@ -234,7 +240,8 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         log.info("skip rendering: %d of %d training rays start past the box", int(np.sum(ray_near > cfg.near)), len(bank))
     log.info(
         "training on %d rays from %d frames (%d held out), depth supervision %s, background %s",
-        len(bank), len(train_idx), len(eval_idx), "on" if use_depth else "off", spec.background,
+        len(bank), len(train_idx), len(eval_idx),
+        ("on, confidence-weighted" if bank.confidence is not None else "on") if use_depth else "off", spec.background,
     )
     return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near)
 
@@ -293,7 +300,8 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         g_rgb = run.codes.backward(fwd["rgb"], bank.image[idx], g_rgb)
     g_depth = np.zeros(cfg.batch_rays, np.float32)
     if run.use_depth:
-        depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma)
+        depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma,
+                                               None if bank.confidence is None else bank.confidence[idx])
         loss += depth_loss
     fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32))
     lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))

@@ -189,11 +189,24 @@ def vote_occupancy(
         touch = grid.touches_border()
         if not auto or not touch.any():
             return grid
-        grow = 0.25 * (hi - lo).max()
-        lo = np.where(touch[0], np.maximum(lo - grow, -SCENE_LIMIT), lo)
-        hi = np.where(touch[1], np.minimum(hi + grow, SCENE_LIMIT), hi)
+        new_lo, new_hi = _grown_bounds(lo, hi, touch)
+        if np.array_equal(new_lo, lo) and np.array_equal(new_hi, hi):
+            log.warning("occupancy reaches the grid border at the scene limit (+-%g normalized units): the masks' "
+                        "region extends past the normalized scene; the grid stays at %s .. %s", SCENE_LIMIT, lo, hi)
+            return grid
+        lo, hi = new_lo, new_hi
         log.info("occupancy reaches the grid border: growing the bounds to %s .. %s", lo, hi)
     return grid
+
+
+def _grown_bounds(lo: np.ndarray, hi: np.ndarray, touch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds grown by a quarter of their longest side on the sides the occupancy touches
+    (``touch``: (2, 3) bool, lo and hi sides), up to the scene limit; never shrunk (bounds already
+    past the limit stay where they are), so ``lo <= hi`` always holds."""
+    grow = 0.25 * float((hi - lo).max())
+    lo2 = np.where(touch[0], np.minimum(lo, np.maximum(lo - grow, -SCENE_LIMIT)), lo)
+    hi2 = np.where(touch[1], np.maximum(hi, np.minimum(hi + grow, SCENE_LIMIT)), hi)
+    return lo2, hi2
 
 
 def _shape(lo: np.ndarray, hi: np.ndarray, edge: float) -> tuple[int, int, int]:

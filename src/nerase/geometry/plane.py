@@ -312,3 +312,30 @@ def _checked_fit(p: np.ndarray, finite: np.ndarray, x: np.ndarray, ref: np.ndarr
     mask[np.flatnonzero(finite)[inl]] = True
     confidence = float(frac * max(0.0, 1.0 - thickness / max(s_in[1], 1e-300)))
     return PlaneFit(normal, offset, thickness, float(frac), confidence, int(n), mask)
+
+
+#: A clicked plane's three points must span a triangle whose smallest height is at least this
+#: fraction of its longest side (three clicks nearly on a line give no reliable normal).
+MIN_CLICK_HEIGHT = 0.05
+
+
+def plane_through_points(points: np.ndarray) -> PlaneFit:
+    """The plane through three points (3, 3): the last resort of a scene whose support plane no
+    fit finds (scene option ``geometry.plane: {frame, points}``, three clicked pixels lifted by the
+    depth). Its fit quality is that of an exact plane (residual 0, every point an inlier, confidence 1).
+
+    Raises:
+        InputError: not three finite points, or three points nearly on one line.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape != (3, 3) or not np.all(np.isfinite(p)):
+        raise InputError(f"plane through clicks: need three finite 3D points, got {p.tolist()}")
+    n = np.cross(p[1] - p[0], p[2] - p[0])
+    area2 = float(np.linalg.norm(n))
+    longest = max(float(np.linalg.norm(p[i] - p[j])) for i, j in ((0, 1), (1, 2), (0, 2)))
+    if longest == 0.0 or area2 / longest < MIN_CLICK_HEIGHT * longest:
+        raise InputError("plane through clicks: the three clicked points lie nearly on one line "
+                         f"(triangle height {area2 / max(longest, 1e-300):.3g} for a longest side of {longest:.3g}); "
+                         "click three points spread over the support, away from each other")
+    n = n / area2
+    return PlaneFit(n, -float(n @ p.mean(axis=0)), 0.0, 1.0, 1.0, 3, np.ones(3, bool))

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from nerase.camera import lift_depth
 from nerase.geometry.sources import DepthSource, MaskSource, depth_getter, mask_getter
 from nerase.io import InputError
 from nerase.scene import Scene
@@ -119,3 +120,46 @@ def sample_support_points(
     if not pts:
         raise InputError(f"{scene.root}: no support points: no frame has a mask with depth beside it")
     return SupportPoints(np.concatenate(pts), np.concatenate(fidx), np.concatenate(pix), regions)
+
+
+#: Half edge (pixels) of the window around a clicked pixel whose depth lifts it; the window grows
+#: (doubling) to CLICK_MAX_RADIUS until it holds CLICK_MIN_PIXELS valid depths (estimated depth has
+#: holes, and a lone depth on a hole's edge may be an outlier).
+CLICK_RADIUS, CLICK_MAX_RADIUS, CLICK_MIN_PIXELS = 2, 16, 5
+
+
+def lift_clicks(scene: Scene, index: int, pixels, depth_source: DepthSource = "sensor") -> np.ndarray:
+    """The 3D points (N, 3, normalized) of clicked pixels ``[[u, v], ...]`` in frame ``index``: per
+    click, the coordinate-wise median of the valid depths around it lifted to 3D (a point on the
+    surface at the click: within :data:`CLICK_RADIUS` pixels, widened up to :data:`CLICK_MAX_RADIUS`
+    until :data:`CLICK_MIN_PIXELS` depths are found).
+
+    Raises:
+        InputError: a pixel outside the image, a frame without depth, or too little depth near a
+            pixel (the message names the frame and the pixel).
+    """
+    fr = scene.frames[index]
+    depth = depth_getter(scene, depth_source)
+    z = depth(index) if depth is not None else None
+    if z is None:
+        raise InputError(f"frame {fr.name}: no depth to lift the clicked pixels with")
+    out = []
+    for u, v in np.asarray(pixels, dtype=np.float64).reshape(-1, 2):
+        if not (0 <= u <= fr.width - 1 and 0 <= v <= fr.height - 1):
+            raise InputError(f"frame {fr.name}: clicked pixel ({u:g}, {v:g}) is outside the {fr.width}x{fr.height} image")
+        iu, iv = int(round(u)), int(round(v))
+        r = CLICK_RADIUS
+        while True:
+            v0, u0 = max(0, iv - r), max(0, iu - r)
+            win = z[v0: iv + r + 1, u0: iu + r + 1]
+            ok = np.isfinite(win) & (win > 0)
+            if ok.sum() >= CLICK_MIN_PIXELS or r >= CLICK_MAX_RADIUS:
+                break
+            r = min(2 * r, CLICK_MAX_RADIUS)
+        if ok.sum() < CLICK_MIN_PIXELS:
+            raise InputError(f"frame {fr.name}: too little depth within {CLICK_MAX_RADIUS} pixels of the clicked pixel "
+                             f"({u:g}, {v:g}); click a textured spot of the support (the depth has holes on plain areas)")
+        vv, uu = np.nonzero(ok)
+        pts = lift_depth(win[vv, uu], fr.K, fr.c2w, uu + u0, vv + v0)
+        out.append(np.median(pts, axis=0))
+    return np.asarray(out)

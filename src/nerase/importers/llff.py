@@ -6,8 +6,12 @@ follow the images sorted by name. ``images_K`` folders hold the images downscale
 matching the requested downscale is used when present. Where ``cameras.txt`` is present its
 intrinsics (COLMAP convention, principal point counted from pixel corners) replace ``hwf``.
 Masks are looked for in ``<image folder>/label``, ``masks`` and ``images_*/label``.
-Normalization fits the cameras and the points at each camera's NEAR bound: LLFF's far bounds
-reach the distant background, which the field's unbounded-space model handles.
+Normalization fits the cameras, the points at each camera's NEAR bound and, where the folder
+holds the COLMAP model LLFF was made from (``points3D.txt``, ``sparse/0/points3D.{txt,bin}``; the
+same world as ``poses_bounds.npy``), the point on each camera's axis at the MEDIAN depth of the
+sparse points it sees: LLFF's near bound is the 0.1st percentile of those depths, nearer than the
+object the photos centre on (the SPIn-NeRF statue: near 34, median 52 units), and its far bound
+reaches the distant background, which the field's unbounded-space model handles.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nerase.camera import in_image, project_points
 from nerase.importers.checks import check_intrinsics, check_pose
 from nerase.importers.common import find_mask, intrinsics_matrix
 from nerase.io import InputError, list_images
@@ -41,6 +46,32 @@ def _colmap_pinhole(cameras_txt: Path) -> tuple[float, float, float, float, int,
     else:
         raise InputError(f"{cameras_txt}: unsupported camera model {model} for LLFF import")
     return fx, fy, cx - 0.5, cy - 0.5, w, h
+
+
+def sparse_points(folder: Path) -> np.ndarray | None:
+    """The COLMAP model's 3D points (N x 3) next to an LLFF capture, or None when it has none."""
+    for txt in (folder / "points3D.txt", folder / "sparse" / "0" / "points3D.txt"):
+        if txt.is_file():
+            rows = [ln.split() for ln in txt.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+            try:
+                pts = np.array([[float(v) for v in r[1:4]] for r in rows], dtype=np.float64).reshape(-1, 3)
+            except (ValueError, IndexError):
+                raise InputError(f"{txt}: not a COLMAP points3D.txt (ID X Y Z R G B ERROR TRACK per line)") from None
+            return pts if len(pts) else None
+    if (folder / "sparse" / "0" / "points3D.bin").is_file():
+        import pycolmap
+
+        rec = pycolmap.Reconstruction(str(folder / "sparse" / "0"))
+        pts = np.array([p.xyz for p in rec.points3D.values()], dtype=np.float64).reshape(-1, 3)
+        return pts if len(pts) else None
+    return None
+
+
+def median_point_depth(points: np.ndarray, K: np.ndarray, c2w: np.ndarray, width: int, height: int) -> float | None:
+    """Median z-depth of the ``points`` a camera sees (in front, inside the image); None for none."""
+    uv, z = project_points(points, K, c2w)
+    ok = (z > 0) & in_image(uv, width, height)
+    return float(np.median(z[ok])) if ok.any() else None
 
 
 def read_llff(folder: Path, options: dict) -> RawScene:
@@ -74,6 +105,7 @@ def read_llff(folder: Path, options: dict) -> RawScene:
     if options.get("mask_folder"):
         mask_dirs = [folder / options["mask_folder"]]
 
+    sparse = sparse_points(folder)
     frames, content = [], []
     for i, (img, p) in enumerate(zip(images, poses, strict=False)):
         where = f"{pb_path} row {i} ({img.name})"
@@ -90,6 +122,10 @@ def read_llff(folder: Path, options: dict) -> RawScene:
         check_intrinsics(fx, fy, cx, cy, w, h, where)
         fwd = c2w[:3, 2]
         content.append(t + bounds[i, 0] * fwd)
+        if sparse is not None:
+            z = median_point_depth(sparse, intrinsics_matrix(fx, fy, cx, cy), c2w, w, h)
+            if z is not None:
+                content.append(t + z * fwd)
         frames.append(
             RawFrame(
                 name=img.stem,

@@ -423,6 +423,10 @@ def _normalize(raw: RawScene, frames: list[RawFrame], splits: list[str], records
 def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) -> dict:
     """Validate, process and write ``raw`` into ``out_dir`` atomically; return the import report."""
     t0 = time.perf_counter()
+    withheld = bool((options.get("depth") or {}).get("withhold"))
+    if withheld:  # scene option depth_source estimated / none: the capture's depth is never read
+        raw = replace(raw, frames=[replace(f, depth=None, confidence=None) for f in raw.frames],
+                      notes=[*raw.notes, "the capture's depth withheld (scene option depth_source): not read"])
     frames, splits, test_masks = _checked_frames(raw, options)
     t_check = time.perf_counter() - t0
 

@@ -67,7 +67,7 @@ from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_fram
 from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.rays import Box
-from nerase.scene import Scene, load_masks
+from nerase.scene import Scene, load_masks, open_scene
 from nerase.steps.variants import VARIANTS, EraseVariant
 
 
@@ -81,6 +81,8 @@ def erase_frames(
     checkpoint: str | Path | None = None,
     renders_dir: str | Path | None = None,
     threads: int | None = None,
+    depth: str = "sensor",
+    depth_dir: str | Path | None = None,
 ) -> tuple[int, dict]:
     """Erase the object from every frame of ``scene_dir`` (masks ``masks_dir``) the way ``variant``
     (a name in :data:`~nerase.steps.variants.VARIANTS`) does, into the scene folder ``out_dir``.
@@ -93,10 +95,11 @@ def erase_frames(
     the scoring). Variants that render the field need ``geometry_dir`` and the stage-one ``checkpoint``
     (loaded with ``threads``); one that reuses another variant's renders (``nsa``: the ``skip``
     variant's) that variant's folder ``renders_dir``. Returns the number of frames written and the
-    report (``inpaint_report.json``).
+    report (``inpaint_report.json``). ``depth`` / ``depth_dir``: the depth the reprojection uses
+    and the erased scene carries (:func:`~nerase.scene.open_scene`).
     """
     v = _variant(variant, geometry_dir, checkpoint, renders_dir)
-    full = Scene(scene_dir)
+    full = open_scene(scene_dir, depth, depth_dir)
     scene = full.training()
     masks = load_masks(scene, masks_dir, strict=True)
     opts = v.options(inpaint_options)
@@ -237,8 +240,11 @@ def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndar
     image, their depth inside the mask dropped and that mask as their ``Scene.mask`` (what was
     erased: stage two with ``field.exclude_mask`` leaves it out); the scene's own masks and labels
     (for a simulated capture the simulator's truth) are not carried. The other frames (held out)
-    are copied through byte for byte, without mask or labels. ``extra`` (frame name -> {"rgb",
-    "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
+    are copied through byte for byte, without mask or labels. The depth is the one ``scene`` was
+    opened with (:meth:`~nerase.scene.Scene.with_depth`: the capture's own, or the depth step's
+    estimate with its confidence, which held-out frames never have; none: no depth).
+    ``extra`` (frame name -> {"rgb", "depth", "acc"} field renders) goes to ``field/NAME.npz``."""
+    index = {f.name: i for i, f in enumerate(scene.frames)}
     with atomic_dir(out_dir) as tmp:
         if extra:
             (tmp / "field").mkdir()
@@ -250,23 +256,42 @@ def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndar
         for fr in cams["frames"]:
             fr.pop("segm", None)
             fr.pop("mask", None)
+            fr.pop("confidence", None)
             p = tmp / fr["image"]
             p.parent.mkdir(parents=True, exist_ok=True)
+            i = index.get(fr["name"])
+            own = scene.depth_origin == "sensor" and fr.get("depth")
+            if i is None or scene.frames[i].depth is None:
+                fr.pop("depth", None)
             if fr["name"] not in erased:
                 shutil.copy2(scene.root / fr["image"], p)
-                if fr.get("depth"):
+                if own:
                     (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(scene.root / fr["depth"], tmp / fr["depth"])
+                elif i is not None and scene.frames[i].depth is not None:
+                    _write_depth(tmp, fr, scene, i, None)
                 continue
             img, m = erased[fr["name"]]
             Image.fromarray(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(p)
             fr["mask"] = f"masks/{fr['name']}.png"
             (tmp / "masks").mkdir(exist_ok=True)
             Image.fromarray(m.astype(np.uint8) * 255).save(tmp / fr["mask"])
-            if fr.get("depth"):
-                d = np.load(scene.root / fr["depth"]).copy()
-                d[m] = 0.0
-                (tmp / fr["depth"]).parent.mkdir(parents=True, exist_ok=True)
-                np.save(tmp / fr["depth"], d)
+            if i is not None and scene.frames[i].depth is not None:
+                _write_depth(tmp, fr, scene, i, m)
         write_json(tmp / "cameras.json", cams)
         write_json(tmp / "inpaint_report.json", report)
+
+
+def _write_depth(tmp: Path, fr: dict, scene: Scene, i: int, mask: np.ndarray | None) -> None:
+    """Frame ``i``'s depth as ``scene`` has it (0 inside ``mask``: the object's) into ``tmp/depth``,
+    and its confidence into ``tmp/confidence`` when the depth came with one; ``fr`` records both."""
+    d = scene.depth(i).copy()
+    if mask is not None:
+        d[mask] = 0.0
+    fr["depth"] = f"depth/{fr['name']}.npy"
+    (tmp / "depth").mkdir(exist_ok=True)
+    np.save(tmp / fr["depth"], d)
+    if scene.frames[i].confidence is not None:
+        fr["confidence"] = f"confidence/{fr['name']}.npy"
+        (tmp / "confidence").mkdir(exist_ok=True)
+        np.save(tmp / fr["confidence"], np.where(d > 0, scene.confidence(i), 0.0).astype(np.float32))

@@ -16,7 +16,7 @@ from nerase.field.render import render_view
 from nerase.geometry.box import fit_box, principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
-from nerase.geometry.plane import fit_plane
+from nerase.geometry.plane import fit_plane, plane_through_points
 from nerase.geometry.plot import draw_geometry
 from nerase.geometry.ply import write_ply
 from nerase.geometry.records import (
@@ -27,9 +27,9 @@ from nerase.geometry.records import (
     objects_record,
     plane_record,
 )
-from nerase.geometry.support_points import sample_support_points
+from nerase.geometry.support_points import SupportPoints, lift_clicks, sample_support_points
 from nerase.io import InputError, atomic_dir, write_json
-from nerase.scene import Scene, load_masks
+from nerase.scene import Scene, load_masks, open_scene
 
 #: Masks over several objects: an occupied component counts as an object (its own box and NSA)
 #: when it has at least this fraction of the largest one's vertices; smaller ones are stray votes.
@@ -37,12 +37,15 @@ MIN_OBJECT_FRACTION = 0.05
 
 
 def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,
-                     plane_mode: str = "fit") -> dict:
+                     plane_mode: str = "fit", depth: str = "sensor", depth_dir=None) -> dict:
     """Write ``plane.json``, ``occupancy.ply`` (occupied vertices, source world), ``box.json``,
     ``nsa.json``, ``box_pca.json`` and ``nsa_pca.json`` (the occupancy's principal-axes boxes and
     their never-seen areas: the removal table's baseline d) and ``geometry.png`` (all in
     normalized coordinates plus source-world copies).
 
+    ``plane_mode={"frame": NAME, "points": [[u, v]] * 3}`` (scene option ``geometry: {plane: {...}}``,
+    the last resort where no fit finds the plane): the plane through the three clicked pixels of
+    that training frame, lifted by the depth (``plane.json``'s ``mode`` is ``clicked``).
     ``plane_mode="none"`` (scene option ``geometry: {plane: none}``, for objects with no support
     plane the depth can show, e.g. a statue on a plinth seen from the front): no plane is fitted,
     the box follows the occupancy's principal axes, and there is no never-seen area to carry
@@ -51,25 +54,30 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     Only the scene's training frames are read (:meth:`~nerase.scene.Scene.training`): their images,
     depth and poses. ``masks_dir`` is the mask step's output: a mask for every training frame, at
     the frame's size; a frame without one is an :class:`~nerase.io.InputError` naming the missing file.
+    ``depth`` / ``depth_dir``: the depth the plane, the occupancy and the never-seen area use
+    (:func:`~nerase.scene.open_scene`: the capture's, the depth step's estimate); a scene without
+    depth takes the stage-one field's rendered depth (``checkpoint``).
     """
-    if plane_mode not in ("fit", "none"):
-        raise ValueError(f"plane_mode must be fit or none, got {plane_mode!r}")
+    clicks = plane_mode if isinstance(plane_mode, dict) else None
+    if clicks is None and plane_mode not in ("fit", "none"):
+        raise ValueError(f"plane_mode must be fit, none or {{frame, points}}, got {plane_mode!r}")
     # the training frames alone (held-out views reach nothing but the scoring), each with the mask
     # step's mask: a missing mask or one of another size is an error naming the file, not a frame
     # silently left out
-    scene = Scene(scene_dir).training()
+    scene = open_scene(scene_dir, depth, depth_dir).training()
     masks = load_masks(scene, masks_dir, strict=True)
     if not any(m.any() for m in masks):
         raise InputError(f"{masks_dir}: no frame has an object mask")
-    sensor = all(f.depth is not None for f in scene.frames)
+    sensor = all(f.depth is not None for f in scene.frames)  # the scene's depth maps (sensor or estimated)
     if not sensor and checkpoint is None:
-        raise InputError(f"{scene.root}: no sensor depth and no stage-one field to take depth from")
+        raise InputError(f"{scene.root}: no depth (depth_source {depth}) and no stage-one field to take depth from")
+    source = _depth_source(scene, sensor)
     depth = "sensor" if sensor else _field_depth(scene, checkpoint)
     if plane_mode == "none":
-        return _geometry_without_plane(scene, masks, out_dir, depth, sensor, tau, margin)
+        return _geometry_without_plane(scene, masks, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
-    support, plane = _support_plane(scene, masks, depth, sensor, checkpoint)
+    support, plane = _support_plane(scene, masks, depth, source, clicks)
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     voted = vote_occupancy(scene, masks, tau=tau, depth=depth)
@@ -90,7 +98,10 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
-        write_json(tmp / "plane.json", plane_record(scene, plane, _depth_source(sensor)))
+        record = plane_record(scene, plane, source)
+        if clicks is not None:
+            record.update(mode="clicked", clicks={"frame": clicks["frame"], "points": clicks["points"]})
+        write_json(tmp / "plane.json", record)
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         for name, records in (
             ("box", [box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]),
@@ -105,7 +116,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
                       path=tmp / "geometry.png", more_boxes=boxes[1:], more_nsas=nsas[1:])
     return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
             "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
-            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}
 
 
 def _field_depth(scene: Scene, checkpoint: str | Path):
@@ -124,8 +135,10 @@ def _field_depth(scene: Scene, checkpoint: str | Path):
     return depth_fn
 
 
-def _depth_source(sensor: bool) -> str:
-    return "sensor" if sensor else "stage-one field"
+def _depth_source(scene: Scene, maps: bool) -> str:
+    """What the geometry's depth is, for its records: ``sensor``, ``estimated`` (the depth step's
+    multi-view depth) or ``stage-one field`` (its rendered depth)."""
+    return scene.depth_origin if maps else "stage-one field"
 
 
 def _best_masked_frame(masks) -> int:
@@ -133,23 +146,48 @@ def _best_masked_frame(masks) -> int:
     return int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
 
 
-def _support_plane(scene: Scene, masks, depth, sensor: bool, checkpoint):
-    """The support points and the plane fitted to them, its normal towards the mean camera centre;
-    an :class:`~nerase.io.InputError` saying where the points came from when no plane fits."""
+def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None = None):
+    """The support points and the plane fitted to them (or, with ``clicks``, the plane through the
+    three clicked pixels lifted by the depth), its normal towards the mean camera centre; an
+    :class:`~nerase.io.InputError` saying why and what the user can do when no plane fits."""
+    toward = np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0)
+    if clicks is not None:
+        return _clicked_plane(scene, clicks, depth, toward)
     support = sample_support_points(scene, masks, depth)
     try:
-        plane = fit_plane(support.points).oriented_toward(np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0))
+        plane = fit_plane(support.points).oriented_toward(toward)
     except InputError as exc:
-        source = "sensor depth" if sensor else f"the stage-one field's rendered depth ({checkpoint})"
         regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
+        hint = ("; multi-view depth from the photos (scene option depth_source: estimated, the default for "
+                "captures without depth) often shows the support where the field's rendered depth does not"
+                if source == "stage-one field" else "")
         raise InputError(
-            f"{scene.root}: no support plane under the object from {source}, sampled in the "
-            f"{'/'.join(regions) or 'side'} region(s) next to the masks: {exc}"
+            f"{scene.root}: no support plane under the object from the {source} depth ({len(support.points)} "
+            f"points sampled in the {'/'.join(regions) or 'side'} region(s) next to the masks): {exc}. "
+            "What to do: if the object stands on (or hangs from) a flat surface, give that plane by three "
+            "clicks on it in one view, geometry: {plane: {frame: NAME, points: [[u, v], [u, v], [u, v]]}}; "
+            "if it has no support plane the photos show (a statue on a plinth seen from the front), "
+            f"geometry: {{plane: none}} (no never-seen area is carried){hint}"
         ) from None
     return support, plane
 
 
-def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: float, margin: float) -> dict:
+def _clicked_plane(scene: Scene, clicks: dict, depth, toward: np.ndarray):
+    """Support points and plane of the scene option ``geometry.plane: {frame, points}``."""
+    frame, pixels = clicks.get("frame"), clicks.get("points")
+    if frame not in scene.names:
+        raise InputError(f"{scene.root}: geometry.plane clicks frame {frame!r} is not a training frame of the scene")
+    if pixels is None or np.asarray(pixels).shape != (3, 2):
+        raise InputError(f"{scene.root}: geometry.plane needs exactly three clicked pixels [[u, v], [u, v], [u, v]], "
+                         f"got {pixels}")
+    i = scene.names.index(frame)
+    pts = lift_clicks(scene, i, pixels, depth)
+    plane = plane_through_points(pts).oriented_toward(toward)
+    support = SupportPoints(pts, np.full(3, i), np.asarray(pixels, dtype=np.float64), {frame: "clicked"})
+    return support, plane
+
+
+def _geometry_without_plane(scene, masks, out_dir, depth, source: str, tau: float, margin: float) -> dict:
     t0 = time.perf_counter()
     grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
     if not grid.occupied.any():
@@ -158,7 +196,7 @@ def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: flo
     s = scene.scale
     reason = "scene option geometry.plane: none"
     with atomic_dir(out_dir) as tmp:
-        write_json(tmp / "plane.json", no_plane_record(reason, _depth_source(sensor)))
+        write_json(tmp / "plane.json", no_plane_record(reason, source))
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         # without a plane every box is on principal axes: baseline (d) is baseline (c) here
         for suffix in ("", "_pca"):
@@ -168,4 +206,4 @@ def _geometry_without_plane(scene, masks, out_dir, depth, sensor: bool, tau: flo
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, None, box, None, path=tmp / "geometry.png")
     return {"timing_s": {"occupancy_and_box_s": time.perf_counter() - t0}, "plane": None,
-            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": "sensor" if sensor else "field"}
+            "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}

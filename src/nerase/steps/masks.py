@@ -11,7 +11,7 @@ from PIL import Image
 from nerase.io import InputError, atomic_dir
 from nerase.masks import OnnxSegmenter, contact_sheet, object_masks
 from nerase.morphology import dilate
-from nerase.scene import Scene
+from nerase.scene import Scene, open_scene
 
 
 def scene_masks(
@@ -23,6 +23,8 @@ def scene_masks(
     dilation_px: int = 0,
     segmenter: str | None = None,
     base_dir: str | Path | None = None,
+    depth: str = "sensor",
+    depth_dir: str | Path | None = None,
 ) -> dict:
     """Write ``out_dir/NAME.png`` (0/255) for every TRAINING frame and a contact sheet; return a report.
 
@@ -32,12 +34,13 @@ def scene_masks(
     ``dilation_px`` (here alone: removal wants the object and its soft edge). Held-out frames
     (split ``eval``) get no mask and are never read (:meth:`~nerase.scene.Scene.training`): what
     they are scored inside is the scoring step's (the truth's own masks); a prompt on a held-out
-    frame is an :class:`~nerase.io.InputError`.
+    frame is an :class:`~nerase.io.InputError`. ``depth`` / ``depth_dir``: the depth a prompt's
+    mask is lifted and propagated with (:func:`~nerase.scene.open_scene`); the report says which.
     """
     if dilation_px < 0:
         raise ValueError(f"dilation_px must be >= 0, got {dilation_px}")
     t0 = time.perf_counter()
-    full = Scene(scene_dir)
+    full = open_scene(scene_dir, depth, depth_dir)
     scene = full.training()
     if prompt:
         _check_prompt_frames(full, scene, prompt)
@@ -52,6 +55,7 @@ def scene_masks(
     seconds = time.perf_counter() - t0
     return {
         "source": source,
+        "depth_source": depth,
         "prompt": described,
         "dilation_px": dilation_px,
         "frames": len(masks),
