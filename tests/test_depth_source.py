@@ -266,3 +266,54 @@ def test_plane_refusal_says_why_and_what_to_do(rgbd: Path, tmp_path: Path) -> No
     msg = str(err.value)
     assert "estimated depth" in msg and "points sampled" in msg and "plane fit:" in msg
     assert "three clicks" in msg and "plane: none" in msg and not (tmp_path / "g").exists()
+
+
+def test_wall_mounted_object_has_the_wall_as_its_support(tmp_path: Path) -> None:
+    """A support plane need not be horizontal: a plaque on a vertical wall (the fox capture's case),
+    from estimated depth. The plane found is the wall (normal within 1 degree of the truth's,
+    horizontal; measured 0.15), the box stands on it in front (IoU measured 0.75: before the box
+    took the side of the wall most occupied vertices lay on, and the vote keeps the unseen space
+    behind the wall, IoU 0.001), the never-seen area is the plaque's footprint on the wall
+    (0.0417 m2 against the truth's 0.0418)."""
+    from nerase.geometry import box_iou
+    from nerase.rays import Box
+    from nerase.sim.spec import load_spec
+    from nerase.steps.geometry import removal_geometry
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "config" / "sim" / "wall_plaque.yaml")
+    spec = {**spec, "frames": 16, "image": {**spec["image"], "width": 128, "height": 96}}
+    scene = simulate_and_import(tmp_path, spec, "wall", {"depth": {"withhold": True}})
+    estimate_scene_depth(tmp_path / "scene", tmp_path / "depth", tmp_path / "sheet.png")
+    masks = _masks_dir(scene, tmp_path / "masks")
+    report = removal_geometry(tmp_path / "scene", masks, tmp_path / "geo", depth="estimated", depth_dir=tmp_path / "depth")
+    truth = json.loads((tmp_path / "gt" / "scene.json").read_text())
+    plane = json.loads((tmp_path / "geo" / "plane.json").read_text())
+    n, nt = np.asarray(plane["world"]["normal"]), np.asarray(truth["plane"]["normal"])
+    assert abs(nt[2]) < 1e-9  # the truth: a vertical wall
+    assert np.degrees(np.arccos(min(1.0, abs(float(n @ nt))))) < 1.0
+    w = json.loads((tmp_path / "geo" / "box.json").read_text())["world"]
+    t = truth["objects"][0]["box"]
+    iou = box_iou(Box(np.array(w["center"]), np.array(w["axes"]), np.array(w["half_extents"])),
+                  Box(np.array(t["center"]), np.array(t["axes"]), np.array(t["half_extents"])))
+    assert iou > 0.7, iou
+    area_true = truth["nsa"][0]["area_m2"]
+    assert abs(report["nsa_area_world_m2"] - area_true) < 0.3 * area_true, (report["nsa_area_world_m2"], area_true)
+
+
+def test_sparse_method_triangulates_with_the_poses_fixed(rgbd: Path, tmp_path: Path) -> None:
+    """depth_estimation: {method: sparse}: SIFT matches triangulated with the known poses: few pixels,
+    but where there is depth it agrees with the sensor's (measured: 40 pixels over the 8 training
+    frames, median relative error 1.3 %, the worst 28 %)."""
+    rep = estimate_scene_depth(rgbd / "scene", tmp_path / "d", tmp_path / "s.png", {"method": "sparse"})
+    assert "SIFT" in rep["method"] and rep["valid_share_mean"] < 0.05
+    own = Scene(rgbd / "scene")
+    est = own.with_depth("estimated", tmp_path / "d")
+    rel = []
+    for i in own.indices("train"):
+        z, zt = est.depth(i), own.depth(i)
+        v = (z > 0) & (zt > 0)
+        rel.append(np.abs(z[v] - zt[v]) / zt[v])
+    rel = np.concatenate(rel)
+    assert len(rel) > 20 and np.median(rel) < 0.02, (len(rel), np.median(rel))
+    with pytest.raises(InputError, match="method must be"):
+        estimate_scene_depth(rgbd / "scene", tmp_path / "e", tmp_path / "t.png", {"method": "lidar"})

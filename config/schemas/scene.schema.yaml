@@ -89,6 +89,12 @@ properties:
     additionalProperties: false
     description: options of the multi-view depth step (nerase.steps.depth)
     properties:
+      method:
+        type: string
+        enum: [dense, sparse]
+        description: >
+          dense (default): plane-sweep stereo, semi-dense; sparse: SIFT matches triangulated with
+          the poses held fixed (a few dozen pixels per frame at 256x192: field supervision only)
       n_depths: {type: integer, minimum: 8, maximum: 512, description: "depth planes of the sweep"}
       window: {type: integer, minimum: 3, maximum: 31, description: "NCC window edge in pixels (odd)"}
       neighbours: {type: integer, minimum: 1, maximum: 16, description: "source views per frame"}

@@ -81,12 +81,17 @@ def min_area_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return d, lo, hi
 
 
-def fit_box(occupied_points: np.ndarray, plane: PlaneFit, margin: float = 0.0) -> Box:
+def fit_box(occupied_points: np.ndarray, plane: PlaneFit, margin: float = 0.0, oriented: bool = False) -> Box:
     """An oriented box standing on ``plane`` around the occupied points above it.
 
     Args:
         occupied_points: (N, 3) occupied grid vertices (e.g. ``OccupancyGrid.occupied_points``).
-        plane: the support plane; its normal is flipped here if the points lie on its other side.
+        plane: the support plane; its normal is flipped here if most points lie on its other side,
+            unless ``oriented``: the normal already points to the object's side (the geometry
+            step's plane, turned toward the cameras: the object is on the side they see the support
+            from). The space behind a support is never seen, so the occupancy vote can keep more of
+            it than of the object: a plaque on a wall, seen only from the front, has most of its
+            occupied vertices behind the wall.
         margin: added to every side except the bottom (same units as the points). Grid vertices
             under-estimate the object by half a voxel on average, so ``0.5 * grid.voxel`` (plus any
             safety) is a sensible value.
@@ -105,7 +110,7 @@ def fit_box(occupied_points: np.ndarray, plane: PlaneFit, margin: float = 0.0) -
     if margin < 0 or not np.isfinite(margin):
         raise ValueError(f"fit_box: margin must be finite and >= 0, got {margin}")
     sd = plane.signed_distance(p)
-    if np.median(sd) < 0:  # the normal must point to the object
+    if not oriented and np.median(sd) < 0:  # the normal must point to the object
         plane, sd = plane.flipped(), -sd
     spread = float(np.abs(p - np.median(p, axis=0)).max())
     above = sd > HEIGHT_EPS * max(spread, 1e-300)  # strictly above, beyond rounding

@@ -15,14 +15,22 @@ from pathlib import Path
 
 import numpy as np
 
-from nerase.depth import estimate_depths
+from nerase.depth import DepthEstimates, cameras_of, choose_neighbours, estimate_depths
 from nerase.depth.plane_sweep import N_DEPTHS, WINDOW
+from nerase.depth.sparse import sparse_depths
 from nerase.io import InputError, atomic_dir
 from nerase.masks import contact_sheet
 from nerase.scene import Scene
 
 #: The options of the depth step (scene option ``depth_estimation``) and their defaults.
-DEPTH_OPTIONS = {"n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4}
+DEPTH_OPTIONS = {"method": "dense", "n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4}
+
+#: What each method is, for the report.
+METHODS = {
+    "dense": "plane-sweep stereo (coarse pass for the content's range, NCC against the best half of the neighbours, "
+             "plane at infinity) + multi-view consistency",
+    "sparse": "SIFT matches between neighbour views, epipolar test and triangulation with the poses held fixed",
+}
 
 #: Share of a training frame's pixels with depth below which the report warns about the frame.
 LOW_VALID_SHARE = 0.1
@@ -43,7 +51,12 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
     scene = Scene(scene_dir).with_depth("none").training()
     if len(scene) < 2:
         raise InputError(f"{scene.root}: multi-view depth needs at least two training frames, the scene has {len(scene)}")
-    est = estimate_depths(scene, n_depths=int(opts["n_depths"]), window=int(opts["window"]), k=int(opts["neighbours"]))
+    if opts["method"] not in METHODS:
+        raise InputError(f"depth_estimation: method must be one of {', '.join(METHODS)}, got {opts['method']!r}")
+    if opts["method"] == "dense":
+        est = estimate_depths(scene, n_depths=int(opts["n_depths"]), window=int(opts["window"]), k=int(opts["neighbours"]))
+    else:
+        est = _sparse(scene, int(opts["neighbours"]))
     seconds = time.perf_counter() - t0
     if not any(np.any(d > 0) for d in est.depths):
         reasons = sorted({r["reason"] for r in est.reports if r["reason"]})
@@ -58,7 +71,7 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
     contact_sheet([depth_picture(d) for d in est.depths], [None] * len(est.depths), scene.names, sheet)
     shares = [r["valid_share"] for r in est.reports]
     return {
-        "method": "plane-sweep stereo (NCC, best half of the neighbours, plane at infinity) + multi-view consistency",
+        "method": METHODS[opts["method"]],
         "options": opts,
         "frames": len(est.indices),
         "valid_share_mean": float(np.mean(shares)),
@@ -69,6 +82,20 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
         "per_frame": [{k: v for k, v in r.items() if k != "index"} | {"neighbours": [scene.frames[j].name for j in r["neighbours"]]}
                       for r in est.reports],
     }
+
+
+def _sparse(scene: Scene, k: int) -> DepthEstimates:
+    """:func:`nerase.depth.sparse.sparse_depths` of every frame of ``scene``, as DepthEstimates."""
+    cams = cameras_of(scene)
+    idx = list(range(len(scene)))
+    nb = [choose_neighbours(cams, i, k=k, candidates=idx) for i in idx]
+    t0 = time.perf_counter()
+    depths, confs, rep = sparse_depths([scene.image(i) for i in idx], cams, nb)
+    per = (time.perf_counter() - t0) / max(len(idx), 1)
+    reports = [{"index": i, "name": scene.frames[i].name, "neighbours": nb[i], "seconds": per,
+                "valid_share": float(np.mean(d > 0)), "features": rep["features"][i],
+                "reason": None if np.any(d > 0) else "no triangulated point seen in this frame"} for i, d in enumerate(depths)]
+    return DepthEstimates(idx, depths, confs, reports)
 
 
 def depth_picture(depth: np.ndarray) -> np.ndarray:

@@ -85,7 +85,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     grid = replace(voted, occupied=np.logical_or.reduce([g.occupied for g in objects]))
     t["occupancy_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    boxes = [fit_box(g.occupied_points, plane, margin=margin) for g in objects]
+    boxes = [fit_box(g.occupied_points, plane, margin=margin, oriented=True) for g in objects]  # on the cameras' side
     t["box_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     nsas = [never_seen_area(scene, b, plane, masks=masks) for b in boxes]
