@@ -237,10 +237,10 @@ def test_estimated_depth_matches_the_truth(orbit_scene) -> None:
         rel.append(np.abs(d[v] - gt[v]) / gt[v])
         shares.append(v.mean())
     rel = np.concatenate(rel)
-    # measured: median relative error 0.89 % (90th percentile 2.4 %), 97.6 % of the valid pixels
-    # within 5 %, 54.4 % of all pixels valid (mean over frames; the least 48.9 %). Most of the rest
-    # is floor and dome beyond the normalized box's far corner (26 - 31 % of each view), which the
-    # sweep leaves out (best at the last plane or at infinity).
+    # measured: median relative error 0.92 % (90th percentile 2.7 %), 96.7 % of the valid pixels
+    # within 5 %, 61.5 % of all pixels valid (mean over frames; the least 56.2 %), with the coarse
+    # pass and the far plane at 8x the box (one pass over the box's range alone: 0.89 %, 97.6 %,
+    # 54.4 %; the floor and dome beyond the box's far corner, 26 - 31 % of each view, had no depth).
     assert np.median(rel) < 0.015
     assert np.mean(rel < 0.05) > 0.95
     assert np.mean(shares) > 0.45 and min(shares) > 0.4

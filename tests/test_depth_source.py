@@ -317,3 +317,36 @@ def test_sparse_method_triangulates_with_the_poses_fixed(rgbd: Path, tmp_path: P
     assert len(rel) > 20 and np.median(rel) < 0.02, (len(rel), np.median(rel))
     with pytest.raises(InputError, match="method must be"):
         estimate_scene_depth(rgbd / "scene", tmp_path / "e", tmp_path / "t.png", {"method": "lidar"})
+
+
+def test_pose_refinement_rescues_depth_under_tracking_noise(tmp_path: Path) -> None:
+    """Noisy (phone-tracking-like) poses: the plane sweep matches along wrong epipolar lines. With
+    refine_poses auto the depth step detects it (feature tracks reproject worse than 0.75 px),
+    refines the poses for the sweep and the depth is right again (measured: 16 % of the pixels with
+    depth at a median error of 2.1 % without, 43 % at 1.7 % with); on exact poses auto keeps them."""
+    from nerase.depth import estimate_depths
+
+    spec = red_box_spec("noisy", frames=12, size=(128, 96), path=orbit(height_jitter=0.01, jitter=0.003, arc_deg=90),
+                        support={"kind": "floor", "size": [6.0, 6.0], "texture": "noise"},
+                        effects={"pose_noise": {"rot_deg": 0.4, "trans_m": 0.006}})
+    scene = simulate_and_import(tmp_path, spec, "noisy", {"depth": {"withhold": True}})
+    truth = {f.name: np.load(tmp_path / "gt" / "depth" / f"{f.name}.npy") for f in scene.frames}
+
+    def errors(est):
+        rel = []
+        for i, d in zip(est.indices, est.depths, strict=True):
+            z, zt = d / scene.scale, truth[scene.frames[i].name]
+            v = (z > 0) & (zt > 0)
+            rel.append(np.abs(z[v] - zt[v]) / zt[v])
+        rel = np.concatenate(rel)
+        return float(np.median(rel)), float(np.mean([(d > 0).mean() for d in est.depths]))
+
+    off, auto = estimate_depths(scene, refine_poses="off"), estimate_depths(scene)
+    (e_off, c_off), (e_auto, c_auto) = errors(off), errors(auto)
+    rep = auto.pose_refinement
+    assert rep["refined"] and rep["reprojection_px_median_given"] > 0.75
+    assert rep["reprojection_px_after"]["median"] < 0.6 * rep["reprojection_px_before"]["median"]
+    assert e_auto < e_off and c_auto > 2 * c_off, (e_off, c_off, e_auto, c_auto)
+    exact = simulate_and_import(tmp_path / "exact", {**spec, "effects": {}}, "exact", {"depth": {"withhold": True}})
+    kept = estimate_depths(exact).pose_refinement
+    assert not kept["refined"] and kept["reprojection_px_median_given"] < 0.75, kept

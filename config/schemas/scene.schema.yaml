@@ -98,6 +98,15 @@ properties:
       n_depths: {type: integer, minimum: 8, maximum: 512, description: "depth planes of the sweep"}
       window: {type: integer, minimum: 3, maximum: 31, description: "NCC window edge in pixels (odd)"}
       neighbours: {type: integer, minimum: 1, maximum: 16, description: "source views per frame"}
+      refine_poses:
+        oneOf:
+          - {type: string, enum: [auto]}
+          - {type: boolean}
+        description: >
+          the poses the sweep uses: refined by bundle adjustment held near the capture's (true, false, or
+          auto: when
+          the capture's poses reproject feature tracks worse than 0.75 px, e.g. a phone's tracking);
+          the refined poses serve the depth step only
   polycam_corrected:
     type: boolean
     default: true

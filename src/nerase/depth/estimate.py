@@ -40,6 +40,8 @@ from nerase.camera import world_to_camera
 from nerase.depth.consistency import MAX_REPROJ_PX, MIN_VIEWS, REL_TOL, consistency_filter
 from nerase.depth.neighbours import K_NEIGHBOURS, Camera, cameras_of, choose_neighbours
 from nerase.depth.plane_sweep import N_DEPTHS, WINDOW, plane_sweep_depth
+from nerase.depth.refine import needs_refinement, tracks_for_refinement
+from nerase.depth.refine import refine_poses as refine_poses_ba
 
 log = logging.getLogger("nerase.depth")
 
@@ -75,6 +77,7 @@ class DepthEstimates:
     depths: list[np.ndarray]
     confidences: list[np.ndarray]
     reports: list[dict] = field(default_factory=list)
+    pose_refinement: dict = field(default_factory=dict)
 
 
 def sweep_range(cam: Camera, half: float = SCENE_HALF, far_multiple: float = FAR_MULTIPLE) -> tuple[float, float]:
@@ -101,6 +104,7 @@ def estimate_depths(
     images: Sequence[np.ndarray] | None = None,
     sweep_options: dict | None = None,
     refine: bool = True,
+    refine_poses: str = "auto",
 ) -> DepthEstimates:
     """Depth and confidence of the frames ``indices`` of ``scene`` (default its training frames).
 
@@ -113,8 +117,13 @@ def estimate_depths(
     (after the sweep), ``valid_share`` (after the filter), ``seconds`` (its sweep's) and ``reason``
     (None, or why the frame has no depth at all: no neighbour, nothing through the sweep, nothing
     through the filter). ``refine`` (default): the two passes of the module docstring; False: one
-    sweep over the scene box's range.
+    sweep over the scene box's range. ``refine_poses``: ``auto`` (default: the poses the sweep uses
+    are refined by :mod:`nerase.depth.refine` when the given ones reproject feature tracks worse
+    than REFINE_ABOVE_PX), ``on`` or ``off``; the depth maps are along each photo's own (refined)
+    camera axis, and ``DepthEstimates.pose_refinement`` reports it.
     """
+    if refine_poses not in ("auto", "on", "off"):
+        raise ValueError(f"refine_poses must be auto, on or off, got {refine_poses!r}")
     if indices is None:
         indices = scene.indices("train") if hasattr(scene, "indices") else list(range(len(scene.frames)))
     indices = [int(i) for i in indices]
@@ -128,6 +137,9 @@ def estimate_depths(
 
     pos = {i: n for n, i in enumerate(indices)}
     neighbours = {i: choose_neighbours(cams_all, i, k=k, candidates=indices) for i in indices}
+    refinement = {"refined": False, "mode": refine_poses}
+    if refine_poses != "off":  # relative poses good to a pixel, or refined for the sweep (nerase.depth.refine)
+        cams_all, refinement = _refined_cameras(cams_all, indices, neighbours, image, refine_poses)
     local_nb = [[pos[j] for j in neighbours[i]] for i in indices]
     ranges = {i: sweep_range(cams_all[i]) for i in indices}
     sweep = dict(n_depths=n_depths, window=window, **(sweep_options or {}))
@@ -153,7 +165,29 @@ def estimate_depths(
                 "no pixel passed the plane sweep's tests (texture, match, range)" if rep["valid_share_sweep"] == 0.0
                 else "no pixel's depth agreed with enough neighbour views (consistency filter)"
             )
-    return DepthEstimates(indices, depths, confidences, reports)
+    return DepthEstimates(indices, depths, confidences, reports, refinement)
+
+
+def _refined_cameras(cams_all: list, indices: list[int], neighbours: dict, image, mode: str):
+    """``cams_all`` with the poses of ``indices`` refined (mode ``on``, or ``auto`` when the tracks'
+    median reprojection error with the given poses is above REFINE_ABOVE_PX), and the report."""
+    local = [cams_all[i] for i in indices]
+    pos = {i: n for n, i in enumerate(indices)}
+    nb = [[pos[j] for j in neighbours[i]] for i in indices]
+    pts, tracks, xs, errs = tracks_for_refinement([image(i) for i in indices], local, nb)
+    need, med = needs_refinement(errs)
+    report = {"mode": mode, "tracks": len(tracks), "reprojection_px_median_given": med}
+    if mode == "auto" and not need:
+        return cams_all, {**report, "refined": False,
+                          "reason": f"the given poses reproject the tracks within {med:.2f} px (median): kept"}
+    c2ws, rep = refine_poses_ba(local, pts, tracks, xs)
+    out = list(cams_all)
+    for i, m in zip(indices, c2ws, strict=True):
+        c = cams_all[i]
+        out[i] = Camera(c.K, m, c.width, c.height)
+    log.info("poses refined for the sweep: reprojection %.2f -> %.2f px (median), largest rotation %.2f deg",
+             rep["reprojection_px_before"]["median"], rep["reprojection_px_after"]["median"], max(rep["rotation_deg"]))
+    return out, {**report, **rep}
 
 
 def _sweep_frames(indices, neighbours, cams, image, ranges, sweep: dict, what: str):

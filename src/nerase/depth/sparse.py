@@ -119,22 +119,12 @@ def _widest_angle(point: np.ndarray, cams: list[Camera]) -> float:
     return float(np.degrees(np.arccos(cos.min())))
 
 
-def sparse_depths(
-    images: Sequence[np.ndarray],
-    cams: Sequence[Camera],
-    neighbours: Sequence[Sequence[int]],
-    max_features: int = MAX_FEATURES,
-    ratio: float = RATIO,
-    max_epipolar_px: float = MAX_EPIPOLAR_PX,
-    max_reproj_px: float = MAX_REPROJ_PX,
-    min_angle_deg: float = MIN_ANGLE_DEG,
-    min_track: int = MIN_TRACK,
-) -> tuple[list[np.ndarray], list[np.ndarray], dict]:
-    """Sparse z-depth and confidence maps of every view (module docstring) and a report
-    (``features``, ``matches`` after the epipolar test, ``tracks``, ``points`` kept).
-
-    ``neighbours[i]`` are the views view ``i`` is matched with (local indices into ``images``).
-    """
+def match_tracks(images: Sequence[np.ndarray], cams: Sequence[Camera], neighbours: Sequence[Sequence[int]],
+                 max_features: int = MAX_FEATURES, ratio: float = RATIO,
+                 max_epipolar_px: float = MAX_EPIPOLAR_PX) -> tuple[list[np.ndarray], list[list[tuple[int, int]]], int]:
+    """Steps 1-3 of the module docstring: the keypoints (pixels, N x 2) of every view, the tracks
+    (each a list of ``(view, keypoint)``, one keypoint per view at most) and the number of matches
+    that passed the epipolar test."""
     n = len(images)
     feats = [_features(img, max_features) for img in images]
     parent: dict[tuple[int, int], tuple[int, int]] = {}
@@ -158,35 +148,65 @@ def sparse_depths(
             if ra != rb:
                 parent[ra] = rb
         n_matches += int(ok.sum())
-    tracks: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    groups: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for node in list(parent):
-        tracks.setdefault(find(node), []).append(node)
+        groups.setdefault(find(node), []).append(node)
+    tracks = [sorted(obs) for obs in groups.values() if len({v for v, _ in obs}) == len(obs)]
+    return [f[0] for f in feats], tracks, n_matches
+
+
+def triangulate_track(cams: Sequence[Camera], pts: Sequence[np.ndarray], track: list[tuple[int, int]]):
+    """Step 4 for one track: ``(point, reprojection errors per view, z-depths per view, widest angle)``,
+    or None when the point is not finite."""
+    tc = [cams[v] for v, _ in track]
+    uv = np.array([pts[v][k] for v, k in track])
+    x = _triangulate(tc, uv)
+    if not np.all(np.isfinite(x)):
+        return None
+    errs, zs = [], []
+    for cam, p in zip(tc, uv, strict=True):
+        q, z = project_points(x[None], cam.K, cam.c2w)
+        errs.append(float(np.linalg.norm(q[0] - p)) if z[0] > 0 else math.inf)
+        zs.append(float(z[0]))
+    return x, np.asarray(errs), np.asarray(zs), _widest_angle(x, tc)
+
+
+def sparse_depths(
+    images: Sequence[np.ndarray],
+    cams: Sequence[Camera],
+    neighbours: Sequence[Sequence[int]],
+    max_features: int = MAX_FEATURES,
+    ratio: float = RATIO,
+    max_epipolar_px: float = MAX_EPIPOLAR_PX,
+    max_reproj_px: float = MAX_REPROJ_PX,
+    min_angle_deg: float = MIN_ANGLE_DEG,
+    min_track: int = MIN_TRACK,
+) -> tuple[list[np.ndarray], list[np.ndarray], dict]:
+    """Sparse z-depth and confidence maps of every view (module docstring) and a report
+    (``features``, ``matches`` after the epipolar test, ``tracks``, ``points`` kept).
+
+    ``neighbours[i]`` are the views view ``i`` is matched with (local indices into ``images``).
+    """
+    pts, tracks, n_matches = match_tracks(images, cams, neighbours, max_features, ratio, max_epipolar_px)
     depths = [np.zeros((c.height, c.width), np.float32) for c in cams]
     confs = [np.zeros((c.height, c.width), np.float32) for c in cams]
     kept = 0
-    for obs in tracks.values():
-        views = [v for v, _ in obs]
-        if len(obs) < min_track or len(set(views)) != len(views):
+    for track in tracks:
+        if len(track) < min_track:
             continue
-        tc = [cams[v] for v in views]
-        uv = np.array([feats[v][0][k] for v, k in obs])
-        x = _triangulate(tc, uv)
-        if not np.all(np.isfinite(x)):
+        tri = triangulate_track(cams, pts, track)
+        if tri is None:
             continue
-        errs, zs = [], []
-        for cam, p in zip(tc, uv, strict=True):
-            q, z = project_points(x[None], cam.K, cam.c2w)
-            errs.append(float(np.linalg.norm(q[0] - p)) if z[0] > 0 else math.inf)
-            zs.append(float(z[0]))
-        angle = _widest_angle(x, tc)
-        if max(errs) > max_reproj_px or angle < min_angle_deg:
+        _, errs, zs, angle = tri
+        if errs.max() > max_reproj_px or angle < min_angle_deg:
             continue
         kept += 1
-        for v, (u, vv), err, z in zip(views, uv, errs, zs, strict=True):
+        for (v, k), err, z in zip(track, errs, zs, strict=True):
+            u, vv = pts[v][k]
             iu, iv = int(round(u)), int(round(vv))
             if 0 <= iv < depths[v].shape[0] and 0 <= iu < depths[v].shape[1]:
                 c = max(1e-3, (1.0 - err / max_reproj_px) * min(1.0, angle / GOOD_ANGLE_DEG))
                 if c > confs[v][iv, iu]:
                     depths[v][iv, iu], confs[v][iv, iu] = z, c
-    report = {"features": [len(f[0]) for f in feats], "matches": n_matches, "tracks": len(tracks), "points": kept}
+    report = {"features": [len(p) for p in pts], "matches": n_matches, "tracks": len(tracks), "points": kept}
     return depths, confs, report

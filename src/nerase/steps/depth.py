@@ -23,7 +23,7 @@ from nerase.masks import contact_sheet
 from nerase.scene import Scene
 
 #: The options of the depth step (scene option ``depth_estimation``) and their defaults.
-DEPTH_OPTIONS = {"method": "dense", "n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4}
+DEPTH_OPTIONS = {"method": "dense", "n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4, "refine_poses": "auto"}
 
 #: What each method is, for the report.
 METHODS = {
@@ -54,7 +54,8 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
     if opts["method"] not in METHODS:
         raise InputError(f"depth_estimation: method must be one of {', '.join(METHODS)}, got {opts['method']!r}")
     if opts["method"] == "dense":
-        est = estimate_depths(scene, n_depths=int(opts["n_depths"]), window=int(opts["window"]), k=int(opts["neighbours"]))
+        est = estimate_depths(scene, n_depths=int(opts["n_depths"]), window=int(opts["window"]), k=int(opts["neighbours"]),
+                              refine_poses={True: "on", False: "off"}.get(opts["refine_poses"], opts["refine_poses"]))
     else:
         est = _sparse(scene, int(opts["neighbours"]))
     seconds = time.perf_counter() - t0
@@ -79,6 +80,9 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
         "frames_low_valid_share": [r["name"] for r in est.reports if r["valid_share"] < LOW_VALID_SHARE],
         "seconds": seconds,
         "seconds_per_frame": seconds / len(est.indices),
+        "pose_refinement": {k: v for k, v in est.pose_refinement.items() if k not in ("rotation_deg", "translation")}
+        | ({"rotation_deg_max": max(est.pose_refinement["rotation_deg"]),
+            "translation_max": max(est.pose_refinement["translation"])} if "rotation_deg" in est.pose_refinement else {}),
         "per_frame": [{k: v for k, v in r.items() if k != "index"} | {"neighbours": [scene.frames[j].name for j in r["neighbours"]]}
                       for r in est.reports],
     }
