@@ -141,6 +141,7 @@ def test_erased_scene_carries_the_estimated_depth_and_its_confidence(rgbd: Path,
         erased[f.name] = (train.image(i).astype(np.float32) / 255.0, m)
     write_erased_scene(full, erased, tmp_path / "erased", {})
     out = Scene(tmp_path / "erased")
+    assert out.depth_origin == "estimated" and out.with_depth("sensor").depth_origin == "estimated"
     for i, f in enumerate(out.frames):
         if f.split == "eval":
             assert f.depth is None  # never estimated, and the sensor's is not carried

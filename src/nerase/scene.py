@@ -144,8 +144,9 @@ class Scene:
             )
             for f in meta["frames"]
         ]
-        #: ``sensor`` (the folder's own depth), ``estimated`` or ``none`` (:meth:`with_depth`)
-        self.depth_origin = "sensor"
+        #: ``sensor`` (the folder's own depth, or what ``cameras.json`` says it is: an erased scene
+        #: carries the depth it was erased with), ``estimated`` or ``none`` (:meth:`with_depth`)
+        self.depth_origin = meta.get("depth_origin", "sensor")
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -208,7 +209,8 @@ class Scene:
             raise ValueError(f"depth origin must be one of {', '.join(DEPTH_ORIGINS)}, got {origin!r}")
         out = copy.copy(self)
         out.depth_origin = origin
-        if origin == "sensor":
+        if origin == "sensor":  # the folder's own depth, whatever it is
+            out.depth_origin = self.depth_origin
             return out
         if origin == "none":
             out.frames = [replace(f, depth=None, confidence=None) for f in self.frames]

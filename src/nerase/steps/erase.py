@@ -278,6 +278,8 @@ def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndar
             Image.fromarray(m.astype(np.uint8) * 255).save(tmp / fr["mask"])
             if i is not None and scene.frames[i].depth is not None:
                 _write_depth(tmp, fr, scene, i, m)
+        if scene.depth_origin != "sensor":
+            cams["depth_origin"] = scene.depth_origin  # stage two's report says what its depth was
         write_json(tmp / "cameras.json", cams)
         write_json(tmp / "inpaint_report.json", report)
 

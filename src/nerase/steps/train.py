@@ -28,7 +28,8 @@ def train_field(scene_dir: str | Path, options: dict, seed: int, device: str, ch
     boxes = None
     if geometry_dir:
         boxes = load_boxes(f"{geometry_dir}/box.json")  # every object's
-    _, report = train(open_scene(scene_dir, depth, depth_dir), cfg, checkpoint=checkpoint, curve_csv=curve_csv, skip_boxes=boxes)
-    report["depth_source"] = depth
+    scene = open_scene(scene_dir, depth, depth_dir)
+    _, report = train(scene, cfg, checkpoint=checkpoint, curve_csv=curve_csv, skip_boxes=boxes)
+    report["depth_source"] = scene.depth_origin
     write_json(report_json, report)
     return report
