@@ -105,6 +105,7 @@ def estimate_depths(
     sweep_options: dict | None = None,
     refine: bool = True,
     refine_poses: str = "auto",
+    ground_planes: bool = False,
 ) -> DepthEstimates:
     """Depth and confidence of the frames ``indices`` of ``scene`` (default its training frames).
 
@@ -120,7 +121,11 @@ def estimate_depths(
     sweep over the scene box's range. ``refine_poses``: ``auto`` (default: the poses the sweep uses
     are refined by :mod:`nerase.depth.refine` when the given ones reproject feature tracks worse
     than REFINE_ABOVE_PX), ``on`` or ``off``; the depth maps are along each photo's own (refined)
-    camera axis, and ``DepthEstimates.pose_refinement`` reports it.
+    camera axis, and ``DepthEstimates.pose_refinement`` reports it. ``ground_planes``:
+    planes perpendicular to the cameras' mean up direction are swept too (:func:`mean_up`; a
+    support seen at a grazing angle matches only on planes of its own slant). Off by default:
+    measured on the grazing sim (54 frames at 256x192) it raises completeness from 18.2 % to 19.8 %
+    at the same median error (1.1 %) for twice the time (0.61 -> 1.16 s per frame).
     """
     if refine_poses not in ("auto", "on", "off"):
         raise ValueError(f"refine_poses must be auto, on or off, got {refine_poses!r}")
@@ -142,7 +147,8 @@ def estimate_depths(
         cams_all, refinement = _refined_cameras(cams_all, indices, neighbours, image, refine_poses)
     local_nb = [[pos[j] for j in neighbours[i]] for i in indices]
     ranges = {i: sweep_range(cams_all[i]) for i in indices}
-    sweep = dict(n_depths=n_depths, window=window, **(sweep_options or {}))
+    normals = [] if not ground_planes else [mean_up(cams_all[i] for i in indices)]
+    sweep = dict(n_depths=n_depths, window=window, normals=normals, **(sweep_options or {}))
     filt = dict(rel_tol=rel_tol, min_views=min_views, max_reproj_px=max_reproj_px)
     coarse_share = None
     if refine:  # a coarse pass over the generic range finds where the content is
@@ -166,6 +172,13 @@ def estimate_depths(
                 else "no pixel's depth agreed with enough neighbour views (consistency filter)"
             )
     return DepthEstimates(indices, depths, confidences, reports, refinement)
+
+
+def mean_up(cams) -> np.ndarray:
+    """The cameras' mean "up" in world coordinates (OpenCV's y axis points down), unit length; the
+    normal of a floor or table that hand-held photos are taken upright over."""
+    up = -np.sum([np.asarray(c.c2w, np.float64)[:3, 1] for c in cams], axis=0)
+    return up / max(float(np.linalg.norm(up)), 1e-300)
 
 
 def _refined_cameras(cams_all: list, indices: list[int], neighbours: dict, image, mode: str):
