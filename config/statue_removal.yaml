@@ -1,6 +1,6 @@
 # The removal chain on the shared statue capture (LLFF photos with given masks, no depth):
 #   .venv/bin/snakemake --cores 2 --configfile config/statue_removal.yaml
-# The stage-one field's rendered depth stands in for sensor depth in the geometry step.
+# Depth is estimated from the photos (depth_source auto: rule estimate_depth) for every step.
 # With geometry.plane: none the box follows the occupancy and what no photo saw is inpainted per frame.
 scenes:
   demo:
@@ -11,8 +11,8 @@ scenes:
     holdout: {every: 8}
     remove: true                # the capture brings its own masks
     masks: {dilation_px: 3}
-    # the statue stands on a plinth seen from the front: the depth shows no support plane under it
-    # (the fit refuses: the sampled region is the plinth's front face), so no plane is used
+    # the statue stands on a plinth seen from the front: no support plane under it that the photos
+    # show (the plinth's front face), so no plane is used
     geometry: {plane: none}
 field:
   preset: balanced
