@@ -208,10 +208,9 @@ class Scene:
         if origin not in DEPTH_ORIGINS:
             raise ValueError(f"depth origin must be one of {', '.join(DEPTH_ORIGINS)}, got {origin!r}")
         out = copy.copy(self)
-        out.depth_origin = origin
-        if origin == "sensor":  # the folder's own depth, whatever it is
-            out.depth_origin = self.depth_origin
+        if origin == "sensor":  # the folder's own depth, whatever its origin
             return out
+        out.depth_origin = origin
         if origin == "none":
             out.frames = [replace(f, depth=None, confidence=None) for f in self.frames]
             return out

@@ -105,7 +105,6 @@ def estimate_depths(
     sweep_options: dict | None = None,
     refine: bool = True,
     refine_poses: str = "auto",
-    ground_planes: bool = False,
 ) -> DepthEstimates:
     """Depth and confidence of the frames ``indices`` of ``scene`` (default its training frames).
 
@@ -121,11 +120,7 @@ def estimate_depths(
     sweep over the scene box's range. ``refine_poses``: ``auto`` (default: the poses the sweep uses
     are refined by :mod:`nerase.depth.refine` when the given ones reproject feature tracks worse
     than REFINE_ABOVE_PX), ``on`` or ``off``; the depth maps are along each photo's own (refined)
-    camera axis, and ``DepthEstimates.pose_refinement`` reports it. ``ground_planes``:
-    planes perpendicular to the cameras' mean up direction are swept too (:func:`mean_up`; a
-    support seen at a grazing angle matches only on planes of its own slant). Off by default:
-    measured on the grazing sim (54 frames at 256x192) it raises completeness from 18.2 % to 19.8 %
-    at the same median error (1.1 %) for twice the time (0.61 -> 1.16 s per frame).
+    camera axis, and ``DepthEstimates.pose_refinement`` reports it.
     """
     if refine_poses not in ("auto", "on", "off"):
         raise ValueError(f"refine_poses must be auto, on or off, got {refine_poses!r}")
@@ -142,13 +137,12 @@ def estimate_depths(
 
     pos = {i: n for n, i in enumerate(indices)}
     neighbours = {i: choose_neighbours(cams_all, i, k=k, candidates=indices) for i in indices}
+    local_nb = [[pos[j] for j in neighbours[i]] for i in indices]  # the neighbours as positions in indices
     refinement = {"refined": False, "mode": refine_poses}
     if refine_poses != "off":  # relative poses good to a pixel, or refined for the sweep (nerase.depth.refine)
-        cams_all, refinement = _refined_cameras(cams_all, indices, neighbours, image, refine_poses)
-    local_nb = [[pos[j] for j in neighbours[i]] for i in indices]
+        cams_all, refinement = _refined_cameras(cams_all, indices, local_nb, image, refine_poses)
     ranges = {i: sweep_range(cams_all[i]) for i in indices}
-    normals = [] if not ground_planes else [mean_up(cams_all[i] for i in indices)]
-    sweep = dict(n_depths=n_depths, window=window, normals=normals, **(sweep_options or {}))
+    sweep = dict(n_depths=n_depths, window=window, **(sweep_options or {}))
     filt = dict(rel_tol=rel_tol, min_views=min_views, max_reproj_px=max_reproj_px)
     coarse_share = None
     if refine:  # a coarse pass over the generic range finds where the content is
@@ -174,20 +168,12 @@ def estimate_depths(
     return DepthEstimates(indices, depths, confidences, reports, refinement)
 
 
-def mean_up(cams) -> np.ndarray:
-    """The cameras' mean "up" in world coordinates (OpenCV's y axis points down), unit length; the
-    normal of a floor or table that hand-held photos are taken upright over."""
-    up = -np.sum([np.asarray(c.c2w, np.float64)[:3, 1] for c in cams], axis=0)
-    return up / max(float(np.linalg.norm(up)), 1e-300)
-
-
-def _refined_cameras(cams_all: list, indices: list[int], neighbours: dict, image, mode: str):
+def _refined_cameras(cams_all: list, indices: list[int], local_nb: list[list[int]], image, mode: str):
     """``cams_all`` with the poses of ``indices`` refined (mode ``on``, or ``auto`` when the tracks'
-    median reprojection error with the given poses is above REFINE_ABOVE_PX), and the report."""
+    median reprojection error with the given poses is above REFINE_ABOVE_PX), and the report;
+    ``local_nb``: each frame's neighbours as positions in ``indices``."""
     local = [cams_all[i] for i in indices]
-    pos = {i: n for n, i in enumerate(indices)}
-    nb = [[pos[j] for j in neighbours[i]] for i in indices]
-    pts, tracks, xs, errs = tracks_for_refinement([image(i) for i in indices], local, nb)
+    pts, tracks, xs, errs = tracks_for_refinement([image(i) for i in indices], local, local_nb)
     need, med = needs_refinement(errs)
     report = {"mode": mode, "tracks": len(tracks), "reprojection_px_median_given": med}
     if mode == "auto" and not need:

@@ -3,10 +3,7 @@
 For a reference view and a few source views (see :mod:`nerase.depth.neighbours`):
 
 1. fronto-parallel planes ``z = d`` in the reference camera, ``n_depths`` of them uniform in
-   INVERSE depth between ``near`` and ``far`` (plane 0 at ``near``, the last at ``far``), and as
-   many planes of each further family ``normals`` (e.g. parallel to the ground: a table seen at a
-   grazing angle), spaced the same way at every pixel that sees them in front (:func:`_sweep_family`);
-   each pixel takes the family whose best plane matches best;
+   INVERSE depth between ``near`` and ``far`` (plane 0 at ``near``, the last at ``far``);
 2. per plane and source, the source image is warped into the reference by the plane-induced
    homography (:func:`nerase.camera.plane_homography`, the plane ``f . X - (f . C + d) = 0`` in world
    with ``f`` the reference's forward axis and ``C`` its centre) with ``cv2.warpPerspective``
@@ -143,7 +140,6 @@ def plane_sweep_depth(
     min_std: float = MIN_STD,
     min_ncc: float = MIN_NCC,
     min_prominence: float = MIN_PROMINENCE,
-    normals: Sequence[np.ndarray] | None = None,
 ) -> SweepResult:
     """Z-depth, confidence and validity of the reference view by plane sweep (module docstring).
 
@@ -155,9 +151,6 @@ def plane_sweep_depth(
         n_best: sources averaged per pixel (default ``ceil(S / 2)``, at least 1).
         min_std, min_ncc, min_prominence: validity thresholds (:data:`MIN_STD`, :data:`MIN_NCC`,
             :data:`MIN_PROMINENCE`).
-        normals: world normals of more plane families swept besides the fronto-parallel one
-            (e.g. the ground's: a table seen at a grazing angle is far from fronto-parallel, and its
-            windows match only on planes of its own slant); per pixel the family that matches best.
 
     No source: every pixel invalid. Deterministic (same inputs, same arrays).
     """
@@ -180,55 +173,13 @@ def plane_sweep_depth(
     srcs = [to_gray(s) - np.float32(0.5) for s in src_images]
     u = np.arange(ww, dtype=np.float64)[None, :]
     v = np.arange(hh, dtype=np.float64)[:, None]
-    stats = (r, mu_r, var_r, srcs, u, v, m, window)
-    rot = np.asarray(ref_c2w, np.float64)[:3, :3]
-    # ray directions K^-1 (u, v, 1) of the reference pixels (z component 1): HxWx3
-    kinv = np.linalg.inv(np.asarray(ref_K, np.float64))
-    rays = np.einsum("ij,hwj->hwi", kinv, np.stack(np.broadcast_arrays(u, v, np.ones_like(u)), axis=-1))
-    families = [np.array([0.0, 0.0, 1.0])] + [rot.T @ (np.asarray(n, np.float64) / np.linalg.norm(n))
-                                              for n in (normals or [])]
-    best_s = np.full((hh, ww), -np.inf, np.float32)
-    depth = np.zeros((hh, ww), np.float64)
-    valid = np.zeros((hh, ww), bool)
-    textured = np.sqrt(var_r) >= min_std
-    for n_cam in families:
-        res = _sweep_family(n_cam, rays, depths, ref_K, ref_c2w, src_Ks, src_c2ws, stats, min_prominence, min_ncc)
-        if res is None:
-            continue
-        z, s0, ok = res
-        take = ok & textured & (s0 > best_s)
-        depth = np.where(take, z, depth)
-        best_s = np.where(take, s0, best_s)
-        valid |= take
-    depth = np.where(valid, depth, 0.0).astype(np.float32)
-    conf = np.where(valid, np.clip(best_s, 0.0, 1.0), 0.0).astype(np.float32)
-    return SweepResult(depth, conf, valid)
 
-
-def _sweep_family(n_cam, rays, depths, ref_K, ref_c2w, src_Ks, src_c2ws, stats, min_prominence, min_ncc):
-    """One family of parallel planes ``n_cam . X = d`` (reference camera frame): per pixel the
-    refined z-depth, the best aggregated NCC and whether it passes the tests (module docstring).
-    The planes are spaced so that, at every pixel that sees them in front, their z-depths are
-    ``depths`` times a per-pixel factor (uniform in inverse depth at every pixel); ``depths`` are the
-    z-depths at the pixel that sees the family's planes nearest. None when no pixel sees them."""
-    r, mu_r, var_r, srcs, u, v, m, window = stats
-    hh, ww = r.shape
-    nr = rays @ n_cam  # n . ray: z = d / (n . ray) where positive
-    ref_px = float(nr.max())
-    if ref_px <= 1e-6:
-        return None
-    front = nr > 1e-6 * ref_px
-    offsets = depths * ref_px  # d_k: the z-depth at the pixel of largest n . ray is depths[k]
-    m4 = np.asarray(ref_c2w, np.float64)
-    n_w = m4[:3, :3] @ n_cam
-    centre = m4[:3, 3]
-    planes = np.append(offsets, offsets[-1] * AT_INFINITY)
+    planes = np.append(depths, depths[-1] * AT_INFINITY)  # the sweep, then the sentinel at infinity
     scores = np.empty((len(planes), hh, ww), np.float32)
     for di, d in enumerate(planes):
         top = [np.full((hh, ww), -np.inf, np.float32) for _ in range(m)]  # the best m NCCs so far
-        h_offset = -(float(n_w @ centre) + float(d))
         for s, k_s, c_s in zip(srcs, src_Ks, src_c2ws, strict=True):
-            h = plane_homography(ref_K, m4, k_s, c_s, n_w, h_offset)
+            h = fronto_parallel_homography(ref_K, ref_c2w, k_s, c_s, float(d))
             warped = cv2.warpPerspective(
                 s, h, (ww, hh), flags=INTERP | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE
             )
@@ -237,7 +188,7 @@ def _sweep_family(n_cam, rays, depths, ref_K, ref_c2w, src_Ks, src_c2ws, stats, 
             cov = _box(r * warped, window) - mu_r * mu_w
             c = cov / np.sqrt(var_r * var_w + np.float32(NCC_EPS))
             c = np.clip(c, -1.0, 1.0)
-            inside = _inside(h, u, v, s.shape[1], s.shape[0]) & front
+            inside = _inside(h, u, v, s.shape[1], s.shape[0])
             _insert_top(top, np.where(inside, c, np.float32(NCC_OUTSIDE)))
         scores[di] = sum(top[1:], top[0]) / np.float32(m)  # mean of the best m sources
 
@@ -245,20 +196,23 @@ def _sweep_family(n_cam, rays, depths, ref_K, ref_c2w, src_Ks, src_c2ws, stats, 
     best = np.argmax(scores, axis=0)  # first maximum: deterministic
     rows, cols = np.mgrid[0:hh, 0:ww]
     s0 = scores[best, rows, cols]
-    interior = (best > 0) & (best < len(offsets) - 1)
-    bm = np.clip(best - 1, 0, len(offsets) - 1)
-    bp = np.clip(best + 1, 0, len(offsets) - 1)
+    interior = (best > 0) & (best < len(depths) - 1)
+    bm = np.clip(best - 1, 0, len(depths) - 1)
+    bp = np.clip(best + 1, 0, len(depths) - 1)
     sm, sp = scores[bm, rows, cols], scores[bp, rows, cols]
     curv = sm - 2.0 * s0 + sp
     with np.errstate(divide="ignore", invalid="ignore"):
         delta = np.where(interior & (curv < -1e-9), 0.5 * (sm - sp) / np.where(curv < -1e-9, curv, -1.0), 0.0)
     delta = np.clip(delta, -0.5, 0.5)
-    inv = 1.0 / offsets
+    inv = 1.0 / depths
     pos = best + delta
-    d_at = 1.0 / np.interp(pos.ravel(), np.arange(len(offsets)), inv).reshape(hh, ww)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(front, d_at / np.where(front, nr, 1.0), 0.0)
+    inv_at = np.interp(pos.ravel(), np.arange(len(depths)), inv).reshape(hh, ww)
+    depth = 1.0 / inv_at
+
+    textured = np.sqrt(var_r) >= min_std
     prominent = s0 - np.median(scores, axis=0) >= min_prominence
     finite = s0 > s_inf  # matches better in range than at infinity
-    ok = front & interior & prominent & finite & (s0 >= min_ncc) & np.isfinite(z) & (z > 0)
-    return z, s0, ok
+    valid = textured & interior & prominent & finite & (s0 >= min_ncc) & np.isfinite(depth)
+    depth = np.where(valid, depth, 0.0).astype(np.float32)
+    conf = np.where(valid, np.clip(s0, 0.0, 1.0), 0.0).astype(np.float32)
+    return SweepResult(depth, conf, valid)
