@@ -3,6 +3,7 @@
 #   .venv/bin/snakemake --cores 2 --configfile config/removal_sims_rgb.yaml
 #   .venv/bin/python benchmarks/depth_tables.py results_rgb     # depth, geometry, mask and removal tables
 # demo_sensor is the demo with its sensor depth at the same field budgets, for the side-by-side;
+# demo_rgb_supervised is demo_rgb with the estimated depth supervising the stage-one field too;
 # the other scenes' sensor-depth twins are config/removal_sims.yaml's (same budgets).
 results: results_rgb
 scenes:
@@ -16,6 +17,13 @@ scenes:
   demo_rgb:
     simulate: config/sim/demo.yaml
     depth_source: estimated
+    prompt: {frame: frame-000000, points: [[128, 95]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {every: 10, offset: 5}
+  demo_rgb_supervised:        # demo_rgb with the estimate supervising stage one too (off by default)
+    simulate: config/sim/demo.yaml
+    depth_source: estimated
+    field: {depth_supervision: "on"}
     prompt: {frame: frame-000000, points: [[128, 95]], object: box}
     masks: {dilation_px: 2}
     holdout: {every: 10, offset: 5}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 from dataclasses import replace
@@ -193,6 +194,23 @@ def test_nan_loss_stops_with_step_and_keeps_last_good(tiny_scene: Scene, tmp_pat
     fld, extra = load_checkpoint(tmp_path / "f.pt.last_good")
     assert np.isfinite(fld.params).all() and extra["step"] <= 7
     assert not (tmp_path / "f.pt").exists()
+
+
+def test_estimated_depth_supervises_only_when_asked(tiny_scene: Scene) -> None:
+    """depth_supervision auto: the capture's own depth supervises, estimated depth does not (it cost
+    held-out PSNR on the real captures); on: any depth; off: none. Same rays either way."""
+    estimated = copy.copy(tiny_scene)
+    estimated.depth_origin = "estimated"
+    cfg = make_config("fast", **{**FAST, "max_steps": 3})
+    runs = {(origin, choice): train(scene, replace(cfg, depth_supervision=choice), progress=False)[1]
+            for origin, scene in (("sensor", tiny_scene), ("estimated", estimated)) for choice in ("auto", "on", "off")}
+    assert {k: r["depth_supervision"] for k, r in runs.items()} == {
+        ("sensor", "auto"): True, ("sensor", "on"): True, ("sensor", "off"): False,
+        ("estimated", "auto"): False, ("estimated", "on"): True, ("estimated", "off"): False,
+    }
+    assert len({r["rays"] for r in runs.values()}) == 1
+    with pytest.raises(ValueError, match="depth_supervision must be auto, on or off"):
+        train(tiny_scene, replace(cfg, depth_supervision="sometimes"), progress=False)
 
 
 def test_exclude_mask_drops_object_rays(tiny_scene: Scene) -> None:

@@ -30,6 +30,10 @@ properties:
   near: {type: number, minimum: 0}
   jitter: {type: boolean, description: "random start per training ray within one march step"}
   depth_weight: {type: number, minimum: 0, description: "0 turns depth supervision off"}
+  depth_supervision:
+    type: string
+    enum: [auto, "on", "off"]
+    description: "auto: the capture's own depth supervises, estimated depth does not; on: any depth"
   depth_sigma: {type: number, exclusiveMinimum: 0, description: "depth loss scale, normalized units"}
   exclude_mask: {type: boolean, description: "leave the object's pixels out of the loss"}
   appearance: {type: boolean, description: "per-image colour (exposure / white balance) codes"}

@@ -1,5 +1,17 @@
 """Training the voxel field on a normalized scene: presets, ray batches, the training loop (losses in
-:mod:`nerase.field.losses`), held-out evaluation and the accuracy-versus-time log."""
+:mod:`nerase.field.losses`), held-out evaluation and the accuracy-versus-time log.
+
+Depth supervision (``depth_supervision``): the capture's own depth supervises by default, depth
+estimated from the photos (:mod:`nerase.depth`) only when asked (``on``). Measured on fox /8
+(balanced preset, 90 s, 2 cores, held-out PSNR; issue 14): without depth 19.9-20.1 dB; with the
+estimated depth (photo-consistent: a neighbour warped through it is 1.3-2.8 times closer in colour
+than through the depth scaled by 1.1) at weight 0.1 16.9 dB, 0.01 17.0, 1e-3 18.1, 1e-4 20.0 (no effect); the depth loss on
+only for the first 30 % of the time 16.4, only after it 17.0; both at a fixed 64^3 grid 16.7 vs 20.1.
+The supervised field follows the estimate (0.8 % median difference on the training views) and its
+training views fit worse too (20.3 vs 23.0 dB at 150 s). Sensor depth on the demo simulation: 23.4
+vs 23.7 dB without, at 60 s. The removal steps use estimated depth directly (masks, plane,
+occupancy, reprojection); the field does not need it.
+"""
 
 from __future__ import annotations
 
@@ -36,7 +48,7 @@ class TrainConfig:
     sh_degree: int = 1
     batch_rays: int = 4096
     max_steps: int = 3000
-    max_time_s: float = 300.0
+    max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
     lr_density: float = 0.05
     lr_color: float = 0.02
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
@@ -50,7 +62,12 @@ class TrainConfig:
     near: float = NEAR_T
     far: float = FAR_T
     jitter: bool = True  # start each training ray a random fraction of a march step late (no aliasing rings)
-    depth_weight: float = 0.1  # used only when the scene has depth
+    depth_weight: float = 0.1  # used only when the scene has depth (and depth_supervision lets it)
+    #: which depth supervises the field: ``auto`` the capture's own (sensor) depth only, ``on`` any
+    #: depth the scene has (estimated depth too, weighted by its confidence), ``off`` none. Estimated
+    #: depth is off under auto by measurement: it cost held-out PSNR on both real captures (module
+    #: docstring)
+    depth_supervision: str = "auto"
     depth_sigma: float = 0.02  # normalized units: Huber loss on (D - D*) / sigma, D the expected ray depth
     exclude_mask: bool = False  # leave the masked pixels (the object) out of the loss
     appearance: bool = False  # per-image affine colour codes (exposure / white-balance drift)
@@ -221,7 +238,7 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         raise InputError(f"{scene.root}: the scene has no training frames")
     check_cameras_see_content(scene, train_idx)
     bank = RayBank.from_scene(scene, train_idx, exclude_mask=cfg.exclude_mask)
-    use_depth = bank.depth is not None and cfg.depth_weight > 0
+    use_depth = supervises(cfg.depth_supervision, scene.depth_origin) and bank.depth is not None and cfg.depth_weight > 0
     spec = FieldSpec(
         resolution=cfg.resolution_schedule[0][1],
         sh_degree=cfg.sh_degree,
@@ -241,9 +258,25 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
     log.info(
         "training on %d rays from %d frames (%d held out), depth supervision %s, background %s",
         len(bank), len(train_idx), len(eval_idx),
-        ("on, confidence-weighted" if bank.confidence is not None else "on") if use_depth else "off", spec.background,
+        _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
     return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near)
+
+
+def _supervision_note(use_depth: bool, bank: RayBank, cfg: TrainConfig, origin: str) -> str:
+    if use_depth:
+        return f"on ({origin} depth{', confidence-weighted' if bank.confidence is not None else ''})"
+    if bank.depth is None:
+        return "off (no depth)"
+    return f"off ({origin} depth, depth_supervision {cfg.depth_supervision}, depth_weight {cfg.depth_weight})"
+
+
+def supervises(choice: str, origin: str) -> bool:
+    """Whether a scene's depth of ``origin`` (``sensor``, ``estimated``) supervises the field under
+    ``depth_supervision`` = ``choice`` (``auto``: sensor depth only; ``on``; ``off``)."""
+    if choice not in ("auto", "on", "off"):
+        raise ValueError(f"depth_supervision must be auto, on or off, got {choice!r}")
+    return choice == "on" or (choice == "auto" and origin == "sensor")
 
 
 class _EvalClock:
@@ -333,6 +366,7 @@ def train(
     if skip_boxes:
         extra["skip_boxes"] = [Box(*b).as_dict() for b in skip_boxes]
     train_time = 0.0
+    first_step_s = 0.0  # the first step compiles the CPU kernels (seconds, once per fresh checkout)
     clock = _EvalClock(cfg)
     samples = 0
     step = 0
@@ -344,7 +378,11 @@ def train(
         step += 1
         if step >= cfg.occupancy_warmup and step % cfg.occupancy_every == 0:
             fld.update_occupancy()
-        train_time += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        if step == 1:  # not on the clock: a fresh checkout compiles the kernels here, a warm one does not
+            first_step_s = dt
+        else:
+            train_time += dt
         samples += int(fwd["samples"].sum())
         last_loss = loss
         bar.update(1)
@@ -367,6 +405,7 @@ def train(
     report = {
         "steps": step,
         "train_time_s": train_time,
+        "first_step_s": first_step_s,
         "rays": len(run.bank),
         "samples_per_s": samples / max(train_time, 1e-9),  # shaded ray samples, forward + backward
         "rays_per_s": step * cfg.batch_rays / max(train_time, 1e-9),

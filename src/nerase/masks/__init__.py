@@ -5,8 +5,8 @@ Modules, one idea each:
 * :mod:`~nerase.masks.prompt`: the prompt from the config, validated against the scene;
 * :mod:`~nerase.masks.first_frame`: the prompted frame's mask, from
   :mod:`~nerase.masks.depth_region` (depth region growing, :mod:`~nerase.masks.depth` images,
-  :mod:`~nerase.masks.support_plane` removal), :mod:`~nerase.masks.grabcut` and
-  :mod:`~nerase.masks.soft_edge`;
+  :mod:`~nerase.masks.support_plane` removal), :mod:`~nerase.masks.pedestal` (a plinth of
+  another material left out), :mod:`~nerase.masks.grabcut` and :mod:`~nerase.masks.soft_edge`;
 * :mod:`~nerase.masks.propagate`: every other frame's mask, by
   :mod:`~nerase.masks.depth_propagation` (object cloud with occlusion test and depth consistency)
   or :mod:`~nerase.masks.flow_propagation` (optical flow without depth, then
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nerase.masks import propagate as propagate_module
-from nerase.masks.first_frame import first_frame_mask
+from nerase.masks.first_frame import first_frame_mask, prompt_depth_region
 from nerase.masks.onnx_segmenter import OnnxSegmenter
 from nerase.masks.prompt import Prompt, check_first_mask, parse_prompt
 from nerase.masks.sheet import contact_sheet
@@ -76,7 +76,13 @@ def object_masks(
     f = scene.frames[p.index]
     use_depth = propagate_module.choose_method(scene, p.index, method) == "depth"
     depth = scene.depth(p.index, normalized=True) if use_depth else None
-    first = first_frame_mask(scene.image(p.index), p, depth=depth, K=f.K, c2w=f.c2w, segmenter=segmenter)
+    image = scene.image(p.index)
+    found, split = None, None
+    if depth is not None and p.kind in ("points", "box"):
+        found, split = prompt_depth_region(image, p, depth, f.K, f.c2w)
+    first = first_frame_mask(image, p, depth=depth, K=f.K, c2w=f.c2w, segmenter=segmenter, found=found)
+    pedestal = split.colours if split is not None else None  # a plinth left out, in every frame
     used = propagate_module.resolve_method(scene, p.index, first, method)
-    masks = propagate_module.propagate(scene, p.index, first, method=used, segmenter=segmenter, reanchor=reanchor)
+    masks = propagate_module.propagate(scene, p.index, first, method=used, segmenter=segmenter, reanchor=reanchor,
+                                       pedestal=pedestal)
     return ObjectMasks(prompt=p, first=first, masks=masks, method=used, seconds=time.perf_counter() - t0)

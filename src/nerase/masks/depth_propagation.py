@@ -7,7 +7,8 @@ as a seed only when the frame's own depth agrees with it (within :data:`OCC_REL`
 points hidden behind something else, or on the object's far side, are dropped (the occlusion
 test). The seeds select the frame's depth-continuous regions off the support plane (the plane is
 fitted once around the first mask and refined per frame, :mod:`nerase.masks.support_plane`);
-these are cut to pixels whose 3D points lie within :data:`GROW_FRAC` of the object's size of the
+a pedestal split off the prompt's depth region (:mod:`nerase.masks.pedestal`) is dropped from them
+by its colour; these are cut to pixels whose 3D points lie within :data:`GROW_FRAC` of the object's size of the
 cloud (depth consistency with the object's 3D extent), and GrabCut refines the edges
 (:func:`~nerase.masks.refine.refine_region`). The refined mask's depth-confirmed pixels are added
 to the cloud, so that sides of the object not seen in the first frame join it as the camera moves
@@ -26,6 +27,7 @@ from nerase.camera import camera_to_pixels
 from nerase.io import InputError
 from nerase.masks.depth import backproject, depth_components, fill_depth
 from nerase.masks.grabcut import BAND_PX, keep_connected
+from nerase.masks.pedestal import pedestal_pixels
 from nerase.masks.refine import refine_region
 from nerase.masks.support_plane import plane_around_mask, refine_plane
 from nerase.morphology import close_splat, dilate, erode
@@ -99,7 +101,7 @@ class ObjectCloud:
 class DepthTracker:
     """The depth method's state: the object cloud and the support plane; :meth:`frame` masks one frame."""
 
-    def __init__(self, scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None):
+    def __init__(self, scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None, pedestal=None):
         self.scene = scene
         self.segmenter = segmenter
         f = scene.frames[first_index]
@@ -113,11 +115,13 @@ class DepthTracker:
             raise InputError(f"frame {f.name}: the object's mask has no depth; use method 'flow'")
         self.cloud = ObjectCloud(pts[inner])
         self.plane = plane_around_mask(first_mask, depth, f.K, f.c2w)
+        self.pedestal = pedestal
         log.info(
-            "object cloud: %d points, size %.4g; support plane: %s",
+            "object cloud: %d points, size %.4g; support plane: %s; pedestal: %s",
             len(self.cloud.points),
             self.cloud.size,
             "none" if self.plane is None else f"normal {np.round(self.plane.normal, 3).tolist()}",
+            "none" if pedestal is None else "of another colour, left out in every frame",
         )
 
     def frame(self, i: int) -> np.ndarray:
@@ -145,6 +149,8 @@ class DepthTracker:
             sd = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
             cand = valid & (sd > plane.tau)
             unsure_band = valid & (np.abs(sd) <= 3.0 * plane.tau)
+        if self.pedestal is not None:
+            cand = cand & ~pedestal_pixels(image, self.pedestal)
         lab = depth_components(d, cand)
         counts = np.bincount(lab[seeds], minlength=lab.max() + 1)
         counts[0] = 0
@@ -181,9 +187,12 @@ class DepthTracker:
         return refine_region(image, closed, max(BAND_PX, r), segmenter=self.segmenter)
 
 
-def propagate_by_depth(scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None) -> list[np.ndarray]:
-    """Every frame's mask, from ``first_mask`` in frame ``first_index`` (returned as is for it), by depth."""
-    tracker = DepthTracker(scene, first_index, first_mask, segmenter=segmenter)
+def propagate_by_depth(scene: Scene, first_index: int, first_mask: np.ndarray, segmenter=None,
+                       pedestal=None) -> list[np.ndarray]:
+    """Every frame's mask, from ``first_mask`` in frame ``first_index`` (returned as is for it), by
+    depth; ``pedestal``: the (object, pedestal) colours of the prompt frame's pedestal split, whose
+    pedestal-coloured pixels no frame's region may take."""
+    tracker = DepthTracker(scene, first_index, first_mask, segmenter=segmenter, pedestal=pedestal)
     masks: list[np.ndarray | None] = [None] * len(scene)
     masks[first_index] = first_mask
     for order in (range(first_index + 1, len(scene)), range(first_index - 1, -1, -1)):

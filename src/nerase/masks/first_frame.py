@@ -2,7 +2,8 @@
 
 With depth (z-depth in any unit, with the frame's ``K`` and ``c2w``): the prompt's
 :func:`~nerase.masks.depth_region.depth_region` (the pixels continuous in depth with the clicks,
-cut off the support plane they stand on) seeds **GrabCut** (``cv2.grabCut``,
+cut off the support plane they stand on), less a pedestal of another material under the clicked
+part (:func:`~nerase.masks.pedestal.split_pedestal`: a statue's plinth), seeds **GrabCut** (``cv2.grabCut``,
 :mod:`nerase.masks.grabcut`), which refines it in a colour model: the region's interior is sure
 foreground, a band of :data:`~nerase.masks.grabcut.BAND_PX` pixels on both sides of its outline and
 the pixels near the plane at its foot are "probable", everything further out is sure background.
@@ -29,15 +30,20 @@ the top-left pixel at (0, 0), z-depth with 0 = unknown.
 
 from __future__ import annotations
 
+import logging
+
 import cv2
 import numpy as np
 
-from nerase.masks.depth_region import depth_region
+from nerase.masks.depth_region import DepthRegion, depth_region
 from nerase.masks.grabcut import BAND_PX, fill_small_holes, grabcut, keep_connected, trimap_from_region
+from nerase.masks.pedestal import PedestalSplit, is_floor, split_pedestal
 from nerase.masks.prompt import Prompt, check_first_mask
 from nerase.masks.refine import ring_contrast
 from nerase.masks.soft_edge import add_soft_edge
 from nerase.morphology import dilate
+
+log = logging.getLogger("nerase.masks")
 
 #: Without depth: the first rectangle's half size (fraction of the image's smaller side) and growth.
 RECT_START = 0.08
@@ -149,6 +155,27 @@ def _rect_grabcut(image: np.ndarray, clicks: np.ndarray, negative: np.ndarray, r
     return fill_small_holes(keep_connected(grabcut(image, tri), sure))
 
 
+def prompt_depth_region(image: np.ndarray, prompt: Prompt, depth: np.ndarray, K: np.ndarray,
+                        c2w: np.ndarray) -> tuple[DepthRegion | None, PedestalSplit | None]:
+    """The prompt's depth region (:func:`~nerase.masks.depth_region.depth_region`; a box prompt
+    bounds it) less a pedestal under the clicked part (:func:`~nerase.masks.pedestal.split_pedestal`:
+    a statue's plinth, continuous with it in depth, apart in colour; only when the support plane
+    cut off the region is a floor, :func:`~nerase.masks.pedestal.is_floor`), and the split's decision
+    (whose colours the depth propagation carries to every frame). (None, None) without depth near
+    the clicks."""
+    h, w = image.shape[:2]
+    clicks = _prompt_clicks(prompt)
+    within = _box_mask((h, w), prompt.box) if prompt.kind == "box" else None
+    found = depth_region(depth, K, c2w, clicks, within=within)
+    if found is None or not found.region.any():
+        return None, None
+    on_floor = found.plane is not None and is_floor(found.plane.normal, c2w)
+    split = split_pedestal(image, found.region, clicks, prompt.negative, on_floor=on_floor)
+    log.info("prompt frame: depth region %s (%s)", "split" if split.split else "kept whole", split.reason)
+    found.region = split.region
+    return found, split
+
+
 def first_frame_mask(
     image: np.ndarray,
     prompt: Prompt,
@@ -156,6 +183,7 @@ def first_frame_mask(
     K: np.ndarray | None = None,
     c2w: np.ndarray | None = None,
     segmenter=None,
+    found: DepthRegion | None = None,
 ) -> np.ndarray:
     """The prompted object's bool mask in the prompt's frame.
 
@@ -166,6 +194,8 @@ def first_frame_mask(
         K, c2w: the frame's intrinsics and camera-to-world pose (needed with ``depth``).
         segmenter: optional :class:`~nerase.masks.onnx_segmenter.OnnxSegmenter` to use instead of
             GrabCut (it gets the depth region, the box or the click disks as its prior).
+        found: the prompt's depth region when the caller has it (:func:`prompt_depth_region`);
+            else it is found here from ``depth``, ``K`` and ``c2w``.
 
     Returns:
         bool HxW mask. ``mask``/``provided`` prompts return their mask unchanged.
@@ -183,11 +213,8 @@ def first_frame_mask(
     click_r = max(CLICK_RADIUS, int(0.01 * min(h, w)))
     sure = click_disks((h, w), prompt.points, click_r)
     neg = click_disks((h, w), prompt.negative, click_r)
-    found = None
-    if depth is not None and K is not None and c2w is not None:
-        found = depth_region(depth, K, c2w, clicks, within=within)
-        if found is not None and not found.region.any():
-            found = None
+    if found is None and depth is not None and K is not None and c2w is not None:
+        found, _ = prompt_depth_region(image, prompt, depth, K, c2w)
     anchors = click_disks((h, w), clicks, 0)
     keep = sure if sure.any() else None  # what the result must stay connected to (None: largest part)
     if prompt.kind == "points":

@@ -91,6 +91,7 @@ def propagate(
     method: str = "auto",
     segmenter=None,
     reanchor: bool = True,
+    pedestal: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[np.ndarray]:
     """The object's bool mask in every frame of ``scene``, from its mask in frame ``first_index``.
 
@@ -102,6 +103,9 @@ def propagate(
         segmenter: optional refinement backend with ``predict(image, prior) -> probabilities``.
         reanchor: flow method: re-anchor the masks on the poses afterwards
             (:func:`nerase.masks.reanchor.reanchor`).
+        pedestal: depth method: the object's and its pedestal's colours from the prompt frame
+            (:attr:`nerase.masks.pedestal.PedestalSplit.colours`): the pedestal is left out in
+            every frame.
 
     Returns:
         one bool mask per frame, in scene order (empty where the object is not seen), undilated.
@@ -115,7 +119,7 @@ def propagate(
     method = resolve_method(scene, first_index, first_mask, method)
     log.info("propagating the mask of frame %s to %d frames by %s", f.name, len(scene), method)
     if method == "depth":
-        masks = propagate_by_depth(scene, first_index, first_mask, segmenter=segmenter)
+        masks = propagate_by_depth(scene, first_index, first_mask, segmenter=segmenter, pedestal=pedestal)
     else:
         masks = propagate_by_flow(scene, first_index, first_mask, segmenter=segmenter)
         if reanchor:
