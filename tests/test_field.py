@@ -210,7 +210,10 @@ def test_estimated_depth_supervises_only_when_asked(tiny_scene: Scene) -> None:
     }
     assert len({r["rays"] for r in runs.values()}) == 1
     with pytest.raises(ValueError, match="depth_supervision must be auto, on or off"):
-        train(tiny_scene, replace(cfg, depth_supervision="sometimes"), progress=False)
+        make_config("fast", depth_supervision="sometimes")
+    # YAML's bare on / off
+    assert make_config("fast", depth_supervision=True).depth_supervision == "on"
+    assert make_config("fast", depth_supervision=False).depth_supervision == "off"
 
 
 def test_exclude_mask_drops_object_rays(tiny_scene: Scene) -> None:

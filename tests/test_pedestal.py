@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from nerase.masks import pedestal
 from nerase.masks.pedestal import MIN_SEPARATION, cie_lab, is_floor, judge_pedestal, pedestal_pixels, split_pedestal
 
 H, W = 120, 100
@@ -90,9 +91,11 @@ def test_a_small_or_scattered_other_colour_is_not_a_pedestal() -> None:
     ok, why, _ = judge_pedestal(lab, obj, region & ~obj)
     assert not ok and "too small" in why
     rng = np.random.default_rng(1)
-    speckle = region & (rng.random(region.shape) < 0.3)  # scattered pixels, not one part
-    ok, why, _ = judge_pedestal(lab, region & ~speckle, speckle)
-    assert not ok
+    speckle = region & (rng.random(region.shape) < 0.3)  # scattered bright pixels, not one part
+    img, _ = scene(lower=DARK)
+    img[speckle] = BRIGHT
+    ok, why, _ = judge_pedestal(cie_lab(img), region & ~speckle, speckle)
+    assert not ok and "scattered" in why, why
 
 
 def test_degenerate_regions() -> None:
@@ -120,3 +123,47 @@ def test_only_a_floor_carries_a_pedestal() -> None:
     assert is_floor(np.array([0.0, -1.0, 0.0]), c2w) and is_floor(np.array([0.0, 1.0, 0.0]), c2w)
     assert not is_floor(np.array([0.0, 0.0, -1.0]), c2w)  # the wall the camera faces
     assert not is_floor(np.array([1.0, 0.0, 0.0]), c2w)
+
+
+def box_points(flat_lower: bool = True, flat_upper: bool = True) -> np.ndarray:
+    """World points of the region of :func:`scene`: the upper part the top of a box (z = 1 - y,
+    a plane) or a bump, the lower part its front face (z = 1, a plane) or a bump."""
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    x, y = u / 100.0, v / 100.0
+    bump = 0.1 * np.sin(u / 6.0) * np.cos(v / 7.0)
+    z = np.where(v < 70, 1.0 - y + (0 if flat_upper else bump), 1.0 + (0 if flat_lower else bump))
+    return np.stack([x, y, z], axis=-1)
+
+
+def test_the_shaded_face_of_a_plain_box_is_not_a_pedestal() -> None:
+    """Lit top over shaded front of a plain box: colours apart by lightness alone, a crease between
+    (an edge): tests 1-4 pass, the flat faces fail test 5. Curved parts (a statue, a round plinth) pass."""
+    img, region = scene(upper=(200, 170, 120), lower=(150, 125, 85), noise=4.0)
+    click = np.array([[50, 45]])
+    assert split_pedestal(img, region, click).split  # without the 3D points it would be cut
+    out = split_pedestal(img, region, click, points=box_points())
+    assert not out.split and "flat face" in out.reason, out.reason
+    assert not split_pedestal(img, region, click, points=box_points(flat_lower=False)).split  # the top is flat
+    assert split_pedestal(img, region, click, points=box_points(False, False)).split
+    sparse = box_points(False, False)
+    sparse[70:90] = np.nan  # the plinth without depth: no way to tell
+    out = split_pedestal(img, region, click, points=sparse)
+    assert not out.split and "too few points" in out.reason
+
+
+def test_box_prompts_and_clicks_beside_the_region() -> None:
+    img, region = scene()
+    out = split_pedestal(img, region, np.array([[50, 45]]), automatic=False)  # a box prompt's centre
+    assert not out.split and "box prompt" in out.reason
+    out = split_pedestal(img, region, np.array([[27, 45]]))  # 3 px left of the region: snapped onto it
+    assert out.split
+
+
+def test_a_negative_click_carries_colours_only_when_they_tell_the_parts_apart(monkeypatch) -> None:
+    img, region = scene()
+    args = (img, region, np.array([[50, 45]]))
+    out = split_pedestal(*args, negative=np.array([[50, 85]]))
+    assert out.split and out.colours is not None and out.separation >= MIN_SEPARATION
+    monkeypatch.setattr(pedestal, "MIN_SEPARATION", out.separation + 1.0)  # as if the colours were close
+    out = split_pedestal(*args, negative=np.array([[50, 85]]))
+    assert out.split and out.colours is None  # the prompt frame split, nothing for the other frames

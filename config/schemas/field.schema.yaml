@@ -31,9 +31,8 @@ properties:
   jitter: {type: boolean, description: "random start per training ray within one march step"}
   depth_weight: {type: number, minimum: 0, description: "0 turns depth supervision off"}
   depth_supervision:
-    type: string
-    enum: [auto, "on", "off"]
-    description: "auto: the capture's own depth supervises, estimated depth does not; on: any depth"
+    enum: [auto, "on", "off", true, false]
+    description: "auto: the capture's own depth supervises, estimated depth does not; on (true): any depth; off (false): none"
   depth_sigma: {type: number, exclusiveMinimum: 0, description: "depth loss scale, normalized units"}
   exclude_mask: {type: boolean, description: "leave the object's pixels out of the loss"}
   appearance: {type: boolean, description: "per-image colour (exposure / white balance) codes"}

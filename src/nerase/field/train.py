@@ -103,7 +103,12 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     bad = sorted(set(overrides) - known)
     if bad:
         raise ValueError(f"unknown field options: {', '.join(bad)}")
-    return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    opts = {k: v for k, v in overrides.items() if v is not None}
+    if isinstance(opts.get("depth_supervision"), bool):  # YAML reads a bare on / off as a boolean
+        opts["depth_supervision"] = "on" if opts["depth_supervision"] else "off"
+    cfg = replace(cfg, **opts)
+    supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
+    return cfg
 
 
 @dataclass
@@ -383,7 +388,8 @@ def train(
             first_step_s = dt
         else:
             train_time += dt
-        samples += int(fwd["samples"].sum())
+        if step > 1:  # the rates count what the clock counts
+            samples += int(fwd["samples"].sum())
         last_loss = loss
         bar.update(1)
         if step % 50 == 0:
@@ -408,7 +414,7 @@ def train(
         "first_step_s": first_step_s,
         "rays": len(run.bank),
         "samples_per_s": samples / max(train_time, 1e-9),  # shaded ray samples, forward + backward
-        "rays_per_s": step * cfg.batch_rays / max(train_time, 1e-9),
+        "rays_per_s": max(step - 1, 0) * cfg.batch_rays / max(train_time, 1e-9),
         "final_loss": last_loss,
         "resolution": fld.n,
         "occupancy": float(fld.occ.mean()),

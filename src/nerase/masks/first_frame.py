@@ -35,6 +35,7 @@ import logging
 import cv2
 import numpy as np
 
+from nerase.masks.depth import backproject
 from nerase.masks.depth_region import DepthRegion, depth_region
 from nerase.masks.grabcut import BAND_PX, fill_small_holes, grabcut, keep_connected, trimap_from_region
 from nerase.masks.pedestal import PedestalSplit, is_floor, split_pedestal
@@ -170,9 +171,13 @@ def prompt_depth_region(image: np.ndarray, prompt: Prompt, depth: np.ndarray, K:
     if found is None or not found.region.any():
         return None, None
     on_floor = found.plane is not None and is_floor(found.plane.normal, c2w)
-    split = split_pedestal(image, found.region, clicks, prompt.negative, on_floor=on_floor)
+    split = split_pedestal(image, found.region, clicks, prompt.negative, on_floor=on_floor,
+                           points=backproject(np.asarray(depth, np.float64), K, c2w),
+                           automatic=prompt.kind == "points")
     log.info("prompt frame: depth region %s (%s)", "split" if split.split else "kept whole", split.reason)
-    found.region = split.region
+    if split.split:
+        found.region = split.region
+        found.unsure = found.unsure & dilate(split.region, 2 * BAND_PX)  # the foot of the object, not the plinth's
     return found, split
 
 

@@ -16,7 +16,13 @@ two (k-means) and takes the clicked cluster's part as the object when the other 
    least :data:`MIN_EDGE_CONTRAST` times the median inside them. Two materials meet at an edge;
    the lit and the shaded half of one curved surface do not (measured: the statue on its plinth
    4.0; the multi scene's yellow ball lit from above, which passes tests 1-3 at 3.0 sigma, 1.25;
-   two faces of its box 2.4).
+   two faces of its box 2.4);
+5. is not a FACE of the same solid: with the region's 3D points, neither part is one plane (90th
+   percentile distance to its best-fit plane at least :data:`MIN_NONPLANAR` of its extent, from
+   at least :data:`MIN_POINTS` points with depth; fewer: no split). The lit top and the shaded
+   front of a plain box pass tests 1-4 (a crease is an edge, the colours differ by lightness
+   alone, like bronze and white stone do: their chromaticities differ by under 0.01) but the
+   clicked face is flat; the statue and its round plinth are not (measured 0.079 and 0.115).
 
 The caller tests one more thing first (:func:`~nerase.masks.first_frame.prompt_depth_region`): the
 support plane the region was cut off must be a FLOOR, its normal within :data:`MAX_FLOOR_TILT_DEG`
@@ -24,7 +30,9 @@ of the prompt camera's up. On a wall, what lies between the object and the suppo
 (a trophy's plaque), removed with it; on a floor, a plinth stands on its own.
 
 A negative click inside the region splits it without these tests (the user said which part is
-not the object): the part of the negative click's cluster goes. Anything else keeps the region.
+not the object): the connected part of the other colour cluster that holds the negative click
+goes (its colours travel to other frames only when they lie :data:`MIN_SEPARATION` apart).
+Anything else keeps the region.
 
 The split's two mean colours (:attr:`PedestalSplit.colours`) travel with the mask: the depth
 propagation (:mod:`nerase.masks.depth_propagation`) finds the pedestal in every other frame by
@@ -50,6 +58,12 @@ MIN_PART_SHARE = 0.15
 MIN_BLOCK = 0.7
 #: The pedestal's median row must lie below this quantile of the object part's rows.
 BELOW_QUANTILE = 0.75
+#: A part is one plane when 90 % of its points lie within this share of its extent of a plane.
+MIN_NONPLANAR = 0.04
+#: Points with depth each part needs for the planarity test.
+MIN_POINTS = 50
+#: A click this close (pixels) to the region counts as on it (the depth region's own snap radius).
+SNAP_PX = 6
 #: The support plane counts as a floor when its normal is within this angle of the camera's up.
 MAX_FLOOR_TILT_DEG = 45.0
 #: The parts' boundary must be this many times as sharp (median lightness gradient) as their insides.
@@ -111,9 +125,25 @@ def _edge_contrast(lightness: np.ndarray, obj: np.ndarray, rest: np.ndarray) -> 
     return float(np.median(grad[boundary]) / max(float(np.median(grad[inside])), 1e-6))
 
 
-def judge_pedestal(lab: np.ndarray, obj: np.ndarray, rest: np.ndarray) -> tuple[bool, str, float]:
+def planarity(points: np.ndarray) -> float | None:
+    """90th percentile distance of [N, 3] ``points`` (non-finite ones dropped) to their best-fit
+    plane over their extent in it (the diagonal of its 1-99 % box); None for fewer than
+    :data:`MIN_POINTS` points."""
+    x = points[np.isfinite(points).all(axis=1)]
+    if len(x) < MIN_POINTS:
+        return None
+    x = x - x.mean(axis=0)
+    _, _, vt = np.linalg.svd(x, full_matrices=False)
+    inplane = x @ vt[:2].T
+    extent = float(np.linalg.norm(np.percentile(inplane, 99, axis=0) - np.percentile(inplane, 1, axis=0)))
+    return float(np.percentile(np.abs(x @ vt[2]), 90)) / max(extent, 1e-12)
+
+
+def judge_pedestal(lab: np.ndarray, obj: np.ndarray, rest: np.ndarray,
+                   points: np.ndarray | None = None) -> tuple[bool, str, float]:
     """Whether ``rest`` (bool HxW) is a pedestal under ``obj`` in the CIELAB image ``lab``: the
-    module docstring's tests 1-4 (the clicks' test aside). Returns (accepted, reason, separation)."""
+    module docstring's tests 1-4 (the clicks' test aside), and 5 when ``points`` (HxWx3 world
+    points, NaN where no depth) are given. Returns (accepted, reason, separation)."""
     sep = _separation(lab[obj], lab[rest])
     if sep < MIN_SEPARATION:
         return False, f"one material (colours {sep:.1f} sigma apart)", sep
@@ -127,42 +157,77 @@ def judge_pedestal(lab: np.ndarray, obj: np.ndarray, rest: np.ndarray) -> tuple[
     contrast = _edge_contrast(lab[..., 0], obj, rest)
     if contrast < MIN_EDGE_CONTRAST:
         return False, f"no edge between the colours (boundary {contrast:.1f} times as sharp as inside): shading", sep
+    if points is not None:
+        flat = [planarity(points[m]) for m in (obj, rest)]
+        if any(f is None for f in flat):
+            return False, "too few points with depth to tell a pedestal from a face of the object", sep
+        if min(flat) < MIN_NONPLANAR:
+            return False, f"a flat face (planarity {min(flat):.3f}): two faces of one solid, not a pedestal", sep
     return True, f"a pedestal of another material under the object ({sep:.1f} sigma)", sep
 
 
 def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
-                   negative: np.ndarray | None = None, on_floor: bool = True) -> PedestalSplit:
+                   negative: np.ndarray | None = None, on_floor: bool = True,
+                   points: np.ndarray | None = None, automatic: bool = True) -> PedestalSplit:
     """The clicked object's part of a depth ``region`` (bool HxW) of ``image`` (HxWx3 uint8 RGB).
 
-    ``clicks`` / ``negative``: [M, 2] (u, v) positive / negative clicks. ``on_floor``: the region
-    was cut off a floor (module docstring); False: only a negative click splits it. See the module
-    docstring for when the region is split; the result says why it was or was not.
+    ``clicks`` / ``negative``: [M, 2] (u, v) positive / negative clicks (a click within
+    :data:`SNAP_PX` of the region counts as on it: the depth region snaps clicks on pixels without
+    depth). ``on_floor``: the region was cut off a floor (module docstring); ``automatic``: the
+    tests may split it (False: a box prompt, which may hold a plinth on purpose); either False:
+    only a negative click splits it. ``points``: HxWx3 world points (NaN without depth) for test 5.
+    See the module docstring for when the region is split; the result says why it was or was not.
     """
     clicks = np.asarray(clicks, np.int64).reshape(-1, 2)
     negative = np.zeros((0, 2), np.int64) if negative is None else np.asarray(negative, np.int64).reshape(-1, 2)
-    inside = [(u, v) for u, v in clicks if region[v, u]]
+    inside = _snapped(clicks, region)
     if not inside or np.count_nonzero(region) < 50:
-        return PedestalSplit(region, False, "no click inside the region, or too small a region")
+        return PedestalSplit(region, False, "no click on the region, or too small a region")
     lab = cie_lab(image)
     cluster = np.full(region.shape, -1, np.int64)
     cluster[region] = _two_means(lab[region])
     ours = {int(cluster[v, u]) for u, v in inside}
-    neg_inside = [(u, v) for u, v in negative if region[v, u]]
     if len(ours) != 1:
         return PedestalSplit(region, False, "the clicks fall in both colour clusters")
+    neg_inside = [(u, v) for u, v in _snapped(negative, region) if int(cluster[v, u]) not in ours]
+    if len(negative) and not neg_inside and _snapped(negative, region):
+        return PedestalSplit(region, False, "the negative clicks share the clicked part's colour")
+    if neg_inside:  # the negative clicks' parts of the other colour go, whatever the tests say
+        ped = _part_with(region & (cluster != next(iter(ours))), neg_inside)
+        obj = _part_with(region & ~ped, inside)
+        sep = _separation(lab[obj], lab[ped]) if obj.any() and ped.any() else 0.0
+        # the colours travel to other frames only when they tell the parts apart
+        colours = (lab[obj].mean(axis=0), lab[ped].mean(axis=0)) if sep >= MIN_SEPARATION else None
+        return PedestalSplit(obj, True, "a negative click inside the depth region", sep, colours)
+    if not (on_floor and automatic):
+        why = "a box prompt: only a negative click splits it" if not automatic else \
+            "no floor under the object (on a wall, a mount goes with it)"
+        return PedestalSplit(region, False, why)
     obj = _part_with(cluster == next(iter(ours)), inside)
     rest = region & ~obj
-    if neg_inside:
-        if all(obj[v, u] for u, v in neg_inside):
-            return PedestalSplit(region, False, "the negative clicks share the clicked part's colour")
-        ok, reason, sep = True, "a negative click inside the depth region", _separation(lab[obj], lab[rest])
-    elif not on_floor:
-        return PedestalSplit(region, False, "no floor under the object (on a wall, a mount goes with it)")
-    else:
-        ok, reason, sep = judge_pedestal(lab, obj, rest)
+    ok, reason, sep = judge_pedestal(lab, obj, rest, points)
     if not ok:
         return PedestalSplit(region, False, reason, sep)
     return PedestalSplit(obj, True, reason, sep, (lab[obj].mean(axis=0), lab[rest].mean(axis=0)))
+
+
+def _snapped(clicks: np.ndarray, region: np.ndarray) -> list[tuple[int, int]]:
+    """Each click on ``region``, or moved to its nearest region pixel within :data:`SNAP_PX`; the
+    others dropped."""
+    h, w = region.shape
+    out = []
+    for u, v in clicks:
+        if not (0 <= u < w and 0 <= v < h):
+            continue
+        if region[v, u]:
+            out.append((int(u), int(v)))
+            continue
+        v0, u0 = max(0, v - SNAP_PX), max(0, u - SNAP_PX)
+        vs, us = np.nonzero(region[v0 : v + SNAP_PX + 1, u0 : u + SNAP_PX + 1])
+        if len(vs):
+            k = int(np.argmin((vs + v0 - v) ** 2 + (us + u0 - u) ** 2))
+            out.append((int(us[k] + u0), int(vs[k] + v0)))
+    return out
 
 
 def is_floor(normal: np.ndarray, c2w: np.ndarray) -> bool:
