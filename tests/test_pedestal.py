@@ -157,6 +157,9 @@ def test_box_prompts_and_clicks_beside_the_region() -> None:
     assert not out.split and "box prompt" in out.reason
     out = split_pedestal(img, region, np.array([[27, 45]]))  # 3 px left of the region: snapped onto it
     assert out.split
+    # a negative click beside the region marks background, not a part: the tests decide as without it
+    out = split_pedestal(img, region, np.array([[50, 45]]), negative=np.array([[50, 92]]))
+    assert out.split and "pedestal" in out.reason
 
 
 def test_a_negative_click_carries_colours_only_when_they_tell_the_parts_apart(monkeypatch) -> None:

@@ -285,10 +285,12 @@ def test_skip_torch_matches_numpy():
         torch.from_numpy(near), torch.from_numpy(far), torch.from_numpy(o), torch.from_numpy(d), boxes
     )
     assert got.dtype == torch.float64
-    np.testing.assert_array_equal(got.numpy(), want)
+    # to a few ulp, as test_intersect_torch_matches_numpy: torch and numpy may round a product or a
+    # division differently (measured: 4.4e-16 apart on one ray of 400 with this session's venv)
+    np.testing.assert_allclose(got.numpy(), want, rtol=1e-12, atol=1e-12)
     # float32 tensors, scalar bounds, boxes given as tensors
     tboxes = [tuple(torch.as_tensor(x) for x in b) for b in boxes]
     got32 = skip_box_near_torch(0.1, 5.0, torch.from_numpy(o).float(), torch.from_numpy(d).float(), tboxes)
     want32 = skip_box_near(0.1, 5.0, o.astype(np.float32), d.astype(np.float32), boxes)
     assert got32.dtype == torch.float32
-    np.testing.assert_array_equal(got32.numpy(), want32)
+    np.testing.assert_allclose(got32.numpy(), want32, rtol=1e-6, atol=1e-6)

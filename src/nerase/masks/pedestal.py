@@ -171,9 +171,9 @@ def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
                    points: np.ndarray | None = None, automatic: bool = True) -> PedestalSplit:
     """The clicked object's part of a depth ``region`` (bool HxW) of ``image`` (HxWx3 uint8 RGB).
 
-    ``clicks`` / ``negative``: [M, 2] (u, v) positive / negative clicks (a click within
-    :data:`SNAP_PX` of the region counts as on it: the depth region snaps clicks on pixels without
-    depth). ``on_floor``: the region was cut off a floor (module docstring); ``automatic``: the
+    ``clicks`` / ``negative``: [M, 2] (u, v) positive / negative clicks (a positive click within
+    :data:`SNAP_PX` of the region counts as on it, as the depth region snaps clicks on pixels
+    without depth; a negative click counts only on the region: beside it, it marks background). ``on_floor``: the region was cut off a floor (module docstring); ``automatic``: the
     tests may split it (False: a box prompt, which may hold a plinth on purpose); either False:
     only a negative click splits it. ``points``: HxWx3 world points (NaN without depth) for test 5.
     See the module docstring for when the region is split; the result says why it was or was not.
@@ -189,8 +189,10 @@ def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
     ours = {int(cluster[v, u]) for u, v in inside}
     if len(ours) != 1:
         return PedestalSplit(region, False, "the clicks fall in both colour clusters")
-    neg_inside = [(u, v) for u, v in _snapped(negative, region) if int(cluster[v, u]) not in ours]
-    if len(negative) and not neg_inside and _snapped(negative, region):
+    h, w = region.shape
+    on_region = [(int(u), int(v)) for u, v in negative if 0 <= u < w and 0 <= v < h and region[v, u]]  # not snapped
+    neg_inside = [(u, v) for u, v in on_region if int(cluster[v, u]) not in ours]
+    if on_region and not neg_inside:
         return PedestalSplit(region, False, "the negative clicks share the clicked part's colour")
     if neg_inside:  # the negative clicks' parts of the other colour go, whatever the tests say
         ped = _part_with(region & (cluster != next(iter(ours))), neg_inside)
