@@ -80,7 +80,8 @@ def object_masks(
     found, split = None, None
     if depth is not None and p.kind in ("points", "box"):
         found, split = prompt_depth_region(image, p, depth, f.K, f.c2w)
-    first = first_frame_mask(image, p, depth=depth, K=f.K, c2w=f.c2w, segmenter=segmenter, found=found)
+    # the depth region is found once, here (none near the clicks: the colour-only path)
+    first = first_frame_mask(image, p, segmenter=segmenter, found=found)
     pedestal = split.colours if split is not None else None  # a plinth left out, in every frame
     used = propagate_module.resolve_method(scene, p.index, first, method)
     masks = propagate_module.propagate(scene, p.index, first, method=used, segmenter=segmenter, reanchor=reanchor,

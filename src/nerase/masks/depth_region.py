@@ -34,8 +34,12 @@ class DepthRegion:
     depth: np.ndarray  # the hole-filled depth
 
 
-def _snap_to_depth(points: np.ndarray, valid: np.ndarray, radius: int = 6) -> np.ndarray:
-    """Move each click to the nearest pixel with depth (within ``radius``); drop clicks with none near."""
+#: A click this close (pixels) to a pixel with depth is moved onto it.
+SNAP_PX = 6
+
+
+def snap_clicks(points: np.ndarray, valid: np.ndarray, radius: int = SNAP_PX) -> np.ndarray:
+    """Move each (u, v) click to the nearest ``valid`` pixel (within ``radius``); drop clicks with none near."""
     h, w = valid.shape
     out = []
     for u, v in points:
@@ -72,7 +76,7 @@ def depth_region(
     valid = d > 0
     if within is not None:
         valid &= within
-    clicks = _snap_to_depth(np.asarray(clicks, np.int64).reshape(-1, 2), valid)
+    clicks = snap_clicks(np.asarray(clicks, np.int64).reshape(-1, 2), valid)
     if len(clicks) == 0:
         return None
     pts = backproject(d, K, c2w)

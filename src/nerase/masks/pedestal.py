@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from nerase.masks.depth_region import snap_clicks
 from nerase.morphology import dilate
 
 #: Smallest distance of the two colour clusters' centres, in pooled standard deviations along the
@@ -62,8 +63,6 @@ BELOW_QUANTILE = 0.75
 MIN_NONPLANAR = 0.04
 #: Points with depth each part needs for the planarity test.
 MIN_POINTS = 50
-#: A click this close (pixels) to the region counts as on it (the depth region's own snap radius).
-SNAP_PX = 6
 #: The support plane counts as a floor when its normal is within this angle of the camera's up.
 MAX_FLOOR_TILT_DEG = 45.0
 #: The parts' boundary must be this many times as sharp (median lightness gradient) as their insides.
@@ -172,7 +171,7 @@ def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
     """The clicked object's part of a depth ``region`` (bool HxW) of ``image`` (HxWx3 uint8 RGB).
 
     ``clicks`` / ``negative``: [M, 2] (u, v) positive / negative clicks (a positive click within
-    :data:`SNAP_PX` of the region counts as on it, as the depth region snaps clicks on pixels
+    :data:`~nerase.masks.depth_region.SNAP_PX` of the region counts as on it, as the depth region snaps clicks on pixels
     without depth; a negative click counts only on the region: beside it, it marks background). ``on_floor``: the region was cut off a floor (module docstring); ``automatic``: the
     tests may split it (False: a box prompt, which may hold a plinth on purpose); either False:
     only a negative click splits it. ``points``: HxWx3 world points (NaN without depth) for test 5.
@@ -180,7 +179,7 @@ def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
     """
     clicks = np.asarray(clicks, np.int64).reshape(-1, 2)
     negative = np.zeros((0, 2), np.int64) if negative is None else np.asarray(negative, np.int64).reshape(-1, 2)
-    inside = _snapped(clicks, region)
+    inside = [(int(u), int(v)) for u, v in snap_clicks(clicks, region)]
     if not inside or np.count_nonzero(region) < 50:
         return PedestalSplit(region, False, "no click on the region, or too small a region")
     lab = cie_lab(image)
@@ -211,25 +210,6 @@ def split_pedestal(image: np.ndarray, region: np.ndarray, clicks: np.ndarray,
     if not ok:
         return PedestalSplit(region, False, reason, sep)
     return PedestalSplit(obj, True, reason, sep, (lab[obj].mean(axis=0), lab[rest].mean(axis=0)))
-
-
-def _snapped(clicks: np.ndarray, region: np.ndarray) -> list[tuple[int, int]]:
-    """Each click on ``region``, or moved to its nearest region pixel within :data:`SNAP_PX`; the
-    others dropped."""
-    h, w = region.shape
-    out = []
-    for u, v in clicks:
-        if not (0 <= u < w and 0 <= v < h):
-            continue
-        if region[v, u]:
-            out.append((int(u), int(v)))
-            continue
-        v0, u0 = max(0, v - SNAP_PX), max(0, u - SNAP_PX)
-        vs, us = np.nonzero(region[v0 : v + SNAP_PX + 1, u0 : u + SNAP_PX + 1])
-        if len(vs):
-            k = int(np.argmin((vs + v0 - v) ** 2 + (us + u0 - u) ** 2))
-            out.append((int(us[k] + u0), int(vs[k] + v0)))
-    return out
 
 
 def is_floor(normal: np.ndarray, c2w: np.ndarray) -> bool:
