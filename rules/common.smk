@@ -84,11 +84,13 @@ def depth_inputs(wildcards):
 
 
 def geometry_inputs(wildcards):
-    """Scene, masks and the depth; the stage-one field when the scene has no depth at all."""
+    """Scene, masks (and their report: how far they were grown) and the depth; the stage-one
+    field when the scene has no depth at all."""
     s = scene(wildcards)
     inputs = {
         "scene": f"{RESULTS}/{s.name}/scene",
         "masks": f"{RESULTS}/{s.name}/masks",
+        "masks_report": f"{RESULTS}/{s.name}/masks_report.json",
         **depth_inputs(wildcards),
     }
     if depth_source(wildcards) == "none":

@@ -36,6 +36,7 @@ from nerase.geometry.nsa import raster_polygons
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.records import load_plane
 from nerase.io import InputError, write_json
+from nerase.morphology import dilate
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene, load_masks
 from nerase.steps.geometry import removal_geometry
@@ -656,3 +657,31 @@ def test_geometry_step_refuses_a_frame_without_a_mask(tmp_path) -> None:
     with pytest.raises(InputError, match=re.escape(f"{small}: mask is {W // 2}x{H // 2}")):
         removal_geometry(scene.root, folder, tmp_path / "geo3")
     assert not (tmp_path / "geo2").exists() and not (tmp_path / "geo3").exists()
+
+
+def test_occupancy_votes_with_the_masks_shrunk_back_by_the_mask_steps_margin(tmp_path) -> None:
+    """The mask step grows every mask by ``dilation_px`` (a margin for erasing). Where no depth
+    carves the grown silhouettes back (here: no depth in a band around the object, as an estimate
+    leaves at grazing views), the visual hull grows by that margin on every side; the geometry
+    step undoes the dilation before the vote (``mask_dilation_px``) and the box, and with it the
+    never-seen area under it, comes out as from the object's own masks."""
+    scene, masks = write_sensor_scene(tmp_path / "scene", orbit(12))
+    for f, m in zip(scene.frames, masks, strict=True):
+        d = np.load(scene.root / f.depth)
+        np.save(scene.root / f.depth, np.where(dilate(m, 5) & ~m, 0.0, d).astype(np.float32))
+    boxes, areas = {}, {}
+    for grown, undo in ((0, 0), (2, 0), (2, 2)):
+        folder = tmp_path / f"masks_{grown}_{undo}"
+        folder.mkdir()
+        for name, m in zip(scene.names, masks, strict=True):
+            cv2.imwrite(str(folder / f"{name}.png"), (dilate(m, grown) if grown else m).astype(np.uint8) * 255)
+        geo = tmp_path / f"geo_{grown}_{undo}"
+        report = removal_geometry(scene.root, folder, geo, mask_dilation_px=undo)
+        b = json.loads((geo / "box.json").read_text())
+        boxes[grown, undo] = box_iou(Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])), BOX)
+        areas[grown, undo] = report["nsa_area_world_m2"]
+    assert boxes[2, 0] < boxes[0, 0] - 0.1, boxes  # the grown hull
+    assert abs(boxes[2, 2] - boxes[0, 0]) < 0.05, boxes
+    assert abs(areas[2, 2] / areas[0, 0] - 1) < 0.05 and areas[2, 0] > 1.5 * areas[0, 0], areas  # it follows the box
+    with pytest.raises(ValueError, match="mask_dilation_px must be >= 0"):
+        removal_geometry(scene.root, tmp_path / "masks_0_0", tmp_path / "geo_bad", mask_dilation_px=-1)

@@ -12,10 +12,11 @@ import pytest
 from onnx_models import prior_model, red_model
 from PIL import Image
 from scipy import ndimage
-from tiny_scene import red_box_spec, simulate_and_import
+from tiny_scene import box, floor, red_box_spec, simulate_and_import, tiny_spec
 
 from nerase.io import InputError, read_json, write_json
 from nerase.masks import OnnxSegmenter, contact_sheet, first_frame_mask, object_masks, parse_prompt
+from nerase.masks.depth_propagation import DepthTracker
 from nerase.masks.depth_region import depth_region
 from nerase.masks.prompt import check_first_mask
 from nerase.masks.propagate import choose_method, propagate
@@ -199,6 +200,32 @@ def test_propagation_from_a_middle_frame_goes_both_ways(scene: Scene) -> None:
     masks = propagate(scene, 4, gts[4])
     ious = [iou(m, g) for m, g in zip(masks, gts, strict=True)]
     assert min(ious[:4]) > 0.8 and min(ious[5:]) > 0.8, ious
+
+
+def test_depth_propagation_remembers_the_neighbour_it_left_out(tmp_path: Path, monkeypatch) -> None:
+    """A blue box and a red can beside it, depth smoothed across their edges (as an estimate's hole
+    filling joins them): the can is one depth region with the box and within the cloud's growth
+    radius. Left out of the prompt frame's mask, it is remembered as not the object, and no later
+    frame's mask takes it; without that memory (the control) the first frame it touches the box in
+    takes it, and the cloud keeps it from then on."""
+    spec = tiny_spec("pair", frames=12, size=(96, 72), support=floor(texture="noise"), objects=[
+        box(size=(0.12, 0.12, 0.12), position=[-0.07, 0.0], yaw_deg=0, color=[0.2, 0.4, 0.85]),
+        {"name": "can", "shape": "cylinder", "radius": 0.035, "height": 0.1, "position": [0.07, 0.0],
+         "color": [0.85, 0.2, 0.1]}])
+    sc = simulate_and_import(tmp_path, spec, "pair")
+    for f in sc.frames:
+        np.save(sc.root / f.depth, ndimage.gaussian_filter(np.load(sc.root / f.depth).astype(np.float64), 2.5))
+    boxes, cans = (load_masks(sc, tmp_path / "gt" / "masks" / o) for o in ("box", "can"))
+
+    def taken() -> tuple[list[float], list[int]]:
+        masks = propagate(sc, 0, boxes[0])
+        return [iou(m, b) for m, b in zip(masks, boxes, strict=True)], [int((m & c).sum()) for m, c in zip(masks, cans, strict=True)]
+
+    ious, can_px = taken()
+    assert min(ious) > 0.9 and max(can_px) <= 5, (ious, can_px)
+    monkeypatch.setattr(DepthTracker, "_remember_around", lambda *args: None)
+    ious, can_px = taken()
+    assert np.median(ious) < 0.8 and np.median(np.array(can_px) / np.array([c.sum() for c in cans])) > 0.9, (ious, can_px)
 
 
 def test_propagation_without_depth_uses_flow(no_depth: Scene) -> None:

@@ -12,7 +12,14 @@ by its colour; these are cut to pixels whose 3D points lie within :data:`GROW_FR
 cloud (depth consistency with the object's 3D extent), and GrabCut refines the edges
 (:func:`~nerase.masks.refine.refine_region`). The refined mask's depth-confirmed pixels are added
 to the cloud, so that sides of the object not seen in the first frame join it as the camera moves
-around. A frame without depth gets the cloud's splat (closed, no occlusion test) refined by
+around. What each frame leaves out near the object (measured depth a few pixels outside its mask,
+off the plane, within the growth radius of the cloud but not on it) is remembered too, as the
+**surroundings cloud**: a later frame's pixel nearer to it than to the object cloud is not the
+object. Without it a neighbour once taken stays taken: where depth is continuous between the
+object and something beside it (an estimate's hole filling joins them; a sensor's depth edge
+keeps them apart), the first frame that shows them touching takes the neighbour's near side, the
+cloud grows onto it and every later frame takes more (a can beside the phone_box sim's box, IoU
+0.67 from estimated depth). A frame without depth gets the cloud's splat (closed, no occlusion test) refined by
 GrabCut.
 """
 
@@ -44,20 +51,26 @@ VOXEL_FRAC = 1.0 / 200.0
 #: A depth region needs this many seeds (and this fraction of all seeds) to be selected.
 MIN_SEEDS = 3
 SEED_FRAC = 0.02
+#: Surroundings: pixels this far (px) outside a frame's mask, with their own depth, off the support
+#: plane and within :data:`GROW_FRAC` of the object cloud, are remembered as *not the object*.
+AROUND_PX = 3
+#: ... but only those farther than this fraction of the cloud's size from the object cloud.
+AROUND_GAP_FRAC = 0.03
 #: Cloud points with a z-depth (normalized) up to this count as behind the camera in :meth:`ObjectCloud.project`.
 CLOUD_NEAR = 1e-9
 
 
 class ObjectCloud:
-    """The object's 3D points (normalized world), voxel-downsampled, with a lazily built KD-tree."""
+    """3D points (normalized world), voxel-downsampled (``voxel``, default :data:`VOXEL_FRAC` of
+    their size), with a lazily built KD-tree: the object's, or its surroundings'."""
 
-    def __init__(self, points: np.ndarray):
+    def __init__(self, points: np.ndarray, voxel: float | None = None):
         pts = points[np.isfinite(points).all(axis=1)]
         if len(pts) == 0:
             raise ValueError("the object cloud needs at least one point")
         lo, hi = np.percentile(pts, [1, 99], axis=0)
         self.size = max(float(np.linalg.norm(hi - lo)), 1e-9)
-        self.voxel = self.size * VOXEL_FRAC
+        self.voxel = self.size * VOXEL_FRAC if voxel is None else float(voxel)
         self.points = self._downsample(pts)
         self._tree: cKDTree | None = None
 
@@ -116,6 +129,8 @@ class DepthTracker:
         self.cloud = ObjectCloud(pts[inner])
         self.plane = plane_around_mask(first_mask, depth, f.K, f.c2w)
         self.pedestal = pedestal
+        self.around: ObjectCloud | None = None
+        self._remember_around(first_mask, pts, depth > 0, self._off_plane(pts, depth > 0))
         log.info(
             "object cloud: %d points, size %.4g; support plane: %s; pedestal: %s",
             len(self.cloud.points),
@@ -123,6 +138,29 @@ class DepthTracker:
             "none" if self.plane is None else f"normal {np.round(self.plane.normal, 3).tolist()}",
             "none" if pedestal is None else "of another colour, left out in every frame",
         )
+
+    def _off_plane(self, pts: np.ndarray, valid: np.ndarray, plane=None) -> np.ndarray:
+        plane = self.plane if plane is None else plane
+        if plane is None:
+            return valid
+        sd = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
+        return valid & (sd > plane.tau)
+
+    def _remember_around(self, mask: np.ndarray, pts: np.ndarray, measured: np.ndarray, cand: np.ndarray) -> None:
+        """Add the frame's surroundings of the object (measured depth, off the plane, near the
+        cloud but not on it) to the cloud of what is not the object."""
+        ring = measured & cand & ~dilate(mask, AROUND_PX)
+        if not ring.any():
+            return
+        p = pts[ring]
+        d = self.cloud.distance(p, upper=GROW_FRAC * self.cloud.size)
+        p = p[np.isfinite(d) & (d > AROUND_GAP_FRAC * self.cloud.size)]
+        if not len(p):
+            return
+        if self.around is None:
+            self.around = ObjectCloud(p, voxel=self.cloud.voxel)
+        else:
+            self.around.add(p)
 
     def frame(self, i: int) -> np.ndarray:
         scene, f = self.scene, self.scene.frames[i]
@@ -158,8 +196,11 @@ class DepthTracker:
         region = np.isin(lab, keep)
         if region.any():
             dist = self.cloud.distance(pts[region], upper=GROW_FRAC * self.cloud.size)
+            ok = np.isfinite(dist)
+            if self.around is not None:
+                ok &= self.around.distance(pts[region], upper=GROW_FRAC * self.cloud.size) >= dist
             near = np.zeros_like(region)
-            near[region] = np.isfinite(dist)
+            near[region] = ok
             region = keep_connected(near, seeds & near)
         if not region.any():
             return np.zeros((f.height, f.width), bool)
@@ -168,6 +209,7 @@ class DepthTracker:
             unsure = unsure_band & dilate(region, 2 * BAND_PX) & ~region
         mask = refine_region(image, region, BAND_PX, unsure=unsure, segmenter=self.segmenter)
         self.cloud.add(pts[erode(mask, 1) & region & (depth > 0)])
+        self._remember_around(mask, pts, depth > 0, cand)
         return mask
 
     @staticmethod

@@ -29,6 +29,7 @@ from nerase.geometry.records import (
 )
 from nerase.geometry.support_points import SupportPoints, lift_clicks, sample_support_points
 from nerase.io import InputError, atomic_dir, write_json
+from nerase.morphology import erode
 from nerase.scene import Scene, load_masks, open_scene
 
 #: Masks over several objects: an occupied component counts as an object (its own box and NSA)
@@ -37,7 +38,7 @@ MIN_OBJECT_FRACTION = 0.05
 
 
 def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float = 0.9, margin: float = 0.0,
-                     plane_mode: str = "fit", depth: str = "sensor", depth_dir=None) -> dict:
+                     plane_mode: str = "fit", depth: str = "sensor", depth_dir=None, mask_dilation_px: int = 0) -> dict:
     """Write ``plane.json``, ``occupancy.ply`` (occupied vertices, source world), ``box.json``,
     ``nsa.json``, ``box_pca.json`` and ``nsa_pca.json`` (the occupancy's principal-axes boxes and
     their never-seen areas: the removal table's baseline d) and ``geometry.png`` (all in
@@ -57,6 +58,13 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     ``depth`` / ``depth_dir``: the depth the plane, the occupancy and the never-seen area use
     (:func:`~nerase.scene.open_scene`: the capture's, the depth step's estimate); a scene without
     depth takes the stage-one field's rendered depth (``checkpoint``).
+
+    ``mask_dilation_px``: how far the mask step grew the object's masks (its ``dilation_px``, a
+    margin for erasing). The occupancy votes with the masks shrunk back by it (the object's own
+    silhouettes, up to gaps narrower than the dilation, :func:`object_silhouettes`): a grown mask
+    grows the visual hull by its margin's footprint on every side wherever no depth carves it away
+    (a box 10 % too large each way on the grazing sim without depth). The plane's support points
+    and the never-seen area keep the grown masks: for them more cover is the safe side.
     """
     clicks = plane_mode if isinstance(plane_mode, dict) else None
     if clicks is None and plane_mode not in ("fit", "none"):
@@ -68,19 +76,20 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     masks = load_masks(scene, masks_dir, strict=True)
     if not any(m.any() for m in masks):
         raise InputError(f"{masks_dir}: no frame has an object mask")
+    silhouettes = object_silhouettes(masks, mask_dilation_px)
     sensor = all(f.depth is not None for f in scene.frames)  # the scene's depth maps (sensor or estimated)
     if not sensor and checkpoint is None:
         raise InputError(f"{scene.root}: no depth (depth_source {depth}) and no stage-one field to take depth from")
     source = _depth_source(scene, sensor)
     depth = "sensor" if sensor else _field_depth(scene, checkpoint)
     if plane_mode == "none":
-        return _geometry_without_plane(scene, masks, out_dir, depth, source, tau, margin)
+        return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
     support, plane = _support_plane(scene, masks, depth, source, clicks)
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    voted = vote_occupancy(scene, masks, tau=tau, depth=depth)
+    voted = vote_occupancy(scene, silhouettes, tau=tau, depth=depth)
     objects = voted.components(MIN_OBJECT_FRACTION)  # masks over several objects: one box each
     grid = replace(voted, occupied=np.logical_or.reduce([g.occupied for g in objects]))
     t["occupancy_s"] = time.perf_counter() - t0
@@ -187,9 +196,17 @@ def _clicked_plane(scene: Scene, clicks: dict, depth, toward: np.ndarray):
     return support, plane
 
 
-def _geometry_without_plane(scene, masks, out_dir, depth, source: str, tau: float, margin: float) -> dict:
+def object_silhouettes(masks: list[np.ndarray], dilation_px: int) -> list[np.ndarray]:
+    """The mask step's masks shrunk back by the ``dilation_px`` it grew them by (an erosion of a
+    dilation: the object's own mask with gaps narrower than the margin closed)."""
+    if dilation_px < 0:
+        raise ValueError(f"mask_dilation_px must be >= 0, got {dilation_px}")
+    return [erode(m, dilation_px) if dilation_px else m for m in masks]
+
+
+def _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source: str, tau: float, margin: float) -> dict:
     t0 = time.perf_counter()
-    grid = vote_occupancy(scene, masks, tau=tau, depth=depth).largest_component()
+    grid = vote_occupancy(scene, silhouettes, tau=tau, depth=depth).largest_component()
     if not grid.occupied.any():
         raise InputError(f"{scene.root}: the masks share no occupied 3D region (tau {tau}); check the masks and poses")
     box = principal_axes_box(grid.occupied_points, margin)
