@@ -91,10 +91,17 @@ properties:
     properties:
       method:
         type: string
-        enum: [dense, sparse]
+        enum: [dense, sparse, colmap]
         description: >
           dense (default): plane-sweep stereo, semi-dense; sparse: SIFT matches triangulated with
-          the poses held fixed (a few dozen pixels per frame at 256x192: field supervision only)
+          the poses held fixed (a few dozen pixels per frame at 256x192: field supervision only);
+          colmap: the 3D points of the COLMAP model the capture ships, at the pixels of the photos
+          that saw them (a full model aligned by its cameras, or LLFF's bare points3D.txt)
+      model:
+        type: string
+        description: >
+          method colmap: the model folder or points3D.txt (relative to the capture folder); default
+          sparse/0, sparse or the folder itself with cameras, images and points3D, else points3D.txt
       n_depths: {type: integer, minimum: 8, maximum: 512, description: "depth planes of the sweep"}
       window: {type: integer, minimum: 3, maximum: 31, description: "NCC window edge in pixels (odd)"}
       neighbours: {type: integer, minimum: 1, maximum: 16, description: "source views per frame"}

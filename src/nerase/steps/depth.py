@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from nerase.align import path_extent, umeyama
+from nerase.colmap.points import ModelPoints, find_model_points, read_model_points
 from nerase.depth import DepthEstimates, cameras_of, choose_neighbours, estimate_depths
+from nerase.depth.model_points import model_point_depths
 from nerase.depth.plane_sweep import N_DEPTHS, WINDOW
 from nerase.depth.sparse import sparse_depths
 from nerase.io import InputError, atomic_dir
@@ -23,14 +26,21 @@ from nerase.masks import contact_sheet
 from nerase.scene import Scene
 
 #: The options of the depth step (scene option ``depth_estimation``) and their defaults.
-DEPTH_OPTIONS = {"method": "dense", "n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4, "refine_poses": "auto"}
+DEPTH_OPTIONS = {"method": "dense", "n_depths": N_DEPTHS, "window": WINDOW, "neighbours": 4, "refine_poses": "auto",
+                 "model": None}
 
 #: What each method is, for the report.
 METHODS = {
     "dense": "plane-sweep stereo (coarse pass for the content's range, NCC against the best half of the neighbours, "
              "plane at infinity) + multi-view consistency",
     "sparse": "SIFT matches between neighbour views, epipolar test and triangulation with the poses held fixed",
+    "colmap": "the 3D points of the COLMAP model the capture ships, at the pixels of the photos that saw them",
 }
+
+#: Method colmap: the model's camera centres must align to the scene's within this share of the
+#: camera path's extent (RMS), and this share of the observations must project in front of and
+#: inside the photos that made them (else the model is of another world or other photos).
+MODEL_ALIGN_REL, MODEL_SEEN_SHARE = 0.01, 0.95
 
 #: Share of a training frame's pixels with depth below which the report warns about the frame.
 LOW_VALID_SHARE = 0.1
@@ -56,8 +66,10 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
     if opts["method"] == "dense":
         est = estimate_depths(scene, n_depths=int(opts["n_depths"]), window=int(opts["window"]), k=int(opts["neighbours"]),
                               refine_poses={True: "on", False: "off"}.get(opts["refine_poses"], opts["refine_poses"]))
-    else:
+    elif opts["method"] == "sparse":
         est = _sparse(scene, int(opts["neighbours"]))
+    else:
+        est, model_report = _model_points(scene, opts["model"])
     seconds = time.perf_counter() - t0
     if not any(np.any(d > 0) for d in est.depths):
         reasons = sorted({r["reason"] for r in est.reports if r["reason"]})
@@ -71,7 +83,8 @@ def estimate_scene_depth(scene_dir: str | Path, out_dir: str | Path, sheet: str 
             np.save(tmp / "confidence" / f"{name}.npy", c.astype(np.float32))
     contact_sheet([depth_picture(d) for d in est.depths], [None] * len(est.depths), scene.names, sheet)
     shares = [r["valid_share"] for r in est.reports]
-    return {
+    extra = {"model": model_report} if opts["method"] == "colmap" else {}
+    return extra | {
         "method": METHODS[opts["method"]],
         "options": opts,
         "frames": len(est.indices),
@@ -100,6 +113,82 @@ def _sparse(scene: Scene, k: int) -> DepthEstimates:
                 "valid_share": float(np.mean(d > 0)), "features": rep["features"][i],
                 "reason": None if np.any(d > 0) else "no triangulated point seen in this frame"} for i, d in enumerate(depths)]
     return DepthEstimates(idx, depths, confs, reports)
+
+
+def _model_points(scene: Scene, model: str | None) -> tuple[DepthEstimates, dict]:
+    """Method colmap: the capture's COLMAP model points (:mod:`nerase.colmap.points`) in the scene's
+    normalized world, as sparse depth (:func:`nerase.depth.model_points.model_point_depths`).
+
+    ``model`` (a model folder or a ``points3D.txt``; relative paths from the capture folder the
+    scene was imported from) defaults to the one :func:`~nerase.colmap.points.find_model_points`
+    finds in that folder. A full model is aligned to the scene by its camera centres (a
+    similarity, :func:`~nerase.align.umeyama`, refused beyond :data:`MODEL_ALIGN_REL`); a bare
+    points file is taken in the scene's source world with COLMAP's image numbering (ids in name
+    order over all the capture's photos). Either way under :data:`MODEL_SEEN_SHARE` of the
+    observations projecting into the photos that made them is an :class:`~nerase.io.InputError`.
+    """
+    source = Path(scene.meta.get("source") or scene.root)
+    path = (source / model) if model else find_model_points(source)
+    if path is None:
+        raise InputError(f"{source}: depth_estimation method colmap: no COLMAP model there (sparse/0, sparse or "
+                         "points3D.txt); give its path as depth_estimation: {model: PATH} or use method dense or sparse")
+    pts = read_model_points(path)
+    train = {f.name: i for i, f in enumerate(scene.frames)}
+    if pts.named:
+        s, R, t, rms = _align_model(pts, scene, path)
+        xyz_world = s * pts.xyz @ R.T + t
+        frame_of = {name: train.get(name, -1) for name in pts.image_size}
+        obs_frame = np.array([frame_of[n] for n in pts.obs_image], np.int64)
+        scale_uv = np.ones((len(obs_frame), 2))
+        for n, (w, h) in pts.image_size.items():
+            if train.get(n, -1) >= 0:
+                f = scene.frames[train[n]]
+                scale_uv[pts.obs_image == n] = (f.width / w, f.height / h)
+        obs_uv = (pts.obs_uv + 0.5) * scale_uv - 0.5  # OpenCV pixel centres at the scene's size
+        alignment = {"kind": "camera centres (similarity)", "scale": s, "rms_rel": rms}
+    else:
+        order = sorted(f["name"] for f in scene.meta["frames"])  # every photo of the capture, held-out ones too
+        by_id = {f"#{k + 1}": train.get(n, -1) for k, n in enumerate(order)}
+        obs_frame = np.array([by_id.get(n, -1) for n in pts.obs_image], np.int64)
+        xyz_world, obs_uv = pts.xyz, pts.obs_uv
+        alignment = {"kind": "none: the scene's source world, COLMAP's image numbering in name order"}
+    xyz = (xyz_world - scene.center) * scene.scale
+    depths, confs, counts = model_point_depths(cameras_of(scene), xyz, pts.error, pts.obs_point, obs_frame, obs_uv)
+    seen = 1.0 - counts["behind_or_outside"] / max(counts["observations"], 1)
+    if counts["observations"] == 0 or seen < MODEL_SEEN_SHARE:
+        raise InputError(
+            f"{path}: only {100 * seen:.0f}% of the model's {counts['observations']} observations of the training "
+            f"photos project in front of and inside the photo that made them (need {100 * MODEL_SEEN_SHARE:.0f}%): "
+            "a model of another world or of other photos" + ("" if pts.named else ", or images not numbered 1, 2, ... "
+                                                              "in name order (give the full model with its images file)")
+        )
+    reports = [{"index": i, "name": f.name, "neighbours": [], "seconds": 0.0, "valid_share": float(np.mean(d > 0)),
+                "reason": None if np.any(d > 0) else "no model point observed in this photo"}
+               for i, (f, d) in enumerate(zip(scene.frames, depths, strict=True))]
+    report = {"path": str(path), "points": len(pts.xyz), "alignment": alignment, "observations_seen_share": seen,
+              **counts}
+    return DepthEstimates(list(range(len(scene))), depths, confs, reports), report
+
+
+def _align_model(pts: ModelPoints, scene: Scene, path: Path) -> tuple[float, np.ndarray, np.ndarray, float]:
+    """The similarity from the model's world to the scene's source world, by the camera centres of
+    the photos both hold (name-matched), and its RMS residual relative to the path's extent."""
+    names = [f.name for f in scene.frames if f.name in pts.centres]
+    if len(names) < 3:
+        raise InputError(f"{path}: the COLMAP model holds {len(names)} of the scene's training photos by name; "
+                         "at least 3 are needed to align it")
+    src = np.array([pts.centres[n] for n in names])
+    dst = np.array([f.c2w_world[:3, 3] for f in scene.frames if f.name in pts.centres])
+    try:
+        s, R, t = umeyama(src, dst)
+    except ValueError as exc:
+        raise InputError(f"{path}: cannot align the model's cameras to the scene's ({exc})") from None
+    res = dst - (s * src @ R.T + t)
+    rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1))) / max(path_extent(dst), 1e-12))
+    if rms > MODEL_ALIGN_REL:
+        raise InputError(f"{path}: the model's camera centres align to the scene's only to {100 * rms:.1f}% of the path "
+                         f"(need {100 * MODEL_ALIGN_REL:.0f}%): a model of other photos or other poses")
+    return s, R, t, rms
 
 
 def depth_picture(depth: np.ndarray) -> np.ndarray:
