@@ -228,6 +228,32 @@ def test_depth_propagation_remembers_the_neighbour_it_left_out(tmp_path: Path, m
     assert np.median(ious) < 0.8 and np.median(np.array(can_px) / np.array([c.sum() for c in cans])) > 0.9, (ious, can_px)
 
 
+def test_a_negative_click_on_a_neighbour_keeps_it_out_of_every_frame(tmp_path: Path, monkeypatch) -> None:
+    """A red box touching a lower blue box: one depth region. One click on the red box takes both
+    (side by side, no pedestal split); a negative click on the blue one splits it off, and its
+    colours travel with the mask (object_masks -> propagate -> DepthTracker), so no frame takes it."""
+    spec = tiny_spec("two", frames=10, size=(96, 72), support=floor(texture="noise"), objects=[
+        box(name="red", size=(0.12, 0.12, 0.12), position=[-0.06, 0.0], yaw_deg=0, color=[0.85, 0.15, 0.1], texture="plain"),
+        box(name="blue", size=(0.12, 0.12, 0.08), position=[0.06, 0.0], yaw_deg=0, color=[0.15, 0.3, 0.85],
+            texture="plain")])
+    sc = simulate_and_import(tmp_path, spec, "two")
+    red, blue = (load_masks(sc, tmp_path / "gt" / "masks" / o) for o in ("red", "blue"))
+    handed = []
+    init = DepthTracker.__init__
+
+    def spy(self, *args, **kwargs):
+        handed.append(kwargs.get("pedestal"))
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(DepthTracker, "__init__", spy)
+    whole = object_masks(sc, {"points": [click(red[0])]})
+    assert handed[-1] is None and np.median([(m & b).sum() for m, b in zip(whole.masks, blue, strict=True)]) > 50
+    split = object_masks(sc, {"points": [click(red[0])], "negative": [click(blue[0])]})
+    assert split.method == "depth" and handed[-1] is not None
+    assert max(int((m & b).sum()) for m, b in zip(split.masks, blue, strict=True)) <= 3
+    assert np.median([iou(m, r) for m, r in zip(split.masks, red, strict=True)]) > 0.9
+
+
 def test_propagation_without_depth_uses_flow(no_depth: Scene) -> None:
     gts = true_masks(no_depth)
     assert choose_method(no_depth, 0) == "flow"

@@ -43,6 +43,7 @@ __all__ = [
     "first_frame_mask",
     "object_masks",
     "parse_prompt",
+    "prompt_depth_region",
 ]
 
 
