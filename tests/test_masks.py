@@ -228,6 +228,30 @@ def test_depth_propagation_remembers_the_neighbour_it_left_out(tmp_path: Path, m
     assert np.median(ious) < 0.8 and np.median(np.array(can_px) / np.array([c.sum() for c in cans])) > 0.9, (ious, can_px)
 
 
+def test_depth_propagation_takes_the_cloud_where_a_frame_has_no_depth(tmp_path: Path, monkeypatch) -> None:
+    """An estimate leaves parts of an object without depth in some views (the fox's head seen from
+    the side: no neighbour saw it): there the object cloud's splat stands in for the depth region,
+    joined to it, so the part stays in the mask; without (the control) the mask loses it."""
+    sc = simulate_and_import(tmp_path, red_box_spec(), "blind")
+    gts = true_masks(sc)
+    for k, f in enumerate(sc.frames):
+        if k == 0:
+            continue
+        d = np.load(sc.root / f.depth)
+        vs, us = np.nonzero(gts[k])
+        left = gts[k] & (np.arange(d.shape[1])[None, :] < np.median(us))  # the object's left half: no depth
+        np.save(sc.root / f.depth, np.where(left, 0.0, d).astype(np.float32))
+
+    def ious() -> list[float]:
+        return [iou(m, g) for m, g in zip(propagate(sc, 0, gts[0]), gts, strict=True)]
+
+    with_splat = ious()
+    assert np.median(with_splat) > 0.85, with_splat
+    monkeypatch.setattr(DepthTracker, "_blind_splat", lambda self, u, v, z, valid, region, f: np.zeros_like(region))
+    without = ious()
+    assert np.median(without) < np.median(with_splat) - 0.1, (with_splat, without)
+
+
 def test_a_negative_click_on_a_neighbour_keeps_it_out_of_every_frame(tmp_path: Path, monkeypatch) -> None:
     """A red box touching a lower blue box: one depth region. One click on the red box takes both
     (side by side, no pedestal split); a negative click on the blue one splits it off, and its

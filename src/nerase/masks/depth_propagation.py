@@ -19,8 +19,10 @@ object. Without it a neighbour once taken stays taken: where depth is continuous
 object and something beside it (an estimate's hole filling joins them; a sensor's depth edge
 keeps them apart), the first frame that shows them touching takes the neighbour's near side, the
 cloud grows onto it and every later frame takes more (a can beside the phone_box sim's box, IoU
-0.67 from estimated depth). A frame without depth gets the cloud's splat (closed, no occlusion test) refined by
-GrabCut.
+0.67 from estimated depth). Where a frame has no depth at all under part of the object (an
+estimate misses what its neighbour views did not see, the fox's head from the side) no occlusion
+test can be made: there the cloud's splat (closed, joined to the depth region) stands in for it.
+A frame without depth gets the cloud's splat (closed, no occlusion test) refined by GrabCut.
 """
 
 from __future__ import annotations
@@ -202,6 +204,7 @@ class DepthTracker:
             near = np.zeros_like(region)
             near[region] = ok
             region = keep_connected(near, seeds & near)
+        region |= self._blind_splat(u, v, z, valid, region, f)
         if not region.any():
             return np.zeros((f.height, f.width), bool)
         unsure = None
@@ -211,6 +214,14 @@ class DepthTracker:
         self.cloud.add(pts[erode(mask, 1) & region & (depth > 0)])
         self._remember_around(mask, pts, depth > 0, cand)
         return mask
+
+    def _blind_splat(self, u, v, z, valid, region, f) -> np.ndarray:
+        """The cloud's splat where the frame has no depth, joined to ``region`` (bool HxW)."""
+        blind = ~valid[v, u]
+        if not blind.any() or not region.any():
+            return np.zeros_like(region)
+        closed, _ = close_splat((f.height, f.width), u[blind], v[blind], z[blind], self.cloud.voxel, f.K[0, 0])
+        return keep_connected(closed & ~valid | region, region) & ~valid
 
     @staticmethod
     def _window_points(pts: np.ndarray, seeds: np.ndarray, valid: np.ndarray) -> np.ndarray:
