@@ -21,7 +21,9 @@ keeps them apart), the first frame that shows them touching takes the neighbour'
 cloud grows onto it and every later frame takes more (a can beside the phone_box sim's box, IoU
 0.67 from estimated depth). Where a frame has no depth at all under part of the object (an
 estimate misses what its neighbour views did not see, the fox's head from the side) no occlusion
-test can be made: there the cloud's splat (closed, joined to the depth region) stands in for it.
+test can be made: there the cloud's splat (closed, joined to the depth region) stands in for it,
+as probable foreground for GrabCut to confirm by colour (a far wall beyond a sensor's range is
+blind too, and the splat of a cloud a noisy pose shifts can reach into it).
 A frame without depth gets the cloud's splat (closed, no occlusion test) refined by GrabCut.
 """
 
@@ -58,6 +60,9 @@ SEED_FRAC = 0.02
 AROUND_PX = 3
 #: ... but only those farther than this fraction of the cloud's size from the object cloud.
 AROUND_GAP_FRAC = 0.03
+#: The cloud's splat stands in for the depth only in blind areas at least 2 * BLIND_PX + 1 pixels
+#: wide (a sensor's holes along depth edges are thinner; an estimate's blind areas are wider).
+BLIND_PX = 3
 #: Cloud points with a z-depth (normalized) up to this count as behind the camera in :meth:`ObjectCloud.project`.
 CLOUD_NEAR = 1e-9
 
@@ -204,24 +209,26 @@ class DepthTracker:
             near = np.zeros_like(region)
             near[region] = ok
             region = keep_connected(near, seeds & near)
-        region |= self._blind_splat(u, v, z, valid, region, f)
         if not region.any():
             return np.zeros((f.height, f.width), bool)
+        seen = region  # what the frame's own depth confirms: sure foreground inside
+        region = region | self._blind_splat(u, v, z, valid, region, f)  # probable foreground only
         unsure = None
         if unsure_band is not None:
             unsure = unsure_band & dilate(region, 2 * BAND_PX) & ~region
-        mask = refine_region(image, region, BAND_PX, unsure=unsure, segmenter=self.segmenter)
+        mask = refine_region(image, region, BAND_PX, unsure=unsure, core=seen, segmenter=self.segmenter)
         self.cloud.add(pts[erode(mask, 1) & region & (depth > 0)])
         self._remember_around(mask, pts, depth > 0, cand)
         return mask
 
     def _blind_splat(self, u, v, z, valid, region, f) -> np.ndarray:
         """The cloud's splat where the frame has no depth, joined to ``region`` (bool HxW)."""
-        blind = ~valid[v, u]
+        wide = dilate(erode(~valid, BLIND_PX), BLIND_PX)  # blind areas, not the thin holes at depth edges
+        blind = wide[v, u]
         if not blind.any() or not region.any():
             return np.zeros_like(region)
         closed, _ = close_splat((f.height, f.width), u[blind], v[blind], z[blind], self.cloud.voxel, f.K[0, 0])
-        return keep_connected(closed & ~valid | region, region) & ~valid
+        return keep_connected(closed & wide | region, region) & wide
 
     @staticmethod
     def _window_points(pts: np.ndarray, seeds: np.ndarray, valid: np.ndarray) -> np.ndarray:
