@@ -3,6 +3,7 @@ model and a bare points3D.txt, aligning it, the depth at the observing pixels, a
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from nerase.camera import lift_depth, project_points
 from nerase.colmap.points import find_model_points, read_model_points
 from nerase.depth.model_points import MAX_OFFSET_PX, model_point_depths
 from nerase.depth.neighbours import cameras_of
-from nerase.io import InputError
+from nerase.io import InputError, read_json, write_json
 from nerase.scene import Scene
 from nerase.steps.depth import estimate_scene_depth
 
@@ -54,20 +55,33 @@ def observations(scene: Scene, pts: np.ndarray) -> list[list[tuple[int, float, f
     return obs
 
 
-def write_full_model(folder: Path, scene: Scene, pts: np.ndarray, obs, sim, jitter_centres: float = 0.0) -> None:
-    """A COLMAP text model of the capture in a world ``x' = s R x + t`` of the scene's source world."""
+def write_full_model(folder: Path, scene: Scene, pts: np.ndarray, obs, sim, jitter_centres: float = 0.0,
+                     k1: float = 0.0) -> None:
+    """A COLMAP text model of the capture in a world ``x' = s R x + t`` of the scene's source world;
+    with ``k1`` a SIMPLE_RADIAL camera whose keypoints are the projections distorted by it (the
+    scene's photos being the undistorted ones)."""
     s, R, t = sim
     folder.mkdir(parents=True)
     f0 = scene.frames[0]
     fx, fy, cx, cy = f0.K[0, 0], f0.K[1, 1], f0.K[0, 2] + 0.5, f0.K[1, 2] + 0.5
-    (folder / "cameras.txt").write_text(f"1 PINHOLE {f0.width} {f0.height} {fx:.17g} {fy:.17g} {cx:.17g} {cy:.17g}\n")
+    if k1:
+        assert fx == fy
+        (folder / "cameras.txt").write_text(f"1 SIMPLE_RADIAL {f0.width} {f0.height} {fx:.17g} {cx:.17g} {cy:.17g} {k1:.17g}\n")
+    else:
+        (folder / "cameras.txt").write_text(f"1 PINHOLE {f0.width} {f0.height} {fx:.17g} {fy:.17g} {cx:.17g} {cy:.17g}\n")
+
+    def distort(u: float, v: float) -> tuple[float, float]:
+        x, y = (u - cx) / fx, (v - cy) / fy
+        g = 1.0 + k1 * (x * x + y * y)
+        return fx * x * g + cx, fy * y * g + cy
+
     per_image: list[list[tuple[float, float, int]]] = [[] for _ in scene.frames]
     tracks = []
     for k, o in enumerate(obs):
         tr = []
         for i, u, v in o:
             tr.append((i + 1, len(per_image[i])))
-            per_image[i].append((u + 0.5, v + 0.5, k + 1))
+            per_image[i].append((*distort(u + 0.5, v + 0.5), k + 1))
         tracks.append(tr)
     lines = []
     for i, f in enumerate(scene.frames):
@@ -114,6 +128,12 @@ def test_full_model_in_another_world_gives_the_true_depth_at_its_keypoints(captu
     assert m["used"] == m["observations"] - m["track_or_error"] > 0.9 * sum(len(o) for o in obs)
     med, n = depth_errors(scene, tmp_path / "d")
     assert med < 0.01 and n > 0.5 * m["used"], (med, n)
+    # a distorted camera: the keypoints are undistorted before use (k1 = 0.1 moves them up to ~2.5 px)
+    write_full_model(tmp_path / "radial", scene, pts, obs, sim, k1=0.1)
+    rep = estimate_scene_depth(scene.root, tmp_path / "dr", tmp_path / "sr.png", {"method": "colmap",
+                                                                                   "model": str(tmp_path / "radial")})
+    assert rep["model"]["off_keypoint"] == 0 and rep["model"]["used"] == m["used"]
+    assert depth_errors(scene, tmp_path / "dr") == depth_errors(scene, tmp_path / "d")
     # camera centres of other poses: refused, naming the model
     write_full_model(tmp_path / "other", scene, pts, obs, sim, jitter_centres=0.3)
     with pytest.raises(InputError, match=r"other: the model's camera centres align to the scene's only to"):
@@ -131,27 +151,43 @@ def test_bare_points_file_numbered_in_name_order(capture, tmp_path) -> None:
     obs = observations(scene, pts)
     order = np.argsort([f.name for f in scene.frames])
     rank = {int(i): r + 1 for r, i in enumerate(order)}
+    # an LLFF-like capture: the photos alone in their folder (the simulator's holds depth and masks too)
+    shutil.copytree(scene.root, tmp_path / "scene")
+    source = tmp_path / "llff"
+    (source / "images").mkdir(parents=True)
+    meta = read_json(tmp_path / "scene" / "cameras.json")
+    for f in meta["frames"]:
+        shutil.copy(f["source_image"], source / "images" / Path(f["source_image"]).name)
+        f["source_image"] = str(source / "images" / Path(f["source_image"]).name)
+    meta["source"] = str(source)
+    write_json(tmp_path / "scene" / "cameras.json", meta)
+    scene = Scene(tmp_path / "scene")
 
     def write(path: Path, ids) -> None:
         path.write_text("# 3D point list\n" + "".join(
             f"{k + 1} {x:.17g} {y:.17g} {z:.17g} 1 2 3 0.4 " + " ".join(f"{ids[i]} 0" for i, _, _ in o) + "\n"
             for k, ((x, y, z), o) in enumerate(zip(pts, obs, strict=True)) if o))
 
-    source = Path(scene.meta["source"])
     write(source / "points3D.txt", rank)
-    try:
-        assert find_model_points(source) == source / "points3D.txt"
-        mp = read_model_points(source / "points3D.txt")
-        assert not mp.named and np.isnan(mp.obs_uv).all() and mp.track_lengths().max() >= 3
-        rep = estimate_scene_depth(scene.root, tmp_path / "d", tmp_path / "s.png", {"method": "colmap"})
-        assert rep["model"]["observations_seen_share"] == 1.0
-        med, n = depth_errors(scene, tmp_path / "d")
-        assert med < 0.01 and n > 100, (med, n)
-        write(source / "points3D.txt", {i: len(scene) + 1 - r for i, r in rank.items()})
-        with pytest.raises(InputError, match=r"observations of the training photos project in front of .*name order"):
-            estimate_scene_depth(scene.root, tmp_path / "d2", tmp_path / "s2.png", {"method": "colmap"})
-    finally:
-        (source / "points3D.txt").unlink()
+    assert find_model_points(source) == source / "points3D.txt"
+    mp = read_model_points(source / "points3D.txt")
+    assert not mp.named and np.isnan(mp.obs_uv).all() and mp.track_lengths().max() >= 3
+    rep = estimate_scene_depth(scene.root, tmp_path / "d", tmp_path / "s.png", {"method": "colmap"})
+    assert rep["model"]["observations_seen_share"] == 1.0
+    med, n = depth_errors(scene, tmp_path / "d")
+    assert med < 0.01 and n > 100, (med, n)
+    # a photo in the folder the scene does not hold: the numbering would be off, refused
+    shutil.copy(next((source / "images").iterdir()), source / "images" / "aaa_extra.png")
+    with pytest.raises(InputError, match=r"the scene holds 10 of the 11 photos in .*images; COLMAP's numbering"):
+        estimate_scene_depth(scene.root, tmp_path / "d1", tmp_path / "s1.png", {"method": "colmap"})
+    (source / "images" / "aaa_extra.png").unlink()
+    write(source / "points3D.txt", {i: len(scene) + 1 - r for i, r in rank.items()})
+    with pytest.raises(InputError, match=r"observations of the training photos project in front of .*name order"):
+        estimate_scene_depth(scene.root, tmp_path / "d2", tmp_path / "s2.png", {"method": "colmap"})
+    (source / "points3D.txt").unlink()
+    with pytest.raises(InputError, match=r"points3D.bin: a bare points file must be COLMAP's text points3D.txt"):
+        (source / "points3D.bin").write_bytes(b"\x00\x01")
+        estimate_scene_depth(scene.root, tmp_path / "d4", tmp_path / "s4.png", {"method": "colmap", "model": "points3D.bin"})
     with pytest.raises(InputError, match=r"method colmap: no COLMAP model there"):
         estimate_scene_depth(scene.root, tmp_path / "d3", tmp_path / "s3.png", {"method": "colmap"})
 

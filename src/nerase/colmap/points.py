@@ -3,14 +3,18 @@
 :func:`read_model_points` reads either
 
 * a **full model** (``cameras``, ``images`` and ``points3D``, text or binary, via pycolmap): every
-  observation names its image and carries the keypoint's pixel (OpenCV convention: COLMAP's
-  ``xy`` minus 0.5), and the images' camera centres let the model be aligned to a scene whose
+  observation names its image and carries the keypoint's pixel in the undistorted photo (COLMAP's
+  ``xy`` undistorted by its camera, then minus 0.5 for OpenCV's pixel centres), and the images'
+  camera centres let the model be aligned to a scene whose
   world differs by a similarity (nerfstudio's exports rotate and scale COLMAP's world); or
 * a bare ``points3D.txt`` (LLFF captures ship the model's points without its ``images`` file, as the
   SPIn-NeRF statue does): observations are image ids without keypoints. COLMAP numbers the images
   1, 2, ... in the order its feature extractor read them, sorted by name, which is the order LLFF's
-  ``poses_bounds.npy`` rows follow; the numbering is an assumption the caller must verify (the
-  depth step checks that the points project into the photos that saw them).
+  ``poses_bounds.npy`` rows follow. The numbering is an assumption: the depth step uses it only
+  when the scene holds every photo of the capture's image folder, and checks that the points
+  project in front of and inside the photos said to see them, which catches a numbering that
+  belongs to other photos but not, in a forward-facing capture where every photo sees almost
+  every point, one shifted by a photo or two (a full model has no such doubt).
 
 Coordinates are the model's world, float64.
 """
@@ -67,7 +71,7 @@ def find_model_points(folder: str | Path) -> Path | None:
     for cand in (folder / "sparse" / "0", folder / "sparse", folder):
         if all(any((cand / f"{n}.{e}").is_file() for e in ("txt", "bin")) for n in ("cameras", "images", "points3D")):
             return cand
-    for txt in (folder / "points3D.txt", folder / "sparse" / "0" / "points3D.txt"):
+    for txt in (folder / "points3D.txt", folder / "sparse" / "0" / "points3D.txt", folder / "sparse" / "points3D.txt"):
         if txt.is_file():
             return txt
     return None
@@ -77,6 +81,9 @@ def read_model_points(path: str | Path) -> ModelPoints:
     """The points and observations of a full model folder or a bare ``points3D.txt`` (module docstring)."""
     path = Path(path)
     if path.is_file():
+        if path.suffix != ".txt":
+            raise InputError(f"{path}: a bare points file must be COLMAP's text points3D.txt; give the binary model's "
+                             "folder (cameras, images and points3D) instead")
         return _read_points_txt(path)
     if not path.is_dir():
         raise InputError(f"{path}: no COLMAP model there (a model folder or a points3D.txt)")
@@ -88,9 +95,11 @@ def read_model_points(path: str | Path) -> ModelPoints:
         raise InputError(
             f"{path}: not a readable COLMAP model ({exc}); the model's points need its cameras, images and points3D files"
         ) from None
-    xyz, err, op, oi, uv = [], [], [], [], []
+    xyz, err, op, oi, refs = [], [], [], [], []
     names = {i: _stem(rec.image(i).name) for i in rec.reg_image_ids()}
-    for n, (_, p) in enumerate(rec.points3D.items()):
+    keypoints = {i: _undistorted_keypoints(rec, i) for i in names}
+    for n, pid in enumerate(sorted(rec.points3D)):  # by id: the same order every run
+        p = rec.points3D[pid]
         xyz.append(p.xyz)
         err.append(p.error)
         for el in p.track.elements:
@@ -98,9 +107,10 @@ def read_model_points(path: str | Path) -> ModelPoints:
                 continue
             op.append(n)
             oi.append(names[el.image_id])
-            uv.append(np.asarray(rec.image(el.image_id).points2D[el.point2D_idx].xy) - 0.5)
+            refs.append((el.image_id, el.point2D_idx))
     if not xyz:
         raise InputError(f"{path}: the COLMAP model has no 3D points")
+    uv = [keypoints[i][k] for i, k in refs]
     sizes, centres = {}, {}
     for i, name in names.items():
         im = rec.image(i)
@@ -110,6 +120,20 @@ def read_model_points(path: str | Path) -> ModelPoints:
     return ModelPoints(path, np.asarray(xyz, np.float64).reshape(-1, 3), np.asarray(err, np.float64),
                        np.asarray(op, np.int64), np.asarray(oi, dtype=object),
                        np.asarray(uv, np.float64).reshape(-1, 2), sizes, centres)
+
+
+def _undistorted_keypoints(rec, image_id: int) -> np.ndarray:
+    """The image's keypoints [K, 2] as OpenCV pixels of its UNDISTORTED photo (the importer
+    undistorts a photo keeping its pinhole K): COLMAP's ``xy`` are in the distorted photo, with
+    pixel centres at +0.5."""
+    im = rec.image(image_id)
+    xy = np.array([p.xy for p in im.points2D], np.float64).reshape(-1, 2)
+    if not len(xy):
+        return xy
+    cam = rec.camera(im.camera_id)
+    xn = np.asarray(cam.cam_from_img(xy), np.float64).reshape(-1, 2)  # normalized, undistorted
+    K = np.asarray(cam.calibration_matrix(), np.float64)
+    return np.stack([K[0, 0] * xn[:, 0] + K[0, 1] * xn[:, 1] + K[0, 2], K[1, 1] * xn[:, 1] + K[1, 2]], axis=1) - 0.5
 
 
 def _read_points_txt(path: Path) -> ModelPoints:

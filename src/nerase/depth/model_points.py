@@ -76,7 +76,7 @@ def model_point_depths(
         iu = np.clip(np.round(px[:, 0]).astype(np.int64), 0, cam.width - 1)
         iv = np.clip(np.round(px[:, 1]).astype(np.int64), 0, cam.height - 1)
         c, zz = conf_point[p[ok]], z[ok]
-        for k in np.argsort(c):  # the more confident point last: it stays where two share a pixel
+        for k in np.argsort(c, kind="stable"):  # the more confident point last: it stays where two share a pixel
             depths[f][iv[k], iu[k]] = zz[k]
             confs[f][iv[k], iu[k]] = c[k]
         counts["used"] += int(ok.sum())

@@ -61,7 +61,8 @@ AROUND_PX = 3
 #: ... but only those farther than this fraction of the cloud's size from the object cloud.
 AROUND_GAP_FRAC = 0.03
 #: The cloud's splat stands in for the depth only in blind areas at least 2 * BLIND_PX + 1 pixels
-#: wide (a sensor's holes along depth edges are thinner; an estimate's blind areas are wider).
+#: wide after :func:`~nerase.masks.depth.fill_depth` has filled the holes within FILL_PX of a depth
+#: (so about 11 pixels wide in the raw depth: a sensor's holes along depth edges are thinner).
 BLIND_PX = 3
 #: Cloud points with a z-depth (normalized) up to this count as behind the camera in :meth:`ObjectCloud.project`.
 CLOUD_NEAR = 1e-9
@@ -118,6 +119,11 @@ class ObjectCloud:
         return u[inside], v[inside], z[inside]
 
 
+def _signed_distance(plane, pts: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Each pixel's signed distance to the support plane (``-inf`` where it has no depth)."""
+    return np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
+
+
 class DepthTracker:
     """The depth method's state: the object cloud and the support plane; :meth:`frame` masks one frame."""
 
@@ -137,7 +143,9 @@ class DepthTracker:
         self.plane = plane_around_mask(first_mask, depth, f.K, f.c2w)
         self.pedestal = pedestal
         self.around: ObjectCloud | None = None
-        self._remember_around(first_mask, pts, depth > 0, self._off_plane(pts, depth > 0))
+        valid = depth > 0
+        off = valid if self.plane is None else valid & (_signed_distance(self.plane, pts, valid) > self.plane.tau)
+        self._remember_around(first_mask, pts, valid, off)
         log.info(
             "object cloud: %d points, size %.4g; support plane: %s; pedestal: %s",
             len(self.cloud.points),
@@ -145,13 +153,6 @@ class DepthTracker:
             "none" if self.plane is None else f"normal {np.round(self.plane.normal, 3).tolist()}",
             "none" if pedestal is None else "of another colour, left out in every frame",
         )
-
-    def _off_plane(self, pts: np.ndarray, valid: np.ndarray, plane=None) -> np.ndarray:
-        plane = self.plane if plane is None else plane
-        if plane is None:
-            return valid
-        sd = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
-        return valid & (sd > plane.tau)
 
     def _remember_around(self, mask: np.ndarray, pts: np.ndarray, measured: np.ndarray, cand: np.ndarray) -> None:
         """Add the frame's surroundings of the object (measured depth, off the plane, near the
@@ -191,7 +192,7 @@ class DepthTracker:
         unsure_band = None
         if self.plane is not None:
             plane = refine_plane(self.plane, self._window_points(pts, seeds, valid), f.c2w[:3, 3], zs)
-            sd = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
+            sd = _signed_distance(plane, pts, valid)
             cand = valid & (sd > plane.tau)
             unsure_band = valid & (np.abs(sd) <= 3.0 * plane.tau)
         if self.pedestal is not None:
@@ -217,7 +218,7 @@ class DepthTracker:
         if unsure_band is not None:
             unsure = unsure_band & dilate(region, 2 * BAND_PX) & ~region
         mask = refine_region(image, region, BAND_PX, unsure=unsure, core=seen, segmenter=self.segmenter)
-        self.cloud.add(pts[erode(mask, 1) & region & (depth > 0)])
+        self.cloud.add(pts[erode(mask, 1) & seen & (depth > 0)])
         self._remember_around(mask, pts, depth > 0, cand)
         return mask
 

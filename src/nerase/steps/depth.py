@@ -21,7 +21,7 @@ from nerase.depth import DepthEstimates, cameras_of, choose_neighbours, estimate
 from nerase.depth.model_points import model_point_depths
 from nerase.depth.plane_sweep import N_DEPTHS, WINDOW
 from nerase.depth.sparse import sparse_depths
-from nerase.io import InputError, atomic_dir
+from nerase.io import InputError, atomic_dir, list_images
 from nerase.masks import contact_sheet
 from nerase.scene import Scene
 
@@ -147,15 +147,16 @@ def _model_points(scene: Scene, model: str | None) -> tuple[DepthEstimates, dict
         obs_uv = (pts.obs_uv + 0.5) * scale_uv - 0.5  # OpenCV pixel centres at the scene's size
         alignment = {"kind": "camera centres (similarity)", "scale": s, "rms_rel": rms}
     else:
-        order = sorted(f["name"] for f in scene.meta["frames"])  # every photo of the capture, held-out ones too
-        by_id = {f"#{k + 1}": train.get(n, -1) for k, n in enumerate(order)}
+        by_id = {f"#{k + 1}": train.get(n, -1) for k, n in enumerate(_colmap_numbering(scene, path))}
         obs_frame = np.array([by_id.get(n, -1) for n in pts.obs_image], np.int64)
         xyz_world, obs_uv = pts.xyz, pts.obs_uv
         alignment = {"kind": "none: the scene's source world, COLMAP's image numbering in name order"}
-    xyz = (xyz_world - scene.center) * scene.scale
+    xyz = scene.to_normalized(xyz_world)
     depths, confs, counts = model_point_depths(cameras_of(scene), xyz, pts.error, pts.obs_point, obs_frame, obs_uv)
-    seen = 1.0 - counts["behind_or_outside"] / max(counts["observations"], 1)
-    if counts["observations"] == 0 or seen < MODEL_SEEN_SHARE:
+    if counts["observations"] == 0:
+        raise InputError(f"{path}: the model's points are observed by none of the scene's training photos (by name)")
+    seen = 1.0 - counts["behind_or_outside"] / counts["observations"]
+    if seen < MODEL_SEEN_SHARE:
         raise InputError(
             f"{path}: only {100 * seen:.0f}% of the model's {counts['observations']} observations of the training "
             f"photos project in front of and inside the photo that made them (need {100 * MODEL_SEEN_SHARE:.0f}%): "
@@ -168,6 +169,23 @@ def _model_points(scene: Scene, model: str | None) -> tuple[DepthEstimates, dict
     report = {"path": str(path), "points": len(pts.xyz), "alignment": alignment, "observations_seen_share": seen,
               **counts}
     return DepthEstimates(list(range(len(scene))), depths, confs, reports), report
+
+
+def _colmap_numbering(scene: Scene, path: Path) -> list[str]:
+    """The frame names COLMAP's image ids 1, 2, ... stand for in a bare points file: every photo of
+    the capture's image folder in file-name order. Refused when the scene does not hold them all
+    (a frame selection or skipped photos at import would shift the numbering)."""
+    frames = scene.meta["frames"]  # every frame of the scene, held-out ones too
+    folders = {Path(f["source_image"]).parent for f in frames if f.get("source_image")}
+    if len(folders) != 1:
+        raise InputError(f"{path}: a bare points file needs the scene's photos in one folder; give the full model")
+    folder = folders.pop()
+    files = sorted(p.name for p in list_images(folder))  # COLMAP's and LLFF's order: plain file names
+    names = sorted(frames, key=lambda f: Path(f["source_image"]).name)
+    if len(files) != len(frames) or files != [Path(f["source_image"]).name for f in names]:
+        raise InputError(f"{path}: the scene holds {len(frames)} of the {len(files)} photos in {folder}; COLMAP's "
+                         "numbering of a bare points file counts them all: import every photo or give the full model")
+    return [f["name"] for f in names]
 
 
 def _align_model(pts: ModelPoints, scene: Scene, path: Path) -> tuple[float, np.ndarray, np.ndarray, float]:
