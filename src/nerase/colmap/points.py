@@ -28,7 +28,7 @@ import numpy as np
 
 from nerase.io import InputError
 
-__all__ = ["ModelPoints", "find_model_points", "read_model_points"]
+__all__ = ["ModelPoints", "find_model_points", "frame_name", "model_folder", "read_model_points", "read_points_txt"]
 
 
 @dataclass
@@ -60,17 +60,28 @@ class ModelPoints:
         return np.bincount(self.obs_point, minlength=len(self.xyz))
 
 
-def _stem(name: str) -> str:
-    return Path(name).with_suffix("").as_posix().replace("/", "_")
+def frame_name(image_name: str) -> str:
+    """The scene frame name of a COLMAP image name: without extension, sub-folders joined by ``_``."""
+    return Path(image_name).with_suffix("").as_posix().replace("/", "_")
+
+
+def model_folder(folder: str | Path, files: tuple[str, ...] = ("cameras", "images")) -> Path | None:
+    """The first of ``sparse/0``, ``sparse`` and ``folder`` holding each of ``files`` (text or binary)."""
+    folder = Path(folder)
+    for cand in (folder / "sparse" / "0", folder / "sparse", folder):
+        if all(any((cand / f"{n}.{e}").is_file() for e in ("txt", "bin")) for n in files):
+            return cand
+    return None
 
 
 def find_model_points(folder: str | Path) -> Path | None:
-    """The model of a capture folder: a full model in ``sparse/0``, ``sparse`` or the folder, else
-    a ``points3D.txt`` in the folder or ``sparse/0``; None when there is neither."""
+    """The model of a capture folder: a full model (cameras, images, points3D) in ``sparse/0``,
+    ``sparse`` or the folder, else a ``points3D.txt`` in the folder, ``sparse/0`` or ``sparse``;
+    None when there is neither."""
     folder = Path(folder)
-    for cand in (folder / "sparse" / "0", folder / "sparse", folder):
-        if all(any((cand / f"{n}.{e}").is_file() for e in ("txt", "bin")) for n in ("cameras", "images", "points3D")):
-            return cand
+    full = model_folder(folder, ("cameras", "images", "points3D"))
+    if full is not None:
+        return full
     for txt in (folder / "points3D.txt", folder / "sparse" / "0" / "points3D.txt", folder / "sparse" / "points3D.txt"):
         if txt.is_file():
             return txt
@@ -84,7 +95,7 @@ def read_model_points(path: str | Path) -> ModelPoints:
         if path.suffix != ".txt":
             raise InputError(f"{path}: a bare points file must be COLMAP's text points3D.txt; give the binary model's "
                              "folder (cameras, images and points3D) instead")
-        return _read_points_txt(path)
+        return read_points_txt(path)
     if not path.is_dir():
         raise InputError(f"{path}: no COLMAP model there (a model folder or a points3D.txt)")
     import pycolmap
@@ -96,7 +107,7 @@ def read_model_points(path: str | Path) -> ModelPoints:
             f"{path}: not a readable COLMAP model ({exc}); the model's points need its cameras, images and points3D files"
         ) from None
     xyz, err, op, oi, refs = [], [], [], [], []
-    names = {i: _stem(rec.image(i).name) for i in rec.reg_image_ids()}
+    names = {i: frame_name(rec.image(i).name) for i in rec.reg_image_ids()}
     keypoints = {i: _undistorted_keypoints(rec, i) for i in names}
     for n, pid in enumerate(sorted(rec.points3D)):  # by id: the same order every run
         p = rec.points3D[pid]
@@ -136,7 +147,9 @@ def _undistorted_keypoints(rec, image_id: int) -> np.ndarray:
     return np.stack([K[0, 0] * xn[:, 0] + K[0, 1] * xn[:, 1] + K[0, 2], K[1, 1] * xn[:, 1] + K[1, 2]], axis=1) - 0.5
 
 
-def _read_points_txt(path: Path) -> ModelPoints:
+def read_points_txt(path: str | Path) -> ModelPoints:
+    """A bare ``points3D.txt``: its points and their observations as ``#IMAGE_ID`` (no keypoints)."""
+    path = Path(path)
     xyz, err, op, oi = [], [], [], []
     for k, line in enumerate(path.read_text().splitlines()):
         if not line.strip() or line.startswith("#"):

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nerase.colmap.points import frame_name, model_folder
 from nerase.importers.checks import check_intrinsics, check_pose
 from nerase.importers.common import find_mask
 from nerase.io import InputError, natural_key
@@ -19,12 +20,8 @@ from nerase.scene import RawFrame, RawScene
 
 
 def find_model_dir(folder: Path) -> Path | None:
-    for cand in (folder / "sparse" / "0", folder / "sparse", folder):
-        has_cams = (cand / "cameras.txt").is_file() or (cand / "cameras.bin").is_file()
-        has_imgs = (cand / "images.txt").is_file() or (cand / "images.bin").is_file()
-        if has_cams and has_imgs:
-            return cand
-    return None
+    """The model folder (cameras + images files) of a COLMAP capture, or None."""
+    return model_folder(folder)
 
 
 def read_colmap(folder: Path, options: dict, model_dir: Path | None = None, image_dir: Path | None = None) -> RawScene:
@@ -56,7 +53,7 @@ def read_colmap(folder: Path, options: dict, model_dir: Path | None = None, imag
         stem = Path(cam["name"]).stem
         frames.append(
             RawFrame(
-                name=Path(cam["name"]).with_suffix("").as_posix().replace("/", "_"),
+                name=frame_name(cam["name"]),
                 image=image,
                 width=int(cam["width"]),
                 height=int(cam["height"]),

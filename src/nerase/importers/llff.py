@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from nerase.camera import in_image, project_points
+from nerase.colmap.points import read_points_txt
 from nerase.importers.checks import check_intrinsics, check_pose
 from nerase.importers.common import find_mask, intrinsics_matrix
 from nerase.io import InputError, list_images
@@ -52,12 +53,12 @@ def sparse_points(folder: Path) -> np.ndarray | None:
     """The COLMAP model's 3D points (N x 3) next to an LLFF capture, or None when it has none."""
     for txt in (folder / "points3D.txt", folder / "sparse" / "0" / "points3D.txt"):
         if txt.is_file():
-            rows = [ln.split() for ln in txt.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
             try:
-                pts = np.array([[float(v) for v in r[1:4]] for r in rows], dtype=np.float64).reshape(-1, 3)
-            except (ValueError, IndexError):
-                raise InputError(f"{txt}: not a COLMAP points3D.txt (ID X Y Z R G B ERROR TRACK per line)") from None
-            return pts if len(pts) else None
+                return read_points_txt(txt).xyz
+            except InputError as exc:
+                if "has no points" in str(exc):
+                    return None
+                raise
     if (folder / "sparse" / "0" / "points3D.bin").is_file():
         import pycolmap
 
