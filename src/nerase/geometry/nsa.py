@@ -19,6 +19,14 @@ the 2 x 2 pixels around it): with exact masks a truly hidden cell is then (almos
 seen, and the overshoot is a fraction of a pixel.
 ``mask_margin_px`` dilates the masks further, for masks that may be too tight.
 
+With ``depth`` (the scene's depth maps or a depth function, as the occupancy vote takes) a camera
+also does not see P when the depth at P's pixel is clearly nearer than P (by more than
+:data:`HIDDEN_REL` of P's depth): something stands in front, the object where its mask falls
+short, or another object the masks do not cover (the can in front of the phone-like sim's box in
+the views that look past it at its footprint: with the box's mask alone those views saw the whole
+footprint and the never-seen area shrank to nothing). Where the depth has no value the box and the
+masks decide, as without depth.
+
 The NSA is the set of never-seen cells whose 8-connected region touches the footprint, returned as
 a raster, an area, 3D polygons on the plane (tracing the cells' outer edges, so the polygon covers
 every NSA cell) and the main polygon projected into every frame (clipped to the near plane and the
@@ -36,7 +44,8 @@ import numpy as np
 from nerase.camera import NEAR, camera_to_pixels, in_image, project_points, sample_bilinear, world_to_camera
 from nerase.geometry.box import box_corners
 from nerase.geometry.plane import PlaneFit
-from nerase.geometry.sources import MaskSource, mask_getter
+from nerase.geometry.sources import DepthSource, MaskSource, depth_getter, mask_getter
+from nerase.io import InputError
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
 
@@ -52,6 +61,10 @@ MARGIN_START, MARGIN_GROWTH, MARGIN_LIMIT = 0.25, 2.5, 1.5
 #: built-in scene; 0.1 already drops grazing and small_object below 0.95 inside. Measured by
 #: benchmarks/geometry_bench.py.
 MASK_COVER = 0.05
+#: With depth: a view does not see a cell whose pixel's depth is nearer than the cell by more than
+#: this share of the cell's depth (sensor noise is a few tenths of a percent, the estimate's about
+#: one percent, and an object standing on the plane is as deep as the plane where it touches it).
+HIDDEN_REL = 0.03
 #: A ray entering the box less than this (relative to its length) before the cell is not blocked.
 BLOCK_EPS = 1e-9
 
@@ -191,6 +204,7 @@ def never_seen_area(
     masks: MaskSource | None = None,
     mask_margin_px: int = 0,
     frames: Sequence[int] | None = None,
+    depth: DepthSource | None = None,
 ) -> NSA:
     """The NSA of ``box`` standing on ``plane`` seen from ``frames`` (default: all) of ``scene``.
 
@@ -201,6 +215,8 @@ def never_seen_area(
             masks), in the forms :func:`~nerase.geometry.occupancy.vote_occupancy` accepts: a ray the
             box blocks still sees a cell when no mask covers its pixel.
         mask_margin_px: masks are dilated by this many pixels first (covering more, seeing less).
+        depth: None, ``"sensor"`` or ``depth_fn(i)`` (normalized z-depth, 0 = none): a view whose
+            depth at a cell's pixel is nearer than the cell does not see it (module docstring).
     """
     plane, origin, u, v, lo, hi, height = _footprint(box, plane)
     radius = 0.5 * float(np.linalg.norm(hi - lo))
@@ -208,7 +224,7 @@ def never_seen_area(
         raise ValueError("never_seen_area: the box has an empty footprint")
     get_mask = mask_getter(scene, masks) if masks is not None else None
     frames = list(range(len(scene))) if frames is None else list(frames)
-    views = _views(scene, frames, get_mask, mask_margin_px)
+    views = _views(scene, frames, get_mask, mask_margin_px, depth_getter(scene, depth))
     if margin is not None:
         return _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views)
     limit = MARGIN_LIMIT * max(radius, height)
@@ -220,8 +236,9 @@ def never_seen_area(
         m = min(m * MARGIN_GROWTH, limit)
 
 
-def _views(scene, frames, get_mask, margin_px):
-    """(frame index, float mask or None) for the frames, masks dilated by ``margin_px``."""
+def _views(scene, frames, get_mask, margin_px, get_depth=None):
+    """(frame index, float mask or None, normalized depth or None) for the frames, masks dilated
+    by ``margin_px``."""
     out = []
     kernel = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8) if margin_px > 0 else None
     for i in frames:
@@ -231,7 +248,13 @@ def _views(scene, frames, get_mask, margin_px):
             if kernel is not None:
                 m = cv2.dilate(m, kernel)
             m = m.astype(np.float32)
-        out.append((i, m))
+        d = get_depth(i) if get_depth is not None else None
+        if d is not None:
+            d = np.where(np.isfinite(d), np.asarray(d, np.float64), 0.0)
+            fr = scene.frames[i]
+            if d.shape != (fr.height, fr.width):
+                raise InputError(f"frame {fr.name}: depth is {d.shape[::-1]}, the frame {fr.width}x{fr.height}")
+        out.append((i, m, d))
     return out
 
 
@@ -248,7 +271,7 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
     pts = origin + local[:, :1] * u + local[:, 1:] * v
 
     seen = np.zeros(len(pts), np.int32)
-    for i, mask in views:
+    for i, mask, depth in views:
         fr = scene.frames[i]
         cam = fr.c2w[:3, 3]
         if plane.signed_distance(cam[None])[0] <= 0:  # on the other side: it sees the support's underside
@@ -264,6 +287,10 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
         blocked = hit & (t_enter < dist * (1.0 - BLOCK_EPS))
         if mask is not None:
             blocked &= sample_bilinear(mask, uv[idx]) > MASK_COVER
+        if depth is not None:  # something nearer at the cell's pixel hides it
+            px = np.clip(np.round(uv[idx]).astype(np.int64), 0, [fr.width - 1, fr.height - 1])
+            d = depth[px[:, 1], px[:, 0]]
+            blocked |= (d > 0) & (d < z[idx] * (1.0 - HIDDEN_REL))
         seen[idx[~blocked]] += 1
 
     seen_r = seen.reshape(rows, cols)
@@ -278,7 +305,7 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
     main = polys[0] if polys else np.zeros((0, 3))
     frame_polys: dict[str, list[list[float]]] = {}
     if len(main):
-        for i, _ in views:
+        for i, _, _ in views:
             fr = scene.frames[i]
             uv = project_polygon(main, fr.K, fr.c2w, fr.width, fr.height)
             if len(uv) >= 3:

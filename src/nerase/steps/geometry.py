@@ -97,12 +97,12 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     boxes = [fit_box(g.occupied_points, plane, margin=margin, oriented=True) for g in objects]  # on the cameras' side
     t["box_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    nsas = [never_seen_area(scene, b, plane, masks=masks) for b in boxes]
+    nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in boxes]
     t["nsa_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     # baseline (d) of the removal table: the same occupancy's principal-axes boxes, not on the plane
     pca_boxes = unrectified_boxes(grid.occupied_points, boxes, 0.0)
-    pca_nsas = [never_seen_area(scene, b, plane, masks=masks) for b in pca_boxes]
+    pca_nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in pca_boxes]
     t["principal_axes_s"] = time.perf_counter() - t0
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
