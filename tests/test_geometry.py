@@ -467,6 +467,29 @@ def test_nsa_orbit_is_the_footprint_and_masks_make_it_exact(analytic) -> None:
     assert len(tight.frame_polygons) == len(scene)
 
 
+def test_nsa_depth_hides_what_a_short_mask_shows(analytic) -> None:
+    """Masks that fall short of the object in some views (or miss another object in front) let
+    those views see the footprint through it; with the depth, a view whose depth at a cell's pixel
+    is nearer than the cell does not see it, and the never-seen area is the footprint again. Where
+    the depth has no value the masks decide as before; a depth of the wrong size is refused."""
+    scene, masks, depths = analytic
+    exact = never_seen_area(scene, BOX, UP, masks=masks)
+    short = [np.zeros_like(m) if k % 4 == 0 else m for k, m in enumerate(masks)]  # four views lost their mask
+    shown = never_seen_area(scene, BOX, UP, masks=short)
+    hidden = never_seen_area(scene, BOX, UP, masks=short, depth=lambda i: depths[i])
+    # all but a band along the footprint's edges, where the object's own surface is as deep as the
+    # plane (within HIDDEN_REL) and depth cannot tell them apart
+    assert shown.area < 0.6 * exact.area and hidden.area > 0.8 * exact.area, (shown.area, hidden.area, exact.area)
+    assert hidden.area <= exact.area
+    holes = never_seen_area(scene, BOX, UP, masks=short, depth=lambda i: np.zeros_like(depths[i]))
+    assert holes.area == shown.area
+    # the plane's own depth hides nothing: the same area as without depth
+    plane_only = [np.where(m, 0.0, d) for m, d in zip(masks, depths, strict=True)]
+    assert never_seen_area(scene, BOX, UP, masks=masks, depth=lambda i: plane_only[i]).area == exact.area
+    with pytest.raises(InputError, match=r"depth is \(32, 24\), the frame 64x48"):
+        never_seen_area(scene, BOX, UP, masks=masks, depth=lambda i: np.zeros((24, 32)))
+
+
 def test_nsa_camera_inside_the_box_and_grazing_camera(tmp_path) -> None:
     box = Box(np.array([0.0, 0.0, 0.1]), np.eye(3), np.array([0.1, 0.1, 0.1]))
     inside = overhead(0.15)  # inside the box

@@ -62,9 +62,11 @@ MARGIN_START, MARGIN_GROWTH, MARGIN_LIMIT = 0.25, 2.5, 1.5
 #: benchmarks/geometry_bench.py.
 MASK_COVER = 0.05
 #: With depth: a view does not see a cell whose pixel's depth is nearer than the cell by more than
-#: this share of the cell's depth (sensor noise is a few tenths of a percent, the estimate's about
-#: one percent, and an object standing on the plane is as deep as the plane where it touches it).
-HIDDEN_REL = 0.03
+#: this share of the cell's depth: about the estimate's median error (sensor noise is a few tenths
+#: of a percent). Along the footprint's edges the object's own surface is within it of the plane,
+#: so a view whose mask falls short still sees a band there (3 % left a 3.6 cm band at 1.2 m; on
+#: the test's analytic box 1 % brings the area back to 85 % of what exact masks give).
+HIDDEN_REL = 0.01
 #: A ray entering the box less than this (relative to its length) before the cell is not blocked.
 BLOCK_EPS = 1e-9
 
