@@ -252,7 +252,7 @@ def _views(scene, frames, get_mask, margin_px, get_depth=None):
             m = m.astype(np.float32)
         d = get_depth(i) if get_depth is not None else None
         if d is not None:
-            d = np.where(np.isfinite(d), np.asarray(d, np.float64), 0.0)
+            d = np.where(np.isfinite(d), d, 0)  # its own dtype: the comparison promotes exactly
             fr = scene.frames[i]
             if d.shape != (fr.height, fr.width):
                 raise InputError(f"frame {fr.name}: depth is {d.shape[::-1]}, the frame {fr.width}x{fr.height}")

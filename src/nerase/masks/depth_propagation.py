@@ -124,6 +124,13 @@ def _signed_distance(plane, pts: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return np.where(valid, plane.signed_distance(np.nan_to_num(pts)), -np.inf)
 
 
+def _off_plane(plane, pts: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels with depth above the support plane (more than its ``tau`` off it), and every
+    pixel's signed distance to it."""
+    sd = _signed_distance(plane, pts, valid)
+    return valid & (sd > plane.tau), sd
+
+
 class DepthTracker:
     """The depth method's state: the object cloud and the support plane; :meth:`frame` masks one frame."""
 
@@ -144,7 +151,7 @@ class DepthTracker:
         self.pedestal = pedestal
         self.around: ObjectCloud | None = None
         valid = depth > 0
-        off = valid if self.plane is None else valid & (_signed_distance(self.plane, pts, valid) > self.plane.tau)
+        off = valid if self.plane is None else _off_plane(self.plane, pts, valid)[0]
         self._remember_around(first_mask, pts, valid, off)
         log.info(
             "object cloud: %d points, size %.4g; support plane: %s; pedestal: %s",
@@ -192,8 +199,7 @@ class DepthTracker:
         unsure_band = None
         if self.plane is not None:
             plane = refine_plane(self.plane, self._window_points(pts, seeds, valid), f.c2w[:3, 3], zs)
-            sd = _signed_distance(plane, pts, valid)
-            cand = valid & (sd > plane.tau)
+            cand, sd = _off_plane(plane, pts, valid)
             unsure_band = valid & (np.abs(sd) <= 3.0 * plane.tau)
         if self.pedestal is not None:
             cand = cand & ~pedestal_pixels(image, self.pedestal)

@@ -191,12 +191,12 @@ def _colmap_numbering(scene: Scene, path: Path) -> list[str]:
 def _align_model(pts: ModelPoints, scene: Scene, path: Path) -> tuple[float, np.ndarray, np.ndarray, float]:
     """The similarity from the model's world to the scene's source world, by the camera centres of
     the photos both hold (name-matched), and its RMS residual relative to the path's extent."""
-    names = [f.name for f in scene.frames if f.name in pts.centres]
-    if len(names) < 3:
-        raise InputError(f"{path}: the COLMAP model holds {len(names)} of the scene's training photos by name; "
+    frames = [f for f in scene.frames if f.name in pts.centres]
+    if len(frames) < 3:
+        raise InputError(f"{path}: the COLMAP model holds {len(frames)} of the scene's training photos by name; "
                          "at least 3 are needed to align it")
-    src = np.array([pts.centres[n] for n in names])
-    dst = np.array([f.c2w_world[:3, 3] for f in scene.frames if f.name in pts.centres])
+    src = np.array([pts.centres[f.name] for f in frames])
+    dst = np.array([f.c2w_world[:3, 3] for f in frames])
     try:
         s, R, t = umeyama(src, dst)
     except ValueError as exc:

@@ -81,7 +81,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     if not sensor and checkpoint is None:
         raise InputError(f"{scene.root}: no depth (depth_source {depth}) and no stage-one field to take depth from")
     source = _depth_source(scene, sensor)
-    depth = "sensor" if sensor else _field_depth(scene, checkpoint)
+    depth = _map_depth(scene) if sensor else _field_depth(scene, checkpoint)
     if plane_mode == "none":
         return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
@@ -126,6 +126,19 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
             "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}
+
+
+def _map_depth(scene: Scene):
+    """depth_fn(i) -> the scene's normalized depth map, each read once: the plane, the occupancy and
+    every never-seen area (one per box and principal-axes box) share the reads."""
+    cache: dict[int, np.ndarray | None] = {}
+
+    def depth_fn(i: int) -> np.ndarray | None:
+        if i not in cache:
+            cache[i] = scene.depth(i, normalized=True)
+        return cache[i]
+
+    return depth_fn
 
 
 def _field_depth(scene: Scene, checkpoint: str | Path):
