@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -38,7 +39,7 @@ SCENES = {
     "fox": {"options": {"downscale": 8, "skip_missing_images": True, "holdout": {"every": 8}},
             "train": {"max_time_s": 600.0, "eval_at_s": [60, 150, 300, 600]}},
     "lego": {"options": {"downscale": 4, "holdout": {"every": 8}},
-             "train": {"max_time_s": 300.0, "eval_at_s": [60, 150, 300]}},
+             "train": {"max_time_s": 300.0, "eval_at_s": [60, 150, 300], "eval_max_views": 1000}},
     "labelfusion": {"options": {"sequence": "masks", "depth": {"scale": 1e-4, "shift": 3}, "holdout": {"every": 5}},
                     "train": {"max_time_s": 120.0, "eval_at_s": [60, 120]}},
 }
@@ -86,12 +87,17 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--time", type=float, default=None, help="override the training time budget (s)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a training option (YAML value), e.g. --set content=field --set prune_weight=1e-3")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     if not (SHARED / args.scene).is_dir():
         sys.exit(f"{SHARED / args.scene} not present")
     scene = prepare(args.scene, args.work)
     targs = dict(SCENES[args.scene]["train"])
+    for kv in args.set:
+        k, _, v = kv.partition("=")
+        targs[k] = yaml.safe_load(v)
     if args.time:
         targs["max_time_s"] = args.time
         targs["eval_at_s"] = [t for t in targs["eval_at_s"] if t < args.time] + [args.time]
@@ -102,7 +108,9 @@ def main() -> None:
         fld, rep = train(scene, cfg)
         run = {"variant": label or "default", "curve": rep["curve"], "steps": rep["steps"],
                "train_time_s": rep["train_time_s"], "samples_per_s": rep["samples_per_s"],
-               "rays_per_s": rep["rays_per_s"], "resolution": rep["resolution"],
+               "rays_per_s": rep["rays_per_s"], "resolution": rep["resolution"], "grid_frame": rep["grid_frame"],
+               "pruned_cells": rep["pruned_cells"], "samples_per_ray_last": rep["samples_per_ray_last"],
+               "occupancy": rep["occupancy"],
                "render": render_speed(fld, scene), "config": rep["config"]}
         if scene.meta["has_depth"]:
             run["heldout_depth_error"] = depth_error(fld, scene, cfg)

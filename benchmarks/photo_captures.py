@@ -16,7 +16,9 @@ Prints, from ``RESULTS`` (``config/photo_captures.yaml``'s scenes):
   both fields side by side (``RESULTS/stage1_depth_<scene>.png``; rows: photo, depth with, depth
   without);
 * fox: the support plane (its normal's angle to the vertical of the capture's mean camera "up"),
-  the box and the never-seen area, drawn on the photos by the geometry step (``geometry.png``).
+  the box and the never-seen area, drawn on the photos by the geometry step (``geometry.png``);
+  with the removal chain run (``fox_est/stage2/nsa/render_metrics.json``), its sheet
+  ``RESULTS/fox_removal.png``: photos, erased frames (``erased/nsa``), stage-two renders.
 """
 
 from __future__ import annotations
@@ -146,9 +148,32 @@ def main() -> int:
                   f"(90 = a vertical wall), confidence {plane['confidence']:.2f}; box half extents "
                   f"{np.round(box['world']['half_extents'], 3).tolist()}; NSA {nsa.get('area_world_m2', 0):.4f} (world units^2); "
                   f"pictures {fox / 'geometry.png'}, {res / 'fox_geometry_prompt_frame.png'}")
+    sheet = removal_sheet(res / "fox_est", res / "fox_removal.png")
+    if sheet:
+        print(f"fox removal sheet: {sheet}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     return 0
+
+
+def removal_sheet(base: Path, out: Path, views: int = 4) -> Path | None:
+    """Rows: the photo, the erased frame, the stage-two render, for ``views`` training frames
+    spread over the capture (the prompt frame first)."""
+    renders = base / "stage2" / "nsa" / "renders" / "rgb"
+    if not renders.is_dir():
+        return None
+    scene = Scene(base / "scene")
+    train = scene.indices("train")
+    first = scene.names.index(config_prompt(base.name)["frame"])
+    picks = [first] + [train[k] for k in np.linspace(0, len(train) - 1, views + 1).astype(int)[1:views]]
+    cols = []
+    for i in picks:
+        n = scene.frames[i].name
+        erased = np.asarray(Image.open(base / "erased" / "nsa" / scene.frames[i].image).convert("RGB"))
+        rend = np.asarray(Image.open(renders / f"{n}.png").convert("RGB"))
+        cols.append(np.concatenate([scene.image(i), erased, rend], axis=0))
+    Image.fromarray(np.concatenate(cols, axis=1)).save(out)
+    return out
 
 
 def config_prompt(scene: str) -> dict:

@@ -1,9 +1,17 @@
-"""The voxel radiance field: parameters, rendering, lazy Adam, occupancy, upsampling, checkpoints."""
+"""The voxel radiance field: parameters, rendering, lazy Adam, occupancy, pruning, resampling, checkpoints.
+
+The grid's frame: the field's grid covers the contracted cube [-2, 2]^3 whose identity part, the
+unit cube, holds the scene's content (mip-NeRF 360's contraction beyond it). The spec's ``center``
+and ``half`` place that unit cube in the normalized scene: a scene point x sits at grid point
+(x - center) / half. The default (centre 0, half 1) is the normalization's own cube; a fitted
+frame (:func:`content_cube`) spends the grid's voxels on where the content is. Rays come in and
+depths go out in scene units; the kernels march in grid units (``half`` scales the distances).
+"""
 
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numba as nb
@@ -31,10 +39,35 @@ class FieldSpec:
     tau_min: float = 1e-4  # occupancy: a cell whose optical depth per step can exceed this is kept
     max_samples: int = 2048
     background: list[float] | None = None  # constant colour behind everything (None: black)
+    center: list[float] | None = None  # the grid's unit cube in the normalized scene (module docstring)
+    half: float = 1.0
 
     @property
     def channels(self) -> int:
         return 1 + 3 * SH_BASIS[self.sh_degree]
+
+    @property
+    def origin(self) -> np.ndarray:
+        return np.zeros(3) if self.center is None else np.asarray(self.center, np.float64)
+
+    @property
+    def voxel(self) -> float:
+        """A voxel's edge inside the content cube, in normalized scene units."""
+        return 4.0 / (self.resolution - 1) * self.half
+
+    @property
+    def step_length(self) -> float:
+        """The march step inside the content cube, in normalized scene units."""
+        return march_step(self, self.resolution) * self.half
+
+    def grid_rays(self, origins, near, far) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ray origins and bounds in grid units (float32); directions stay (unit vectors)."""
+        o = np.asarray(origins, np.float64)
+        if self.center is not None or self.half != 1.0:
+            o = (o - self.origin) / self.half
+        inv = 1.0 / self.half
+        return (np.ascontiguousarray(o, np.float32), np.asarray(near, np.float32) * np.float32(inv),
+                np.asarray(far, np.float32) * np.float32(inv))
 
 
 @dataclass
@@ -68,6 +101,7 @@ class VoxelField:
         n, c = spec.resolution, spec.channels
         f = cls(spec=spec, params=np.zeros(n**3 * c, np.float32), threads=threads or default_threads())
         f.occ = np.ones((f.cells,) * 3, np.uint8)
+        f.pruned = np.zeros((f.cells,) * 3, bool)
         f.reset_optimizer()
         return f
 
@@ -102,11 +136,12 @@ class VoxelField:
     def render(self, origins, dirs, near, far, chunk: int = 1 << 16) -> dict[str, np.ndarray]:
         """Render rays (normalized world, unit directions). Returns rgb, depth (ray distance:
         expected termination distance, sum of weights times t), acc, samples."""
-        o = np.ascontiguousarray(origins, np.float32)
         d = np.ascontiguousarray(dirs, np.float32)
-        nr = len(o)
-        near = np.broadcast_to(np.asarray(near, np.float32), (nr,)).copy()
-        far = np.broadcast_to(np.asarray(far, np.float32), (nr,)).copy()
+        nr = len(d)
+        near = np.broadcast_to(np.asarray(near, np.float32), (nr,))
+        far = np.broadcast_to(np.asarray(far, np.float32), (nr,))
+        o, near, far = self.spec.grid_rays(origins, near, far)
+        near, far = np.ascontiguousarray(near), np.ascontiguousarray(far)
         outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
         for s in range(0, nr, chunk):
             e = min(nr, s + chunk)
@@ -115,16 +150,26 @@ class VoxelField:
             )
             for k, v in zip(outs, (rgb, dep, acc, cnt), strict=True):
                 outs[k].append(v)
-        return {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in outs.items()}
+        out = {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in outs.items()}
+        if self.spec.half != 1.0:
+            out["depth"] = out["depth"] * np.float32(self.spec.half)
+        return out
 
     def render_for_training(self, origins, dirs, near, far) -> dict[str, np.ndarray]:
         return self.render(origins, dirs, near, far, chunk=len(origins))
 
     def backward(self, origins, dirs, near, far, fwd: dict, grad_rgb, grad_depth, grad_acc) -> None:
+        """Scatter the gradients of the rays' losses; also gathers each occupancy cell's largest
+        sample weight for :meth:`prune` (training rays only pass here)."""
+        h = np.float32(self.spec.half)
+        nr = len(dirs)
+        o, near, far = self.spec.grid_rays(origins, np.broadcast_to(np.asarray(near, np.float32), (nr,)),
+                                           np.broadcast_to(np.asarray(far, np.float32), (nr,)))
         kernels.render_backward(
-            origins, dirs, near, far, *self._args(), fwd["rgb"], fwd["depth"], fwd["acc"],
-            np.ascontiguousarray(grad_rgb, np.float32), np.ascontiguousarray(grad_depth, np.float32),
-            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched,
+            o, np.ascontiguousarray(dirs, np.float32), np.ascontiguousarray(near), np.ascontiguousarray(far),
+            *self._args(), fwd["rgb"], np.ascontiguousarray(fwd["depth"] / h, np.float32), fwd["acc"],
+            np.ascontiguousarray(grad_rgb, np.float32), np.ascontiguousarray(np.asarray(grad_depth) * h, np.float32),
+            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax,
         )
 
     # ------------------------------------------------------------------ optimisation
@@ -134,7 +179,12 @@ class VoxelField:
         self.m2 = np.zeros(size, np.float32)
         self.gbufs = np.zeros((self.threads, size), np.float32)
         self.touched = np.zeros((self.threads, self.n**3), np.uint8)
+        self.reset_weights()
         self.opt_step = 0
+
+    def reset_weights(self) -> None:
+        """Forget the sample weights gathered for pruning (-1: no training ray sampled the cell)."""
+        self.wmax = np.full((self.threads, self.cells**3), -1.0, np.float32)
 
     def adam(self, cfg: AdamConfig, lr_scale: float = 1.0) -> int:
         self.opt_step += 1
@@ -151,16 +201,44 @@ class VoxelField:
             self.params, self.n, s.channels, float(s.density_shift), self.cells, float(self.step), float(s.r_max),
             float(s.tau_min),
         )
+        if self.pruned.any():
+            self.occ[self.pruned] = 0
         return float(self.occ.mean())
+
+    def prune(self, min_weight: float) -> int:
+        """Empty the cells that training rays sampled since :meth:`reset_weights` but never
+        weighted above ``min_weight`` (free space, and what hides behind surfaces from every ray
+        that reached it): they stay out of the occupancy until the grid is resampled, and their
+        vertices that only empty cells use get a floor density (``kernels.FLOOR_RAW``), so they
+        stay empty past it. A cell no training ray sampled is left as it is. Resets the weights
+        (each call judges the rays since the last); returns the number of cells newly pruned."""
+        w = self.wmax.max(axis=0).reshape((self.cells,) * 3)
+        empty = (w >= 0) & (w < min_weight) & ~self.pruned
+        self.reset_weights()
+        if not empty.any():
+            return 0
+        self.pruned |= empty
+        self.occ[empty] = 0
+        kernels.floor_empty_density(self.params, self.n, self.spec.channels,
+                                    np.ascontiguousarray(self.pruned.astype(np.uint8)), float(self.spec.density_shift))
+        return int(empty.sum())
 
     def upsample(self, resolution: int) -> None:
         """Trilinearly resample the parameters to ``resolution`` vertices per axis (optimiser reset)."""
+        self.refit(resolution, self.spec.center, self.spec.half)
+
+    def refit(self, resolution: int, center, half: float) -> None:
+        """Resample the field into another grid frame (``center``, ``half``) at ``resolution``
+        vertices per axis (:func:`resample_grid`; optimiser, occupancy and weights reset)."""
         c = self.spec.channels
         g = torch.from_numpy(self.params.reshape(self.n, self.n, self.n, c)).permute(3, 0, 1, 2)[None]
-        up = torch.nn.functional.interpolate(g, size=(resolution,) * 3, mode="trilinear", align_corners=True)
+        new = replace(self.spec, resolution=resolution, center=None if center is None else [float(x) for x in center],
+                      half=float(half))
+        up = resample_grid(g, self.spec, new)
         self.params = np.ascontiguousarray(up[0].permute(1, 2, 3, 0).numpy().reshape(-1), dtype=np.float32)
-        self.spec.resolution = resolution
+        self.spec = new
         self.occ = np.ones((self.cells,) * 3, np.uint8)
+        self.pruned = np.zeros((self.cells,) * 3, bool)
         self.reset_optimizer()
 
     # ------------------------------------------------------------------ checkpoints
@@ -172,8 +250,43 @@ class VoxelField:
         spec = FieldSpec(**state["spec"])
         f = cls(spec=spec, params=state["params"].numpy().astype(np.float32).copy(), threads=threads or default_threads())
         f.occ = state["occ"].numpy().astype(np.uint8).copy()
+        f.pruned = np.zeros(f.occ.shape, bool)
         f.reset_optimizer()
         return f
+
+
+def uncontract(xc: torch.Tensor, r_max: float) -> torch.Tensor:
+    """The inverse of the L-inf contraction (points of [-2, 2]^3 back to space, radius capped at
+    ``r_max``)."""
+    rc = xc.abs().amax(-1, keepdim=True).clamp(max=2.0 - 1.0 / r_max)
+    r = 1.0 / (2.0 - rc.clamp_min(1.0))
+    return torch.where(rc <= 1.0, xc, xc * r / rc.clamp_min(1e-12))
+
+
+def _contract(x: torch.Tensor) -> torch.Tensor:
+    r = x.abs().amax(-1, keepdim=True)
+    return torch.where(r <= 1.0, x, (2.0 - 1.0 / r.clamp_min(1.0)) * x / r.clamp_min(1.0))
+
+
+def resample_grid(vol: torch.Tensor, old: FieldSpec, new: FieldSpec) -> torch.Tensor:
+    """A field's vertex grid ``vol`` [1, C, n, n, n] (frame and resolution of ``old``) resampled
+    trilinearly into the frame and resolution of ``new``. Densities are rescaled to the new grid
+    unit (a length of one new unit is ``new.half / old.half`` old units inside the content cube)."""
+    n = new.resolution
+    if old.origin.tolist() == new.origin.tolist() and old.half == new.half:
+        return torch.nn.functional.interpolate(vol, size=(n,) * 3, mode="trilinear", align_corners=True)
+    dev = vol.device
+    g = torch.linspace(-2.0, 2.0, n, dtype=torch.float64, device=dev)
+    xc = torch.stack(torch.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    x = uncontract(xc, new.r_max) * new.half + torch.from_numpy(new.origin).to(dev)  # scene units
+    xo = _contract((x - torch.from_numpy(old.origin).to(dev)) / old.half)  # the old grid's contracted coordinates
+    coords = (xo / 2.0).flip(-1).to(vol.dtype).reshape(1, n, n, n, 3)
+    out = torch.nn.functional.grid_sample(vol, coords, mode="bilinear", padding_mode="border", align_corners=True)
+    ratio = new.half / old.half
+    if ratio != 1.0:  # sigma per new unit = sigma per old unit * ratio, through the softplus
+        sigma = (torch.nn.functional.softplus(out[:, :1].double() + old.density_shift) * ratio).clamp_min(1e-30)
+        out[:, :1] = (sigma + torch.log(-torch.expm1(-sigma))).to(out.dtype) - new.density_shift  # softplus^-1
+    return out
 
 
 def save_checkpoint(path: str | Path, field_: VoxelField, extra: dict) -> None:

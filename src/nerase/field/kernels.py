@@ -155,9 +155,10 @@ def _sample_grad(
 @nb.njit(cache=True)
 def _march_ray(
     r, ox, oy, oz, dx, dy, dz, near, far, grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples,
-    nb_basis, bg, feats, basis, want_grad, gout, gbuf, touched, grad_rgb, grad_depth, grad_acc, totals,
+    nb_basis, bg, feats, basis, want_grad, gout, gbuf, touched, grad_rgb, grad_depth, grad_acc, totals, wbuf,
 ):
-    """March one ray. Forward: return (rgb, depth, acc, T, count). Backward (want_grad): scatter."""
+    """March one ray. Forward: return (rgb, depth, acc, T, count). Backward (want_grad): scatter,
+    and raise each sampled occupancy cell's entry of ``wbuf`` to the sample's weight."""
     _sh_basis(dx, dy, dz, nb_basis, basis)
     t = near
     trans = 1.0
@@ -205,6 +206,9 @@ def _march_ray(
         ca += wgt
         count += 1
         if want_grad:
+            ci = (cx * m + cy) * m + cz
+            if wgt > wbuf[ci]:
+                wbuf[ci] = wgt
             _sample_grad(
                 gout, basis, nb_basis, grad_rgb, grad_depth, grad_acc, totals, cr, cg, cb, cd, trans_next, wgt,
                 col0, col1, col2, tm, dt, raw, tau,
@@ -241,7 +245,7 @@ def render_forward(
             res = _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals,
+                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals, dummy_f,
             )
             rgb[r, 0] = res[0]
             rgb[r, 1] = res[1]
@@ -255,9 +259,10 @@ def render_forward(
 @nb.njit(cache=True, parallel=True)
 def render_backward(
     origins, dirs, near, far, grid, n, nch, occ, shift, step, r_max, t_stop, max_samples, nb_basis, bg,
-    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched,
+    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched, wmax,
 ):
-    """Scatter dL/dgrid for the rays into ``gbufs[thread]`` and flag ``touched[thread]`` voxels.
+    """Scatter dL/dgrid for the rays into ``gbufs[thread]`` and flag ``touched[thread]`` voxels;
+    ``wmax[thread]`` (one entry per occupancy cell) keeps the largest sample weight seen there.
 
     ``rgb``, ``depth``, ``acc``: the forward outputs; ``grad_*``: dL/d of those outputs.
     """
@@ -273,6 +278,7 @@ def render_backward(
         totals = np.empty(5, np.float64)
         gb = gbufs[th]
         tb = touched[th]
+        wb = wmax[th]
         for r in range(th * chunk, min(nr, (th + 1) * chunk)):
             totals[0] = rgb[r, 0]
             totals[1] = rgb[r, 1]
@@ -285,7 +291,7 @@ def render_backward(
             _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals,
+                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals, wb,
             )
 
 
@@ -385,3 +391,45 @@ def occupancy_from_grid(grid, n, nch, shift, m, step, r_max, tau_min):
                         for c in range(k0, k1 + 1):
                             occ[a, b, c] = 1
     return occ
+
+
+#: the raw density (shift included) :func:`floor_empty_density` sets: softplus(-12) = 6e-6, below
+#: any occupancy threshold even at the contracted edge, yet with a gradient Adam can climb from
+FLOOR_RAW = -12.0
+
+
+@nb.njit(cache=True, parallel=True)
+def floor_empty_density(grid, n, nch, empty, shift):
+    """Set the raw density of every vertex whose voxels all lie in ``empty`` occupancy cells
+    ([m, m, m], cells as :func:`occupancy_from_grid` maps voxels) to at most ``FLOOR_RAW - shift``."""
+    m = empty.shape[0]
+    nv = n - 1
+    floor = FLOOR_RAW - shift
+    for a in nb.prange(n):
+        for b in range(n):
+            for c in range(n):
+                ok = True
+                for da in range(2):
+                    i = a - da
+                    if i < 0 or i >= nv or not ok:
+                        continue
+                    for db in range(2):
+                        j = b - db
+                        if j < 0 or j >= nv or not ok:
+                            continue
+                        for dc in range(2):
+                            k = c - dc
+                            if k < 0 or k >= nv or not ok:
+                                continue
+                            i0, i1 = (i * m) // nv, min(((i + 1) * m) // nv, m - 1)
+                            j0, j1 = (j * m) // nv, min(((j + 1) * m) // nv, m - 1)
+                            k0, k1 = (k * m) // nv, min(((k + 1) * m) // nv, m - 1)
+                            for x in range(i0, i1 + 1):
+                                for y in range(j0, j1 + 1):
+                                    for z in range(k0, k1 + 1):
+                                        if empty[x, y, z] == 0:
+                                            ok = False
+                if ok:
+                    base = ((a * n + b) * n + c) * nch
+                    if grid[base] > floor:
+                        grid[base] = floor

@@ -9,13 +9,13 @@ gradients, so it also serves to check the analytic backward of the kernels.
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 import torch
 
 from nerase.field.compositing import composite
-from nerase.field.grid import SH_BASIS, FieldSpec, march_step
+from nerase.field.grid import SH_BASIS, FieldSpec, march_step, resample_grid
 from nerase.field.kernels import SH_C0, SH_C1, SH_C2
 
 
@@ -119,9 +119,11 @@ class TorchVoxelField:
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
     def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False) -> dict:
+        """Rays and depths in normalized scene units, as :meth:`VoxelField.render`."""
         nr = len(origins)
         near = np.broadcast_to(np.asarray(near, np.float32), (nr,))
         far = np.broadcast_to(np.asarray(far, np.float32), (nr,))
+        origins, near, far = self.spec.grid_rays(origins, near, far)
         outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
         with torch.set_grad_enabled(grad):
             for s in range(0, nr, chunk):
@@ -129,6 +131,8 @@ class TorchVoxelField:
                 o = self._t(origins[s:e])
                 r = render_torch(self.tparams, self.spec, o, self._t(dirs[s:e]), self._t(near[s:e]),
                                  self._t(far[s:e]), self.occ_t)
+                if self.spec.half != 1.0:
+                    r["depth"] = r["depth"] * self.spec.half
                 if grad:
                     self._graph = r
                 for k in ("rgb", "depth", "acc"):
@@ -179,13 +183,26 @@ class TorchVoxelField:
             self.occ_t = (pooled * step * r.clamp_min(1.0) ** 2 >= s.tau_min).to(torch.uint8)
         return float(self.occ_t.float().mean())
 
+    def prune(self, min_weight: float) -> int:
+        """Weight pruning needs the CPU kernels' weight statistics: nothing is pruned here."""
+        return 0
+
+    def reset_weights(self) -> None:
+        pass
+
     def upsample(self, resolution: int) -> None:
+        self.refit(resolution, self.spec.center, self.spec.half)
+
+    def refit(self, resolution: int, center, half: float) -> None:
+        """As :meth:`VoxelField.refit` (:func:`~nerase.field.grid.resample_grid` on the device)."""
         n, c = self.n, self.spec.channels
+        new = replace(self.spec, resolution=resolution, center=None if center is None else [float(x) for x in center],
+                      half=float(half))
         with torch.no_grad():
             g = self.tparams.reshape(n, n, n, c).permute(3, 0, 1, 2)[None]
-            up = torch.nn.functional.interpolate(g, size=(resolution,) * 3, mode="trilinear", align_corners=True)
+            up = resample_grid(g, self.spec, new)
             self.tparams = up[0].permute(1, 2, 3, 0).reshape(-1).contiguous().requires_grad_(True)
-        self.spec.resolution = resolution
+        self.spec = new
         self.occ_t = torch.ones((max(1, (resolution - 1) // self.spec.occupancy_div),) * 3, dtype=torch.uint8,
                                 device=self.device)
         self._opt = None

@@ -28,7 +28,8 @@ from tqdm import tqdm
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays, in_image, project_points
 from nerase.field.appearance import AppearanceCodes
-from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, march_step, save_checkpoint
+from nerase.field.content import content_cube, depth_points, field_points
+from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, save_checkpoint
 from nerase.field.losses import depth_huber_loss, rgb_loss
 from nerase.field.render import render_view
 from nerase.field.torch_field import TorchVoxelField
@@ -73,6 +74,13 @@ class TrainConfig:
     appearance: bool = False  # per-image affine colour codes (exposure / white-balance drift)
     appearance_lr: float = 1e-3
     background: str = "auto"  # auto: the scene's (white for alpha-composited captures), else black
+    #: the grid's frame (:mod:`nerase.field.content`): ``depth`` fitted to the training rays' depth
+    #: points before training, ``field`` to where the coarse field's rays end at the first step of
+    #: the resolution schedule, ``auto`` depth when the scene has depth and field otherwise, ``off``
+    #: the normalization's cube
+    content: str = "off"
+    prune_weight: float = 0.0  # cells no training sample weighted above this are emptied (0: no pruning)
+    prune_every: int = 256  # steps of training rays each pruning judges (from the first resolution step on)
     eval_every_s: float = 30.0
     eval_at_s: list[float] | None = None  # explicit evaluation times (training seconds); else every eval_every_s
     eval_max_views: int = 8
@@ -108,7 +116,12 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
         opts["depth_supervision"] = "on" if opts["depth_supervision"] else "off"
     cfg = replace(cfg, **opts)
     supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
+    if cfg.content not in CONTENT_CHOICES:
+        raise ValueError(f"content must be one of {', '.join(CONTENT_CHOICES)}, got {cfg.content!r}")
     return cfg
+
+
+CONTENT_CHOICES = ("auto", "depth", "field", "off")
 
 
 @dataclass
@@ -232,6 +245,12 @@ class _Setup:
     adam: AdamConfig
     codes: AppearanceCodes | None
     ray_near: np.ndarray | None  # per training ray, past the skip boxes; None without boxes
+    #: the grid's frame: {"source": depth / field / off, "center", "half"}; ``refit_pending`` while
+    #: the coarse field is still to place it
+    content: dict = field(default_factory=dict)
+    refit_pending: bool = False
+    since_weights: int = 0  # training steps whose sample weights the field holds for pruning
+    pruned: int = 0
 
 
 def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
@@ -252,6 +271,7 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         tau_min=cfg.occupancy_tau,
         background=scene_background(scene, cfg.background),
     )
+    content, refit = _content_frame(scene, cfg, bank, spec)
     fld = make_field(spec, cfg)
     log.info("field backend %s", type(fld).__name__)
     adam = AdamConfig(lr_density=cfg.lr_density, lr_color=cfg.lr_color, tv_density=cfg.tv_density, tv_color=cfg.tv_color)
@@ -265,7 +285,46 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         len(bank), len(train_idx), len(eval_idx),
         _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
-    return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near)
+    return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near, content, refit)
+
+
+def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpec) -> tuple[dict, bool]:
+    """Place the grid's frame from the depth now (``spec`` updated), or mark it for the coarse
+    field (``refit`` True). Returns the frame's record and ``refit``."""
+    choice = cfg.content
+    if choice == "auto":
+        choice = "depth" if bank.depth is not None else "field"
+    if choice == "depth":
+        if bank.depth is None:
+            raise InputError(f"{scene.root}: field content 'depth' needs depth on every training frame")
+        cube = content_cube(depth_points(bank.origins, bank.dirs, bank.depth, np.random.default_rng(cfg.seed)))
+        if cube is None:
+            raise InputError(f"{scene.root}: field content 'depth': too few pixels with depth to place the grid")
+        spec.center, spec.half = [float(x) for x in cube[0]], cube[1]
+        log.info("grid frame from the %s depth: centre %s, half edge %.3f", scene.depth_origin,
+                 np.round(cube[0], 3).tolist(), cube[1])
+        return {"source": f"{scene.depth_origin} depth", "center": spec.center, "half": spec.half}, False
+    if choice == "field" and len(cfg.resolution_schedule) < 2:
+        raise InputError("field content 'field' places the grid at the resolution schedule's second step; "
+                         "the schedule has one")
+    if choice == "field":
+        return {"source": "coarse field", "at_step": cfg.resolution_schedule[1][0]}, True
+    return {"source": "off", "center": [0.0, 0.0, 0.0], "half": 1.0}, False
+
+
+def _place_from_field(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, resolution: int) -> None:
+    """Refit the grid to where the coarse field's training rays end (or keep it, with few)."""
+    fld, bank = run.fld, run.bank
+    cube = content_cube(field_points(fld, bank.origins, bank.dirs, cfg.near, cfg.far, rng))
+    run.refit_pending = False
+    if cube is None:
+        log.warning("grid frame: too few opaque rays in the coarse field; the normalization's cube is kept")
+        run.content.update(center=[0.0, 0.0, 0.0], half=1.0, kept=True)
+        fld.upsample(resolution)
+        return
+    fld.refit(resolution, cube[0], cube[1])
+    run.content.update(center=[float(x) for x in cube[0]], half=cube[1])
+    log.info("grid frame from the coarse field: centre %s, half edge %.3f", np.round(cube[0], 3).tolist(), cube[1])
 
 
 def _supervision_note(use_depth: bool, bank: RayBank, cfg: TrainConfig, origin: str) -> str:
@@ -318,7 +377,11 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
     fld, bank = run.fld, run.bank
     res = _resolution_at(cfg.resolution_schedule, step)
     if res != fld.n:
-        fld.upsample(res)
+        if run.refit_pending:
+            _place_from_field(run, cfg, rng, res)
+        else:
+            fld.upsample(res)
+        run.since_weights = 0
     idx = rng.integers(0, len(bank), cfg.batch_rays)
     o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
     base = cfg.near if run.ray_near is None else run.ray_near[idx]
@@ -326,7 +389,7 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         # every ray of a fixed-step march from one camera samples the same distances, so the field
         # can hide density between them (rings of depth around each camera); a random start per
         # ray and step samples every distance
-        near = (base + rng.random(cfg.batch_rays) * march_step(run.spec, fld.n)).astype(np.float32)
+        near = (base + rng.random(cfg.batch_rays) * fld.spec.step_length).astype(np.float32)
     elif run.ray_near is not None:
         near = base.astype(np.float32)
     fwd = fld.render_for_training(o, d, near, far)
@@ -344,6 +407,7 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
     fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32))
     lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
     fld.adam(run.adam, lr_scale)
+    run.since_weights += 1
     return loss, diff, fwd
 
 
@@ -376,6 +440,7 @@ def train(
     samples = 0
     step = 0
     last_loss = float("nan")
+    spp_last = 0.0
     bar = tqdm(total=cfg.max_steps, desc="train", mininterval=5.0, disable=not progress)
     while step < cfg.max_steps and train_time < cfg.max_time_s:
         t0 = time.perf_counter()
@@ -383,6 +448,10 @@ def train(
         step += 1
         if step >= cfg.occupancy_warmup and step % cfg.occupancy_every == 0:
             fld.update_occupancy()
+        if cfg.prune_weight > 0 and step >= cfg.resolution_schedule[min(1, len(cfg.resolution_schedule) - 1)][0] \
+                and run.since_weights >= cfg.prune_every:
+            run.pruned += fld.prune(cfg.prune_weight)
+            run.since_weights = 0
         dt = time.perf_counter() - t0
         if step == 1:  # not on the clock: a fresh checkout compiles the kernels here, a warm one does not
             first_step_s = dt
@@ -391,6 +460,7 @@ def train(
         if step > 1:  # the rates count what the clock counts
             samples += int(fwd["samples"].sum())
         last_loss = loss
+        spp_last = float(fwd["samples"].mean())
         bar.update(1)
         if step % 50 == 0:
             bar.set_postfix(loss=f"{loss:.4f}", psnr=f"{-10 * math.log10(max(np.mean(diff**2), 1e-10)):.2f}",
@@ -418,6 +488,9 @@ def train(
         "final_loss": last_loss,
         "resolution": fld.n,
         "occupancy": float(fld.occ.mean()),
+        "grid_frame": run.content,
+        "pruned_cells": run.pruned,
+        "samples_per_ray_last": spp_last,
         "depth_supervision": run.use_depth,
         "curve": curve,
         "config": asdict(cfg),

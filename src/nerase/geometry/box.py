@@ -209,13 +209,12 @@ def grow_box(box: Box, normal, margin: float) -> Box:
     return Box(c + 0.5 * margin * up, a, h + grow)
 
 
-def skip_box_for(box: Box, plane: PlaneFit | None, field_resolution: int, margin: float | str = "auto") -> tuple[Box, float]:
+def skip_box_for(box: Box, plane: PlaneFit | None, voxel: float, margin: float | str = "auto") -> tuple[Box, float]:
     """The skip box for a stage-one field: ``box`` grown by ``margin`` (``"auto"``: two voxels of
-    the field's grid, ``field_resolution`` vertices per side over the contracted cube [-2, 2]^3,
-    which is the identity-contracted unit cube inside). ``plane`` (the support plane, None without
-    one): grown on its sides and top (:func:`grow_box`), else on every side. Returns the box and
-    the margin."""
-    m = 2.0 * 4.0 / (field_resolution - 1) if margin == "auto" else float(margin)
+    the field's grid, ``voxel`` its edge in normalized units where the content is). ``plane`` (the
+    support plane, None without one): grown on its sides and top (:func:`grow_box`), else on every
+    side. Returns the box and the margin."""
+    m = 2.0 * voxel if margin == "auto" else float(margin)
     if plane is None:  # no support plane (geometry.plane: none): grow on every side
         return Box(box.center, box.axes, np.asarray(box.half_extents) + m), m
     return grow_box(box, plane.normal, m), m

@@ -145,7 +145,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     (None where another variant's were reused)."""
     plane = load_plane(f"{geometry_dir}/plane.json")  # None with geometry.plane: none
     fld, extra = load_checkpoint(checkpoint, threads=threads)
-    boxes, margin = _skip_boxes(v, geometry_dir, plane, fld.n, opts["box_margin"])
+    boxes, margin = _skip_boxes(v, geometry_dir, plane, fld.spec.voxel, opts["box_margin"])
     nsas = load_nsas(f"{geometry_dir}/{'nsa_pca' if v.box == 'principal' else 'nsa'}.json")
     if not v.plane:  # no plane to bound the reprojection or carry a never-seen area
         plane = None
@@ -167,14 +167,14 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     return images, renders
 
 
-def _skip_boxes(v: EraseVariant, geometry_dir, plane: PlaneFit | None, field_resolution: int,
+def _skip_boxes(v: EraseVariant, geometry_dir, plane: PlaneFit | None, voxel: float,
                 box_margin) -> tuple[list[Box], float]:
     """The boxes the field's rays skip and their margin: the geometry step's boxes standing on the
     plane grown on their sides and top (:func:`~nerase.geometry.box.skip_box_for`), or for a variant
     with ``box="principal"`` (baselines c, d) the occupancy's principal-axes boxes
     (``box_pca.json``) grown by the same margin on every side."""
     tight = load_boxes(f"{geometry_dir}/box.json")
-    grown = [skip_box_for(b, plane, field_resolution, box_margin) for b in tight]
+    grown = [skip_box_for(b, plane, voxel, box_margin) for b in tight]
     boxes, margin = [g[0] for g in grown], grown[0][1]
     if v.box == "principal":
         boxes = [Box(b.center, b.axes, np.asarray(b.half_extents) + margin)

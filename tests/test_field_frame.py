@@ -1,0 +1,187 @@
+"""The field's grid frame (content cube), resampling into another frame, and pruning by weight."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
+
+from nerase.camera import FAR_T, NEAR_T, camera_rays
+from nerase.field.content import MARGIN, content_cube
+from nerase.field.grid import FieldSpec, VoxelField
+from nerase.field.torch_field import march, render_torch
+from nerase.field.train import make_config, train
+from nerase.io import InputError
+from nerase.scene import Scene
+
+BLOB = np.array([0.2, 0.0, -0.1])
+
+
+def blob_field(resolution=33, fog=-9.0, center=None, half=1.0) -> VoxelField:
+    """A dense ball (radius 0.3 at BLOB, colour varying with position) in faint fog filling the unit cube."""
+    spec = FieldSpec(resolution=resolution, sh_degree=0, density_shift=0.0, background=[0.0, 0.0, 0.0],
+                     center=center, half=half)
+    f = VoxelField.create(spec, threads=2)
+    n, c = resolution, spec.channels
+    g = np.linspace(-2, 2, n)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1)  # grid units = scene units for the default frame
+    p = f.params.reshape(n, n, n, c)
+    r = np.linalg.norm(x - BLOB, axis=-1)
+    p[..., 0] = np.where(r < 0.3, 6.0, np.where(np.abs(x).max(-1) <= 1.0, fog, -20.0))  # no fog out to r_max
+    p[..., 1:] = 2.0 * x[..., :3]
+    return f
+
+
+def cameras(k=6, radius=1.6, size=24):
+    out = []
+    for a in np.linspace(0, 2 * np.pi, k, endpoint=False):
+        cam = BLOB + radius * np.array([np.cos(a), 0.3, np.sin(a)])
+        z = BLOB - cam
+        z /= np.linalg.norm(z)
+        xv = np.cross([0.0, 1.0, 0.0], z)
+        xv /= np.linalg.norm(xv)
+        c2w = np.eye(4)
+        c2w[:3, :3] = np.stack([xv, np.cross(z, xv), z], axis=1)
+        c2w[:3, 3] = cam
+        K = np.array([[2.0 * size, 0, size / 2], [0, 2.0 * size, size / 2], [0, 0, 1.0]])
+        out.append(camera_rays(K, c2w, size, size)[:2])
+    o = np.concatenate([c[0] for c in out]).astype(np.float32)
+    d = np.concatenate([c[1] for c in out]).astype(np.float32)
+    return o, d, np.full(len(o), NEAR_T, np.float32), np.full(len(o), FAR_T, np.float32)
+
+
+def test_a_frame_is_the_same_field_seen_through_its_similarity() -> None:
+    """A field in frame (c, h) renders the rays (o - c) / h of the default frame, depths times h."""
+    a = blob_field(center=[0.1, -0.2, 0.3], half=0.6)
+    b = VoxelField(spec=replace(a.spec, center=None, half=1.0), params=a.params, threads=2)
+    b.occ = a.occ
+    o, d, n, f = cameras(3)
+    ra = a.render(o, d, n, f)
+    rb = b.render((o - np.array([0.1, -0.2, 0.3])) / 0.6, d, n / 0.6, f / 0.6)
+    np.testing.assert_allclose(ra["rgb"], rb["rgb"], atol=2e-5)
+    np.testing.assert_allclose(ra["depth"], rb["depth"] * 0.6, rtol=1e-4, atol=1e-5)
+    assert a.spec.voxel == pytest.approx(0.6 * 4.0 / 32)
+
+
+def test_gradients_in_a_fitted_frame_match_finite_differences() -> None:
+    f = blob_field(resolution=9, fog=-1.0, center=[0.05, 0.1, -0.1], half=0.7)
+    f.params[:] += np.random.default_rng(1).normal(0, 0.5, f.params.size).astype(np.float32)
+    o, d, near, far = cameras(2, size=4)
+    rng = np.random.default_rng(3)
+    td = rng.random(len(o)) * 3
+
+    def loss(out):
+        return float((out["rgb"].astype(np.float64) ** 2).sum() + ((out["depth"] - td) ** 2).sum())
+
+    fwd = f.render(o, d, near, far)
+    f.backward(o, d, near, far, fwd, 2 * fwd["rgb"], 2 * (fwd["depth"] - td), np.zeros(len(o), np.float32))
+    grad = f.gbufs.sum(0).astype(np.float64)
+    p0 = f.params.copy()
+    for i in np.argsort(-np.abs(grad))[:6]:
+        eps = 1e-2
+        f.params[:] = p0
+        f.params[i] += eps
+        lp = loss(f.render(o, d, near, far))
+        f.params[:] = p0
+        f.params[i] -= eps
+        lm = loss(f.render(o, d, near, far))
+        fd = (lp - lm) / (2 * eps)
+        assert abs(fd - grad[i]) <= 3e-3 * max(1.0, abs(fd)), (i, fd, grad[i])
+
+
+def test_refit_into_a_content_cube_keeps_the_renders() -> None:
+    f = blob_field(resolution=49)
+    o, d, n, fa = cameras(4)
+    before = f.render(o, d, n, fa)
+    f.refit(49, BLOB, 0.45)
+    assert f.spec.half == 0.45 and f.spec.voxel == pytest.approx(0.45 * 4 / 48)
+    after = f.render(o, d, n, fa)
+    hit = before["acc"] > 0.5
+    assert hit.mean() > 0.2
+    # the ball's edge moves by up to a voxel of the coarser grid; everywhere else the same
+    assert np.mean(np.abs(after["acc"] - before["acc"])) < 0.02
+    assert np.median(np.abs(after["rgb"][hit] - before["rgb"][hit])) < 0.02
+    assert np.median(np.abs(after["depth"][hit] - before["depth"][hit])) < 0.25 * 4 / 48  # a quarter of a voxel
+
+
+def test_pruning_empties_fog_and_keeps_every_cell_a_ray_saw_as_opaque() -> None:
+    f = blob_field(fog=-6.0)  # fog: sigma 2.5e-3 per unit, above the occupancy threshold
+    o, d, n, fa = cameras(6)
+    f.update_occupancy()
+    occupied = int(f.occ.sum())
+    before = f.render(o, d, n, fa)
+    params0 = f.params.copy()
+    fwd = f.render_for_training(o, d, n, fa)
+    zero = np.zeros(len(o), np.float32)
+    f.backward(o, d, n, fa, fwd, np.zeros((len(o), 3), np.float32), zero, zero)
+    f.gbufs[:] = 0.0
+    pruned = f.prune(1e-3)
+    assert pruned > occupied // 4, (pruned, occupied)
+    # every sample an opaque ray weighted by 1e-3 or more (the torch reference marches every step): its cell stays
+    hit = before["acc"] > 0.5
+    t = {k: torch.from_numpy(np.ascontiguousarray(v[hit])).double() for k, v in zip("odnf", (o, d, n, fa), strict=True)}
+    ref = render_torch(torch.from_numpy(params0).double(), f.spec, t["o"], t["d"], t["n"], t["f"])
+    t_mid, _ = march(t["o"], t["d"], t["n"], t["f"], f.spec.step_length, f.spec.r_max, f.spec.max_samples)
+    heavy = (ref["weights"] >= 1e-3).numpy()
+    pts = (t["o"][:, None, :] + t_mid[..., None] * t["d"][:, None, :]).numpy()[heavy]
+    assert len(pts) > hit.sum()
+    m = f.cells
+    cell = np.clip(((np.clip(pts, -1, 1) + 2.0) * (m / 4.0)).astype(int), 0, m - 1)
+    assert f.occ[cell[:, 0], cell[:, 1], cell[:, 2]].all()
+    after = f.render(o, d, n, fa)
+    assert np.abs(after["rgb"] - before["rgb"]).max() < 0.02
+    assert after["samples"].mean() < 0.6 * before["samples"].mean(), (before["samples"].mean(), after["samples"].mean())
+    # pruned cells stay empty through an occupancy update and an upsampling
+    f.update_occupancy()
+    assert int(f.occ.sum()) <= occupied - pruned
+    f.upsample(65)
+    f.update_occupancy()
+    up = f.render(o, d, n, fa)
+    assert up["samples"].mean() < 0.6 * 2 * before["samples"].mean()
+    assert np.median(np.abs(up["rgb"][hit] - before["rgb"][hit])) < 0.02
+
+
+def test_pruning_leaves_cells_no_ray_sampled() -> None:
+    f = blob_field(fog=-6.0)
+    f.update_occupancy()
+    occ = f.occ.copy()
+    assert f.prune(1e-3) == 0 and np.array_equal(f.occ, occ)
+
+
+def test_content_cube_is_robust_and_refuses_too_few_points() -> None:
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-0.3, 0.3, (20000, 3)) + [0.4, -0.1, 0.2]
+    pts[:100] = rng.uniform(-50, 50, (100, 3))  # flying pixels, far away
+    centre, half = content_cube(pts)
+    np.testing.assert_allclose(centre, [0.4, -0.1, 0.2], atol=0.02)
+    assert half == pytest.approx(0.3 * (1 + MARGIN), rel=0.05)
+    assert content_cube(pts[:50]) is None
+    assert content_cube(np.full((500, 3), np.nan)) is None
+
+
+@pytest.fixture(scope="module")
+def tiny_scene(tmp_path_factory) -> Scene:
+    spec = tiny_spec(path=orbit(height=0.45), support=floor(texture="plain"))
+    return simulate_and_import(tmp_path_factory.mktemp("tiny"), spec, "tiny", {"holdout": {"every": 5}})
+
+
+FAST = {"resolution_schedule": [[0, 24], [30, 32]], "batch_rays": 1024, "max_steps": 60, "max_time_s": 60,
+        "eval_every_s": 1000.0, "threads": 2, "depth_weight": 0.0}
+
+
+def test_training_places_the_grid_from_depth_or_the_coarse_field(tiny_scene: Scene) -> None:
+    _, rep = train(tiny_scene, make_config("fast", **FAST, content="depth"), progress=False)
+    frame = rep["grid_frame"]
+    assert frame["source"] == "sensor depth" and 0.05 <= frame["half"] <= 1.0
+    fld, rep = train(tiny_scene, make_config("fast", **FAST, content="field"), progress=False)
+    frame = rep["grid_frame"]
+    assert frame["source"] == "coarse field" and frame["half"] == fld.spec.half and fld.n == 32
+    _, rep = train(tiny_scene.with_depth("none"), make_config("fast", **FAST, content="auto"), progress=False)
+    assert rep["grid_frame"]["source"] == "coarse field"
+    with pytest.raises(InputError, match="needs depth"):
+        train(tiny_scene.with_depth("none"), make_config("fast", **FAST, content="depth"), progress=False)
+    with pytest.raises(ValueError, match="content must be"):
+        make_config("fast", content="box")
