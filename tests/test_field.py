@@ -42,9 +42,13 @@ def rays(n=48, origin=(0.0, 0.0, -1.5)):
     return o, d, np.full(n, NEAR_T, np.float32), np.full(n, FAR_T, np.float32)
 
 
+@pytest.mark.parametrize("frame", [None, ([0.05, 0.1, -0.1], 0.7)], ids=["default_frame", "fitted_frame"])
 @pytest.mark.parametrize("channel_kind", ["density", "color"])
-def test_analytic_gradients_match_finite_differences(channel_kind: str) -> None:
+def test_analytic_gradients_match_finite_differences(channel_kind: str, frame) -> None:
+    """Also in a fitted grid frame (FieldSpec center / half): rays and depths scale by ``half``."""
     f = random_field()
+    if frame is not None:
+        f.spec.center, f.spec.half = frame
     o, d, near, far = rays()
     rng = np.random.default_rng(3)
     tr, td, ta = rng.random((len(o), 3)), rng.random(len(o)) * 3, rng.random(len(o))

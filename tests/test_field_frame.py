@@ -66,32 +66,6 @@ def test_a_frame_is_the_same_field_seen_through_its_similarity() -> None:
     assert a.spec.voxel == pytest.approx(0.6 * 4.0 / 32)
 
 
-def test_gradients_in_a_fitted_frame_match_finite_differences() -> None:
-    f = blob_field(resolution=9, fog=-1.0, center=[0.05, 0.1, -0.1], half=0.7)
-    f.params[:] += np.random.default_rng(1).normal(0, 0.5, f.params.size).astype(np.float32)
-    o, d, near, far = cameras(2, size=4)
-    rng = np.random.default_rng(3)
-    td = rng.random(len(o)) * 3
-
-    def loss(out):
-        return float((out["rgb"].astype(np.float64) ** 2).sum() + ((out["depth"] - td) ** 2).sum())
-
-    fwd = f.render(o, d, near, far)
-    f.backward(o, d, near, far, fwd, 2 * fwd["rgb"], 2 * (fwd["depth"] - td), np.zeros(len(o), np.float32))
-    grad = f.gbufs.sum(0).astype(np.float64)
-    p0 = f.params.copy()
-    for i in np.argsort(-np.abs(grad))[:6]:
-        eps = 1e-2
-        f.params[:] = p0
-        f.params[i] += eps
-        lp = loss(f.render(o, d, near, far))
-        f.params[:] = p0
-        f.params[i] -= eps
-        lm = loss(f.render(o, d, near, far))
-        fd = (lp - lm) / (2 * eps)
-        assert abs(fd - grad[i]) <= 3e-3 * max(1.0, abs(fd)), (i, fd, grad[i])
-
-
 def test_refit_into_a_content_cube_keeps_the_renders() -> None:
     f = blob_field(resolution=49)
     o, d, n, fa = cameras(4)
