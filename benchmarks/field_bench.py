@@ -97,7 +97,12 @@ def main() -> None:
     targs = dict(SCENES[args.scene]["train"])
     for kv in args.set:
         k, _, v = kv.partition("=")
-        targs[k] = yaml.safe_load(v)
+        v = yaml.safe_load(v)
+        try:
+            v = float(v) if isinstance(v, str) else v  # YAML 1.1 reads 1e-3 as a string
+        except ValueError:
+            pass
+        targs[k] = v
     if args.time:
         targs["max_time_s"] = args.time
         targs["eval_at_s"] = [t for t in targs["eval_at_s"] if t < args.time] + [args.time]

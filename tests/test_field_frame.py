@@ -10,7 +10,7 @@ import torch
 from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
-from nerase.field.content import MARGIN, content_cube
+from nerase.field.content import MARGIN, content_cube, field_points
 from nerase.field.grid import FieldSpec, VoxelField
 from nerase.field.torch_field import march, render_torch
 from nerase.field.train import make_config, train
@@ -159,3 +159,32 @@ def test_training_places_the_grid_from_depth_or_the_coarse_field(tiny_scene: Sce
         train(tiny_scene.with_depth("none"), make_config("fast", **FAST, content="depth"), progress=False)
     with pytest.raises(ValueError, match="content must be"):
         make_config("fast", content="box")
+
+
+def test_content_cube_stays_inside_the_normalization_cube_with_a_far_background() -> None:
+    """A third of the rays end far out (a background in the contracted shell): the cube covers
+    the content and leans toward the background, never past the normalization's cube."""
+    rng = np.random.default_rng(1)
+    near = rng.uniform(-0.2, 0.2, (20000, 3))
+    far = rng.normal(0, 1, (10000, 3)) * 30 + [40.0, 0, 0]
+    centre, half = content_cube(np.concatenate([near, far]))
+    assert np.all(np.abs(centre) + half <= 1.0 + 1e-9)
+    assert np.all(centre - half <= -0.2) and np.all(centre + half >= 0.2)
+
+
+def test_field_points_ignore_fog_in_the_contracted_shell() -> None:
+    """A young field's fog beyond the normalization's cube (where a white background's misses end)
+    is no content: the points lie on the ball only."""
+    f = blob_field(fog=-30.0)
+    n, c = f.n, f.spec.channels
+    g = np.linspace(-2, 2, n)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1)
+    p = f.params.reshape(n, n, n, c)
+    p[..., 0] = np.where(np.abs(x).max(-1) > 1.2, 3.0, p[..., 0])  # an opaque shell
+    o, d, near, far = cameras(6, radius=0.75)  # the cameras inside the normalization's cube, as imported
+    pts = field_points(f, o, d, NEAR_T, FAR_T, np.random.default_rng(0))
+    assert len(pts) > 200
+    assert np.quantile(np.linalg.norm(pts - BLOB, axis=1), 0.99) < 0.35
+    centre, half = content_cube(pts)
+    np.testing.assert_allclose(centre, BLOB, atol=0.05)
+    assert 0.15 < half < 0.45  # the rays end inside the half-transparent ball, not on its surface

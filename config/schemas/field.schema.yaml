@@ -18,6 +18,12 @@ properties:
       prefixItems: [{type: integer, minimum: 0}, {type: integer, minimum: 2}]
       minItems: 2
       maxItems: 2
+  content:
+    enum: [auto, depth, field, "off", false]
+    description: "the grid's frame: fitted to the depth's points, to the coarse field, auto (depth if any), off"
+  prune_weight: {type: number, minimum: 0, description: "empty cells no training sample weighted above this (0: off)"}
+  prune_every: {type: integer, minimum: 1}
+  prune_start: {type: integer, minimum: 0}
   sh_degree: {type: integer, enum: [0, 1, 2]}
   lr_density: {type: number, exclusiveMinimum: 0}
   lr_color: {type: number, exclusiveMinimum: 0}

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from nerase.rays import ray_box_intersect
+
 #: per-axis quantile of the points cut on each side (flying pixels, a far wall's last metres)
 QUANTILE = 0.01
 #: the cube's half edge grows by this fraction past the points' extent (content at the border)
@@ -32,9 +34,12 @@ def content_cube(points: np.ndarray, quantile: float = QUANTILE, margin: float =
     p = p[np.isfinite(p).all(axis=1)]
     if len(p) < MIN_POINTS:
         return None
+    # the normalization holds the content in [-1, 1]^3; what lies past it (a far background, rays
+    # ending in the contracted shell) stays in the grid's shell, and pulls the cube to that side only
+    p = np.clip(p, -MAX_HALF, MAX_HALF)
     lo, hi = np.quantile(p, [quantile, 1.0 - quantile], axis=0)
-    center = 0.5 * (lo + hi)
     half = float(np.clip(0.5 * np.max(hi - lo) * (1.0 + margin), MIN_HALF, MAX_HALF))
+    center = np.clip(0.5 * (lo + hi), -MAX_HALF + half, MAX_HALF - half)  # the cube inside the normalization's
     return center, half
 
 
@@ -49,10 +54,17 @@ def depth_points(origins: np.ndarray, dirs: np.ndarray, ray_depth: np.ndarray, r
 
 def field_points(fld, origins: np.ndarray, dirs: np.ndarray, near: float, far: float, rng: np.random.Generator,
                  count: int = 32_768, min_acc: float = 0.5) -> np.ndarray:
-    """Where ``count`` random rays of the field terminate (expected distance over opacity), for the
-    rays at least ``min_acc`` opaque (a white-background capture's misses carry no content)."""
+    """Where ``count`` random rays of the field terminate inside the normalization's cube
+    (expected distance over opacity, the rays cut where they leave it), for the rays at least
+    ``min_acc`` opaque there. Cut, because a young field fills the contracted shell with fog (a
+    white background's misses end there): what the shell holds is not content to fit."""
     idx = rng.choice(len(origins), min(count, len(origins)), replace=False)
-    out = fld.render(origins[idx], dirs[idx], near, far)
+    o, d = origins[idx], dirs[idx]
+    _, t_exit, hit = ray_box_intersect(o, d, np.zeros(3), np.eye(3), np.full(3, MAX_HALF))
+    o, d, t_exit = o[hit], d[hit], t_exit[hit]
+    ok = t_exit > near
+    o, d, t_exit = o[ok], d[ok], np.minimum(t_exit[ok], far)
+    out = fld.render(o, d, near, t_exit.astype(np.float32))
     ok = out["acc"] >= min_acc
     t = out["depth"][ok] / out["acc"][ok]
-    return origins[idx][ok] + dirs[idx][ok] * t[:, None]
+    return o[ok] + d[ok] * t[:, None]

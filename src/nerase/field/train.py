@@ -11,6 +11,19 @@ The supervised field follows the estimate (0.8 % median difference on the traini
 training views fit worse too (20.3 vs 23.0 dB at 150 s). Sensor depth on the demo simulation: 23.4
 vs 23.7 dB without, at 60 s. The removal steps use estimated depth directly (masks, plane,
 occupancy, reprojection); the field does not need it.
+
+Defaults measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
+held-out PSNR, one change at a time against the old defaults: fox 21.59 dB, lego 18.11):
+
+* learning rates 0.2 / 0.08 (density / colour) instead of 0.05 / 0.02: fox 23.26 (0.1 / 0.04: 22.54);
+* ``content: auto``, the grid fitted to the content (:mod:`nerase.field.content`): lego 21.14 (its
+  cube's half edge 0.28 of the normalization's), fox 21.69 (0.94: its content fills the cube);
+* ``prune_weight: 5e-3``: lego with the fitted grid 21.14 -> 22.35 (samples per ray 65 -> 24,
+  1274 steps instead of 775), fox 21.73 (samples per ray 140 -> 100); 1e-2 on fox 21.54;
+* measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
+  20.68, lego 21.14 -> 18.99), the grid grown by the time budget (fox 17.54: 128^3 too early), the
+  contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
+  per ray), a Cauchy penalty on every sample's optical depth (fox 14.94 at weight 1e-3, 21.47 at 1e-5).
 """
 
 from __future__ import annotations
@@ -50,8 +63,8 @@ class TrainConfig:
     batch_rays: int = 4096
     max_steps: int = 3000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.05
-    lr_color: float = 0.02
+    lr_density: float = 0.2  # 0.05 / 0.02 before issue 15: fox /8 at 150 s 21.59 dB, these 23.26 (module docstring)
+    lr_color: float = 0.08
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0
@@ -78,9 +91,10 @@ class TrainConfig:
     #: points before training, ``field`` to where the coarse field's rays end at the first step of
     #: the resolution schedule, ``auto`` depth when the scene has depth and field otherwise, ``off``
     #: the normalization's cube
-    content: str = "off"
-    prune_weight: float = 0.0  # cells no training sample weighted above this are emptied (0: no pruning)
-    prune_every: int = 256  # steps of training rays each pruning judges (from the first resolution step on)
+    content: str = "auto"
+    prune_weight: float = 5e-3  # cells no training sample weighted above this are emptied (0: no pruning)
+    prune_every: int = 128  # steps of training rays each pruning judges
+    prune_start: int = 128  # no pruning before this step (the surfaces must have formed)
     eval_every_s: float = 30.0
     eval_at_s: list[float] | None = None  # explicit evaluation times (training seconds); else every eval_every_s
     eval_max_views: int = 8
@@ -114,6 +128,8 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     opts = {k: v for k, v in overrides.items() if v is not None}
     if isinstance(opts.get("depth_supervision"), bool):  # YAML reads a bare on / off as a boolean
         opts["depth_supervision"] = "on" if opts["depth_supervision"] else "off"
+    if opts.get("content") is False:
+        opts["content"] = "off"
     cfg = replace(cfg, **opts)
     supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
     if cfg.content not in CONTENT_CHOICES:
@@ -308,7 +324,7 @@ def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpe
         raise InputError("field content 'field' places the grid at the resolution schedule's second step; "
                          "the schedule has one")
     if choice == "field":
-        return {"source": "coarse field", "at_step": cfg.resolution_schedule[1][0]}, True
+        return {"source": "coarse field"}, True
     return {"source": "off", "center": [0.0, 0.0, 0.0], "half": 1.0}, False
 
 
@@ -448,8 +464,7 @@ def train(
         step += 1
         if step >= cfg.occupancy_warmup and step % cfg.occupancy_every == 0:
             fld.update_occupancy()
-        if cfg.prune_weight > 0 and step >= cfg.resolution_schedule[min(1, len(cfg.resolution_schedule) - 1)][0] \
-                and run.since_weights >= cfg.prune_every:
+        if cfg.prune_weight > 0 and step >= cfg.prune_start and run.since_weights >= cfg.prune_every:
             run.pruned += fld.prune(cfg.prune_weight)
             run.since_weights = 0
         dt = time.perf_counter() - t0
