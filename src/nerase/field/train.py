@@ -12,14 +12,19 @@ training views fit worse too (20.3 vs 23.0 dB at 150 s). Sensor depth on the dem
 vs 23.7 dB without, at 60 s. The removal steps use estimated depth directly (masks, plane,
 occupancy, reprojection); the field does not need it.
 
-Defaults measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
-held-out PSNR, one change at a time against the old defaults: fox 21.59 dB, lego 18.11):
+Options measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
+held-out PSNR, one change at a time against the defaults: fox 21.59 dB, lego 18.11). They are not
+the defaults yet: with all three on, two workflow tests failed (the demo's erased frames fell
+below baseline (d)'s by more than the test's 1.5 dB, 31.23 vs 32.80; on the held-out layout's
+tiny scene, 80 steps at 32^3, a stage-two field came out at SSIM 0.05), not yet understood.
 
 * learning rates 0.2 / 0.08 (density / colour) instead of 0.05 / 0.02: fox 23.26 (0.1 / 0.04: 22.54);
 * ``content: auto``, the grid fitted to the content (:mod:`nerase.field.content`): lego 21.14 (its
   cube's half edge 0.28 of the normalization's), fox 21.69 (0.94: its content fills the cube);
 * ``prune_weight: 5e-3``: lego with the fitted grid 21.14 -> 22.35 (samples per ray 65 -> 24,
   1274 steps instead of 775), fox 21.73 (samples per ray 140 -> 100); 1e-2 on fox 21.54;
+* all three: the demo's stage one at its 240 s 26.29 -> 29.53 dB,
+  fox 10 min 24.07, lego 5 min 24.77;
 * measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
   20.68, lego 21.14 -> 18.99), the grid grown by the time budget (fox 17.54: 128^3 too early), the
   contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
@@ -63,8 +68,8 @@ class TrainConfig:
     batch_rays: int = 4096
     max_steps: int = 3000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.2  # 0.05 / 0.02 before issue 15: fox /8 at 150 s 21.59 dB, these 23.26 (module docstring)
-    lr_color: float = 0.08
+    lr_density: float = 0.05  # 0.2 / 0.08: fox /8 at 150 s 21.59 -> 23.26 dB, not yet the default (module docstring)
+    lr_color: float = 0.02
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0
@@ -91,8 +96,8 @@ class TrainConfig:
     #: points before training, ``field`` to where the coarse field's rays end at the first step of
     #: the resolution schedule, ``auto`` depth when the scene has depth and field otherwise, ``off``
     #: the normalization's cube
-    content: str = "auto"
-    prune_weight: float = 5e-3  # cells no training sample weighted above this are emptied (0: no pruning)
+    content: str = "off"
+    prune_weight: float = 0.0  # cells no training sample weighted above this are emptied (0: no pruning; 5e-3 measured)
     prune_every: int = 128  # steps of training rays each pruning judges
     prune_start: int = 128  # no pruning before this step (the surfaces must have formed)
     eval_every_s: float = 30.0
