@@ -60,14 +60,22 @@ class FieldSpec:
         """The march step inside the content cube, in normalized scene units."""
         return march_step(self, self.resolution) * self.half
 
+    def reframed(self, resolution: int, center, half: float) -> FieldSpec:
+        """The same spec at ``resolution`` vertices per axis in the frame (``center``, ``half``)."""
+        return replace(self, resolution=resolution, center=None if center is None else [float(x) for x in center],
+                       half=float(half))
+
     def grid_rays(self, origins, near, far) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Ray origins and bounds in grid units (float32); directions stay (unit vectors)."""
+        """Ray origins and bounds (scalars or one per ray) in grid units: contiguous float32, the
+        bounds one per ray; directions stay as they are (unit vectors)."""
         o = np.asarray(origins, np.float64)
         if self.center is not None or self.half != 1.0:
             o = (o - self.origin) / self.half
-        inv = 1.0 / self.half
-        return (np.ascontiguousarray(o, np.float32), np.asarray(near, np.float32) * np.float32(inv),
-                np.asarray(far, np.float32) * np.float32(inv))
+        inv = np.float32(1.0 / self.half)
+        shape = (len(o),)
+        return (np.ascontiguousarray(o, np.float32),
+                np.ascontiguousarray(np.broadcast_to(np.asarray(near, np.float32), shape) * inv),
+                np.ascontiguousarray(np.broadcast_to(np.asarray(far, np.float32), shape) * inv))
 
 
 @dataclass
@@ -138,10 +146,7 @@ class VoxelField:
         expected termination distance, sum of weights times t), acc, samples."""
         d = np.ascontiguousarray(dirs, np.float32)
         nr = len(d)
-        near = np.broadcast_to(np.asarray(near, np.float32), (nr,))
-        far = np.broadcast_to(np.asarray(far, np.float32), (nr,))
         o, near, far = self.spec.grid_rays(origins, near, far)
-        near, far = np.ascontiguousarray(near), np.ascontiguousarray(far)
         outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
         for s in range(0, nr, chunk):
             e = min(nr, s + chunk)
@@ -162,11 +167,9 @@ class VoxelField:
         """Scatter the gradients of the rays' losses; also gathers each occupancy cell's largest
         sample weight for :meth:`prune` (training rays only pass here)."""
         h = np.float32(self.spec.half)
-        nr = len(dirs)
-        o, near, far = self.spec.grid_rays(origins, np.broadcast_to(np.asarray(near, np.float32), (nr,)),
-                                           np.broadcast_to(np.asarray(far, np.float32), (nr,)))
+        o, near, far = self.spec.grid_rays(origins, near, far)
         kernels.render_backward(
-            o, np.ascontiguousarray(dirs, np.float32), np.ascontiguousarray(near), np.ascontiguousarray(far),
+            o, np.ascontiguousarray(dirs, np.float32), near, far,
             *self._args(), fwd["rgb"], np.ascontiguousarray(fwd["depth"] / h, np.float32), fwd["acc"],
             np.ascontiguousarray(grad_rgb, np.float32), np.ascontiguousarray(np.asarray(grad_depth) * h, np.float32),
             np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax,
@@ -232,8 +235,7 @@ class VoxelField:
         vertices per axis (:func:`resample_grid`; optimiser, occupancy and weights reset)."""
         c = self.spec.channels
         g = torch.from_numpy(self.params.reshape(self.n, self.n, self.n, c)).permute(3, 0, 1, 2)[None]
-        new = replace(self.spec, resolution=resolution, center=None if center is None else [float(x) for x in center],
-                      half=float(half))
+        new = self.spec.reframed(resolution, center, half)
         up = resample_grid(g, self.spec, new)
         self.params = np.ascontiguousarray(up[0].permute(1, 2, 3, 0).numpy().reshape(-1), dtype=np.float32)
         self.spec = new
@@ -263,7 +265,8 @@ def uncontract(xc: torch.Tensor, r_max: float) -> torch.Tensor:
     return torch.where(rc <= 1.0, xc, xc * r / rc.clamp_min(1e-12))
 
 
-def _contract(x: torch.Tensor) -> torch.Tensor:
+def contract(x: torch.Tensor) -> torch.Tensor:
+    """The L-inf contraction of the kernels (``kernels._contract``) on a torch tensor [..., 3]."""
     r = x.abs().amax(-1, keepdim=True)
     return torch.where(r <= 1.0, x, (2.0 - 1.0 / r.clamp_min(1.0)) * x / r.clamp_min(1.0))
 
@@ -279,7 +282,7 @@ def resample_grid(vol: torch.Tensor, old: FieldSpec, new: FieldSpec) -> torch.Te
     g = torch.linspace(-2.0, 2.0, n, dtype=torch.float64, device=dev)
     xc = torch.stack(torch.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     x = uncontract(xc, new.r_max) * new.half + torch.from_numpy(new.origin).to(dev)  # scene units
-    xo = _contract((x - torch.from_numpy(old.origin).to(dev)) / old.half)  # the old grid's contracted coordinates
+    xo = contract((x - torch.from_numpy(old.origin).to(dev)) / old.half)  # the old grid's contracted coordinates
     coords = (xo / 2.0).flip(-1).to(vol.dtype).reshape(1, n, n, n, 3)
     out = torch.nn.functional.grid_sample(vol, coords, mode="bilinear", padding_mode="border", align_corners=True)
     ratio = new.half / old.half

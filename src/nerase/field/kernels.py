@@ -355,6 +355,12 @@ def adam_step(
     return updated
 
 
+@nb.njit(cache=True, inline="always")
+def _voxel_cells(i, m, nv):
+    """The first and last of the ``m`` occupancy cells along an axis that voxel ``i`` of ``nv`` overlaps."""
+    return (i * m) // nv, min(((i + 1) * m) // nv, m - 1)
+
+
 @nb.njit(cache=True, parallel=True)
 def occupancy_from_grid(grid, n, nch, shift, m, step, r_max, tau_min):
     """Occupancy bitfield [m, m, m] over contracted space: a cell is occupied when some voxel
@@ -383,9 +389,9 @@ def occupancy_from_grid(grid, n, nch, shift, m, step, r_max, tau_min):
                 r = 1.0 if rc <= 1.0 else 1.0 / max(2.0 - rc, 1.0 / r_max)
                 if sigma * step * max(1.0, r * r) < tau_min:
                     continue
-                i0, i1 = (i * m) // nv, min(((i + 1) * m) // nv, m - 1)
-                j0, j1 = (j * m) // nv, min(((j + 1) * m) // nv, m - 1)
-                k0, k1 = (k * m) // nv, min(((k + 1) * m) // nv, m - 1)
+                i0, i1 = _voxel_cells(i, m, nv)
+                j0, j1 = _voxel_cells(j, m, nv)
+                k0, k1 = _voxel_cells(k, m, nv)
                 for a in range(i0, i1 + 1):
                     for b in range(j0, j1 + 1):
                         for c in range(k0, k1 + 1):
@@ -396,6 +402,20 @@ def occupancy_from_grid(grid, n, nch, shift, m, step, r_max, tau_min):
 #: the raw density (shift included) :func:`floor_empty_density` sets: softplus(-12) = 6e-6, below
 #: any occupancy threshold even at the contracted edge, yet with a gradient Adam can climb from
 FLOOR_RAW = -12.0
+
+
+@nb.njit(cache=True, inline="always")
+def _voxel_empty(empty, i, j, k, m, nv):
+    """Whether every occupancy cell voxel (i, j, k) overlaps is in ``empty``."""
+    i0, i1 = _voxel_cells(i, m, nv)
+    j0, j1 = _voxel_cells(j, m, nv)
+    k0, k1 = _voxel_cells(k, m, nv)
+    for x in range(i0, i1 + 1):
+        for y in range(j0, j1 + 1):
+            for z in range(k0, k1 + 1):
+                if empty[x, y, z] == 0:
+                    return False
+    return True
 
 
 @nb.njit(cache=True, parallel=True)
@@ -409,26 +429,13 @@ def floor_empty_density(grid, n, nch, empty, shift):
         for b in range(n):
             for c in range(n):
                 ok = True
-                for da in range(2):
-                    i = a - da
-                    if i < 0 or i >= nv or not ok:
-                        continue
-                    for db in range(2):
-                        j = b - db
-                        if j < 0 or j >= nv or not ok:
-                            continue
-                        for dc in range(2):
-                            k = c - dc
-                            if k < 0 or k >= nv or not ok:
-                                continue
-                            i0, i1 = (i * m) // nv, min(((i + 1) * m) // nv, m - 1)
-                            j0, j1 = (j * m) // nv, min(((j + 1) * m) // nv, m - 1)
-                            k0, k1 = (k * m) // nv, min(((k + 1) * m) // nv, m - 1)
-                            for x in range(i0, i1 + 1):
-                                for y in range(j0, j1 + 1):
-                                    for z in range(k0, k1 + 1):
-                                        if empty[x, y, z] == 0:
-                                            ok = False
+                for corner in range(8):  # the up to 8 voxels the vertex is a corner of
+                    i = a - (corner & 1)
+                    j = b - ((corner >> 1) & 1)
+                    k = c - ((corner >> 2) & 1)
+                    if 0 <= i < nv and 0 <= j < nv and 0 <= k < nv and not _voxel_empty(empty, i, j, k, m, nv):
+                        ok = False
+                        break
                 if ok:
                     base = ((a * n + b) * n + c) * nch
                     if grid[base] > floor:

@@ -9,13 +9,13 @@ gradients, so it also serves to check the analytic backward of the kernels.
 
 from __future__ import annotations
 
-from dataclasses import asdict, replace
+from dataclasses import asdict
 
 import numpy as np
 import torch
 
 from nerase.field.compositing import composite
-from nerase.field.grid import SH_BASIS, FieldSpec, march_step, resample_grid
+from nerase.field.grid import SH_BASIS, FieldSpec, contract, march_step, resample_grid
 from nerase.field.kernels import SH_C0, SH_C1, SH_C2
 
 
@@ -29,11 +29,6 @@ def sh_basis(d: torch.Tensor, nb_basis: int) -> torch.Tensor:
         out += [SH_C2[0] * x * y, SH_C2[1] * y * z, SH_C2[2] * (2 * z * z - x * x - y * y), SH_C2[3] * x * z,
                 SH_C2[4] * (x * x - y * y)]
     return torch.stack(out, -1)
-
-
-def contract(x: torch.Tensor) -> torch.Tensor:
-    r = x.abs().amax(-1, keepdim=True)
-    return torch.where(r <= 1.0, x, (2.0 - 1.0 / r.clamp_min(1.0)) * x / r.clamp_min(1.0))
 
 
 def march(origins, dirs, near, far, step: float, r_max: float, max_samples: int):
@@ -121,8 +116,6 @@ class TorchVoxelField:
     def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False) -> dict:
         """Rays and depths in normalized scene units, as :meth:`VoxelField.render`."""
         nr = len(origins)
-        near = np.broadcast_to(np.asarray(near, np.float32), (nr,))
-        far = np.broadcast_to(np.asarray(far, np.float32), (nr,))
         origins, near, far = self.spec.grid_rays(origins, near, far)
         outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
         with torch.set_grad_enabled(grad):
@@ -196,8 +189,7 @@ class TorchVoxelField:
     def refit(self, resolution: int, center, half: float) -> None:
         """As :meth:`VoxelField.refit` (:func:`~nerase.field.grid.resample_grid` on the device)."""
         n, c = self.n, self.spec.channels
-        new = replace(self.spec, resolution=resolution, center=None if center is None else [float(x) for x in center],
-                      half=float(half))
+        new = self.spec.reframed(resolution, center, half)
         with torch.no_grad():
             g = self.tparams.reshape(n, n, n, c).permute(3, 0, 1, 2)[None]
             up = resample_grid(g, self.spec, new)

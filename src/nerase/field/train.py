@@ -261,8 +261,7 @@ class _Setup:
     eval_idx: list[int]
     bank: RayBank
     use_depth: bool
-    spec: FieldSpec
-    fld: VoxelField | TorchVoxelField
+    fld: VoxelField | TorchVoxelField  # its spec changes as the grid grows: read fld.spec
     adam: AdamConfig
     codes: AppearanceCodes | None
     ray_near: np.ndarray | None  # per training ray, past the skip boxes; None without boxes
@@ -306,7 +305,7 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         len(bank), len(train_idx), len(eval_idx),
         _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
-    return _Setup(train_idx, eval_idx, bank, use_depth, spec, fld, adam, codes, ray_near, content, refit)
+    return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit)
 
 
 def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpec) -> tuple[dict, bool]:

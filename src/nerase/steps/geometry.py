@@ -5,6 +5,7 @@ The records it writes are :mod:`nerase.geometry.records` (which also reads them 
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -131,14 +132,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
 def _map_depth(scene: Scene):
     """depth_fn(i) -> the scene's normalized depth map, each read once: the plane, the occupancy and
     every never-seen area (one per box and principal-axes box) share the reads."""
-    cache: dict[int, np.ndarray | None] = {}
-
-    def depth_fn(i: int) -> np.ndarray | None:
-        if i not in cache:
-            cache[i] = scene.depth(i, normalized=True)
-        return cache[i]
-
-    return depth_fn
+    return functools.cache(lambda i: scene.depth(i, normalized=True))
 
 
 def _field_depth(scene: Scene, checkpoint: str | Path):
@@ -146,13 +140,11 @@ def _field_depth(scene: Scene, checkpoint: str | Path):
     was trained with (0 where opacity < 0.5)."""
     fld, extra = load_checkpoint(checkpoint)
     near, far = checkpoint_bounds(extra)
-    cache: dict[int, np.ndarray] = {}
 
+    @functools.cache
     def depth_fn(i: int) -> np.ndarray:
-        if i not in cache:
-            out = render_view(fld, scene, i, near, far)
-            cache[i] = np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
-        return cache[i]
+        out = render_view(fld, scene, i, near, far)
+        return np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
 
     return depth_fn
 
