@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/field_bench.py fox          # 10 min: PSNR/SSIM at 1, 2.5, 5, 10 min
     .venv/bin/python benchmarks/field_bench.py lego         # white background, every 8th held out
     .venv/bin/python benchmarks/field_bench.py labelfusion  # with vs without depth supervision
+    .venv/bin/python benchmarks/field_bench.py statue --set pose_refinement=off   # LLFF (COLMAP) poses
 
 Fox: ../shared/data/fox, images /8 (135x240, PIL bicubic), the 50 frames with images sorted by
 name, every 8th held out (0001, 0012, 0027, 0042, 0073, 0089, 0110), 43 train; held-out PSNR and
@@ -40,6 +41,8 @@ SCENES = {
             "train": {"max_time_s": 600.0, "eval_at_s": [60, 150, 300, 600]}},
     "lego": {"options": {"downscale": 4, "holdout": {"every": 8}},
              "train": {"max_time_s": 300.0, "eval_at_s": [60, 150, 300], "eval_max_views": 1000}},
+    "statue": {"options": {"downscale": 2, "holdout": {"every": 8}},
+               "train": {"max_time_s": 150.0, "eval_at_s": [60, 150], "eval_max_views": 1000}},
     "labelfusion": {"options": {"sequence": "masks", "depth": {"scale": 1e-4, "shift": 3}, "holdout": {"every": 5}},
                     "train": {"max_time_s": 120.0, "eval_at_s": [60, 120]}},
 }
@@ -89,6 +92,7 @@ def main() -> None:
     ap.add_argument("--time", type=float, default=None, help="override the training time budget (s)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a training option (YAML value), e.g. --set content=field --set prune_weight=1e-3")
+    ap.add_argument("--variant", default=None, help="labelfusion: run only this variant (depth, no_depth)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     if not (SHARED / args.scene).is_dir():
@@ -108,6 +112,8 @@ def main() -> None:
         targs["eval_at_s"] = [t for t in targs["eval_at_s"] if t < args.time] + [args.time]
     result = {"scene": args.scene, "preset": args.preset, "machine": describe_machine(), "runs": []}
     variants = [("depth", {}), ("no_depth", {"depth_weight": 0.0})] if args.scene == "labelfusion" else [("", {})]
+    if args.variant:
+        variants = [v for v in variants if v[0] == args.variant]
     for label, extra in variants:
         cfg = make_config(args.preset, **targs, **extra)
         fld, rep = train(scene, cfg)
@@ -115,6 +121,8 @@ def main() -> None:
                "train_time_s": rep["train_time_s"], "samples_per_s": rep["samples_per_s"],
                "rays_per_s": rep["rays_per_s"], "resolution": rep["resolution"], "grid_frame": rep["grid_frame"],
                "pruned_cells": rep["pruned_cells"], "samples_per_ray_last": rep["samples_per_ray_last"],
+               "pose_refinement": rep["pose_refinement"] and {k: v for k, v in rep["pose_refinement"].items()
+                                                              if k != "frames"},
                "occupancy": rep["occupancy"],
                "render": render_speed(fld, scene), "config": rep["config"]}
         if scene.meta["has_depth"]:

@@ -24,6 +24,11 @@ properties:
   prune_weight: {type: number, minimum: 0, description: "empty cells no training sample weighted above this (0: off)"}
   prune_every: {type: integer, minimum: 1}
   prune_start: {type: integer, minimum: 0}
+  pose_refinement:
+    enum: [auto, "on", "off", true, false]
+    description: "per-image camera corrections learned with the field: auto (where COLMAP made the poses), on, off"
+  pose_lr: {type: number, exclusiveMinimum: 0, description: "Adam's rate on the pose corrections"}
+  pose_start: {type: integer, minimum: 0, description: "steps before the pose corrections learn"}
   sh_degree: {type: integer, enum: [0, 1, 2]}
   lr_density: {type: number, exclusiveMinimum: 0}
   lr_color: {type: number, exclusiveMinimum: 0}

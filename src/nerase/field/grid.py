@@ -163,17 +163,25 @@ class VoxelField:
     def render_for_training(self, origins, dirs, near, far) -> dict[str, np.ndarray]:
         return self.render(origins, dirs, near, far, chunk=len(origins))
 
-    def backward(self, origins, dirs, near, far, fwd: dict, grad_rgb, grad_depth, grad_acc) -> None:
+    def backward(self, origins, dirs, near, far, fwd: dict, grad_rgb, grad_depth, grad_acc,
+                 ray_grad: bool = False) -> np.ndarray | None:
         """Scatter the gradients of the rays' losses; also gathers each occupancy cell's largest
-        sample weight for :meth:`prune` (training rays only pass here)."""
+        sample weight for :meth:`prune` (training rays only pass here). With ``ray_grad``, returns
+        each ray's [dL/d(origin), dL/d(direction)] ([R, 6], normalized scene units; the sample
+        distances held fixed), for learning camera corrections."""
         h = np.float32(self.spec.half)
         o, near, far = self.spec.grid_rays(origins, near, far)
+        rg = np.zeros((len(o) if ray_grad else 0, 6), np.float32)
         kernels.render_backward(
             o, np.ascontiguousarray(dirs, np.float32), near, far,
             *self._args(), fwd["rgb"], np.ascontiguousarray(fwd["depth"] / h, np.float32), fwd["acc"],
             np.ascontiguousarray(grad_rgb, np.float32), np.ascontiguousarray(np.asarray(grad_depth) * h, np.float32),
-            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax,
+            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax, rg,
         )
+        if not ray_grad:
+            return None
+        rg[:, :3] /= h  # the origin's gradient in grid units -> normalized units; the direction's is the same
+        return rg
 
     # ------------------------------------------------------------------ optimisation
     def reset_optimizer(self) -> None:

@@ -110,6 +110,76 @@ def _trilinear_scatter(gbuf, touched, n, nch, ix, iy, iz, fx, fy, fz, gout):
 
 
 @nb.njit(cache=True, inline="always")
+def _trilinear_point_grad(grid, n, nch, ix, iy, iz, fx, fy, fz, gout):
+    """dL/d(the contracted point) of a sample whose channels have the gradient ``gout``: the
+    derivative of :func:`_trilinear_gather` with respect to the point (inside a cell)."""
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for corner in range(8):
+        ax = corner & 1
+        ay = (corner >> 1) & 1
+        az = (corner >> 2) & 1
+        wx = fx if ax else 1.0 - fx
+        wy = fy if ay else 1.0 - fy
+        wz = fz if az else 1.0 - fz
+        base = (((ix + ax) * n + (iy + ay)) * n + (iz + az)) * nch
+        dot = 0.0
+        for c in range(nch):
+            dot += gout[c] * grid[base + c]
+        gx += (1.0 if ax else -1.0) * wy * wz * dot
+        gy += wx * (1.0 if ay else -1.0) * wz * dot
+        gz += wx * wy * (1.0 if az else -1.0) * dot
+    s = (n - 1) / 4.0
+    return gx * s, gy * s, gz * s
+
+
+@nb.njit(cache=True, inline="always")
+def _contract_vjp(x, y, z, gx, gy, gz):
+    """dL/d(the point) from dL/d(its contraction): the transposed Jacobian of :func:`_contract`."""
+    ax, ay, az = abs(x), abs(y), abs(z)
+    r = max(ax, ay, az)
+    if r <= 1.0:
+        return gx, gy, gz
+    s = (2.0 - 1.0 / r) / r
+    ds = (2.0 / r - 2.0) / (r * r)  # d s / d r
+    dot = ds * (x * gx + y * gy + z * gz)
+    ox, oy, oz = s * gx, s * gy, s * gz
+    if ax >= ay and ax >= az:
+        ox += dot * (1.0 if x >= 0 else -1.0)
+    elif ay >= az:
+        oy += dot * (1.0 if y >= 0 else -1.0)
+    else:
+        oz += dot * (1.0 if z >= 0 else -1.0)
+    return ox, oy, oz
+
+
+@nb.njit(cache=True, inline="always")
+def _sh_basis_vjp(dx, dy, dz, nb_basis, gb):
+    """dL/d(direction) from dL/d(the SH basis) ``gb`` (the transposed Jacobian of :func:`_sh_basis`)."""
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    if nb_basis > 1:
+        gy -= SH_C1 * gb[1]
+        gz += SH_C1 * gb[2]
+        gx -= SH_C1 * gb[3]
+    if nb_basis > 4:
+        gx += SH_C2[0] * dy * gb[4]
+        gy += SH_C2[0] * dx * gb[4]
+        gy += SH_C2[1] * dz * gb[5]
+        gz += SH_C2[1] * dy * gb[5]
+        gx += SH_C2[2] * -2.0 * dx * gb[6]
+        gy += SH_C2[2] * -2.0 * dy * gb[6]
+        gz += SH_C2[2] * 4.0 * dz * gb[6]
+        gx += SH_C2[3] * dz * gb[7]
+        gz += SH_C2[3] * dx * gb[7]
+        gx += SH_C2[4] * 2.0 * dx * gb[8]
+        gy += SH_C2[4] * -2.0 * dy * gb[8]
+    return gx, gy, gz
+
+
+@nb.njit(cache=True, inline="always")
 def _sh_colour(feats, basis, nb_basis):
     """RGB of a sample: the sigmoid of each channel's SH coefficients dotted with the basis."""
     col0 = 0.0
@@ -156,10 +226,16 @@ def _sample_grad(
 def _march_ray(
     r, ox, oy, oz, dx, dy, dz, near, far, grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples,
     nb_basis, bg, feats, basis, want_grad, gout, gbuf, touched, grad_rgb, grad_depth, grad_acc, totals, wbuf,
+    want_ray, rgrad,
 ):
     """March one ray. Forward: return (rgb, depth, acc, T, count). Backward (want_grad): scatter,
-    and raise each sampled occupancy cell's entry of ``wbuf`` to the sample's weight."""
+    and raise each sampled occupancy cell's entry of ``wbuf`` to the sample's weight; with
+    ``want_ray`` also dL/d(origin) and dL/d(direction) into ``rgrad[0:3]``, ``rgrad[3:6]`` (the
+    sample distances held fixed; ``rgrad[6:15]`` is scratch)."""
     _sh_basis(dx, dy, dz, nb_basis, basis)
+    if want_ray:
+        for k in range(15):
+            rgrad[k] = 0.0
     t = near
     trans = 1.0
     cr = 0.0
@@ -214,9 +290,30 @@ def _march_ray(
                 col0, col1, col2, tm, dt, raw, tau,
             )
             _trilinear_scatter(gbuf, touched, n, nch, ix, iy, iz, fx, fy, fz, gout)
+            if want_ray:
+                gx, gy, gz = _trilinear_point_grad(grid, n, nch, ix, iy, iz, fx, fy, fz, gout)
+                gx, gy, gz = _contract_vjp(px, py, pz, gx, gy, gz)
+                rgrad[0] += gx
+                rgrad[1] += gy
+                rgrad[2] += gz
+                rgrad[3] += tm * gx
+                rgrad[4] += tm * gy
+                rgrad[5] += tm * gz
+                # the colour's direction: dL/d(basis b) = sum_k dL/d(logit_k) coef_kb, where
+                # gout[1 + k B] = dL/d(logit_k) * basis[0] and basis[0] is the constant SH_C0
+                for b in range(nb_basis):
+                    acc_b = 0.0
+                    for k in range(3):
+                        acc_b += gout[1 + k * nb_basis] * feats[1 + k * nb_basis + b]
+                    rgrad[6 + b] += acc_b / SH_C0
         trans = trans_next
         if trans < t_stop:
             break
+    if want_ray:
+        gx, gy, gz = _sh_basis_vjp(dx, dy, dz, nb_basis, rgrad[6:])
+        rgrad[3] += gx
+        rgrad[4] += gy
+        rgrad[5] += gz
     return cr + trans * bg[0], cg + trans * bg[1], cb + trans * bg[2], cd, ca, trans, count
 
 
@@ -235,6 +332,7 @@ def render_forward(
     chunk = (nr + nthreads - 1) // nthreads
     dummy_f = np.zeros(1, np.float32)
     dummy_u = np.zeros(1, np.uint8)
+    dummy_r = np.zeros(15, np.float64)
     for th in nb.prange(nthreads):
         feats = np.empty(nch, np.float64)
         basis = np.empty(9, np.float64)
@@ -245,7 +343,7 @@ def render_forward(
             res = _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals, dummy_f,
+                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals, dummy_f, False, dummy_r,
             )
             rgb[r, 0] = res[0]
             rgb[r, 1] = res[1]
@@ -259,10 +357,11 @@ def render_forward(
 @nb.njit(cache=True, parallel=True)
 def render_backward(
     origins, dirs, near, far, grid, n, nch, occ, shift, step, r_max, t_stop, max_samples, nb_basis, bg,
-    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched, wmax,
+    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched, wmax, ray_grad,
 ):
     """Scatter dL/dgrid for the rays into ``gbufs[thread]`` and flag ``touched[thread]`` voxels;
-    ``wmax[thread]`` (one entry per occupancy cell) keeps the largest sample weight seen there.
+    ``wmax[thread]`` (one entry per occupancy cell) keeps the largest sample weight seen there;
+    ``ray_grad`` [R, 6] (or [0, 6]: not wanted) gets each ray's dL/d(origin), dL/d(direction).
 
     ``rgb``, ``depth``, ``acc``: the forward outputs; ``grad_*``: dL/d of those outputs.
     """
@@ -279,6 +378,8 @@ def render_backward(
         gb = gbufs[th]
         tb = touched[th]
         wb = wmax[th]
+        rg = np.zeros(15, np.float64)
+        want_ray = ray_grad.shape[0] > 0
         for r in range(th * chunk, min(nr, (th + 1) * chunk)):
             totals[0] = rgb[r, 0]
             totals[1] = rgb[r, 1]
@@ -291,8 +392,11 @@ def render_backward(
             _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals, wb,
+                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals, wb, want_ray, rg,
             )
+            if want_ray:
+                for k in range(6):
+                    ray_grad[r, k] = rg[k]
 
 
 @nb.njit(cache=True, parallel=True)

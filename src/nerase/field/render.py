@@ -11,6 +11,7 @@ import numpy as np
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.grid import VoxelField
+from nerase.field.poses import corrected_c2w
 from nerase.rays import skip_box_near
 from nerase.scene import Scene
 
@@ -56,7 +57,13 @@ def render_camera(
 
 
 def render_view(fld: VoxelField, scene: Scene, i: int, near: float = NEAR_T, far: float = FAR_T, boxes=None,
-                pixels=None) -> dict:
-    """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given)."""
+                pixels=None, corrections: dict | None = None) -> dict:
+    """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given).
+    ``corrections``: a checkpoint's ``pose_corrections`` (frame name -> the correction training
+    learned, :mod:`nerase.field.poses`); a frame listed there is rendered from its corrected pose,
+    where the field saw its photo."""
     f = scene.frames[i]
-    return render_camera(fld, f.K, f.c2w, f.width, f.height, near, far, boxes, pixels=pixels)
+    c2w = f.c2w
+    if corrections and f.name in corrections:
+        c2w = corrected_c2w(c2w, corrections[f.name])
+    return render_camera(fld, f.K, c2w, f.width, f.height, near, far, boxes, pixels=pixels)

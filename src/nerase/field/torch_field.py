@@ -61,7 +61,8 @@ def render_torch(params: torch.Tensor, spec: FieldSpec, origins, dirs, near, far
     n, c = spec.resolution, spec.channels
     nb_basis = SH_BASIS[spec.sh_degree]
     step = march_step(spec, n)
-    t_mid, delta = march(origins, dirs, near, far, step, spec.r_max, spec.max_samples)
+    # the sample distances as constants (as in the kernels): ray gradients move the points only
+    t_mid, delta = march(origins.detach(), dirs.detach(), near, far, step, spec.r_max, spec.max_samples)
     pts = origins[:, None, :] + t_mid[..., None] * dirs[:, None, :]
     xc = contract(pts)
     vol = params.reshape(n, n, n, c).permute(3, 0, 1, 2)[None]  # [1, C, D=ix, H=iy, W=iz]
@@ -121,13 +122,13 @@ class TorchVoxelField:
         with torch.set_grad_enabled(grad):
             for s in range(0, nr, chunk):
                 e = min(nr, s + chunk)
-                o = self._t(origins[s:e])
-                r = render_torch(self.tparams, self.spec, o, self._t(dirs[s:e]), self._t(near[s:e]),
-                                 self._t(far[s:e]), self.occ_t)
+                o = self._t(origins[s:e]).requires_grad_(grad)
+                d = self._t(dirs[s:e]).requires_grad_(grad)
+                r = render_torch(self.tparams, self.spec, o, d, self._t(near[s:e]), self._t(far[s:e]), self.occ_t)
                 if self.spec.half != 1.0:
                     r["depth"] = r["depth"] * self.spec.half
                 if grad:
-                    self._graph = r
+                    self._graph = {**r, "o": o, "d": d}
                 for k in ("rgb", "depth", "acc"):
                     outs[k].append(r[k].detach().cpu().numpy().astype(np.float32))
                 outs["samples"].append((r["weights"] > 0).sum(1).cpu().numpy().astype(np.int32))
@@ -136,12 +137,20 @@ class TorchVoxelField:
     def render_for_training(self, origins, dirs, near, far) -> dict:
         return self.render(origins, dirs, near, far, chunk=len(origins), grad=True)
 
-    def backward(self, origins, dirs, near, far, fwd, grad_rgb, grad_depth, grad_acc) -> None:
+    def backward(self, origins, dirs, near, far, fwd, grad_rgb, grad_depth, grad_acc,
+                 ray_grad: bool = False) -> np.ndarray | None:
+        """As :meth:`VoxelField.backward` (autograd; the same ray gradients with ``ray_grad``)."""
         if self._graph is None:
             self.render(origins, dirs, near, far, chunk=len(origins), grad=True)
         g = self._graph
         torch.autograd.backward([g["rgb"], g["depth"], g["acc"]], [self._t(grad_rgb), self._t(grad_depth), self._t(grad_acc)])
         self._graph = None
+        if not ray_grad:
+            return None
+        zero = torch.zeros_like(g["o"])
+        go = (g["o"].grad if g["o"].grad is not None else zero) / self.spec.half
+        gd = g["d"].grad if g["d"].grad is not None else zero
+        return torch.cat([go, gd], 1).cpu().numpy().astype(np.float32)
 
     def reset_optimizer(self) -> None:
         self._opt = None

@@ -12,11 +12,8 @@ training views fit worse too (20.3 vs 23.0 dB at 150 s). Sensor depth on the dem
 vs 23.7 dB without, at 60 s. The removal steps use estimated depth directly (masks, plane,
 occupancy, reprojection); the field does not need it.
 
-Options measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
-held-out PSNR, one change at a time against the defaults: fox 21.59 dB, lego 18.11). They are not
-the defaults yet: with all three on, two workflow tests failed (the demo's erased frames fell
-below baseline (d)'s by more than the test's 1.5 dB, 31.23 vs 32.80; on the held-out layout's
-tiny scene, 80 steps at 32^3, a stage-two field came out at SSIM 0.05), not yet understood.
+Defaults measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
+held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB, lego 18.11):
 
 * learning rates 0.2 / 0.08 (density / colour) instead of 0.05 / 0.02: fox 23.26 (0.1 / 0.04: 22.54);
 * ``content: auto``, the grid fitted to the content (:mod:`nerase.field.content`): lego 21.14 (its
@@ -24,11 +21,22 @@ tiny scene, 80 steps at 32^3, a stage-two field came out at SSIM 0.05), not yet 
 * ``prune_weight: 5e-3``: lego with the fitted grid 21.14 -> 22.35 (samples per ray 65 -> 24,
   1274 steps instead of 775), fox 21.73 (samples per ray 140 -> 100); 1e-2 on fox 21.54;
 * all three: the demo's stage one at its 240 s 26.29 -> 29.53 dB,
-  fox 10 min 24.07, lego 5 min 24.77;
+  fox 10 min 24.07, lego 5 min 24.77; the demo's whole chain (README) stage two 30.49 dB masked;
 * measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
   20.68, lego 21.14 -> 18.99), the grid grown by the time budget (fox 17.54: 128^3 too early), the
   contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
   per ray), a Cauchy penalty on every sample's optical depth (fox 14.94 at weight 1e-3, 21.47 at 1e-5).
+
+Pose refinement (``pose_refinement``, :mod:`nerase.field.poses`): per-image SE(3) corrections
+learned with the field from the kernels' ray gradients; ``auto`` refines the poses COLMAP made
+(formats colmap and llff). The held-out views are rendered from their own poses (no correction
+is learned for them); the stage-one renders of the training views use the corrected poses.
+Measured (``field_bench.py``, 2 cores, held-out PSNR off -> on, ``pose_lr`` 1e-4): fox /8 (COLMAP
+poses) 150 s 23.20 -> 23.02; statue /2 (LLFF) 150 s 21.74 -> 21.62 (``pose_lr`` 3e-5: 21.71);
+labelfusion (tracked RGB-D poses, depth supervised) 120 s 15.14 -> 14.76, its held-out depth
+error 3.44 -> 3.32 cm median. The corrections came out at 0.09-0.42 degrees median, a third of a
+pixel or less; they fit the training views (whose poses they fix) but the held-out views keep
+their own errors, so it is off by default, ``auto`` or ``on`` by choice.
 """
 
 from __future__ import annotations
@@ -49,6 +57,7 @@ from nerase.field.appearance import AppearanceCodes
 from nerase.field.content import content_cube, depth_points, field_points
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, save_checkpoint
 from nerase.field.losses import depth_huber_loss, rgb_loss
+from nerase.field.poses import PoseCorrections
 from nerase.field.render import render_view
 from nerase.field.torch_field import TorchVoxelField
 from nerase.io import InputError, atomic_file
@@ -68,8 +77,8 @@ class TrainConfig:
     batch_rays: int = 4096
     max_steps: int = 3000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.05  # 0.2 / 0.08: fox /8 at 150 s 21.59 -> 23.26 dB, not yet the default (module docstring)
-    lr_color: float = 0.02
+    lr_density: float = 0.2  # 0.05 / 0.02 before issue 15: fox /8 at 150 s 21.59 -> 23.26 dB (module docstring)
+    lr_color: float = 0.08
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0
@@ -96,10 +105,16 @@ class TrainConfig:
     #: points before training, ``field`` to where the coarse field's rays end at the first step of
     #: the resolution schedule, ``auto`` depth when the scene has depth and field otherwise, ``off``
     #: the normalization's cube
-    content: str = "off"
-    prune_weight: float = 0.0  # cells no training sample weighted above this are emptied (0: no pruning; 5e-3 measured)
+    content: str = "auto"
+    prune_weight: float = 5e-3  # cells no training sample weighted above this are emptied (0: no pruning)
     prune_every: int = 128  # steps of training rays each pruning judges
     prune_start: int = 128  # no pruning before this step (the surfaces must have formed)
+    #: per-image camera corrections learned with the field (:mod:`nerase.field.poses`): ``auto``
+    #: on where the poses came from COLMAP (the colmap and llff formats, the COLMAP fallback), ``on``,
+    #: ``off``. Off by default: measured, it gained no held-out accuracy (module docstring)
+    pose_refinement: str = "off"
+    pose_lr: float = 1e-4  # Adam's rate on the corrections (radians and normalized units per step)
+    pose_start: int = 100  # steps of the field alone before the corrections learn
     eval_every_s: float = 30.0
     eval_at_s: list[float] | None = None  # explicit evaluation times (training seconds); else every eval_every_s
     eval_max_views: int = 8
@@ -131,18 +146,23 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     if bad:
         raise ValueError(f"unknown field options: {', '.join(bad)}")
     opts = {k: v for k, v in overrides.items() if v is not None}
-    if isinstance(opts.get("depth_supervision"), bool):  # YAML reads a bare on / off as a boolean
-        opts["depth_supervision"] = "on" if opts["depth_supervision"] else "off"
+    for key in ("depth_supervision", "pose_refinement"):
+        if isinstance(opts.get(key), bool):  # YAML reads a bare on / off as a boolean
+            opts[key] = "on" if opts[key] else "off"
     if opts.get("content") is False:
         opts["content"] = "off"
     cfg = replace(cfg, **opts)
     supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
     if cfg.content not in CONTENT_CHOICES:
         raise ValueError(f"content must be one of {', '.join(CONTENT_CHOICES)}, got {cfg.content!r}")
+    if cfg.pose_refinement not in ("auto", "on", "off"):
+        raise ValueError(f"pose_refinement must be auto, on or off, got {cfg.pose_refinement!r}")
     return cfg
 
 
 CONTENT_CHOICES = ("auto", "depth", "field", "off")
+#: scene formats whose poses COLMAP estimated (``pose_refinement: auto`` refines them)
+COLMAP_FORMATS = ("colmap", "llff")
 
 
 @dataclass
@@ -210,7 +230,7 @@ def scene_background(scene: Scene, choice: str) -> list[float] | None:
 def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None) -> dict[str, float]:
     ps, ss = [], []
     for i in indices:
-        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)
+        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)  # held out: no correction learned
         gt = scene.image(i).astype(np.float32) / 255.0
         ps.append(psnr(out["rgb"], gt))
         ss.append(ssim(out["rgb"], gt))
@@ -271,6 +291,7 @@ class _Setup:
     refit_pending: bool = False
     since_weights: int = 0  # training steps whose sample weights the field holds for pruning
     pruned: int = 0
+    poses: PoseCorrections | None = None
 
 
 def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
@@ -305,7 +326,19 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         len(bank), len(train_idx), len(eval_idx),
         _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
-    return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit)
+    poses = PoseCorrections(len(scene), train_idx, lr=cfg.pose_lr) if refines_poses(cfg.pose_refinement, scene) else None
+    if poses is not None:
+        log.info("pose refinement on (scene format %s): per-image corrections from step %d, rate %g",
+                 scene.meta.get("format"), cfg.pose_start, cfg.pose_lr)
+    return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses)
+
+
+def refines_poses(choice: str, scene: Scene) -> bool:
+    """Whether ``pose_refinement`` = ``choice`` refines this scene's poses (``auto``: where COLMAP
+    estimated them)."""
+    if choice not in ("auto", "on", "off"):
+        raise ValueError(f"pose_refinement must be auto, on or off, got {choice!r}")
+    return choice == "on" or (choice == "auto" and scene.meta.get("format") in COLMAP_FORMATS)
 
 
 def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpec) -> tuple[dict, bool]:
@@ -404,6 +437,9 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         run.since_weights = 0
     idx = rng.integers(0, len(bank), cfg.batch_rays)
     o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
+    refine = run.poses is not None and step >= cfg.pose_start
+    if run.poses is not None:
+        o, d = run.poses.apply(o, d, bank.image[idx])
     base = cfg.near if run.ray_near is None else run.ray_near[idx]
     if cfg.jitter:
         # every ray of a fixed-step march from one camera samples the same distances, so the field
@@ -424,9 +460,11 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma,
                                                None if bank.confidence is None else bank.confidence[idx])
         loss += depth_loss
-    fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32))
+    ray_grad = fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32), ray_grad=refine)
     lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
     fld.adam(run.adam, lr_scale)
+    if refine:
+        run.poses.step(ray_grad, d, bank.image[idx], lr_scale)
     run.since_weights += 1
     return loss, diff, fwd
 
@@ -511,12 +549,15 @@ def train(
         "pruned_cells": run.pruned,
         "samples_per_ray_last": spp_last,
         "depth_supervision": run.use_depth,
+        "pose_refinement": None if run.poses is None else run.poses.summary([f.name for f in scene.frames], scene.scale),
         "curve": curve,
         "config": asdict(cfg),
     }
     if checkpoint:
         if run.codes:
             extra["appearance"] = {scene.frames[i].name: run.codes.params[i].tolist() for i in run.train_idx}
+        if run.poses:
+            extra["pose_corrections"] = {scene.frames[i].name: run.poses.params[i].tolist() for i in run.train_idx}
         save_checkpoint(checkpoint, fld, {**extra, "report": report})
         if last_good and Path(last_good).exists():
             Path(last_good).unlink()

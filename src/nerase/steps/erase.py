@@ -196,7 +196,8 @@ def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld,
     renders = {}
 
     def render(i, b):
-        renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i])
+        renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i],
+                                              corrections=extra.get("pose_corrections"))
         return renders[scene.names[i]]
 
     return render, renders

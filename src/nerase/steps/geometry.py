@@ -143,7 +143,7 @@ def _field_depth(scene: Scene, checkpoint: str | Path):
 
     @functools.cache
     def depth_fn(i: int) -> np.ndarray:
-        out = render_view(fld, scene, i, near, far)
+        out = render_view(fld, scene, i, near, far, corrections=extra.get("pose_corrections"))
         return np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
 
     return depth_fn

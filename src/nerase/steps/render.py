@@ -32,7 +32,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             (tmp / sub).mkdir()
         for i, f in enumerate(tqdm(scene.frames, desc="render", mininterval=5.0)):
             t0 = time.perf_counter()
-            out = render_view(fld, scene, i, near, far, boxes=boxes)
+            out = render_view(fld, scene, i, near, far, boxes=boxes, corrections=extra.get("pose_corrections"))
             seconds = time.perf_counter() - t0
             rgb8 = np.round(out["rgb"] * 255).astype(np.uint8)
             Image.fromarray(rgb8).save(tmp / "rgb" / f"{f.name}.png")
