@@ -8,10 +8,12 @@ vector ``w_i`` about the camera centre and the origin moves by ``v_i`` (normaliz
 The field's backward gives each ray's dL/do' and dL/dd' (:meth:`VoxelField.backward` with
 ``ray_grad``); summed over image i's rays in the batch they give dL/dv_i and, by the left
 perturbation ``d' -> d' + dw x d'``, dL/dw_i = sum d' x dL/dd' (exact at w = 0; the corrections
-stay far below a degree, where the exponential map's Jacobian is the identity to 1e-5). Adam
-updates them, then their mean over the images is taken away: moving every camera the same way is
-the same as moving the scene the other way, a freedom that would otherwise drift and leave the
-held-out cameras (which get no correction) behind.
+stay below a degree, where the exponential map's left Jacobian differs from the identity by about
+|w| / 2, 4e-3 at 0.4 degrees: a slightly scaled step, harmless to Adam). Adam updates them, then
+their mean over the images is taken away: moving every camera the same way is the same as moving
+the scene the other way, a freedom that would otherwise drift and leave the held-out cameras
+(which get no correction) behind. (This removes a common translation and a common turn of every
+camera about its own centre; a common rotation of the whole scene, v_i = w x c_i, is not removed.)
 """
 
 from __future__ import annotations
