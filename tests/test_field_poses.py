@@ -44,7 +44,7 @@ def test_ray_gradients_of_the_kernels_match_torch_autograd(sh_degree: int, frame
     got = f.backward(o, d, near, far, fwd, *_loss_grads(fwd, tr, td, ta), ray_grad=True)
     ref = TorchVoxelField(f.spec, device="cpu")
     ref.tparams.data[:] = torch.from_numpy(f.params)
-    tf = ref.render_for_training(o, d, near, far)
+    tf = ref.render_for_training(o, d, near, far, ray_grad=True)
     want = ref.backward(o, d, near, far, tf, *_loss_grads(tf, tr, td, ta), ray_grad=True)
     assert got.shape == (len(o), 6) and np.isfinite(got).all()
     assert np.abs(want).max() > 10.0  # the rays do pass through the field
@@ -146,9 +146,10 @@ def test_render_view_uses_a_frames_correction(tiny_scene: Scene) -> None:
 def test_pose_corrections_stay_small_and_finite_with_exact_poses(tiny_scene: Scene) -> None:
     """The simulator's poses are exact: the learned corrections stay within half a pixel's angle
     and half a voxel (measured 0.26 degrees of a 0.94-degree pixel), and held-out accuracy is not lost."""
-    assert not refines_poses("auto", tiny_scene) and refines_poses("on", tiny_scene)
+    fmt = tiny_scene.meta.get("format")
+    assert not refines_poses("auto", fmt) and refines_poses("on", fmt)
     with pytest.raises(ValueError, match="pose_refinement must be"):
-        refines_poses("yes", tiny_scene)
+        refines_poses("yes", fmt)
     _, off = train(tiny_scene, make_config("fast", **FAST, pose_refinement="off"), progress=False)
     assert off["pose_refinement"] is None
     fld, on = train(tiny_scene, make_config("fast", **FAST, pose_refinement="on"), progress=False)

@@ -160,7 +160,8 @@ class VoxelField:
             out["depth"] = out["depth"] * np.float32(self.spec.half)
         return out
 
-    def render_for_training(self, origins, dirs, near, far) -> dict[str, np.ndarray]:
+    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False) -> dict[str, np.ndarray]:
+        """One chunk; ``ray_grad`` (the backward's ray gradients wanted) changes nothing here."""
         return self.render(origins, dirs, near, far, chunk=len(origins))
 
     def backward(self, origins, dirs, near, far, fwd: dict, grad_rgb, grad_depth, grad_acc,

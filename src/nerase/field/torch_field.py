@@ -114,16 +114,18 @@ class TorchVoxelField:
     def _t(self, a):
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
-    def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False) -> dict:
-        """Rays and depths in normalized scene units, as :meth:`VoxelField.render`."""
+    def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False,
+               ray_grad: bool = False) -> dict:
+        """Rays and depths in normalized scene units, as :meth:`VoxelField.render`; with ``grad``
+        the graph is kept for :meth:`backward`, through the rays too with ``ray_grad``."""
         nr = len(origins)
         origins, near, far = self.spec.grid_rays(origins, near, far)
         outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
         with torch.set_grad_enabled(grad):
             for s in range(0, nr, chunk):
                 e = min(nr, s + chunk)
-                o = self._t(origins[s:e]).requires_grad_(grad)
-                d = self._t(dirs[s:e]).requires_grad_(grad)
+                o = self._t(origins[s:e]).requires_grad_(grad and ray_grad)
+                d = self._t(dirs[s:e]).requires_grad_(grad and ray_grad)
                 r = render_torch(self.tparams, self.spec, o, d, self._t(near[s:e]), self._t(far[s:e]), self.occ_t)
                 if self.spec.half != 1.0:
                     r["depth"] = r["depth"] * self.spec.half
@@ -134,19 +136,21 @@ class TorchVoxelField:
                 outs["samples"].append((r["weights"] > 0).sum(1).cpu().numpy().astype(np.int32))
         return {k: np.concatenate(v) for k, v in outs.items()}
 
-    def render_for_training(self, origins, dirs, near, far) -> dict:
-        return self.render(origins, dirs, near, far, chunk=len(origins), grad=True)
+    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False) -> dict:
+        return self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad)
 
     def backward(self, origins, dirs, near, far, fwd, grad_rgb, grad_depth, grad_acc,
                  ray_grad: bool = False) -> np.ndarray | None:
         """As :meth:`VoxelField.backward` (autograd; the same ray gradients with ``ray_grad``)."""
         if self._graph is None:
-            self.render(origins, dirs, near, far, chunk=len(origins), grad=True)
+            self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad)
         g = self._graph
         torch.autograd.backward([g["rgb"], g["depth"], g["acc"]], [self._t(grad_rgb), self._t(grad_depth), self._t(grad_acc)])
         self._graph = None
         if not ray_grad:
             return None
+        if not g["o"].requires_grad:
+            raise ValueError("ray gradients need the training render with ray_grad=True")
         zero = torch.zeros_like(g["o"])
         go = (g["o"].grad if g["o"].grad is not None else zero) / self.spec.half
         gd = g["d"].grad if g["d"].grad is not None else zero

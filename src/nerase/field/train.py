@@ -160,8 +160,7 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
     if cfg.content not in CONTENT_CHOICES:
         raise ValueError(f"content must be one of {', '.join(CONTENT_CHOICES)}, got {cfg.content!r}")
-    if cfg.pose_refinement not in ("auto", "on", "off"):
-        raise ValueError(f"pose_refinement must be auto, on or off, got {cfg.pose_refinement!r}")
+    refines_poses(cfg.pose_refinement, None)  # a bad choice fails here, before any work
     return cfg
 
 
@@ -331,19 +330,19 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         len(bank), len(train_idx), len(eval_idx),
         _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
-    poses = PoseCorrections(len(scene), train_idx, lr=cfg.pose_lr) if refines_poses(cfg.pose_refinement, scene) else None
+    poses = PoseCorrections(len(scene), train_idx, lr=cfg.pose_lr) if refines_poses(cfg.pose_refinement, scene.meta.get("format")) else None
     if poses is not None:
         log.info("pose refinement on (scene format %s): per-image corrections from step %d, rate %g",
                  scene.meta.get("format"), cfg.pose_start, cfg.pose_lr)
     return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses)
 
 
-def refines_poses(choice: str, scene: Scene) -> bool:
-    """Whether ``pose_refinement`` = ``choice`` refines this scene's poses (``auto``: where COLMAP
-    estimated them)."""
+def refines_poses(choice: str, fmt: str | None) -> bool:
+    """Whether ``pose_refinement`` = ``choice`` refines the poses of a scene of format ``fmt``
+    (``auto``: where COLMAP estimated them)."""
     if choice not in ("auto", "on", "off"):
         raise ValueError(f"pose_refinement must be auto, on or off, got {choice!r}")
-    return choice == "on" or (choice == "auto" and scene.meta.get("format") in COLMAP_FORMATS)
+    return choice == "on" or (choice == "auto" and fmt in COLMAP_FORMATS)
 
 
 def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpec) -> tuple[dict, bool]:
@@ -453,7 +452,7 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         near = (base + rng.random(cfg.batch_rays) * fld.spec.step_length).astype(np.float32)
     elif run.ray_near is not None:
         near = base.astype(np.float32)
-    fwd = fld.render_for_training(o, d, near, far)
+    fwd = fld.render_for_training(o, d, near, far, ray_grad=refine)
     pred = run.codes.apply(fwd["rgb"], bank.image[idx]) if run.codes else fwd["rgb"]
     loss, diff, g_rgb = rgb_loss(pred, gt)
     if not math.isfinite(loss):
