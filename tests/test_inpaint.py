@@ -501,6 +501,22 @@ def test_several_objects_removed_together(tmp_path: Path) -> None:
     rim = rep["areas"][0]["rim_error"]
     assert 1 <= len(rim) <= 4 and rep["areas"][0]["reference"] == min(rim, key=rim.get)
     assert all(np.array_equal(o[f], im[f]) for o, im, f in zip(out, images, filled, strict=True))
+    # what no photo filled, around the carried NSA too (a ring painted in its own frame): the result
+    # never takes the colours the skip render had there, whatever they were (a leak of the field's
+    # guess into the rest painting, then into the Poisson blend's boundary, cost 2 dB on the demo)
+    unfilled = [m & dilate(polygon_mask(nsas[0]["frame_polygons"].get(n, []), m.shape[1], m.shape[0]), 4)
+                for m, n in zip(masks, scene.names, strict=True)]
+    filled = [m & ~u for m, u in zip(masks, unfilled, strict=True)]
+    assert sum(int((u & ~dilate(polygon_mask(nsas[0]["frame_polygons"].get(n, []), u.shape[1], u.shape[0]), 1)).sum())
+               for u, n in zip(unfilled, scene.names, strict=True)) > 200  # the ring is there
+    outs = []
+    for ghost in ((1.0, 0.0, 1.0), (0.0, 1.0, 0.0)):
+        guessed = [np.where(u[..., None], np.asarray(ghost, np.float32), im) for u, im in zip(unfilled, images, strict=True)]
+        outs.append(carry_nsa(scene, guessed, masks, load_plane(tmp_path / "geo" / "plane.json"), nsas,
+                              [b.center for b in boxes], filled=filled, validate=1, progress=False))
+    (a, rep_a), (b, _) = outs
+    assert rep_a["inpainted_rest_px"] > 0
+    assert max(float(np.abs(x - y).max()) for x, y in zip(a, b, strict=True)) < 1e-6
 
 
 def dilate_mask(m):

@@ -155,9 +155,10 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
     metrics = json.loads((res / "demo" / "stage1" / "render_metrics.json").read_text())
-    # measured: 19.7 dB on the training views, 19.5 dB held out (an untrained field: 13.8 dB)
+    # measured: 24.6 dB on the training views, 24.5 dB held out (19.7 / 19.5 before issue 15's field
+    # defaults; an untrained field: 13.8 dB)
     assert len(metrics["views"]) == 60
-    assert metrics["summary"]["train"]["psnr"] > 17.5 and metrics["summary"]["eval"]["psnr"] > 17.5, metrics["summary"]
+    assert metrics["summary"]["train"]["psnr"] > 21.0 and metrics["summary"]["eval"]["psnr"] > 21.0, metrics["summary"]
     assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 60
     # the removal chain: erased frames of the method and the baselines (the 54 training frames; the 6
     # held-out ones copied through), stage two, the metrics table
@@ -180,24 +181,26 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert method["frames"] == 54 and set(method["splits"]) == {"train"}
     stage2 = summary["nerase (stage two)"]
     assert stage2["frames"] == 60 and set(stage2["splits"]) == {"train", "eval"}
-    # masked PSNR inside the true mask, measured (80 steps at 32^3): the method's erased frames 31.2 dB,
-    # (a) per-frame 2D inpainting 24.9, (b) skip render 17.1, (c) no plane estimation 30.7, (d)
-    # principal-axes box 32.8; stage two 26.9 (27.4 on the whole image). Before issue 15's field
-    # defaults (a field four times slower to learn): 32.4, 24.9, 18.2, 32.8, 32.0 and stage two 19.2
-    assert method["masked_psnr"] > 30.5, summary
+    # masked PSNR inside the true mask, measured (80 steps at 32^3): the method's erased frames 33.0 dB,
+    # (a) per-frame 2D inpainting 24.9, (b) skip render 15.4, (c) no plane estimation 31.0, (d)
+    # principal-axes box 33.0; stage two 27.7 (28.0 on the whole image). Before issue 15's field
+    # defaults (a field eight times slower to learn): 32.4, 24.9, 18.2, 32.8, 32.0 and stage two 19.2
+    assert method["masked_psnr"] > 31.5, summary
     # the photos carried in beat painting each frame, and (even with a tiny stage one) the field's own colours
     assert method["masked_psnr"] > summary["per-frame 2D inpainting (a)"]["masked_psnr"] + 4, summary
     assert method["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 10, summary
     # (c) and (d) come close on this tiny scene: all three reproject the photos that saw the floor (65%
-    # of the masked pixels); the never-seen area they paint and carry differs in its box (measured
-    # 1.6 dB for (d) here, where the stage-one field had 80 steps; 0.4 dB on the demo's own budget, README)
-    assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"] - 1.5, summary
-    assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 2.0, summary
-    # flicker through the true plane, measured: the method 0.0039 (the truth's own change 0.0047),
+    # of the masked pixels). (d) carries the never-seen area by the plane as the method does, and
+    # here its box changes neither the hole nor where it lands: the same 33.0 dB. (That gap was 2.1 dB
+    # while the rest painting took the skip render's colours inside the carried region: it now paints
+    # from the photos only, tests/test_inpaint.py.) (c) paints it in every frame: 2.1 dB below
+    assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"], summary
+    assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 0.5, summary
+    # flicker through the true plane, measured: the method 0.0032 (the truth's own change 0.0047),
     # per-frame painting 0.0163 (4.2x)
     assert method["flicker"] < 0.5 * summary["per-frame 2D inpainting (a)"]["flicker"], summary
-    assert stage2["psnr"] > 24.0, summary  # measured 27.4 (21.0 before issue 15; an untrained field: 13.8)
-    assert all(stage2["splits"][s]["masked_psnr"] > 24.0 for s in ("train", "eval")), stage2["splits"]
+    assert stage2["psnr"] > 25.0, summary  # measured 28.0 (21.0 before issue 15; an untrained field: 13.8)
+    assert all(stage2["splits"][s]["masked_psnr"] > 25.0 for s in ("train", "eval")), stage2["splits"]
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 60 + 5 * 54
     # the novel path, with and without the object, as PNG frames and MP4s
@@ -360,7 +363,7 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     # that each learned that much (an untrained field scores 14.1; measured 16.5-17.1 on the whole
     # image), and inside the occupancy so did each whose frames had the hole filled (measured 17.0-17.1).
     # (b) leaves the hole to the stage-one field's skip-rendered guess, whatever 80 steps made of it
-    # (measured 12.7 with issue 15's field defaults, 16.9 before)
+    # (measured 11.4 with issue 15's field defaults, 16.9 before)
     assert all(v["psnr"] > 16.0 for v in summary["methods"].values()), summary
     assert all(v["masked_psnr"] > 16.0 for k, v in summary["methods"].items() if "(b)" not in k), summary
     rows = (res / "removal" / "metrics.csv").read_text().splitlines()

@@ -15,12 +15,11 @@ occupancy, reprojection); the field does not need it.
 Defaults measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
 held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB, lego 18.11):
 
-* learning rates 0.2 / 0.08 (density / colour) instead of 0.05 / 0.02: fox 23.26 (0.1 / 0.04: 22.54);
-  measured higher, not the default: with the two options below on, 0.4 / 0.16 gave fox 150 s 23.83
-  (23.20 at 0.2 / 0.08; 0.8 / 0.32: 23.97), lego 5 min 25.69 (25.11), and the demo's whole chain
-  10:39 instead of 14:29 on 2 cores (stage one 31.75 dB held out at 20 samples per ray, stage two
-  31.72 dB masked, the erased frames 32.55 against baselines (c) 32.73 and (d) 31.76); but the
-  demo workflow test's 80-step run put the erased frames 2.1 dB below baseline (d), not understood;
+* learning rates 0.4 / 0.16 (density / colour) instead of 0.05 / 0.02: alone, 0.2 / 0.08 gave fox
+  23.26 (0.1 / 0.04: 22.54); with the two options below on, 0.4 / 0.16 gave fox 150 s 23.83 (23.20
+  at 0.2 / 0.08; 0.8 / 0.32: 23.97), lego 5 min 25.69 (25.11), and the demo's whole chain 10:39
+  instead of 14:29 on 2 cores (stage one 31.75 dB held out at 20 samples per ray instead of 123:
+  pruning empties free space early);
 * ``content: auto``, the grid fitted to the content (:mod:`nerase.field.content`): lego 21.14 (its
   cube's half edge 0.28 of the normalization's), fox 21.69 (0.94: its content fills the cube);
 * ``prune_weight: 5e-3``: lego with the fitted grid 21.14 -> 22.35 (samples per ray 65 -> 24,
@@ -82,8 +81,8 @@ class TrainConfig:
     batch_rays: int = 4096
     max_steps: int = 3000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.2  # 0.05 / 0.02 before issue 15: fox /8 at 150 s 21.59 -> 23.26 dB (module docstring)
-    lr_color: float = 0.08
+    lr_density: float = 0.4  # 0.05 / 0.02 before issue 15 (module docstring)
+    lr_color: float = 0.16
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0

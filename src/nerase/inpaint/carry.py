@@ -269,8 +269,13 @@ def carry_nsa(
             plans.append(plan)
     out = list(skipped)
     if filled is not None:  # what neither a photo nor a carried NSA fills: painted in its own frame
-        out, n, whole = inpaint_rest(out, masks, _known(filled, plans), method, model, radius, names=names)
-        report.update(inpainted_rest_px=n, **fully_masked_report(whole, names))
+        # painted together with the carried regions, from the photos' pixels only: the regions still
+        # hold the field's skip-rendered colours, and painted around them the rest would take those
+        # in and hand them to the Poisson blend as its boundary (the carried patch then shows the
+        # field's colours at its rim); phase three overwrites the regions
+        out, _, whole = inpaint_rest(out, masks, filled, method, model, radius, names=names)
+        report.update(inpainted_rest_px=_unknown_px(masks, _known(filled, plans), whole),
+                      **fully_masked_report(whole, names))
     for plan in plans:
         report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
@@ -315,6 +320,12 @@ def _known(filled: list[np.ndarray], plans: list[_CarryPlan]) -> list[np.ndarray
         for i, (_, region) in carry.items():
             known[i] |= region
     return known
+
+
+def _unknown_px(masks: list[np.ndarray], known: list[np.ndarray], skipped_frames: list[int]) -> int:
+    """The masked pixels nothing but the rest painting fills (``known``: :func:`_known`), in the
+    frames it painted (not ``skipped_frames``)."""
+    return sum(int((m & ~k).sum()) for i, (m, k) in enumerate(zip(masks, known, strict=True)) if i not in skipped_frames)
 
 
 def _paint_and_carry(scene: Scene, names: list[str], out: list[np.ndarray], plan: _CarryPlan, grow: float, paint,
