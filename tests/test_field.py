@@ -17,7 +17,7 @@ from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
 from nerase.field.render import render_camera, render_view
-from nerase.field.torch_field import TorchVoxelField, render_torch
+from nerase.field.torch_field import TorchVoxelField, distortion, render_torch
 from nerase.field.train import RayBank, evaluate, make_config, scene_background, train
 from nerase.io import InputError
 from nerase.metrics import psnr
@@ -303,6 +303,66 @@ def test_torch_reference_matches_the_kernels_forward_and_backward() -> None:
     theirs = p.grad.numpy()
     scale = np.abs(theirs).max()
     assert np.abs(ours - theirs).max() < 2e-3 * scale
+
+
+def test_distortion_is_the_double_sum_and_its_hard_cases() -> None:
+    """The O(S) distortion equals its definition; a single sample has only its own interval's
+    term; no weight, no distortion; weights far apart cost more than the same weights close."""
+    rng = np.random.default_rng(11)
+    w = torch.tensor(rng.random((5, 7)) / 7, dtype=torch.float64)
+    s = torch.tensor(np.sort(rng.random((5, 7)) * 3, axis=1), dtype=torch.float64)
+    ds = torch.tensor(rng.random((5, 7)) * 0.1, dtype=torch.float64)
+    pair = (w[:, :, None] * w[:, None, :] * (s[:, :, None] - s[:, None, :]).abs()).sum((1, 2))
+    np.testing.assert_allclose(distortion(w, s, ds).numpy(), (pair + (w * w * ds).sum(1) / 3).numpy(), rtol=1e-12)
+    one = torch.tensor([[0.9]], dtype=torch.float64)
+    assert float(distortion(one, torch.tensor([[2.0]], dtype=torch.float64), torch.tensor([[0.3]], dtype=torch.float64))) \
+        == pytest.approx(0.81 * 0.3 / 3)
+    assert float(distortion(torch.zeros(1, 4), torch.arange(4.0)[None], torch.ones(1, 4))) == 0.0
+    two = torch.tensor([[0.5, 0.5]], dtype=torch.float64)
+    near_, far_ = (torch.tensor([[1.0, x]], dtype=torch.float64) for x in (1.1, 3.0))
+    assert float(distortion(two, far_, torch.zeros(1, 2))) > float(distortion(two, near_, torch.zeros(1, 2)))
+
+
+@pytest.mark.parametrize("t_stop", [0.0, 1e-4], ids=["whole_ray", "early_stop"])
+def test_distortion_kernels_match_torch_autograd(t_stop: float) -> None:
+    """The kernels' distortion and its gradient (one pass, from the forward's totals) against
+    torch autograd of the reference renderer, with the colour and depth losses on as well."""
+    f = random_field(resolution=9, t_stop=t_stop)
+    o, d, near, far = rays(32)
+    fwd = f.render(o, d, near, far, distortion=True)
+    p = torch.tensor(f.params, dtype=torch.float64, requires_grad=True)
+    t = {k: torch.tensor(v, dtype=torch.float64) for k, v in (("o", o), ("d", d), ("n", near), ("f", far))}
+    ref = render_torch(p, f.spec, t["o"], t["d"], t["n"], t["f"])
+    if t_stop == 0.0:  # the reference marches every ray to its end
+        np.testing.assert_allclose(ref["distortion"].detach().numpy(), fwd["distortion"], rtol=2e-3, atol=1e-5)
+    assert np.isfinite(fwd["distortion"]).all() and (fwd["distortion"] >= 0).all() and fwd["distortion"].max() > 0
+    rng = np.random.default_rng(12)
+    g_rgb = rng.random((len(o), 3)).astype(np.float32)
+    g_dist = rng.random(len(o)).astype(np.float32)
+    f.backward(o, d, near, far, fwd, g_rgb, np.zeros(len(o), np.float32), np.zeros(len(o), np.float32),
+               grad_dist=g_dist)
+    ours = f.gbufs.sum(0)
+    if t_stop == 0.0:
+        torch.autograd.backward([ref["rgb"], ref["distortion"]], [torch.tensor(g_rgb, dtype=torch.float64),
+                                                                  torch.tensor(g_dist, dtype=torch.float64)])
+        theirs = p.grad.numpy()
+        assert np.abs(ours - theirs).max() < 2e-3 * np.abs(theirs).max()
+    # the distortion's part alone against finite differences of the kernels' own forward
+    f.reset_optimizer()
+    zero3 = np.zeros((len(o), 3), np.float32)
+    f.backward(o, d, near, far, fwd, zero3, np.zeros(len(o), np.float32), np.zeros(len(o), np.float32), grad_dist=g_dist)
+    g = f.gbufs.sum(0)
+    k = int(np.argmax(np.abs(g[:: f.spec.channels]))) * f.spec.channels  # the density most used
+    h = 1e-2
+    vals = []
+    for sign in (1, -1):
+        f.params[k] += sign * h
+        vals.append(float((f.render(o, d, near, far, distortion=True)["distortion"].astype(np.float64) * g_dist).sum()))
+        f.params[k] -= sign * h
+    assert (vals[0] - vals[1]) / (2 * h) == pytest.approx(g[k], rel=0.03)
+    with pytest.raises(ValueError, match="distortion"):
+        f.backward(o, d, near, far, f.render(o, d, near, far), g_rgb, np.zeros(len(o), np.float32),
+                   np.zeros(len(o), np.float32), grad_dist=g_dist)
 
 
 def test_torch_backend_trains_on_cpu(tiny_scene: Scene) -> None:

@@ -35,6 +35,7 @@ properties:
   lr_final_ratio: {type: number, exclusiveMinimum: 0, maximum: 1}
   tv_density: {type: number, minimum: 0}
   tv_color: {type: number, minimum: 0}
+  distortion_weight: {type: number, minimum: 0, description: "mip-NeRF 360 distortion loss weight (0: off)"}
   density_shift: {type: number}
   step_ratio: {type: number, exclusiveMinimum: 0}
   occupancy_tau: {type: number, minimum: 0}

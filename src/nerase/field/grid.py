@@ -141,43 +141,55 @@ class VoxelField:
         )
 
     # ------------------------------------------------------------------ rendering
-    def render(self, origins, dirs, near, far, chunk: int = 1 << 16) -> dict[str, np.ndarray]:
+    def render(self, origins, dirs, near, far, chunk: int = 1 << 16, distortion: bool = False) -> dict[str, np.ndarray]:
         """Render rays (normalized world, unit directions). Returns rgb, depth (ray distance:
-        expected termination distance, sum of weights times t), acc, samples."""
+        expected termination distance, sum of weights times t), acc, samples; with ``distortion``
+        also each ray's distortion (:func:`~nerase.field.kernels._march_ray`: in the march's own
+        distance, grid units) and the sum of w s its gradient needs (``ssum``)."""
         d = np.ascontiguousarray(dirs, np.float32)
         nr = len(d)
         o, near, far = self.spec.grid_rays(origins, near, far)
-        outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
+        outs = {"rgb": [], "depth": [], "acc": [], "samples": [], "distortion": [], "ssum": []}
         for s in range(0, nr, chunk):
             e = min(nr, s + chunk)
-            rgb, dep, acc, cnt = kernels.render_forward(
-                o[s:e], d[s:e], near[s:e], far[s:e], *self._args(), self.threads
-            )
-            for k, v in zip(outs, (rgb, dep, acc, cnt), strict=True):
+            res = kernels.render_forward(o[s:e], d[s:e], near[s:e], far[s:e], *self._args(), self.threads, distortion)
+            for k, v in zip(outs, res, strict=True):
                 outs[k].append(v)
+        if not distortion:
+            del outs["distortion"], outs["ssum"]
         out = {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in outs.items()}
         if self.spec.half != 1.0:
             out["depth"] = out["depth"] * np.float32(self.spec.half)
         return out
 
-    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False) -> dict[str, np.ndarray]:
-        """One chunk; ``ray_grad`` (the backward's ray gradients wanted) changes nothing here."""
-        return self.render(origins, dirs, near, far, chunk=len(origins))
+    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False,
+                            distortion: bool = False) -> dict[str, np.ndarray]:
+        """One chunk; ``ray_grad`` (the backward's ray gradients wanted) changes nothing here;
+        ``distortion``: the rays' distortion too (for the loss)."""
+        return self.render(origins, dirs, near, far, chunk=len(origins), distortion=distortion)
 
     def backward(self, origins, dirs, near, far, fwd: dict, grad_rgb, grad_depth, grad_acc,
-                 ray_grad: bool = False) -> np.ndarray | None:
+                 ray_grad: bool = False, grad_dist=None) -> np.ndarray | None:
         """Scatter the gradients of the rays' losses; also gathers each occupancy cell's largest
         sample weight for :meth:`prune` (training rays only pass here). With ``ray_grad``, returns
         each ray's [dL/d(origin), dL/d(direction)] ([R, 6], normalized scene units; the sample
-        distances held fixed), for learning camera corrections."""
+        distances held fixed), for learning camera corrections. ``grad_dist`` [R]: dL/d(each ray's
+        distortion), from a forward with ``distortion``."""
         h = np.float32(self.spec.half)
         o, near, far = self.spec.grid_rays(origins, near, far)
         rg = np.zeros((len(o) if ray_grad else 0, 6), np.float32)
+        if grad_dist is None:
+            gd = dist = ssum = np.zeros(0, np.float32)
+        elif "distortion" not in fwd:
+            raise ValueError("a distortion gradient needs the training render with distortion=True")
+        else:
+            gd = np.ascontiguousarray(grad_dist, np.float32)
+            dist, ssum = fwd["distortion"], fwd["ssum"]
         kernels.render_backward(
             o, np.ascontiguousarray(dirs, np.float32), near, far,
             *self._args(), fwd["rgb"], np.ascontiguousarray(fwd["depth"] / h, np.float32), fwd["acc"],
             np.ascontiguousarray(grad_rgb, np.float32), np.ascontiguousarray(np.asarray(grad_depth) * h, np.float32),
-            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax, rg,
+            np.ascontiguousarray(grad_acc, np.float32), self.gbufs, self.touched, self.wmax, rg, dist, ssum, gd,
         )
         if not ray_grad:
             return None

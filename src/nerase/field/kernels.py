@@ -195,10 +195,11 @@ def _sh_colour(feats, basis, nb_basis):
 @nb.njit(cache=True, inline="always")
 def _sample_grad(
     gout, basis, nb_basis, grad_rgb, grad_depth, grad_acc, totals, cr, cg, cb, cd, trans_next, wgt,
-    col0, col1, col2, tm, dt, raw, tau,
+    col0, col1, col2, tm, dt, raw, tau, g_tau,
 ):
     """``gout`` = dL/d(the sample's interpolated channels), from the accumulations up to and
-    including the sample (``cr cg cb cd``) and the forward totals."""
+    including the sample (``cr cg cb cd``) and the forward totals; ``g_tau``: a further dL/d(the
+    sample's optical depth) (the distortion loss's, :func:`_march_ray`)."""
     # dL/dsigma = delta * sum_k g_k (T_{i+1} v_ik - (V_k - V_k<=i)), V including background
     rem_r = totals[0] - cr
     rem_g = totals[1] - cg
@@ -209,6 +210,7 @@ def _sample_grad(
     gs += grad_rgb[2] * (trans_next * col2 - rem_b)
     gs += grad_depth * (trans_next * tm - rem_d)
     gs += grad_acc * totals[4]
+    gs += g_tau
     g_raw = gs * dt * _sigmoid(raw)
     if tau > 1e4:
         g_raw = 0.0
@@ -226,12 +228,26 @@ def _sample_grad(
 def _march_ray(
     r, ox, oy, oz, dx, dy, dz, near, far, grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples,
     nb_basis, bg, feats, basis, want_grad, gout, gbuf, touched, grad_rgb, grad_depth, grad_acc, totals, wbuf,
-    want_ray, rgrad,
+    want_ray, rgrad, grad_dist,
 ):
-    """March one ray. Forward: return (rgb, depth, acc, T, count). Backward (want_grad): scatter,
-    and raise each sampled occupancy cell's entry of ``wbuf`` to the sample's weight; with
-    ``want_ray`` also dL/d(origin) and dL/d(direction) into ``rgrad[0:3]``, ``rgrad[3:6]`` (the
-    sample distances held fixed; ``rgrad[6:15]`` is scratch)."""
+    """March one ray. Forward: return (rgb, depth, acc, T, count, distortion, sum w s). Backward
+    (want_grad): scatter, and raise each sampled occupancy cell's entry of ``wbuf`` to the sample's
+    weight; with ``want_ray`` also dL/d(origin) and dL/d(direction) into ``rgrad[0:3]``,
+    ``rgrad[3:6]`` (the sample distances held fixed; ``rgrad[6:15]`` is scratch).
+
+    The distortion (mip-NeRF 360's loss: sum_ij w_i w_j |s_i - s_j| + 1/3 sum_i w_i^2 ds_i) is
+    measured in the march's own parameter ``s``, which grows by ``step`` per march step in the
+    unit cube and by ``dt / r^2`` beyond it (so uniformly in the contracted space, as mip-NeRF
+    360's normalized distance): the far background's long steps do not dominate it. Its gradient,
+    scaled by ``grad_dist``, needs the forward's totals ``totals[5]`` (sum w s), ``totals[6]``
+    (twice the distortion) and ``totals[7]`` (the ray's acc, sum w); in the forward a non-zero
+    ``grad_dist`` asks for the distortion. With W, S the sums of w, w s over the samples before
+    (<k) or after (>k) sample k:
+
+        g_k = dL/dw_k = 2 (s_k W_<k - S_<k) + 2 (S_>k - s_k W_>k) + 2/3 w_k ds_k
+        dL/dtau_k = T_k+1 g_k - sum_{i>k} g_i w_i
+
+    and sum_i g_i w_i is twice the distortion (which is quadratic in the weights)."""
     _sh_basis(dx, dy, dz, nb_basis, basis)
     if want_ray:
         for k in range(15):
@@ -244,6 +260,11 @@ def _march_ray(
     cd = 0.0
     ca = 0.0
     count = 0
+    s = 0.0  # the distortion's distance: the march parameter (see above)
+    cs = 0.0  # sum of w s so far
+    dist = 0.0
+    q_le = 0.0  # sum of g_i w_i so far (backward)
+    g_tau = 0.0
     ms = m / 4.0
     while t < far and count < max_samples:
         px = ox + t * dx
@@ -255,6 +276,9 @@ def _march_ray(
         dt = step * max(1.0, rr * rr)
         if t + dt > far:
             dt = far - t
+        ds = dt / max(1.0, rr * rr)
+        sm = s + 0.5 * ds
+        s += ds
         tm = t + 0.5 * dt
         px = ox + tm * dx
         py = oy + tm * dy
@@ -275,6 +299,16 @@ def _march_ray(
         wgt = trans * alpha
         col0, col1, col2 = _sh_colour(feats, basis, nb_basis)
         trans_next = trans * math.exp(-tau)
+        if grad_dist != 0.0:  # before this sample's weight joins the sums: those are the i < k terms
+            if want_grad:
+                w_after = totals[7] - ca - wgt
+                s_after = totals[5] - cs - wgt * sm
+                g_k = 2.0 * (sm * ca - cs) + 2.0 * (s_after - sm * w_after) + (2.0 / 3.0) * wgt * ds
+                q_le += g_k * wgt
+                g_tau = grad_dist * (trans_next * g_k - (totals[6] - q_le))
+            else:
+                dist += 2.0 * wgt * (sm * ca - cs) + wgt * wgt * ds / 3.0
+        cs += wgt * sm
         cr += wgt * col0
         cg += wgt * col1
         cb += wgt * col2
@@ -287,7 +321,7 @@ def _march_ray(
                 wbuf[ci] = wgt
             _sample_grad(
                 gout, basis, nb_basis, grad_rgb, grad_depth, grad_acc, totals, cr, cg, cb, cd, trans_next, wgt,
-                col0, col1, col2, tm, dt, raw, tau,
+                col0, col1, col2, tm, dt, raw, tau, g_tau,
             )
             _trilinear_scatter(gbuf, touched, n, nch, ix, iy, iz, fx, fy, fz, gout)
             if want_ray:
@@ -314,20 +348,26 @@ def _march_ray(
         rgrad[3] += gx
         rgrad[4] += gy
         rgrad[5] += gz
-    return cr + trans * bg[0], cg + trans * bg[1], cb + trans * bg[2], cd, ca, trans, count
+    return cr + trans * bg[0], cg + trans * bg[1], cb + trans * bg[2], cd, ca, trans, count, dist, cs
 
 
 @nb.njit(cache=True, parallel=True)
 def render_forward(
     origins, dirs, near, far, grid, n, nch, occ, shift, step, r_max, t_stop, max_samples, nb_basis, bg, nthreads,
+    want_dist=False,
 ):
     """Render rays. Returns rgb [R,3] (background included), depth [R] (sum w t, ray distance),
-    acc [R] (sum of weights = 1 - final transmittance), samples [R] (shaded samples)."""
+    acc [R] (sum of weights = 1 - final transmittance), samples [R] (shaded samples), and the
+    distortion [R] (0 unless ``want_dist``) and sum w s [R] the backward of the distortion loss
+    needs (:func:`_march_ray`)."""
     nr = origins.shape[0]
     rgb = np.empty((nr, 3), np.float32)
     depth = np.empty(nr, np.float32)
     acc = np.empty(nr, np.float32)
     cnt = np.empty(nr, np.int32)
+    dist = np.empty(nr, np.float32)
+    ssum = np.empty(nr, np.float32)
+    gd = 1.0 if want_dist else 0.0
     m = occ.shape[0]
     chunk = (nr + nthreads - 1) // nthreads
     dummy_f = np.zeros(1, np.float32)
@@ -338,12 +378,12 @@ def render_forward(
         basis = np.empty(9, np.float64)
         gout = np.empty(nch, np.float64)
         zero3 = np.zeros(3, np.float64)
-        totals = np.zeros(5, np.float64)
+        totals = np.zeros(8, np.float64)
         for r in range(th * chunk, min(nr, (th + 1) * chunk)):
             res = _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals, dummy_f, False, dummy_r,
+                False, gout, dummy_f, dummy_u, zero3, 0.0, 0.0, totals, dummy_f, False, dummy_r, gd,
             )
             rgb[r, 0] = res[0]
             rgb[r, 1] = res[1]
@@ -351,19 +391,22 @@ def render_forward(
             depth[r] = res[3]
             acc[r] = res[4]
             cnt[r] = res[6]
-    return rgb, depth, acc, cnt
+            dist[r] = res[7]
+            ssum[r] = res[8]
+    return rgb, depth, acc, cnt, dist, ssum
 
 
 @nb.njit(cache=True, parallel=True)
 def render_backward(
     origins, dirs, near, far, grid, n, nch, occ, shift, step, r_max, t_stop, max_samples, nb_basis, bg,
-    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched, wmax, ray_grad,
+    rgb, depth, acc, grad_rgb, grad_depth, grad_acc, gbufs, touched, wmax, ray_grad, dist, ssum, grad_dist,
 ):
     """Scatter dL/dgrid for the rays into ``gbufs[thread]`` and flag ``touched[thread]`` voxels;
     ``wmax[thread]`` (one entry per occupancy cell) keeps the largest sample weight seen there;
     ``ray_grad`` [R, 6] (or [0, 6]: not wanted) gets each ray's dL/d(origin), dL/d(direction).
 
-    ``rgb``, ``depth``, ``acc``: the forward outputs; ``grad_*``: dL/d of those outputs.
+    ``rgb``, ``depth``, ``acc``, ``dist``, ``ssum``: the forward outputs (the last two with
+    ``want_dist``); ``grad_*``: dL/d of those outputs (``grad_dist`` [R], or [0]: no distortion loss).
     """
     nr = origins.shape[0]
     nthreads = gbufs.shape[0]
@@ -374,25 +417,32 @@ def render_backward(
         basis = np.empty(9, np.float64)
         gout = np.empty(nch, np.float64)
         g3 = np.empty(3, np.float64)
-        totals = np.empty(5, np.float64)
+        totals = np.empty(8, np.float64)
         gb = gbufs[th]
         tb = touched[th]
         wb = wmax[th]
         rg = np.zeros(15, np.float64)
         want_ray = ray_grad.shape[0] > 0
+        want_dist = grad_dist.shape[0] > 0
         for r in range(th * chunk, min(nr, (th + 1) * chunk)):
             totals[0] = rgb[r, 0]
             totals[1] = rgb[r, 1]
             totals[2] = rgb[r, 2]
             totals[3] = depth[r]
             totals[4] = 1.0 - acc[r]
+            gdr = 0.0
+            if want_dist:
+                gdr = grad_dist[r]
+                totals[5] = ssum[r]
+                totals[6] = 2.0 * dist[r]
+                totals[7] = acc[r]
             g3[0] = grad_rgb[r, 0]
             g3[1] = grad_rgb[r, 1]
             g3[2] = grad_rgb[r, 2]
             _march_ray(
                 r, origins[r, 0], origins[r, 1], origins[r, 2], dirs[r, 0], dirs[r, 1], dirs[r, 2], near[r], far[r],
                 grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples, nb_basis, bg, feats, basis,
-                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals, wb, want_ray, rg,
+                True, gout, gb, tb, g3, grad_depth[r], grad_acc[r], totals, wb, want_ray, rg, gdr,
             )
             if want_ray:
                 for k in range(6):

@@ -33,9 +33,11 @@ def sh_basis(d: torch.Tensor, nb_basis: int) -> torch.Tensor:
 
 def march(origins, dirs, near, far, step: float, r_max: float, max_samples: int):
     """Sample distances as the kernels do: step ``step * max(1, r^2)`` at the step start, sample
-    at the middle. Returns t_mid [R,S], delta [R,S] (0 past the ray's end)."""
+    at the middle. Returns t_mid [R,S], delta [R,S] (0 past the ray's end), and the distortion's
+    distances s_mid [R,S] and their steps ds [R,S] (``dt / max(1, r^2)``, as the kernels)."""
     t = near.clone()
-    mids, deltas = [], []
+    s = torch.zeros_like(t)
+    mids, deltas, smids, sdeltas = [], [], [], []
     alive = torch.ones_like(t, dtype=torch.bool)
     for _ in range(max_samples):
         p = origins + t[:, None] * dirs
@@ -46,13 +48,17 @@ def march(origins, dirs, near, far, step: float, r_max: float, max_samples: int)
         dt = step * torch.clamp(r * r, min=1.0)
         dt = torch.minimum(dt, far - t)
         dt = torch.where(alive, dt, torch.zeros_like(dt))
+        ds = dt / torch.clamp(r * r, min=1.0)
         mids.append(t + 0.5 * dt)
         deltas.append(dt)
+        smids.append(s + 0.5 * ds)
+        sdeltas.append(ds)
         t = t + dt
+        s = s + ds
     if not mids:
         z = torch.zeros(len(origins), 1, dtype=origins.dtype, device=origins.device)
-        return z, z
-    return torch.stack(mids, 1), torch.stack(deltas, 1)
+        return z, z, z, z
+    return torch.stack(mids, 1), torch.stack(deltas, 1), torch.stack(smids, 1), torch.stack(sdeltas, 1)
 
 
 def render_torch(params: torch.Tensor, spec: FieldSpec, origins, dirs, near, far, occ=None) -> dict:
@@ -62,7 +68,7 @@ def render_torch(params: torch.Tensor, spec: FieldSpec, origins, dirs, near, far
     nb_basis = SH_BASIS[spec.sh_degree]
     step = march_step(spec, n)
     # the sample distances as constants (as in the kernels): ray gradients move the points only
-    t_mid, delta = march(origins.detach(), dirs.detach(), near, far, step, spec.r_max, spec.max_samples)
+    t_mid, delta, s_mid, ds = march(origins.detach(), dirs.detach(), near, far, step, spec.r_max, spec.max_samples)
     pts = origins[:, None, :] + t_mid[..., None] * dirs[:, None, :]
     xc = contract(pts)
     vol = params.reshape(n, n, n, c).permute(3, 0, 1, 2)[None]  # [1, C, D=ix, H=iy, W=iz]
@@ -81,7 +87,19 @@ def render_torch(params: torch.Tensor, spec: FieldSpec, origins, dirs, near, far
     bg = torch.tensor(spec.background or [0.0, 0.0, 0.0], dtype=rgb.dtype, device=rgb.device)
     vals = torch.cat([rgb, t_mid[..., None]], -1)
     out = composite(sigma, delta, vals, torch.cat([bg, bg.new_zeros(1)]))
-    return {"rgb": out["out"][:, :3], "depth": out["out"][:, 3], "acc": out["acc"], "weights": out["weights"]}
+    w = out["weights"]
+    return {"rgb": out["out"][:, :3], "depth": out["out"][:, 3], "acc": out["acc"], "weights": w,
+            "distortion": distortion(w, s_mid, ds)}
+
+
+def distortion(w: torch.Tensor, s: torch.Tensor, ds: torch.Tensor) -> torch.Tensor:
+    """mip-NeRF 360's distortion per ray, ``sum_ij w_i w_j |s_i - s_j| + 1/3 sum_i w_i^2 ds_i``, of
+    the weights ``w`` [R,S] at the sorted distances ``s`` [R,S] (intervals ``ds``), in O(S):
+    the double sum is ``2 sum_i w_i (s_i W_<i - S_<i)``, W and S the running sums of w and w s."""
+    ws = w * s
+    w_before = torch.cumsum(w, 1) - w
+    ws_before = torch.cumsum(ws, 1) - ws
+    return 2.0 * (w * (s * w_before - ws_before)).sum(1) + (w * w * ds).sum(1) / 3.0
 
 
 class TorchVoxelField:
@@ -115,12 +133,14 @@ class TorchVoxelField:
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
     def render(self, origins, dirs, near, far, chunk: int = 1 << 16, grad: bool = False,
-               ray_grad: bool = False) -> dict:
-        """Rays and depths in normalized scene units, as :meth:`VoxelField.render`; with ``grad``
-        the graph is kept for :meth:`backward`, through the rays too with ``ray_grad``."""
+               ray_grad: bool = False, distortion: bool = False) -> dict:
+        """Rays and depths in normalized scene units, as :meth:`VoxelField.render` (with
+        ``distortion`` the rays' distortion too); with ``grad`` the graph is kept for
+        :meth:`backward`, through the rays too with ``ray_grad``."""
         nr = len(origins)
         origins, near, far = self.spec.grid_rays(origins, near, far)
-        outs = {"rgb": [], "depth": [], "acc": [], "samples": []}
+        keys = ("rgb", "depth", "acc", *(("distortion",) if distortion else ()))
+        outs = {**{k: [] for k in keys}, "samples": []}
         with torch.set_grad_enabled(grad):
             for s in range(0, nr, chunk):
                 e = min(nr, s + chunk)
@@ -131,21 +151,28 @@ class TorchVoxelField:
                     r["depth"] = r["depth"] * self.spec.half
                 if grad:
                     self._graph = {**r, "o": o, "d": d}
-                for k in ("rgb", "depth", "acc"):
+                for k in keys:
                     outs[k].append(r[k].detach().cpu().numpy().astype(np.float32))
                 outs["samples"].append((r["weights"] > 0).sum(1).cpu().numpy().astype(np.int32))
         return {k: np.concatenate(v) for k, v in outs.items()}
 
-    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False) -> dict:
-        return self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad)
+    def render_for_training(self, origins, dirs, near, far, ray_grad: bool = False, distortion: bool = False) -> dict:
+        return self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad,
+                           distortion=distortion)
 
     def backward(self, origins, dirs, near, far, fwd, grad_rgb, grad_depth, grad_acc,
-                 ray_grad: bool = False) -> np.ndarray | None:
-        """As :meth:`VoxelField.backward` (autograd; the same ray gradients with ``ray_grad``)."""
+                 ray_grad: bool = False, grad_dist=None) -> np.ndarray | None:
+        """As :meth:`VoxelField.backward` (autograd; the same ray gradients with ``ray_grad``, the
+        distortion's with ``grad_dist``)."""
         if self._graph is None:
-            self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad)
+            self.render(origins, dirs, near, far, chunk=len(origins), grad=True, ray_grad=ray_grad,
+                        distortion=grad_dist is not None)
         g = self._graph
-        torch.autograd.backward([g["rgb"], g["depth"], g["acc"]], [self._t(grad_rgb), self._t(grad_depth), self._t(grad_acc)])
+        outs, grads = [g["rgb"], g["depth"], g["acc"]], [self._t(grad_rgb), self._t(grad_depth), self._t(grad_acc)]
+        if grad_dist is not None:
+            outs.append(g["distortion"])
+            grads.append(self._t(grad_dist))
+        torch.autograd.backward(outs, grads)
         self._graph = None
         if not ray_grad:
             return None

@@ -86,6 +86,9 @@ class TrainConfig:
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0
+    #: mip-NeRF 360's distortion loss (weights pulled together along each ray, against floaters),
+    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off
+    distortion_weight: float = 0.0
     density_shift: float = -4.0
     step_ratio: float = 0.5
     occupancy_every: int = 16
@@ -451,7 +454,8 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         near = (base + rng.random(cfg.batch_rays) * fld.spec.step_length).astype(np.float32)
     elif run.ray_near is not None:
         near = base.astype(np.float32)
-    fwd = fld.render_for_training(o, d, near, far, ray_grad=refine)
+    distort = cfg.distortion_weight > 0
+    fwd = fld.render_for_training(o, d, near, far, ray_grad=refine, distortion=distort)
     pred = run.codes.apply(fwd["rgb"], bank.image[idx]) if run.codes else fwd["rgb"]
     loss, diff, g_rgb = rgb_loss(pred, gt)
     if not math.isfinite(loss):
@@ -463,7 +467,12 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma,
                                                None if bank.confidence is None else bank.confidence[idx])
         loss += depth_loss
-    ray_grad = fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32), ray_grad=refine)
+    g_dist = None
+    if distort:
+        loss += cfg.distortion_weight * float(np.mean(fwd["distortion"]))
+        g_dist = np.full(cfg.batch_rays, cfg.distortion_weight / cfg.batch_rays, np.float32)
+    ray_grad = fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32), ray_grad=refine,
+                            grad_dist=g_dist)
     lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
     fld.adam(run.adam, lr_scale)
     if refine:
