@@ -14,6 +14,7 @@ include: "rules/field.smk"
 include: "rules/masks.smk"
 include: "rules/geometry.smk"
 include: "rules/removal.smk"
+include: "rules/accumulation.smk"
 
 
 rule all:

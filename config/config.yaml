@@ -35,6 +35,10 @@ removal:
   stage2: {max_time_s: 180}
   baselines: [per_frame, skip, unrectified, pca_box]  # (a) to (d) of the removal table
 
+# The accumulation maps of every render set (stage one, stage two, the novel paths): the share of
+# pixels with opacity >= threshold per view, and the mean opacity (results/{scene}/accumulation/).
+accumulation: {threshold: 0.5}
+
 colmap:
   matcher: exhaustive
   camera_model: OPENCV

@@ -191,9 +191,25 @@ def removal_metric_inputs(wildcards):
     return inputs
 
 
+def accumulation_inputs(wildcards):
+    """The render set ``renders`` names (stage1, stage2.VARIANT, path.WHICH): its folder (whose
+    acc/ the step reads) and, for a stage's renders, its render_metrics.json (the views' splits).
+    """
+    base = f"{RESULTS}/{wildcards.scene}"
+    kind, _, name = wildcards.renders.partition(".")
+    if kind == "path":
+        return {"renders": f"{base}/path/{name}"}
+    stage = "stage1" if kind == "stage1" else f"stage2/{name}"
+    return {
+        "renders": f"{base}/{stage}/renders",
+        "metrics": f"{base}/{stage}/render_metrics.json",
+    }
+
+
 def all_targets():
     targets = [f"{RESULTS}/{name}/scene" for name in SCENES]
     targets += [f"{RESULTS}/{name}/stage1/render_metrics.json" for name in SCENES]
+    targets += [f"{RESULTS}/{name}/accumulation/stage1.json" for name in SCENES]
     # masks: scenes with a prompt, and simulated scenes (their masks are provided)
     masked = [s.name for s in SCENES.values() if s.removes]
     targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
@@ -214,6 +230,12 @@ def all_targets():
             f"{RESULTS}/{name}/path/{which}.json"
             for name in masked
             for which in ("with_object", "without_object")
+        ]
+        targets += [
+            f"{RESULTS}/{name}/accumulation/{renders}.json"
+            for name in masked
+            for renders in [f"stage2.{v}" for v in variants]
+            + ["path.with_object", "path.without_object"]
         ]
     targets += [
         f"{RESULTS}/{s.name}/colmap/accuracy.json"

@@ -228,9 +228,21 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert np.allclose(box["half_extents"], truth["half_extents"], atol=0.005), (box, truth)
     assert np.allclose(box["center"], truth["center"], atol=0.005), (box, truth)
     assert np.allclose(np.abs(np.asarray(box["axes"]) @ np.asarray(truth["axes"]).T), np.eye(3), atol=0.01), (box, truth)
+    # the accumulation maps of every render set, measured per view and summarized
+    for renders, views in (("stage1", 60), ("stage2.nsa", 60), ("path.with_object", 8), ("path.without_object", 8)):
+        rows = (res / "demo" / "accumulation" / f"{renders}.csv").read_text().splitlines()
+        assert rows[0] == "view,split,ratio,mean,threshold" and len(rows) == 1 + views, renders
+        acc = json.loads((res / "demo" / "accumulation" / f"{renders}.json").read_text())
+        assert acc["splits"]["all"]["views"] == views and acc["threshold"] == 0.5
+        assert 0.0 <= acc["splits"]["all"]["ratio_min"] <= acc["splits"]["all"]["ratio_mean"] <= 1.0
+        assert set(acc["splits"]) == ({"all", "train", "eval"} if renders.startswith("stage") else {"all", "path"})
+    # the demo's room is closed: every view of the trained field accumulates (measured 1.0)
+    assert json.loads((res / "demo" / "accumulation" / "stage1.json").read_text())["splits"]["all"]["ratio_min"] > 0.95
     for rule in ("simulate", "import_scene", "object_masks", "removal_geometry", "train_stage1", "render_stage1"):
         assert (res / "logs" / rule / "demo.log").is_file()
         assert (res / "benchmarks" / rule / "demo.tsv").is_file()
+    assert "accumulation ratio" in (res / "logs" / "accumulation" / "demo.stage1.log").read_text()
+    assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
 
 
 def test_bad_simulator_spec_fails_at_start(tmp_path: Path) -> None:

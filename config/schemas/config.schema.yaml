@@ -94,6 +94,18 @@ properties:
         type: boolean
         default: false
         description: also train stage two on each baseline's frames and score its renders
+  accumulation:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: the accumulation (opacity) maps of every render set, measured (nerase.steps.accumulation)
+    properties:
+      threshold:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.5
+        description: opacity at which a pixel counts as accumulated (the accumulation ratio's threshold)
   colmap:
     type: object
     default: {}

@@ -1,6 +1,7 @@
 """Camera math, the ground floor every package builds on: pixel-to-ray lift, z-depth lift,
-projection (world to camera to pixels), image sampling, plane-induced homographies, look-at poses,
-smoothed camera paths and the default ray bounds.
+projection (world to camera to pixels), image sampling, plane-induced homographies, rotations
+(the cross-product matrix, Rodrigues' formula, the rotation between two directions), look-at
+poses, smoothed camera paths and the default ray bounds.
 
 Conventions (those of :mod:`nerase.scene`):
 
@@ -208,6 +209,46 @@ def plane_homography(K1, c2w1, K2, c2w2, normal, offset: float) -> np.ndarray:
     t = t2 - r @ t1
     h = np.asarray(K2, np.float64) @ (r - np.outer(t, n1) / d1) @ np.linalg.inv(np.asarray(K1, np.float64))
     return h / h[2, 2] if abs(h[2, 2]) > 1e-12 else h
+
+
+def skew(v) -> np.ndarray:
+    """The cross-product matrix ``[v]_x`` of a 3-vector: ``skew(v) @ w == np.cross(v, w)``."""
+    x, y, z = np.asarray(v, np.float64).reshape(3)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rodrigues(axis, angle: float) -> np.ndarray:
+    """The rotation by ``angle`` (radians) about the unit ``axis``:
+    ``I + sin(angle) [k]_x + (1 - cos(angle)) [k]_x^2`` (Rodrigues' formula)."""
+    k = np.asarray(axis, np.float64).reshape(3)
+    nk = np.linalg.norm(k)
+    if not np.isfinite(nk) or nk < 1e-12:
+        raise ValueError(f"rodrigues: the axis must be a finite non-zero vector, got {k.tolist()}")
+    kx = skew(k / nk)
+    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)
+
+
+def rotation_between(a, b) -> np.ndarray:
+    """The smallest rotation taking the direction ``a`` onto the direction ``b`` (3x3, det +1).
+
+    About the axis ``a x b`` by the angle between them (:func:`rodrigues`). Parallel directions
+    give the identity; opposite ones (no unique axis) a half turn about an axis perpendicular to
+    ``a``. Zero or non-finite directions are a ValueError."""
+    a = np.asarray(a, np.float64).reshape(3)
+    b = np.asarray(b, np.float64).reshape(3)
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if not (np.isfinite(na) and np.isfinite(nb)) or na < 1e-12 or nb < 1e-12:
+        raise ValueError(f"rotation_between: directions must be finite and non-zero, got {a.tolist()}, {b.tolist()}")
+    a, b = a / na, b / nb
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis)
+    cos = float(np.clip(a @ b, -1.0, 1.0))
+    if sin < 1e-9:
+        if cos > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        return rodrigues(perp, np.pi)
+    return rodrigues(axis, float(np.arctan2(sin, cos)))
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0), roll_rad: float = 0.0) -> np.ndarray:

@@ -3,7 +3,7 @@
 The poses come from :func:`nerase.camera.smooth_path` (the capture's trajectory smoothed, so every
 view is a novel one; it suits both object-centric orbits and forward-facing captures, where an
 orbit around the object would leave the capture's coverage). :func:`render_path` renders them
-with the scene's first camera's intrinsics, writes ``rgb/``, ``depth/`` and the two MP4s, and
+with the scene's first camera's intrinsics, writes ``rgb/``, ``depth/``, ``acc/`` and the two MP4s, and
 measures the path's temporal consistency (:func:`path_consistency`, inside the skip boxes'
 pixels too: :func:`box_regions`).
 """
@@ -95,15 +95,16 @@ def box_regions(boxes, poses: np.ndarray, K: np.ndarray, width: int, height: int
 def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near: float, far: float,
                 boxes=None, fps: int = 24, depth_range: tuple[float, float] | None = None) -> dict:
     """Render ``poses`` with the scene's first camera's intrinsics: ``rgb/NNNN.png``,
-    ``depth/NNNN.png`` (coloured), ``depth/NNNN.npy`` (z-depth, source units), ``rgb.mp4``,
-    ``depth.mp4``. Returns timings and the depth range used for the colours."""
+    ``depth/NNNN.png`` (coloured), ``depth/NNNN.npy`` (z-depth, source units), ``acc/NNNN.png``
+    (opacity, 0-255), ``rgb.mp4``, ``depth.mp4``. Returns timings and the depth range used for the colours."""
     f0 = scene.frames[0]
-    rgbs, depths, secs = [], [], []
+    rgbs, depths, accs, secs = [], [], [], []
     for pose in tqdm(poses, desc="path", mininterval=5.0):
         t0 = time.perf_counter()
         r = render_camera(fld, f0.K, pose, f0.width, f0.height, near, far, boxes)
         secs.append(time.perf_counter() - t0)
         rgbs.append(np.round(r["rgb"] * 255).astype(np.uint8))
+        accs.append(np.round(np.clip(r["acc"], 0.0, 1.0) * 255).astype(np.uint8))
         depths.append(np.where(r["acc"] > 0.5, r["depth"] / np.maximum(r["acc"], 1e-6), 0.0))  # normalized
     regions = box_regions(boxes, poses, f0.K, f0.width, f0.height) if boxes else None
     consistency = path_consistency(rgbs, depths, poses, f0.K, regions)
@@ -114,9 +115,11 @@ def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near:
     with atomic_dir(out_dir) as tmp:
         (tmp / "rgb").mkdir()
         (tmp / "depth").mkdir()
+        (tmp / "acc").mkdir()
         dcol = []
-        for k, (rgb, d) in enumerate(zip(rgbs, depths, strict=True)):
+        for k, (rgb, d, a) in enumerate(zip(rgbs, depths, accs, strict=True)):
             Image.fromarray(rgb).save(tmp / "rgb" / f"{k:04d}.png")
+            Image.fromarray(a).save(tmp / "acc" / f"{k:04d}.png")
             np.save(tmp / "depth" / f"{k:04d}.npy", d.astype(np.float32))
             dcol.append(depth_colormap(d, *depth_range))
             Image.fromarray(dcol[-1]).save(tmp / "depth" / f"{k:04d}.png")
