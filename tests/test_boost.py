@@ -102,6 +102,10 @@ def test_missing_depth_at_the_centre_uses_a_neighbour_or_skips() -> None:
     assert surf is None and "opacity" in why
     surf, why = centre_surface(np.full((2, 2), 1.0), K, c2w)
     assert surf is None and "too small" in why
+    edge = depth.copy()  # a depth edge through the centre: the normal would join two surfaces
+    edge[:, cu:] *= 1.5
+    surf, _ = centre_surface(edge, K, c2w, window=0 + 1)
+    assert surf is None or surf.pixel[0] < cu - 1 or surf.pixel[0] > cu  # never astride the edge
 
 
 def test_a_walk_stays_in_bounds_looks_at_the_surface_and_is_seeded() -> None:
@@ -112,8 +116,8 @@ def test_a_walk_stays_in_bounds_looks_at_the_surface_and_is_seeded() -> None:
         return {"depth": plane_depth(pose, normal, offset), "acc": np.ones((H, W))}
 
     cfg = WalkConfig(step=0.2, jitter=0.5, steps=3, bounds=1.5)
-    a = walk(c2w, K, (W, H), render, cfg, np.random.default_rng(3))
-    b = walk(c2w, K, (W, H), render, cfg, np.random.default_rng(3))
+    a = walk(c2w, K, render, cfg, np.random.default_rng(3))
+    b = walk(c2w, K, render, cfg, np.random.default_rng(3))
     assert a["steps"] == 3 and not a["reason"] and np.array_equal(a["c2w"], b["c2w"])
     new = a["c2w"]
     assert is_rotation(new[:3, :3]) and np.abs(new[:3, 3]).max() <= 1.5
@@ -121,9 +125,19 @@ def test_a_walk_stays_in_bounds_looks_at_the_surface_and_is_seeded() -> None:
     to_point = a["surface"] - new[:3, 3]
     assert np.allclose(new[:3, 2], to_point / np.linalg.norm(to_point), atol=1e-9)  # looks at it
     assert np.isclose(a["surface"][2], 0.0, atol=1e-9)  # the point it looks at is on the floor
-    # bounds that no move satisfies: a clear stop, the pose not made up
-    tight = walk(c2w, K, (W, H), render, WalkConfig(step=0.5, jitter=0.0, bounds=0.95, tries=4), np.random.default_rng(3))
+    # bounds that no move satisfies (the camera starts inside them; every move of 0.8 with this
+    # jitter rises by at least 0.43 past z = 0.85): a clear stop, the pose not made up
+    start = look_at(np.array([0.3, -0.8, 0.5]), np.array([0.0, 0.0, 0.0]))
+    tight = walk(start, K, render, WalkConfig(step=0.8, jitter=0.3, bounds=0.85, tries=6), np.random.default_rng(3))
     assert tight["c2w"] is None and tight["steps"] == 0 and "stays inside" in tight["reason"]
+    loose = walk(start, K, render, WalkConfig(step=0.8, jitter=0.3, bounds=1.5), np.random.default_rng(3))
+    assert loose["steps"] == 1  # the same walk with room to move
+    # a random part larger than the normal's may point through the surface: such moves are redrawn
+    surf, _ = centre_surface(plane_depth(c2w, normal, offset), K, c2w)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        new, why = walk_camera(c2w, surf, WalkConfig(step=0.3, jitter=3.0, bounds=2.0, tries=50), rng)
+        assert new is not None and surf.normal @ (new[:3, 3] - surf.point) > 0 and is_rotation(new[:3, :3])
     with pytest.raises(ValueError, match="step"):
         WalkConfig(step=0.0)
 
@@ -136,6 +150,8 @@ def test_accumulation_ratio_is_the_share_at_or_above_the_threshold() -> None:
     with pytest.raises(ValueError, match="finite"):
         accumulation_ratio(np.array([[np.nan, 1.0]]))
     assert two_means_threshold(np.full(5, 0.3)) is None
+    t = two_means_threshold(np.array([1.0, 1.0 + 2.0**-52, 1.0]))  # apart by rounding only: no NaN
+    assert t is not None and np.isfinite(t)
     assert 0.2 < two_means_threshold(np.r_[np.zeros(50), np.ones(10)]) < 0.8
 
 
@@ -172,7 +188,7 @@ def test_all_high_and_all_low_accumulation_and_a_whole_image_mask() -> None:
     assert mask is None and "covers" in info["skip"] and np.isfinite(info["cover"])
     # a sharp render with full accumulation: nothing to paint (the Laplacian mask is empty) -> a skip
     mask, info = low_accumulation_mask(tex, np.ones((H, W)), MaskConfig(grow=0))
-    assert (mask is None and "skip" in info) or mask.mean() < 0.1
+    assert mask is None and "less than" in info["skip"] and info["path"] == "laplacian", info
     with pytest.raises(ValueError, match="differ in size"):
         low_accumulation_mask(tex, np.ones((H + 1, W)))
 

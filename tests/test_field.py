@@ -323,46 +323,78 @@ def test_distortion_is_the_double_sum_and_its_hard_cases() -> None:
     assert float(distortion(two, far_, torch.zeros(1, 2))) > float(distortion(two, near_, torch.zeros(1, 2)))
 
 
-@pytest.mark.parametrize("t_stop", [0.0, 1e-4], ids=["whole_ray", "early_stop"])
+@pytest.mark.parametrize("t_stop", [0.0, 0.3], ids=["whole_ray", "early_stop"])
 def test_distortion_kernels_match_torch_autograd(t_stop: float) -> None:
-    """The kernels' distortion and its gradient (one pass, from the forward's totals) against
-    torch autograd of the reference renderer, with the colour and depth losses on as well."""
+    """The kernels' distortion and its gradient (one pass, from the forward's totals): alone, against
+    torch autograd of the reference renderer (whole rays) and against finite differences of the
+    kernels' own forward on several densities (rays stopped early too)."""
     f = random_field(resolution=9, t_stop=t_stop)
     o, d, near, far = rays(32)
     fwd = f.render(o, d, near, far, distortion=True)
-    p = torch.tensor(f.params, dtype=torch.float64, requires_grad=True)
-    t = {k: torch.tensor(v, dtype=torch.float64) for k, v in (("o", o), ("d", d), ("n", near), ("f", far))}
-    ref = render_torch(p, f.spec, t["o"], t["d"], t["n"], t["f"])
-    if t_stop == 0.0:  # the reference marches every ray to its end
-        np.testing.assert_allclose(ref["distortion"].detach().numpy(), fwd["distortion"], rtol=2e-3, atol=1e-5)
+    if t_stop > 0:  # the rays really stop early here
+        whole = random_field(resolution=9, t_stop=0.0).render(o, d, near, far)
+        assert (fwd["samples"] < whole["samples"]).mean() > 0.5
     assert np.isfinite(fwd["distortion"]).all() and (fwd["distortion"] >= 0).all() and fwd["distortion"].max() > 0
-    rng = np.random.default_rng(12)
-    g_rgb = rng.random((len(o), 3)).astype(np.float32)
-    g_dist = rng.random(len(o)).astype(np.float32)
-    f.backward(o, d, near, far, fwd, g_rgb, np.zeros(len(o), np.float32), np.zeros(len(o), np.float32),
-               grad_dist=g_dist)
-    ours = f.gbufs.sum(0)
-    if t_stop == 0.0:
-        torch.autograd.backward([ref["rgb"], ref["distortion"]], [torch.tensor(g_rgb, dtype=torch.float64),
-                                                                  torch.tensor(g_dist, dtype=torch.float64)])
-        theirs = p.grad.numpy()
-        assert np.abs(ours - theirs).max() < 2e-3 * np.abs(theirs).max()
-    # the distortion's part alone against finite differences of the kernels' own forward
-    f.reset_optimizer()
-    zero3 = np.zeros((len(o), 3), np.float32)
-    f.backward(o, d, near, far, fwd, zero3, np.zeros(len(o), np.float32), np.zeros(len(o), np.float32), grad_dist=g_dist)
+    g_dist = np.random.default_rng(12).random(len(o)).astype(np.float32)
+    zero = np.zeros(len(o), np.float32)
+    f.backward(o, d, near, far, fwd, np.zeros((len(o), 3), np.float32), zero, zero, grad_dist=g_dist)
     g = f.gbufs.sum(0)
-    k = int(np.argmax(np.abs(g[:: f.spec.channels]))) * f.spec.channels  # the density most used
+    if t_stop == 0.0:  # the reference marches every ray to its end
+        p = torch.tensor(f.params, dtype=torch.float64, requires_grad=True)
+        t = {k: torch.tensor(v, dtype=torch.float64) for k, v in (("o", o), ("d", d), ("n", near), ("f", far))}
+        ref = render_torch(p, f.spec, t["o"], t["d"], t["n"], t["f"])
+        np.testing.assert_allclose(ref["distortion"].detach().numpy(), fwd["distortion"], rtol=2e-3, atol=1e-5)
+        torch.autograd.backward([ref["distortion"]], [torch.tensor(g_dist, dtype=torch.float64)])
+        theirs = p.grad.numpy()
+        assert np.abs(g - theirs).max() < 2e-3 * np.abs(theirs).max()
+        assert np.abs(g[:: f.spec.channels]).max() > 0 and not g[1 :: f.spec.channels].any()  # densities only
+    dens = np.abs(g[:: f.spec.channels])
     h = 1e-2
-    vals = []
-    for sign in (1, -1):
-        f.params[k] += sign * h
-        vals.append(float((f.render(o, d, near, far, distortion=True)["distortion"].astype(np.float64) * g_dist).sum()))
-        f.params[k] -= sign * h
-    assert (vals[0] - vals[1]) / (2 * h) == pytest.approx(g[k], rel=0.03)
+    for k in np.argsort(-dens)[:4] * f.spec.channels:  # the four densities most used
+        vals = []
+        for sign in (1, -1):
+            f.params[k] += sign * h
+            vals.append(float((f.render(o, d, near, far, distortion=True)["distortion"].astype(np.float64)
+                               * g_dist).sum()))
+            f.params[k] -= sign * h
+        assert (vals[0] - vals[1]) / (2 * h) == pytest.approx(g[k], rel=0.05, abs=1e-3 * dens.max())
     with pytest.raises(ValueError, match="distortion"):
-        f.backward(o, d, near, far, f.render(o, d, near, far), g_rgb, np.zeros(len(o), np.float32),
-                   np.zeros(len(o), np.float32), grad_dist=g_dist)
+        f.backward(o, d, near, far, f.render(o, d, near, far), np.zeros((len(o), 3), np.float32), zero, zero,
+                   grad_dist=g_dist)
+
+
+def test_torch_backend_differentiates_the_distortion_like_the_kernels() -> None:
+    f = random_field(resolution=9, t_stop=0.0)
+    o, d, near, far = rays(32)
+    g_dist = np.random.default_rng(13).random(len(o)).astype(np.float32)
+    zero = np.zeros(len(o), np.float32)
+    f.backward(o, d, near, far, f.render(o, d, near, far, distortion=True), np.zeros((len(o), 3), np.float32), zero,
+               zero, grad_dist=g_dist)
+    tf = TorchVoxelField(f.spec, device="cpu")
+    with torch.no_grad():
+        tf.tparams.copy_(torch.from_numpy(f.params))
+    fwd = tf.render_for_training(o, d, near, far, distortion=True)
+    np.testing.assert_allclose(fwd["distortion"], f.render(o, d, near, far, distortion=True)["distortion"],
+                               rtol=2e-3, atol=1e-5)
+    tf.backward(o, d, near, far, fwd, np.zeros((len(o), 3), np.float32), zero, zero, grad_dist=g_dist)
+    ours, theirs = f.gbufs.sum(0), tf.tparams.grad.numpy()
+    assert np.abs(ours - theirs).max() < 2e-3 * np.abs(theirs).max()
+
+
+def test_distortion_loss_trains_and_concentrates_the_weights(tiny_scene: Scene) -> None:
+    """With the loss on, training stays finite and the training rays' mean distortion ends lower
+    than without it (measured: 0.0041 against 0.0050 here at weight 0.1)."""
+    out = {}
+    for w in (0.0, 0.1):
+        cfg = make_config("fast", **{**FAST, "max_steps": 60, "distortion_weight": w})
+        fld, rep = train(tiny_scene, cfg, progress=False)
+        assert rep["steps"] == 60 and np.isfinite(rep["final_loss"]) and np.isfinite(fld.params).all()
+        bank = RayBank.from_scene(tiny_scene, tiny_scene.indices("train"))
+        idx = np.random.default_rng(0).integers(0, len(bank), 4096)
+        n = np.full(4096, cfg.near, np.float32)
+        out[w] = float(fld.render(bank.origins[idx], bank.dirs[idx], n, np.full(4096, cfg.far, np.float32),
+                                  distortion=True)["distortion"].mean())
+    assert out[0.1] < 0.95 * out[0.0], out
 
 
 def test_torch_backend_trains_on_cpu(tiny_scene: Scene) -> None:

@@ -17,7 +17,7 @@ The **low-accumulation mask** of a rendered view, where inpainting may add what 
   or none of it): the pixels where the magnitude of the render's Laplacian exceeds
   ``edge_threshold`` are its high-frequency edges (where the field converged; the paper's "noise
   would not have any above a certain threshold"); the same feathering and k-means on that edge
-  map, inverted, covers the smooth, unconverged areas.
+  map, inverted and grown by ``grow`` pixels, covers the smooth, unconverged areas.
 
 A mask that still covers (almost) all of the image, or nothing, is not used: the view is skipped
 with the reason (nothing to paint from, or nothing to paint).
@@ -44,7 +44,7 @@ class MaskConfig:
     grow: int = 2  # pixels the final mask is grown by
     edge_threshold: float = 0.05  # |Laplacian| of the luminance in [0, 1] (4-neighbour) marking an edge
     max_cover: float = 0.95  # a mask covering more of the image than this counts as "all of it"
-    min_cover: float = 1e-3  # ... and less than this as "none of it"
+    min_cover: float = 5e-3  # ... and less than this as "none of it" (specks are not worth painting)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.threshold < 1.0:
@@ -53,8 +53,8 @@ class MaskConfig:
             raise ValueError(f"mask min_ratio must be in [0, 1] and 0 <= min_cover < max_cover <= 1, got "
                              f"{self.min_ratio!r}, {self.min_cover!r}, {self.max_cover!r}")
         if not self.feather > 0 or self.passes < 1 or self.grow < 0 or not self.edge_threshold > 0:
-            raise ValueError(f"mask feather must be > 0, passes >= 1, grow >= 0, got {self.feather!r}, "
-                             f"{self.passes!r}, {self.grow!r}")
+            raise ValueError(f"mask feather must be > 0, passes >= 1, grow >= 0, edge_threshold > 0, got "
+                             f"{self.feather!r}, {self.passes!r}, {self.grow!r}, {self.edge_threshold!r}")
 
 
 def _acc(acc) -> np.ndarray:
@@ -87,6 +87,8 @@ def two_means_threshold(values: np.ndarray, iterations: int = 64) -> float | Non
     t = 0.5 * (lo + hi)
     for _ in range(iterations):
         upper = v >= t
+        if upper.all() or not upper.any():  # values apart only by rounding: no second cluster
+            break
         new = 0.5 * (float(v[~upper].mean()) + float(v[upper].mean()))
         if abs(new - t) <= 1e-12 * max(1.0, abs(t)):
             break
@@ -95,14 +97,13 @@ def two_means_threshold(values: np.ndarray, iterations: int = 64) -> float | Non
 
 
 def _hulls(binary: np.ndarray) -> np.ndarray:
-    """Each connected region of ``binary`` replaced by its filled convex hull."""
+    """Each connected region of ``binary`` (8-connected) replaced by its filled convex hull: the
+    hull of its outer contour."""
     out = np.zeros(binary.shape, np.uint8)
-    n, labels = cv2.connectedComponents(binary.astype(np.uint8), connectivity=8)
-    for k in range(1, n):
-        vs, us = np.nonzero(labels == k)
-        pts = np.stack([us, vs], axis=1).astype(np.int32)
-        cv2.fillConvexPoly(out, cv2.convexHull(pts), 1)
-    return out > 0
+    contours, _ = cv2.findContours(binary.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    for c in contours:
+        cv2.fillConvexPoly(out, cv2.convexHull(c), 1)
+    return (out > 0) | binary.astype(bool)
 
 
 def _feather_kmeans(soft: np.ndarray, cfg: MaskConfig) -> np.ndarray:

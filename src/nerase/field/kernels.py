@@ -236,9 +236,11 @@ def _march_ray(
     ``rgrad[3:6]`` (the sample distances held fixed; ``rgrad[6:15]`` is scratch).
 
     The distortion (mip-NeRF 360's loss: sum_ij w_i w_j |s_i - s_j| + 1/3 sum_i w_i^2 ds_i) is
-    measured in the march's own parameter ``s``, which grows by ``step`` per march step in the
-    unit cube and by ``dt / r^2`` beyond it (so uniformly in the contracted space, as mip-NeRF
-    360's normalized distance): the far background's long steps do not dominate it. Its gradient,
+    measured in the march's own parameter ``s``, which grows by ``dt / max(1, r^2)`` per march
+    step, i.e. by ``step`` (but on a last step clipped at ``far``), in empty cells too: uniform in
+    the contracted space, as mip-NeRF 360's normalized distance, so the far background's long
+    steps do not dominate it. It is in grid units: when training refits the grid's frame to the
+    content, the same ``distortion_weight`` weighs a scene distance by the new frame's scale. Its gradient,
     scaled by ``grad_dist``, needs the forward's totals ``totals[5]`` (sum w s), ``totals[6]``
     (twice the distortion) and ``totals[7]`` (the ray's acc, sum w); in the forward a non-zero
     ``grad_dist`` asks for the distortion. With W, S the sums of w, w s over the samples before

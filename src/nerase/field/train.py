@@ -26,6 +26,14 @@ held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB
   1274 steps instead of 775), fox 21.73 (samples per ray 140 -> 100); 1e-2 on fox 21.54;
 * all three: the demo's stage one at its 240 s 26.29 -> 29.53 dB,
   fox 10 min 24.07, lego 5 min 24.77; the demo's whole chain (README) stage two 30.49 dB masked;
+* ``distortion_weight: 1e-3`` (mip-NeRF 360's distortion loss, with the three above): fox 150 s
+  23.92 -> 24.60, 5 min 24.45 -> 25.37, 10 min 24.65 -> 25.63 (samples per ray 124 -> 81, a
+  256x192 render 0.80 -> 0.44 s); 1e-2: 23.22 at 150 s;
+* TV on density or colour under Adam: any weight tried dominates the photometric gradient (fox
+  150 s: ``tv_density`` 1e-5 5.30 dB, 1e-4 5.43 at 60 s; ``tv_color`` 1e-5 15.00): off;
+* preset ``fast`` = ``balanced`` cut at 90 s: 24.23 at 90 s; without the distortion loss the
+  former ``fast`` (48 -> 80 voxels, 1200 steps) gave 23.08 at 90 s, the balanced schedule with
+  800 steps 23.22, balanced itself 23.22 at 60 s;
 * measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
   20.68, lego 21.14 -> 18.99), the grid grown by the time budget (fox 17.54: 128^3 too early), the
   contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
@@ -87,8 +95,9 @@ class TrainConfig:
     tv_density: float = 0.0
     tv_color: float = 0.0
     #: mip-NeRF 360's distortion loss (weights pulled together along each ray, against floaters),
-    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off
-    distortion_weight: float = 0.0
+    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off.
+    #: fox /8 held out 24.45 -> 25.37 dB at 5 min (module docstring)
+    distortion_weight: float = 1e-3
     density_shift: float = -4.0
     step_ratio: float = 0.5
     occupancy_every: int = 16
@@ -132,7 +141,8 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict] = {
-    "fast": {"resolution_schedule": [[0, 48], [200, 80]], "max_steps": 1200, "max_time_s": 90.0, "batch_rays": 4096},
+    # balanced cut at 90 s: measured better there than a coarser schedule or a faster decay (docstring)
+    "fast": {"max_time_s": 90.0},
     "balanced": {},
     "quality": {
         "resolution_schedule": [[0, 64], [300, 112], [1200, 160]],
@@ -458,6 +468,10 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
     fwd = fld.render_for_training(o, d, near, far, ray_grad=refine, distortion=distort)
     pred = run.codes.apply(fwd["rgb"], bank.image[idx]) if run.codes else fwd["rgb"]
     loss, diff, g_rgb = rgb_loss(pred, gt)
+    g_dist = None
+    if distort:
+        loss += cfg.distortion_weight * float(np.mean(fwd["distortion"]))
+        g_dist = np.full(cfg.batch_rays, cfg.distortion_weight / cfg.batch_rays, np.float32)
     if not math.isfinite(loss):
         raise _non_finite_loss(step, loss, fwd, diff, fld, last_good)
     if run.codes:
@@ -467,10 +481,6 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         depth_loss, g_depth = depth_huber_loss(fwd["depth"], bank.depth[idx], cfg.depth_weight, cfg.depth_sigma,
                                                None if bank.confidence is None else bank.confidence[idx])
         loss += depth_loss
-    g_dist = None
-    if distort:
-        loss += cfg.distortion_weight * float(np.mean(fwd["distortion"]))
-        g_dist = np.full(cfg.batch_rays, cfg.distortion_weight / cfg.batch_rays, np.float32)
     ray_grad = fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32), ray_grad=refine,
                             grad_dist=g_dist)
     lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))

@@ -34,13 +34,15 @@ def accumulation_table(acc_dir: str | Path, out_csv: str | Path, out_json: str |
     acc_dir = Path(acc_dir)
     paths = sorted(acc_dir.glob("*.png"))
     if not paths:
-        raise InputError(f"{acc_dir}: no accumulation maps (acc/*.png) to measure")
+        raise InputError(f"{acc_dir}: no accumulation maps (*.png) to measure (a render folder made before its "
+                         "render step wrote acc/? rerun that step, e.g. snakemake --forcerun render_path)")
     splits = _splits(metrics_json)
     rows = []
     for p in paths:
         a = np.asarray(Image.open(p))
-        if a.ndim != 2:
-            raise InputError(f"{p}: an accumulation map must be a single-channel image, got shape {a.shape}")
+        if a.ndim != 2 or a.dtype != np.uint8:
+            raise InputError(f"{p}: an accumulation map must be a single-channel 8-bit image, got shape {a.shape}, "
+                             f"{a.dtype}")
         s = accumulation_stats(a.astype(np.float64) / 255.0, threshold)
         rows.append({"view": p.stem, "split": splits.get(p.stem, "path"), "ratio": s["ratio"], "mean": s["mean"],
                      "threshold": threshold})
