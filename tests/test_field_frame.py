@@ -98,7 +98,7 @@ def test_pruning_empties_fog_and_keeps_every_cell_a_ray_saw_as_opaque() -> None:
     hit = before["acc"] > 0.5
     t = {k: torch.from_numpy(np.ascontiguousarray(v[hit])).double() for k, v in zip("odnf", (o, d, n, fa), strict=True)}
     ref = render_torch(torch.from_numpy(params0).double(), f.spec, t["o"], t["d"], t["n"], t["f"])
-    t_mid, _ = march(t["o"], t["d"], t["n"], t["f"], f.spec.step_length, f.spec.r_max, f.spec.max_samples)
+    t_mid, *_ = march(t["o"], t["d"], t["n"], t["f"], f.spec.step_length, f.spec.r_max, f.spec.max_samples)
     heavy = (ref["weights"] >= 1e-3).numpy()
     pts = (t["o"][:, None, :] + t_mid[..., None] * t["d"][:, None, :]).numpy()[heavy]
     assert len(pts) > hit.sum()

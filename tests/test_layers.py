@@ -27,6 +27,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("geometry",),  # occupancy, plane, box, never-seen area
     ("masks",),  # object masks from a prompt
     ("inpaint",),  # 2D inpainting, reprojection from other photos, the NSA carry
+    ("boost",),  # NeRF This!: accumulation ratios, camera walking, low-accumulation masks
     ("steps",),  # one module per pipeline step: read files, call the floors below, write files
     ("discovery",),  # the workflow config into scenes and their decisions
 ]

@@ -182,7 +182,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     stage2 = summary["nerase (stage two)"]
     assert stage2["frames"] == 60 and set(stage2["splits"]) == {"train", "eval"}
     # masked PSNR inside the true mask, measured (80 steps at 32^3): the method's erased frames 33.0 dB,
-    # (a) per-frame 2D inpainting 24.9, (b) skip render 15.4, (c) no plane estimation 31.0, (d)
+    # (a) per-frame 2D inpainting 24.9, (b) skip render 15.4, (c) no plane estimation 30.9, (d)
     # principal-axes box 33.0; stage two 27.7 (28.0 on the whole image). Before issue 15's field
     # defaults (a field eight times slower to learn): 32.4, 24.9, 18.2, 32.8, 32.0 and stage two 19.2
     assert method["masked_psnr"] > 31.5, summary
@@ -193,7 +193,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     # of the masked pixels). (d) carries the never-seen area by the plane as the method does, and
     # here its box changes neither the hole nor where it lands: the same 33.0 dB. (That gap was 2.1 dB
     # while the rest painting took the skip render's colours inside the carried region: it now paints
-    # from the photos only, tests/test_inpaint.py.) (c) paints it in every frame: 2.1 dB below
+    # from the photos only, tests/test_inpaint.py.) (c) paints it in every frame: 2.2 dB below
     assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"], summary
     assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 0.5, summary
     # flicker through the true plane, measured: the method 0.0032 (the truth's own change 0.0047),
