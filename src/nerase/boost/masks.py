@@ -68,11 +68,12 @@ def _acc(acc) -> np.ndarray:
 
 def accumulation_ratio(acc, threshold: float = 0.5) -> float:
     """The share of pixels with opacity at least ``threshold``."""
-    return float((_acc(acc) >= threshold).mean())
+    return accumulation_stats(acc, threshold)["ratio"]
 
 
 def accumulation_stats(acc, threshold: float = 0.5) -> dict:
-    """``ratio`` (:func:`accumulation_ratio`), ``mean`` opacity and the ``threshold`` used."""
+    """``ratio`` (the share of pixels with opacity at least ``threshold``), ``mean`` opacity and the
+    ``threshold`` used: the one place the ratio is computed."""
     a = _acc(acc)
     return {"ratio": float((a >= threshold).mean()), "mean": float(a.mean()), "threshold": float(threshold)}
 
