@@ -15,6 +15,7 @@ include: "rules/masks.smk"
 include: "rules/geometry.smk"
 include: "rules/removal.smk"
 include: "rules/accumulation.smk"
+include: "rules/boost.smk"
 
 
 rule all:

@@ -21,5 +21,6 @@ dependencies:
       - tqdm>=4.66
       - imageio>=2.34
       - numba>=0.60
+      - matplotlib>=3.8
       - scipy>=1.11
       - -e ../

@@ -1,5 +1,6 @@
 # The accumulation (opacity) maps of every render set measured: per view the share of pixels with
-# opacity >= threshold and the mean opacity (CSV), per set a summary (JSON).
+# opacity >= threshold and the mean opacity (CSV), per set a summary (JSON). Render sets: stage1,
+# stage2.VARIANT, path.with_object / path.without_object, boost.boosted / boost.control.
 
 
 rule accumulation:
@@ -13,7 +14,7 @@ rule accumulation:
     benchmark:
         f"{RESULTS}/benchmarks/accumulation/{{scene}}.{{renders}}.tsv"
     wildcard_constraints:
-        renders=r"stage1|stage2\.[A-Za-z0-9_]+|path\.(with_object|without_object)",
+        renders=r"stage1|stage2\.[A-Za-z0-9_]+|path\.(with_object|without_object)|boost\.(boosted|control)",
     conda:
         "../envs/nerase.yaml"
     threads: 1
@@ -22,5 +23,6 @@ rule accumulation:
         runtime=10,
     params:
         threshold=config["accumulation"]["threshold"],
+        renders=accumulation_set,
     script:
         "../scripts/accumulation.py"

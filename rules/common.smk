@@ -16,6 +16,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "src"))
 from nerase import discovery  # noqa: E402
 from nerase.discovery import discover, merge  # noqa: E402
 from nerase.io import InputError  # noqa: E402
+from nerase.steps.accumulation import render_set  # noqa: E402
 from nerase.steps.variants import METHOD  # noqa: E402
 from nerase.steps.variants import VARIANTS as ERASE_VARIANTS  # noqa: E402
 
@@ -192,18 +193,27 @@ def removal_metric_inputs(wildcards):
 
 
 def accumulation_inputs(wildcards):
-    """The render set ``renders`` names (stage1, stage2.VARIANT, path.WHICH): its folder (whose
+    """The render set ``renders`` names (stage1, stage2.VARIANT, path.WHICH, boost.RUN): its folder (whose
     acc/ the step reads) and, for a stage's renders, its render_metrics.json (the views' splits).
     """
     base = f"{RESULTS}/{wildcards.scene}"
     kind, _, name = wildcards.renders.partition(".")
     if kind == "path":
         return {"renders": f"{base}/path/{name}"}
+    if kind == "boost":
+        return {"renders": f"{base}/boost"}
     stage = "stage1" if kind == "stage1" else f"stage2/{name}"
     return {
         "renders": f"{base}/{stage}/renders",
         "metrics": f"{base}/{stage}/render_metrics.json",
     }
+
+
+def accumulation_set(wildcards):
+    """Where in its input folder a render set's acc/ lies and the split of views without
+    render metrics (nerase.steps.accumulation.render_set)."""
+    folder, split = render_set(wildcards.renders)
+    return {"folder": folder, "split": split}
 
 
 def all_targets():
@@ -237,6 +247,13 @@ def all_targets():
             for renders in [f"stage2.{v}" for v in variants]
             + ["path.with_object", "path.without_object"]
         ]
+    boosted = [s.name for s in SCENES.values() if s.boosts]
+    targets += [f"{RESULTS}/{name}/boost" for name in boosted]
+    targets += [
+        f"{RESULTS}/{name}/accumulation/boost.{run}.json"
+        for name in boosted
+        for run in ("boosted", "control")
+    ]
     targets += [
         f"{RESULTS}/{s.name}/colmap/accuracy.json"
         for s in SCENES.values()

@@ -71,3 +71,27 @@ def fill_model(path: Path, value: float = 0.5, fixed: tuple[int, int] | None = N
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
     return save_model(model, path)
+
+
+def noise_model(path: Path) -> Path:
+    """out = image * (1 - mask) + U(0, 1) * mask: a stochastic fill (a new draw on every run)."""
+    from onnx import TensorProto, helper, numpy_helper
+
+    nodes = [
+        helper.make_node("Sub", ["one", "mask"], ["keep"]),
+        helper.make_node("Mul", ["image", "keep"], ["kept"]),
+        helper.make_node("RandomUniformLike", ["image"], ["noise"], low=0.0, high=1.0),
+        helper.make_node("Mul", ["noise", "mask"], ["filled"]),
+        helper.make_node("Add", ["kept", "filled"], ["out"]),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "noise",
+        [
+            helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, "H", "W"]),
+            helper.make_tensor_value_info("mask", TensorProto.FLOAT, [1, 1, "H", "W"]),
+        ],
+        [helper.make_tensor_value_info("out", TensorProto.FLOAT, [1, 3, "H", "W"])],
+        initializer=[numpy_helper.from_array(np.array(1.0, np.float32), "one")],
+    )
+    return save_model(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)]), path)

@@ -608,3 +608,18 @@ def test_shadows_on_a_table_in_a_room(tmp_path):
         keep = ~((gray(gt / "masks/box" / f"{n}.png") > 0) | (gray(gt / "shadow_masks/box" / f"{n}.png") > 0))
         np.testing.assert_array_equal(rgb(gt / "removed/box" / f"{n}.png")[keep], color[keep])
         np.testing.assert_array_equal(rgb(gt / "removed_all" / f"{n}.png")[keep], color[keep])
+
+
+def test_render_views_gives_the_truth_at_any_pose(tmp_path: Path) -> None:
+    """At a frame's own (world) pose the truth is that frame's photo; elsewhere a new view."""
+    spec = tiny(frames=3)
+    simulate(spec, tmp_path / "cap", tmp_path / "gt", progress=False)
+    poses = [np.loadtxt(tmp_path / "cap" / f"frame-{i:06d}.pose.txt") for i in range(3)]
+    moved = poses[0].copy()
+    moved[:3, 3] += 0.05 * moved[:3, 0]
+    out = render.render_views(spec, poses + [moved])
+    for i in range(3):
+        photo = cv2.cvtColor(cv2.imread(str(tmp_path / "cap" / f"frame-{i:06d}.color.png")), cv2.COLOR_BGR2RGB)
+        np.testing.assert_array_equal(out[i]["rgb"], photo)
+        np.testing.assert_allclose(out[i]["depth"], np.load(tmp_path / "gt" / "depth" / f"frame-{i:06d}.npy"), atol=1e-6)
+    assert np.abs(out[3]["rgb"].astype(int) - out[0]["rgb"]).mean() > 1.0  # another view

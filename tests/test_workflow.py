@@ -150,7 +150,9 @@ FAST_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 80, "resolution_s
 def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: Path) -> None:
     """The README's main job (with a tiny field budget and a short path): simulate, import, masks,
     geometry, stage one, removal, stage two, renders, the path, the metrics."""
-    snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}})
+    boost = {"views": 2, "eval_views": 2, "steps": 10, "every": 5, "checkpoint_every": 5}
+    snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True}},
+                         "boost": boost})
     res = tmp_path / "results"
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
@@ -242,6 +244,17 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
         assert (res / "logs" / rule / "demo.log").is_file()
         assert (res / "benchmarks" / rule / "demo.tsv").is_file()
     assert "accumulation ratio" in (res / "logs" / "accumulation" / "demo.stage1.log").read_text()
+    # boosting (scene option boost): both runs, their checkpoint tables and the walked views' accumulation
+    b = res / "demo" / "boost"
+    for name in ("field.pt", "control.pt", "cameras.json", "cameras.png", "sheet.png", "checkpoints.csv",
+                 "heldout.csv", "checkpoints.png", "report.json"):
+        assert (b / name).is_file(), name
+    rep = json.loads((b / "report.json").read_text())
+    assert rep["runs"]["boosted"]["steps"] == rep["runs"]["control"]["steps"] == 10 and rep["heldout_views"] == 6
+    for run in ("boosted", "control"):
+        acc = json.loads((res / "demo" / "accumulation" / f"boost.{run}.json").read_text())
+        assert 1 <= acc["splits"]["all"]["views"] <= 2 and set(acc["splits"]) == {"all", "walked"}
+    assert (res / "benchmarks" / "boost" / "demo.tsv").is_file() and (res / "logs" / "boost" / "demo.log").is_file()
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
 
 

@@ -106,6 +106,58 @@ properties:
         exclusiveMaximum: 1
         default: 0.5
         description: opacity at which a pixel counts as accumulated (the accumulation ratio's threshold)
+  boost:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: >
+      NeRF This! boosting of the stage-one field (nerase.boost.loop), for scenes with the scene
+      option boost: true; results/{scene}/boost
+    properties:
+      views: {type: integer, minimum: 1, default: 10, description: walked training views (synthetic training images)}
+      eval_views: {type: integer, minimum: 1, default: 10, description: "walked views scored at every checkpoint, never trained on"}
+      steps: {type: integer, minimum: 1, default: 1000, description: "training steps after the stage-one field, boosted and control alike"}
+      every: {type: integer, minimum: 1, default: 100, description: "steps between two target replacements (the paper's 100)"}
+      checkpoint_every: {type: integer, minimum: 1, default: 200, description: steps between two checkpoint-table rows}
+      lr_ratio: {type: number, exclusiveMinimum: 0, default: 0.1, description: "the continuation's constant learning rates against stage one's starting ones"}
+      inpaint:
+        type: string
+        enum: [telea, ns, fsr_fast, fsr_best, shiftmap, onnx]
+        default: telea
+        description: inpainting backend of the walked views' low-accumulation masks
+      model: {type: string, description: "inpaint onnx: the user's inpainting model (.onnx)"}
+      radius: {type: integer, minimum: 1, default: 5, description: inpainting radius (telea / ns)}
+      fills: {type: integer, minimum: 1, default: 2, description: "fills averaged where the backend can vary (onnx); the paper averages two"}
+      seed: {type: integer, minimum: 0, default: 0, description: "added to the config's seed: the walks' random components"}
+      walk:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: camera walking (Algorithm 1; normalized scene units)
+        properties:
+          step: {type: number, exclusiveMinimum: 0, default: 0.15, description: how far a walked camera moves per walk step}
+          jitter: {type: number, minimum: 0, default: 0.5, description: "the random component's size against the normal's"}
+          steps: {type: integer, minimum: 1, default: 1, description: walk steps per walked view}
+          window: {type: integer, minimum: 1, default: 4, description: pixels around the centre searched for a valid depth}
+          min_acc: {type: number, minimum: 0, maximum: 1, default: 0.5, description: the opacity a centre pixel needs to count as a surface}
+          max_jump: {type: number, exclusiveMinimum: 0, default: 0.1, description: "a neighbour's depth off the centre's by more than this share: a depth edge"}
+          min_distance: {type: number, exclusiveMinimum: 0, default: 0.1, description: a walked camera stays at least this far from the surface point}
+          bounds: {type: number, exclusiveMinimum: 0, default: 1.25, description: "a walked camera's centre stays inside [-bounds, bounds]^3"}
+          tries: {type: integer, minimum: 1, default: 8, description: random components drawn before a move is given up}
+      mask:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: low-accumulation masks (Algorithm 2)
+        properties:
+          threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: opacity at which a pixel counts as accumulated}
+          min_ratio: {type: number, minimum: 0, maximum: 1, default: 0.5, description: below this accumulation ratio the Laplacian path is taken}
+          feather: {type: number, exclusiveMinimum: 0, default: 2.0, description: sigma (pixels) of one feathering blur}
+          passes: {type: integer, minimum: 1, default: 3, description: feathering + k-means rounds}
+          grow: {type: integer, minimum: 0, default: 2, description: pixels the final mask is grown by}
+          edge_threshold: {type: number, exclusiveMinimum: 0, default: 0.05, description: "|Laplacian| of the luminance marking an edge (Laplacian path)"}
+          max_cover: {type: number, minimum: 0, maximum: 1, default: 0.95, description: "a mask covering more of the image than this: a skip"}
+          min_cover: {type: number, minimum: 0, maximum: 1, default: 0.005, description: "a mask covering less than this: a skip"}
   colmap:
     type: object
     default: {}

@@ -182,6 +182,12 @@ properties:
       WITHOUT the object (a real benchmark laid out as SPIn-NeRF's: e.g. holdout {first: 40}); they
       are kept out of the mask, erase and training steps, and the stage-two fields are rendered
       at their cameras and scored against them; none: no removal metrics (auto otherwise)
+  boost:
+    type: boolean
+    default: false
+    description: >
+      run NeRF This! boosting on the stage-one field (config boost; results/{scene}/boost) and
+      measure the accumulation of its walked views
   remove:
     type: boolean
     description: >

@@ -105,6 +105,12 @@ class SceneSpec:
         return self.options.get("remove", bool(self.options.get("prompt") or self.simulate))
 
     @property
+    def boosts(self) -> bool:
+        """Whether NeRF This! boosting runs on the stage-one field (scene option ``boost``; off by
+        default: it costs two continued trainings)."""
+        return bool(self.options.get("boost", False))
+
+    @property
     def truth_kind(self) -> str:
         """What the scene's removal is scored against: simulator, held_out or none (scene option
         removal_truth; auto: the simulator's truth for simulated scenes, none otherwise).

@@ -45,7 +45,9 @@ class WalkConfig:
     min_acc: float = 0.5  # the opacity a centre pixel needs for its depth to count as a surface
     max_jump: float = 0.1  # a neighbour's depth off the centre's by more than this share: a depth edge
     min_distance: float = 0.1  # a walked camera stays at least this far from the surface point
-    bounds: float = 1.0  # a walked camera's centre stays inside [-bounds, bounds]^3
+    #: a walked camera's centre stays inside [-bounds, bounds]^3; the normalization puts the content in
+    #: [-1, 1]^3 and inward-facing captures' cameras reach its faces (fox: 1.0), so the default leaves room
+    bounds: float = 1.25
     tries: int = 8  # random components drawn before a move is given up
 
     def __post_init__(self) -> None:

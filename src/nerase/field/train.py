@@ -144,12 +144,11 @@ PRESETS: dict[str, dict] = {
     # balanced cut at 90 s: measured better there than a coarser schedule or a faster decay (docstring)
     "fast": {"max_time_s": 90.0},
     "balanced": {},
+    # balanced's schedule grown to 192^3 at step 1800, more steps and three times the time (docstring)
     "quality": {
-        "resolution_schedule": [[0, 64], [300, 112], [1200, 160]],
-        "max_steps": 8000,
+        "resolution_schedule": [[0, 64], [300, 96], [900, 128], [1800, 192]],
+        "max_steps": 6000,
         "max_time_s": 900.0,
-        "batch_rays": 8192,
-        "sh_degree": 2,
     },
 }
 
@@ -231,6 +230,25 @@ class RayBank:
     def __len__(self) -> int:
         return len(self.origins)
 
+    def with_views(self, views: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> RayBank:
+        """This bank plus the rays of synthetic views (``(origins, dirs, rgb)`` each, no depth:
+        their depth and confidence are 0, their image index -1)."""
+        if not views:
+            return self
+        o = np.concatenate([self.origins] + [np.asarray(v[0], np.float32) for v in views])
+        d = np.concatenate([self.dirs] + [np.asarray(v[1], np.float32) for v in views])
+        c = np.concatenate([self.rgb] + [np.asarray(v[2], np.float32).reshape(-1, 3) for v in views])
+        if not (len(o) == len(d) == len(c)):
+            raise ValueError(f"synthetic views: {len(o)} origins, {len(d)} directions and {len(c)} colours")
+        extra = len(o) - len(self)
+        pad = np.zeros(extra, np.float32)
+        return RayBank(
+            origins=o, dirs=d, rgb=c,
+            depth=None if self.depth is None else np.concatenate([self.depth, pad]),
+            image=np.concatenate([self.image, np.full(extra, -1, np.int32)]),
+            confidence=None if self.confidence is None else np.concatenate([self.confidence, pad]),
+        )
+
 
 def scene_background(scene: Scene, choice: str) -> list[float] | None:
     if choice == "white":
@@ -265,20 +283,38 @@ def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
     raise InputError(f"{scene.root}: no training camera sees any part of the scene box; check the poses")
 
 
-def make_field(spec: FieldSpec, cfg: TrainConfig):
-    """The field implementation for the configured device: numba kernels on CPU, torch on CUDA."""
+def _device_backend(cfg: TrainConfig) -> tuple[str, str]:
+    """``(device, backend)`` the config resolves to on this machine (``auto``: CUDA and torch when
+    torch sees a GPU, else the CPU and the numba kernels); a clear error for impossible choices."""
     cuda = torch.cuda.is_available()
     if cfg.device == "cuda" and not cuda:
         raise InputError("field device cuda requested but torch sees no CUDA device")
     device = "cuda" if (cfg.device == "cuda" or (cfg.device == "auto" and cuda)) else "cpu"
     backend = cfg.backend if cfg.backend != "auto" else ("torch" if device == "cuda" else "numba")
+    if backend not in ("numba", "torch"):
+        raise ValueError(f"backend must be auto, numba or torch, got {cfg.backend!r}")
+    if backend == "numba" and device != "cpu":
+        raise InputError("the numba backend runs on the CPU only; use backend torch for CUDA")
+    return device, backend
+
+
+def make_field(spec: FieldSpec, cfg: TrainConfig):
+    """The field implementation for the configured device: numba kernels on CPU, torch on CUDA."""
+    device, backend = _device_backend(cfg)
     if backend == "numba":
-        if device != "cpu":
-            raise InputError("the numba backend runs on the CPU only; use backend torch for CUDA")
         return VoxelField.create(spec, threads=cfg.threads)
-    if backend == "torch":
-        return TorchVoxelField(spec, device=device)
-    raise ValueError(f"backend must be auto, numba or torch, got {cfg.backend!r}")
+    return TorchVoxelField(spec, device=device)
+
+
+def field_on_device(fld, cfg: TrainConfig):
+    """``fld`` (either backend, e.g. as a checkpoint loads it) as the implementation ``cfg`` trains
+    with: the same parameters and occupancy, moved where they need to be."""
+    device, backend = _device_backend(cfg)
+    if backend == "numba":
+        return fld if isinstance(fld, VoxelField) else VoxelField.from_state(fld.state(), threads=cfg.threads)
+    if isinstance(fld, TorchVoxelField) and fld.device.type == device:
+        return fld
+    return TorchVoxelField.from_state(fld.state(), device=device)
 
 
 def _resolution_at(schedule: list[list[int]], step: int) -> int:
@@ -308,11 +344,16 @@ class _Setup:
     since_weights: int = 0  # training steps whose sample weights the field holds for pruning
     pruned: int = 0
     poses: PoseCorrections | None = None
+    #: the capture's own rays (``bank`` is this plus the hook's synthetic views, when it gives any)
+    base_bank: RayBank | None = None
+    skip_boxes: list | None = None
+    #: per synthetic view (the hook's key), its rays and target colours
+    views: dict = field(default_factory=dict)
 
 
-def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
-    """Check the scene, gather its training rays and create the field, its optimiser settings and
-    the appearance codes."""
+def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None) -> _Setup:
+    """Check the scene, gather its training rays and create the field (or take ``init``, a trained
+    field training continues from), its optimiser settings and the appearance codes."""
     train_idx = scene.indices("train")
     eval_idx = scene.indices("eval")[: cfg.eval_max_views]
     if not train_idx:
@@ -328,8 +369,15 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
         tau_min=cfg.occupancy_tau,
         background=scene_background(scene, cfg.background),
     )
-    content, refit = _content_frame(scene, cfg, bank, spec)
-    fld = make_field(spec, cfg)
+    if init is None:
+        content, refit = _content_frame(scene, cfg, bank, spec)
+        fld = make_field(spec, cfg)
+    else:
+        fld, refit = init, False
+        content = {"source": "initial field", "center": list(map(float, fld.spec.center)), "half": float(fld.spec.half)}
+        if _resolution_at(cfg.resolution_schedule, 0) != fld.n:
+            raise ValueError(f"training continues from a {fld.n}^3 field but the resolution schedule starts at "
+                             f"{_resolution_at(cfg.resolution_schedule, 0)}^3")
     log.info("field backend %s", type(fld).__name__)
     adam = AdamConfig(lr_density=cfg.lr_density, lr_color=cfg.lr_color, tv_density=cfg.tv_density, tv_color=cfg.tv_color)
     codes = AppearanceCodes(len(scene), lr=cfg.appearance_lr) if cfg.appearance else None
@@ -346,7 +394,20 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None) -> _Setup:
     if poses is not None:
         log.info("pose refinement on (scene format %s): per-image corrections from step %d, rate %g",
                  scene.meta.get("format"), cfg.pose_start, cfg.pose_lr)
-    return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses)
+    return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses,
+                  base_bank=bank, skip_boxes=skip_boxes)
+
+
+def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
+    """Put the hook's synthetic views (key -> ``(origins, dirs, rgb)``; a key again replaces that
+    view's rays and targets) into the training rays."""
+    if run.codes is not None or run.poses is not None:
+        raise ValueError("synthetic training views have no photo of their own: they cannot train with "
+                         "appearance codes or pose refinement")
+    run.views.update(views)
+    run.bank = run.base_bank.with_views([run.views[k] for k in sorted(run.views)])
+    if run.skip_boxes:
+        run.ray_near = skip_box_near(cfg.near, cfg.far, run.bank.origins, run.bank.dirs, run.skip_boxes)
 
 
 def refines_poses(choice: str, fmt: str | None) -> bool:
@@ -498,13 +559,20 @@ def train(
     curve_csv: str | Path | None = None,
     progress: bool = True,
     skip_boxes: list | None = None,
+    init=None,
+    hook=None,
 ) -> tuple[VoxelField, dict]:
     """Train a field on the scene's train split; log held-out PSNR/SSIM against training time.
 
     ``skip_boxes`` (normalized :class:`~nerase.rays.Box` es): every training ray starts past them
     (NeRaser's stage two), so nothing is learned inside and the images supervise what lies behind.
+    ``init``: a trained field to continue from (trained further in place; the schedule must start
+    at its resolution). ``hook(field, step)``: called before every step and once after the last
+    (``step`` = steps done); it may return synthetic views to train on, ``{key: (origins, dirs,
+    rgb)}`` (a known key replaces that view), or None. Its seconds are reported as
+    ``hook_time_s``, off the training clock.
     """
-    run = _prepare(scene, cfg, skip_boxes)
+    run = _prepare(scene, cfg, skip_boxes, init)
     fld, eval_idx = run.fld, run.eval_idx
     rng = np.random.default_rng(cfg.seed)
     near = np.full(cfg.batch_rays, cfg.near, np.float32)
@@ -521,8 +589,15 @@ def train(
     step = 0
     last_loss = float("nan")
     spp_last = 0.0
+    hook_time = 0.0
     bar = tqdm(total=cfg.max_steps, desc="train", mininterval=5.0, disable=not progress)
     while step < cfg.max_steps and train_time < cfg.max_time_s:
+        if hook is not None:
+            t0 = time.perf_counter()
+            views = hook(fld, step)
+            if views:
+                _place_views(run, cfg, views)
+            hook_time += time.perf_counter() - t0
         t0 = time.perf_counter()
         loss, diff, fwd = _train_step(run, cfg, rng, near, far, step, last_good)
         step += 1
@@ -553,6 +628,10 @@ def train(
             if last_good and np.isfinite(fld.params).all():
                 save_checkpoint(last_good, fld, {**extra, "step": step})
     bar.close()
+    if hook is not None:
+        t0 = time.perf_counter()
+        hook(fld, step)
+        hook_time += time.perf_counter() - t0
     if eval_idx and (not curve or curve[-1]["step"] != step):
         curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": last_loss})
     if curve_csv:
@@ -561,7 +640,9 @@ def train(
         "steps": step,
         "train_time_s": train_time,
         "first_step_s": first_step_s,
-        "rays": len(run.bank),
+        "hook_time_s": hook_time,
+        "rays": len(run.base_bank),
+        "synthetic_rays": len(run.bank) - len(run.base_bank),
         "samples_per_s": samples / max(train_time, 1e-9),  # shaded ray samples, forward + backward
         "rays_per_s": max(step - 1, 0) * cfg.batch_rays / max(train_time, 1e-9),
         "final_loss": last_loss,

@@ -282,3 +282,19 @@ def simulate(spec: dict, capture_dir: str | Path, gt_dir: str | Path, progress: 
         timing["nsa_s"],
     )
     return timing
+
+
+def render_views(spec: dict, poses_world: list[np.ndarray]) -> list[dict[str, np.ndarray]]:
+    """The truth of ``spec`` seen from arbitrary camera-to-world poses (OpenCV axes, the capture's
+    intrinsics and camera effects, exposure 1, no shutter motion): per pose ``rgb`` (8-bit, as the
+    capture's colour PNGs) and ``depth`` (z-depth in metres, 0 where nothing is hit). At a capture
+    frame's own pose this is that frame's colour when the spec has no exposure, motion or noise
+    effects; elsewhere it scores a field's novel views (e.g. walked cameras) against the truth."""
+    c = _prepare(spec)
+    to_local = np.linalg.inv(np.asarray(c.scene.frame.matrix, np.float64))
+    out = []
+    for pose in poses_world:
+        local = to_local @ np.asarray(pose, np.float64)
+        fr = c.renderer.render([local], local)
+        out.append({"rgb": to_srgb8(fr.color), "depth": fr.depth.astype(np.float32)})
+    return out

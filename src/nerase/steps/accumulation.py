@@ -7,7 +7,7 @@ a row in a CSV (``view``, ``split``, ``ratio``: the share of pixels with opacity
 and over all views: count, mean / min / max ratio, mean opacity), so that NeRF This!'s
 accumulation ratio (:mod:`nerase.boost.masks`) is on record for every field the pipeline makes.
 The splits come from the render step's ``render_metrics.json`` when the set has one (views
-without one, a path's frames, are ``path``).
+without one are the set's own kind: a path's frames ``path``, boosting's walked views ``walked``).
 """
 
 from __future__ import annotations
@@ -22,6 +22,15 @@ from nerase.boost.masks import accumulation_stats
 from nerase.io import InputError, atomic_file, read_json, write_json
 
 
+def render_set(name: str) -> tuple[str, str]:
+    """A render set's name (``stage1``, ``stage2.VARIANT``, ``path.WHICH``, ``boost.RUN``) to where
+    its ``acc/`` lies in its render folder and the split of views without a ``render_metrics.json``."""
+    kind, _, sub = name.partition(".")
+    if kind == "boost":
+        return f"renders/{sub}", "walked"
+    return "", "path"
+
+
 def _splits(metrics_json: str | Path | None) -> dict[str, str]:
     if metrics_json is None or not Path(metrics_json).is_file():
         return {}
@@ -29,7 +38,7 @@ def _splits(metrics_json: str | Path | None) -> dict[str, str]:
 
 
 def accumulation_table(acc_dir: str | Path, out_csv: str | Path, out_json: str | Path, threshold: float = 0.5,
-                       metrics_json: str | Path | None = None, label: str = "") -> dict:
+                       metrics_json: str | Path | None = None, label: str = "", default_split: str = "path") -> dict:
     """Measure every ``acc_dir/*.png``; write the per-view CSV and the summary JSON; return the summary."""
     acc_dir = Path(acc_dir)
     paths = sorted(acc_dir.glob("*.png"))
@@ -44,7 +53,7 @@ def accumulation_table(acc_dir: str | Path, out_csv: str | Path, out_json: str |
             raise InputError(f"{p}: an accumulation map must be a single-channel 8-bit image, got shape {a.shape}, "
                              f"{a.dtype}")
         s = accumulation_stats(a.astype(np.float64) / 255.0, threshold)
-        rows.append({"view": p.stem, "split": splits.get(p.stem, "path"), "ratio": s["ratio"], "mean": s["mean"],
+        rows.append({"view": p.stem, "split": splits.get(p.stem, default_split), "ratio": s["ratio"], "mean": s["mean"],
                      "threshold": threshold})
     with atomic_file(out_csv) as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
