@@ -16,6 +16,7 @@ include: "rules/geometry.smk"
 include: "rules/removal.smk"
 include: "rules/accumulation.smk"
 include: "rules/boost.smk"
+include: "rules/mesh.smk"
 
 
 rule all:

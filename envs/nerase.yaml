@@ -22,5 +22,6 @@ dependencies:
       - imageio>=2.34
       - numba>=0.60
       - matplotlib>=3.8
+      - scikit-image>=0.22
       - scipy>=1.11
       - -e ../

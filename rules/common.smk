@@ -247,6 +247,7 @@ def all_targets():
             for renders in [f"stage2.{v}" for v in variants]
             + ["path.with_object", "path.without_object"]
         ]
+    targets += [f"{RESULTS}/{s.name}/mesh" for s in SCENES.values() if s.meshes]
     boosted = [s.name for s in SCENES.values() if s.boosts]
     targets += [f"{RESULTS}/{name}/boost" for name in boosted]
     targets += [

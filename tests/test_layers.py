@@ -28,6 +28,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("masks",),  # object masks from a prompt
     ("inpaint",),  # 2D inpainting, reprojection from other photos, the NSA carry
     ("boost",),  # NeRF This!: accumulation ratios, camera walking, low-accumulation masks
+    ("edit",),  # scene editing (seed 001): meshes from the field, object isolation, edits
     ("steps",),  # one module per pipeline step: read files, call the floors below, write files
     ("discovery",),  # the workflow config into scenes and their decisions
 ]

@@ -152,7 +152,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     geometry, stage one, removal, stage two, renders, the path, the metrics."""
     boost = {"views": 2, "eval_views": 2, "steps": 10, "every": 5, "checkpoint_every": 5}
     snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True}},
-                         "boost": boost})
+                         "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05}})
     res = tmp_path / "results"
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
@@ -255,6 +255,12 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
         acc = json.loads((res / "demo" / "accumulation" / f"boost.{run}.json").read_text())
         assert 1 <= acc["splits"]["all"]["views"] <= 2 and set(acc["splits"]) == {"all", "walked"}
     assert (res / "benchmarks" / "boost" / "demo.tsv").is_file() and (res / "logs" / "boost" / "demo.log").is_file()
+    # the stage-one field's mesh (on by default), in the capture's world units (the tiny field's
+    # surfaces are soft: a lower level than the default's 0.5 per march step)
+    mesh = json.loads((res / "demo" / "mesh" / "mesh_report.json").read_text())
+    assert mesh["faces"] > 1000 and mesh["points"] > 1000 and mesh["units"] == "the capture's world units"
+    for name in ("mesh.ply", "points.ply", "mesh.png"):
+        assert (res / "demo" / "mesh" / name).stat().st_size > 1000, name
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
 
 

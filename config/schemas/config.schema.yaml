@@ -106,6 +106,21 @@ properties:
         exclusiveMaximum: 1
         default: 0.5
         description: opacity at which a pixel counts as accumulated (the accumulation ratio's threshold)
+  mesh:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: the stage-one field's coloured mesh (nerase.edit.mesh), for scenes with the scene option mesh (default on)
+    properties:
+      resolution: {type: integer, minimum: 8, default: 192, description: "marching-cubes samples along the box's longest edge"}
+      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "the surface: where one march step of the field reaches this opacity"}
+      min_component: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.01, description: "connected components with fewer than this share of the faces are dropped"}
+      target_faces: {type: integer, minimum: 0, default: 0, description: "decimate to about this many faces (0: no decimation)"}
+      box:
+        type: string
+        enum: [content, scene]
+        default: content
+        description: "content: the field's content cube within [-1, 1]^3 of the normalized scene; scene: all of [-1, 1]^3"
   boost:
     type: object
     default: {}

@@ -182,6 +182,10 @@ properties:
       WITHOUT the object (a real benchmark laid out as SPIn-NeRF's: e.g. holdout {first: 40}); they
       are kept out of the mask, erase and training steps, and the stage-two fields are rendered
       at their cameras and scored against them; none: no removal metrics (auto otherwise)
+  mesh:
+    type: boolean
+    default: true
+    description: extract the stage-one field's coloured mesh (config mesh; results/{scene}/mesh)
   boost:
     type: boolean
     default: false

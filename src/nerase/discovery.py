@@ -105,6 +105,11 @@ class SceneSpec:
         return self.options.get("remove", bool(self.options.get("prompt") or self.simulate))
 
     @property
+    def meshes(self) -> bool:
+        """Whether the stage-one field's mesh is extracted (scene option ``mesh``, default on)."""
+        return bool(self.options.get("mesh", True))
+
+    @property
     def boosts(self) -> bool:
         """Whether NeRF This! boosting runs on the stage-one field (scene option ``boost``; off by
         default: it costs two continued trainings)."""
