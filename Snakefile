@@ -17,6 +17,7 @@ include: "rules/removal.smk"
 include: "rules/accumulation.smk"
 include: "rules/boost.smk"
 include: "rules/mesh.smk"
+include: "rules/isolate.smk"
 
 
 rule all:

@@ -248,6 +248,7 @@ def all_targets():
             + ["path.with_object", "path.without_object"]
         ]
     targets += [f"{RESULTS}/{s.name}/mesh" for s in SCENES.values() if s.meshes]
+    targets += [f"{RESULTS}/{s.name}/isolate" for s in SCENES.values() if s.isolates]
     boosted = [s.name for s in SCENES.values() if s.boosts]
     targets += [f"{RESULTS}/{name}/boost" for name in boosted]
     targets += [

@@ -256,3 +256,15 @@ def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: P
     assert b["synthetic_rays"] > 0 and report["runs"]["control"]["synthetic_rays"] == 0
     assert min(report["runs"]["control"]["ratio_start"].values()) < 0.9  # the hole is seen
     assert json.loads((out / "report.json").read_text())["config"]["steps"] == 20
+
+
+def test_the_boost_step_names_what_is_wrong_before_work(tmp_path: Path) -> None:
+    from nerase.io import InputError
+
+    with pytest.raises(InputError, match="boost.model"):
+        boost_scene(tmp_path, tmp_path / "field.pt", tmp_path / "out", {"inpaint": "onnx"})
+    with pytest.raises(InputError, match="config boost: unknown boost options: views_"):
+        boost_scene(tmp_path, tmp_path / "field.pt", tmp_path / "out", {"views_": 3})
+    with pytest.raises(InputError, match="missing.onnx"):
+        boost_scene(tmp_path, tmp_path / "field.pt", tmp_path / "out", {"inpaint": "onnx", "model": str(tmp_path / "missing.onnx")})
+    assert not (tmp_path / "out").exists()

@@ -18,7 +18,6 @@ from nerase.edit.mesh import (
     density_level,
     extract_mesh,
     surface_samples,
-    to_world,
 )
 from nerase.field.grid import FieldSpec, VoxelField
 from nerase.geometry.ply import write_mesh_ply
@@ -96,9 +95,7 @@ def test_mesh_ply_opens_in_open3d_with_colours(tmp_path: Path) -> None:
     import open3d as o3d
 
     m = extract_mesh(ball_field(), MeshConfig(resolution=32, box="scene"))
-    wfn = np.diag([2.0, 2.0, 2.0, 1.0])
-    wfn[:3, 3] = [1.0, 2.0, 3.0]
-    v = to_world(m.vertices, wfn)
+    v = 2.0 * m.vertices + [1.0, 2.0, 3.0]
     write_mesh_ply(tmp_path / "mesh.ply", v, m.faces, m.colors)
     back = o3d.io.read_triangle_mesh(str(tmp_path / "mesh.ply"))
     np.testing.assert_allclose(np.asarray(back.vertices), v)

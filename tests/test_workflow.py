@@ -152,7 +152,8 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     geometry, stage one, removal, stage two, renders, the path, the metrics."""
     boost = {"views": 2, "eval_views": 2, "steps": 10, "every": 5, "checkpoint_every": 5}
     snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True}},
-                         "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05}})
+                         "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05},
+                         "isolate": {"opacity": 0.05}})
     res = tmp_path / "results"
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
@@ -261,6 +262,10 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert mesh["faces"] > 1000 and mesh["points"] > 1000 and mesh["units"] == "the capture's world units"
     for name in ("mesh.ply", "points.ply", "mesh.png"):
         assert (res / "demo" / "mesh" / name).stat().st_size > 1000, name
+    # the box isolated from 3 views' masks (the tiny field's surface level as the mesh's)
+    iso = json.loads((res / "demo" / "isolate" / "object_box.json").read_text())
+    assert len(iso["views"]) == 3 and iso["isolated"] > 0 and (res / "demo" / "isolate" / "object.ply").is_file()
+    assert np.allclose(iso["world"]["center"], truth["center"], atol=0.05), (iso["world"], truth)
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
 
 

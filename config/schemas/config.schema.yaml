@@ -121,6 +121,17 @@ properties:
         enum: [content, scene]
         default: content
         description: "content: the field's content cube within [-1, 1]^3 of the normalized scene; scene: all of [-1, 1]^3"
+  isolate:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: the masked object isolated in 3D from a few views (nerase.edit.isolate), for scenes with masks
+    properties:
+      views: {type: integer, minimum: 1, default: 3, description: "masked training views the object is isolated from, spread over the masked frames"}
+      beta: {type: number, minimum: 0, default: 0.5, description: "weight of the seed's prior towards the carve"}
+      steps: {type: integer, minimum: 0, default: 200, description: "the seed's optimisation steps (0: the carve alone)"}
+      lr: {type: number, exclusiveMinimum: 0, default: 0.1, description: "Adam's rate on the occupancy logits"}
+      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "the field's surface level (as the mesh's)"}
   boost:
     type: object
     default: {}

@@ -186,6 +186,10 @@ properties:
     type: boolean
     default: true
     description: extract the stage-one field's coloured mesh (config mesh; results/{scene}/mesh)
+  isolate:
+    type: boolean
+    default: true
+    description: isolate the masked object in 3D from a few views (config isolate; results/{scene}/isolate); scenes with masks
   boost:
     type: boolean
     default: false

@@ -110,6 +110,12 @@ class SceneSpec:
         return bool(self.options.get("mesh", True))
 
     @property
+    def isolates(self) -> bool:
+        """Whether the masked object is isolated in 3D (scene option ``isolate``, default on; only
+        for scenes with masks, :attr:`removes`)."""
+        return self.removes and bool(self.options.get("isolate", True))
+
+    @property
     def boosts(self) -> bool:
         """Whether NeRF This! boosting runs on the stage-one field (scene option ``boost``; off by
         default: it costs two continued trainings)."""

@@ -16,8 +16,8 @@
 * **Clean-up** (pymeshlab): duplicate vertices merged, null and duplicate faces removed,
   connected components with fewer than ``min_component`` of the faces dropped (floaters), and,
   with ``target_faces``, quadric edge-collapse decimation.
-* **Units.** The mesh is returned in the normalized scene; :func:`to_world` maps it to the
-  capture's world (metres for the simulator), where the PLY files are written.
+* **Units.** The mesh is returned in the normalized scene (the mesh step writes it in the
+  capture's world units, metres for the simulator).
 
 An empty field (no density above the level in the box) is a clear error, never an empty file; a
 surface that touches the box's border is closed there by padding the box with empty space and
@@ -179,12 +179,6 @@ def _clean(verts: np.ndarray, faces: np.ndarray, cfg: MeshConfig) -> tuple[np.nd
         ms.meshing_remove_unreferenced_vertices()
     m = ms.current_mesh()
     return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
-
-
-def to_world(points: np.ndarray, world_from_normalized: np.ndarray) -> np.ndarray:
-    """Normalized points (N, 3) into the capture's world."""
-    m = np.asarray(world_from_normalized, np.float64)
-    return np.asarray(points, np.float64) @ m[:3, :3].T + m[:3, 3]
 
 
 def surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:

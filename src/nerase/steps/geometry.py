@@ -82,7 +82,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     if not sensor and checkpoint is None:
         raise InputError(f"{scene.root}: no depth (depth_source {depth}) and no stage-one field to take depth from")
     source = _depth_source(scene, sensor)
-    depth = _map_depth(scene) if sensor else _field_depth(scene, checkpoint)
+    depth = _map_depth(scene) if sensor else field_depth(scene, checkpoint)
     if plane_mode == "none":
         return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
@@ -135,7 +135,7 @@ def _map_depth(scene: Scene):
     return functools.cache(lambda i: scene.depth(i, normalized=True))
 
 
-def _field_depth(scene: Scene, checkpoint: str | Path):
+def field_depth(scene: Scene, checkpoint: str | Path):
     """depth_fn(i) -> normalized z-depth rendered by the stage-one field between the ray bounds it
     was trained with (0 where opacity < 0.5)."""
     fld, extra = load_checkpoint(checkpoint)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nerase.edit.mesh import MeshConfig, density_at, density_level, diffuse_color, extract_mesh, mesh_box, to_world
+from nerase.edit.mesh import MeshConfig, density_at, density_level, diffuse_color, extract_mesh, mesh_box
 from nerase.field.grid import load_checkpoint
 from nerase.geometry.ply import write_mesh_ply, write_ply
 from nerase.io import InputError, atomic_dir, write_json
@@ -39,7 +39,6 @@ def mesh_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pat
     except (TypeError, ValueError) as exc:
         raise InputError(f"config mesh: {exc}") from None
     scene = Scene(scene_dir)
-    wfn = np.asarray(scene.meta["normalization"]["world_from_normalized"], np.float64)
     fld, _ = load_checkpoint(checkpoint, threads=threads)
     t0 = time.perf_counter()
     try:
@@ -47,14 +46,14 @@ def mesh_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pat
     except ValueError as exc:
         raise InputError(f"{checkpoint}: {exc}") from None
     pts, cols = occupied_points(fld, cfg, min(cfg.resolution, POINTS_RESOLUTION))
-    scale = float(np.cbrt(abs(np.linalg.det(wfn[:3, :3]))))
-    verts_w = to_world(mesh.vertices, wfn)
+    scale = 1.0 / scene.scale
+    verts_w = scene.to_world(mesh.vertices)
     report = {**mesh.info, "points": int(len(pts)), "units": "the capture's world units",
               "world_per_normalized": scale, "spacing_world": mesh.info["spacing"] * scale,
               "seconds_total": time.perf_counter() - t0, "checkpoint": str(checkpoint), "config": asdict(cfg)}
     with atomic_dir(out_dir) as tmp:
         write_mesh_ply(tmp / "mesh.ply", verts_w, mesh.faces, mesh.colors)
-        write_ply(tmp / "points.ply", to_world(pts, wfn), cols)
+        write_ply(tmp / "points.ply", scene.to_world(pts), cols)
         mesh_picture(verts_w, mesh.colors, tmp / "mesh.png")
         write_json(tmp / "mesh_report.json", report)
     log.info("mesh: %d faces, %d vertices, %d points in %.1f s (surface cut by the box: %s)", report["faces"],
