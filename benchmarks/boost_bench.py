@@ -100,6 +100,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="boost options")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
     ap.add_argument("--name", default=None, help="output name (default: the scene's)")
+    ap.add_argument("--start", type=Path, default=None, help="a stage-one checkpoint to start from (no training)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     name = args.name or args.scene
@@ -109,10 +110,12 @@ def main() -> None:
         scene = prepare("fox", args.work)
     else:
         scene, spec = sim_scene(args.work)
-    ckpt = out_root / f"boost_{name}_stage1.pt"
+    ckpt = args.start or out_root / f"boost_{name}_stage1.pt"
     t0 = time.perf_counter()
-    cfg = make_config("balanced", max_time_s=args.stage1, eval_max_views=1000, threads=2)
-    _, stage1 = train(scene, cfg, checkpoint=ckpt, progress=False)
+    stage1 = {"train_time_s": None, "steps": None, "curve": [], "checkpoint": str(ckpt)}
+    if args.start is None:
+        cfg = make_config("balanced", max_time_s=args.stage1, eval_max_views=1000, threads=2)
+        _, stage1 = train(scene, cfg, checkpoint=ckpt, progress=False)
     stage1_s = time.perf_counter() - t0
     opts = parse_sets(args.set)
     out_dir = out_root / f"boost_{name}"

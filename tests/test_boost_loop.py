@@ -99,6 +99,14 @@ def test_the_hook_inserts_every_walked_view_then_replaces_one_in_turn() -> None:
         h.checkpoint(fld, 8)  # once per step
         assert len(h.rows) == 6
     assert set(hook.first) == {"walk00", "walk01", "walk02"} and hook.first["walk00"]["step"] == 0
+    # pixels: masked trains the inpainted pixels alone
+    masked = BoostHook(NoHeldOut(), walked, evals, BoostConfig(views=3, eval_views=2, pixels="masked"), train_cfg,
+                       boosting=True)
+    o2, d2, rgb2 = masked(fld, 0)["walk00"]
+    mask = hook.first["walk00"]["mask"].reshape(-1)
+    assert len(o2) == mask.sum() < W * H
+    np.testing.assert_allclose(rgb2, rgb[mask])
+    np.testing.assert_allclose(d2, d[mask])
 
 
 def test_a_view_with_nothing_to_paint_is_not_inserted() -> None:

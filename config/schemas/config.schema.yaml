@@ -154,6 +154,11 @@ properties:
       model: {type: string, description: "inpaint onnx: the user's inpainting model (.onnx)"}
       radius: {type: integer, minimum: 1, default: 5, description: inpainting radius (telea / ns)}
       fills: {type: integer, minimum: 1, default: 2, description: "fills averaged where the backend can vary (onnx); the paper averages two"}
+      pixels:
+        type: string
+        enum: [all, masked]
+        default: all
+        description: "which pixels of a walked view train: all (the paper: the whole inpainted image) or masked (the inpainted pixels alone)"
       seed: {type: integer, minimum: 0, default: 0, description: "added to the config's seed: the walks' random components"}
       walk:
         type: object

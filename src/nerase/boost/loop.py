@@ -63,6 +63,9 @@ class BoostConfig:
     inpaint: str = "telea"  # a backend of nerase.inpaint.backends
     radius: int = 5  # inpainting radius (telea / ns)
     fills: int = 2  # fills averaged where the backend can vary (MAY_VARY); the paper averages two
+    #: which pixels of a walked view train: ``all`` (the paper: the whole inpainted image, the field's
+    #: own render outside the mask included) or ``masked`` (the inpainted pixels alone)
+    pixels: str = "all"
     seed: int = 0
     walk: WalkConfig = field(default_factory=WalkConfig)
     mask: MaskConfig = field(default_factory=MaskConfig)
@@ -75,6 +78,8 @@ class BoostConfig:
                              f"{self.every}, {self.checkpoint_every}, {self.fills}")
         if not (math.isfinite(self.lr_ratio) and self.lr_ratio > 0):
             raise ValueError(f"boost lr_ratio must be a positive number, got {self.lr_ratio!r}")
+        if self.pixels not in ("all", "masked"):
+            raise ValueError(f"boost pixels must be all or masked, got {self.pixels!r}")
         if self.inpaint not in METHODS:
             raise ValueError(f"boost inpaint must be one of {', '.join(METHODS)}, got {self.inpaint!r}")
 
@@ -223,7 +228,11 @@ class BoostHook:
         if v.name not in self.first:
             self.first[v.name] = {"rgb": out["rgb"], "acc": out["acc"], "mask": mask, "target": target, "step": step}
         o, d, _ = camera_rays(v.K, v.c2w, v.width, v.height)
-        return o, d, target.reshape(-1, 3)
+        rgb = target.reshape(-1, 3)
+        if self.cfg.pixels == "masked":
+            keep = mask.reshape(-1)
+            return o[keep], d[keep], rgb[keep]
+        return o, d, rgb
 
     def __call__(self, fld, step: int) -> dict | None:
         if step % self.cfg.checkpoint_every == 0:

@@ -1,0 +1,140 @@
+"""Issue 17's tables from a pipeline run of config/edit_sims.yaml: meshes against the simulator's
+true surfaces, and object isolation from 2, 3 and 4 views against the true boxes.
+
+    snakemake --cores 2 --configfile config/config.yaml config/edit_sims.yaml
+    .venv/bin/python benchmarks/edit_tables.py [--results results]
+
+* **Mesh** (``results/{scene}/mesh/mesh.ply``, the stage-one field's): its surface sampled by
+  area against the points of the simulator's exact depth maps (every frame, through the true
+  cameras: the surfaces the capture saw), both inside the meshed box only; accuracy (mesh to
+  truth), completeness (truth to mesh), mean and 95th percentile, metres. Time: the mesh rule's
+  benchmark TSV.
+* **Isolation** (:func:`nerase.edit.isolate.isolate` on the pipeline's stage-one field, support
+  plane and masks): 3D box IoU against the simulator's box of the object, from 2, 3 and 4 views,
+  with the masks the mask step made from ONE click (shrunk back by its dilation, as the pipeline
+  does) and with the simulator's true masks (perfect inputs), the seed's optimisation on and off;
+  next to the NeRaser route (the removal geometry's box: the vote over every masked frame).
+
+Writes benchmarks/out/edit_tables.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from nerase.edit.isolate import IsolateConfig, box_in_normalized, isolate, pick_views  # noqa: E402
+from nerase.edit.mesh import chamfer, surface_samples  # noqa: E402
+from nerase.field.grid import load_checkpoint  # noqa: E402
+from nerase.geometry.box import box_iou  # noqa: E402
+from nerase.geometry.records import load_boxes, load_plane  # noqa: E402
+from nerase.io import describe_machine, read_json  # noqa: E402
+from nerase.scene import Scene, load_masks  # noqa: E402
+from nerase.steps.geometry import field_depth, object_silhouettes  # noqa: E402
+
+SAMPLES = 200_000
+SIMULATED = {"demo": "box", "multi_box": "box"}
+
+
+def truth_points(gt: Path, stride: int = 2) -> np.ndarray:
+    """World points of every true depth map (every ``stride``-th pixel), through the true cameras."""
+    cams = json.loads((gt / "cameras.json").read_text())["frames"]
+    pts = []
+    for c in cams:
+        z = np.load(gt / "depth" / f"{c['name']}.npy")[::stride, ::stride]
+        v, u = np.mgrid[0 : c["height"] : stride, 0 : c["width"] : stride].astype(np.float64)
+        ok = z > 0
+        cam = np.stack([(u - c["cx"]) / c["fx"] * z, (v - c["cy"]) / c["fy"] * z, z], -1)[ok]
+        c2w = np.asarray(c["c2w"], np.float64)
+        pts.append(cam @ c2w[:3, :3].T + c2w[:3, 3])
+    return np.concatenate(pts)
+
+
+def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import open3d as o3d
+
+    m = o3d.io.read_triangle_mesh(str(path))
+    return np.asarray(m.vertices), np.asarray(m.triangles)
+
+
+def bench_seconds(tsv: Path) -> float:
+    rows = list(csv.DictReader(open(tsv), delimiter="\t"))
+    return float(rows[0]["s"])
+
+
+def mesh_row(res: Path, name: str) -> dict:
+    rep = read_json(res / name / "mesh" / "mesh_report.json")
+    row = {"faces": rep["faces"], "vertices": rep["vertices"], "touches_border": rep["touches_border"],
+           "mesh_seconds": rep["seconds_total"], "rule_seconds": bench_seconds(res / "benchmarks" / "mesh" / f"{name}.tsv"),
+           "spacing_world": rep["spacing_world"]}
+    gt = res / "sim" / name / "gt"
+    if gt.is_dir():
+        scene = Scene(res / name / "scene")
+        verts, faces = read_mesh(res / name / "mesh" / "mesh.ply")
+        truth = truth_points(gt)
+        lo, hi = (np.asarray(b) for b in rep["box"])
+        tn = (truth - scene.center) * scene.scale
+        truth = truth[np.all((tn >= lo) & (tn <= hi), axis=1)]
+        rng = np.random.default_rng(0)
+        truth = truth[rng.choice(len(truth), size=min(SAMPLES, len(truth)), replace=False)]
+        row["chamfer_m"] = chamfer(surface_samples(verts, faces, SAMPLES, rng), truth)
+    return row
+
+
+def isolation_rows(res: Path, name: str, obj: str) -> dict:
+    scene = Scene(res / name / "scene").training()
+    nfw = np.asarray(scene.meta["normalization"]["normalized_from_world"], np.float64)
+    truth_rec = next(o for o in read_json(res / "sim" / name / "gt" / "scene.json")["objects"] if o["name"] == obj)
+    truth = box_in_normalized(truth_rec["box"], nfw)
+    plane = load_plane(res / name / "geometry" / "plane.json")
+    ckpt = res / name / "stage1" / "field.pt"
+    fld, _ = load_checkpoint(ckpt, threads=2)
+    depth = field_depth(scene, ckpt)
+    dil = read_json(res / name / "masks_report.json")["dilation_px"]
+    click = object_silhouettes(load_masks(scene, res / name / "masks"), dil)
+    true = load_masks(scene, res / "sim" / name / "gt" / "masks" / obj)
+    sources = {"one click": {i: m for i, m in enumerate(click) if m is not None},
+               "true masks": {i: m > 0 for i, m in enumerate(true) if m is not None}}
+    out = {"neraser_route_all_frames": box_iou(load_boxes(res / name / "geometry" / "box.json")[0], truth), "rows": []}
+    for label, masks in sources.items():
+        for views in (2, 3, 4):
+            chosen = pick_views(scene, masks, views)
+            for steps in (0, 200):
+                iso = isolate(fld, scene, masks, chosen, plane, depth, IsolateConfig(views=views, steps=steps))
+                out["rows"].append({"masks": label, "views": views, "optimisation": steps > 0,
+                                    "iou": box_iou(iso.box, truth), "isolated": iso.info["isolated"],
+                                    "added": iso.info["added"], "removed": iso.info["removed"],
+                                    "seconds": iso.info["seconds"]})
+                print(name, out["rows"][-1])
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--results", type=Path, default=ROOT / "results")
+    args = ap.parse_args()
+    res = args.results
+    result = {"machine": describe_machine(), "mesh": {}, "isolation": {}}
+    for name in ("demo", "multi_box", "lego"):
+        if (res / name / "mesh" / "mesh_report.json").is_file():
+            result["mesh"][name] = mesh_row(res, name)
+            print(name, json.dumps(result["mesh"][name]))
+    for name, obj in SIMULATED.items():
+        if (res / name / "stage1" / "field.pt").is_file():
+            result["isolation"][name] = isolation_rows(res, name, obj)
+    out = ROOT / "benchmarks" / "out" / "edit_tables.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
