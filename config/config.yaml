@@ -20,6 +20,8 @@ scenes:
     prompt: {frame: frame-000000, points: [[128, 95]], object: box}
     masks: {dilation_px: 2}
     holdout: {every: 10, offset: 5}   # 6 views held out of every step: the accuracy curve and scoring
+    mesh: true                        # the stage-one field's coloured mesh (results/demo/mesh)
+    isolate: true                     # the box isolated in 3D from 3 views' masks (results/demo/isolate)
 
 # Radiance field training (stage one and two): a preset plus any knob of
 # config/schemas/field.schema.yaml. balanced is a 5-minute budget; the demo trains 4 minutes

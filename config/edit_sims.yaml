@@ -9,8 +9,11 @@ scenes:
     prompt: {frame: frame-000000, points: [[144, 78]], object: box}
     masks: {dilation_px: 2}
     holdout: {every: 10, offset: 5}
+    mesh: true
+    isolate: true
   lego:
     path: ../shared/data/lego
     depth_source: none          # no depth estimated: the field alone (as field_bench's lego)
     downscale: 4
     holdout: {every: 8}
+    mesh: true

@@ -5,6 +5,7 @@
 
 rule boost:
     input:
+        unpack(boost_inputs),
         scene=f"{RESULTS}/{{scene}}/scene",
         checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
     output:
@@ -17,7 +18,7 @@ rule boost:
         "../envs/nerase.yaml"
     threads: 2
     resources:
-        mem_mb=8000,
+        mem_mb=12000,
         runtime=120,
     params:
         boost=config["boost"],

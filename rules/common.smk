@@ -209,6 +209,12 @@ def accumulation_inputs(wildcards):
     }
 
 
+def boost_inputs(wildcards):
+    """The user's ONNX inpainting model of boost.inpaint onnx, when set (a change reruns the boost)."""
+    model = config["boost"].get("model")
+    return {"model": model} if model else {}
+
+
 def accumulation_set(wildcards):
     """Where in its input folder a render set's acc/ lies and the split of views without
     render metrics (nerase.steps.accumulation.render_set)."""

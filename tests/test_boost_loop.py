@@ -117,9 +117,11 @@ def test_a_view_with_nothing_to_paint_is_not_inserted() -> None:
 
     hook = BoostHook(NoHeldOut(), [view("walk00", "train")], [view("eval00", "eval")], BoostConfig(every=1),
                      make_config("fast"), boosting=True)
-    assert hook(Full(), 0) is None and hook(Full(), 1) is None
+    assert hook(Full(), 0) is None  # nothing inserted
+    assert hook(Full(), 1) == {"walk00": None}  # at its replacement: any earlier target dropped
     assert [u.inserted for u in hook.updates] == [False, False]
-    assert "none of it" in hook.updates[0].info["skip"] or hook.updates[0].info["skip"], hook.updates[0].info
+    info = hook.updates[0].info
+    assert info["path"] == "laplacian" and "more than 0.95" in info["skip"], info  # a flat render: all "smooth"
 
 
 def test_stochastic_fills_are_averaged_and_deterministic_ones_made_once(tmp_path: Path) -> None:
@@ -200,7 +202,9 @@ def test_training_learns_a_synthetic_view_and_continues_from_a_field(tiny) -> No
 
     def hook(field_, step):
         calls.append(step)
-        return {"red": (o, d, red)} if step == 0 else None
+        if step == 0:
+            return {"red": (o, d, red), "gone": (o[:10], d[:10], red[:10])}
+        return {"gone": None} if step == 5 else None  # a view removed again
 
     import copy
 

@@ -38,6 +38,9 @@ NOT_IMPORTED = {
     "geometry": "the geometry step",
     "removal_truth": "SceneSpec.truth_kind",
     "remove": "SceneSpec.removes",
+    "boost": "SceneSpec.boosts (the boost rule)",
+    "mesh": "SceneSpec.meshes (the mesh rule)",
+    "isolate": "SceneSpec.isolates (the isolate rule)",
     "prompt": "the mask step, SceneSpec.truth_folder",
 }
 
@@ -136,6 +139,15 @@ def test_geometry_options_and_their_schema_defaults() -> None:
     assert (spec({"geometry": {"plane": "none"}}).geometry_plane, spec({"geometry": {"plane": "none"}}).geometry_tau) == (
         "none", 0.9)
     assert spec({"geometry": {"tau": 0.75}}).geometry_tau == 0.75
+
+
+def test_editing_rules_run_where_they_can() -> None:
+    assert not spec().meshes and spec({"mesh": True}).meshes and not spec().boosts and spec({"boost": True}).boosts
+    prompt = {"prompt": {"frame": "f", "points": [[1, 2]]}}
+    assert spec({**prompt, "isolate": True}).isolates and not spec(prompt).isolates
+    assert not spec({"isolate": True}).isolates  # no masks: nothing to isolate
+    # no support plane: the isolated box has nothing to stand on
+    assert not spec({**prompt, "isolate": True, "geometry": {"plane": "none"}}).isolates
 
 
 def test_mask_options() -> None:

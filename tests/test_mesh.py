@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from nerase.edit.mesh import (
-    SH_C0,
     MeshConfig,
     chamfer,
     density_at,
@@ -20,6 +19,7 @@ from nerase.edit.mesh import (
     surface_samples,
 )
 from nerase.field.grid import FieldSpec, VoxelField
+from nerase.field.kernels import SH_C0
 from nerase.geometry.ply import write_mesh_ply
 
 N = 65
@@ -52,7 +52,10 @@ def test_a_ball_gives_a_closed_coloured_sphere() -> None:
     e = np.sort(np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]]), axis=1)
     _, counts = np.unique(e, axis=0, return_counts=True)
     assert (counts == 2).all()
-    # its area close to the sphere's (4 pi r^2)
+    # its area close to the sphere's (4 pi r^2), and its surface samples on the sphere
+    tri = m.vertices[m.faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    assert abs(area / (4 * np.pi * 0.25) - 1) < 0.1, area
     pts = surface_samples(m.vertices, m.faces, 2000, np.random.default_rng(0))
     assert abs(np.linalg.norm(pts, axis=1).mean() - 0.5) < 0.03
 

@@ -184,12 +184,14 @@ properties:
       at their cameras and scored against them; none: no removal metrics (auto otherwise)
   mesh:
     type: boolean
-    default: true
+    default: false
     description: extract the stage-one field's coloured mesh (config mesh; results/{scene}/mesh)
   isolate:
     type: boolean
-    default: true
-    description: isolate the masked object in 3D from a few views (config isolate; results/{scene}/isolate); scenes with masks
+    default: false
+    description: >
+      isolate the masked object in 3D from a few views (config isolate; results/{scene}/isolate);
+      scenes with masks and a support plane
   boost:
     type: boolean
     default: false

@@ -106,14 +106,15 @@ class SceneSpec:
 
     @property
     def meshes(self) -> bool:
-        """Whether the stage-one field's mesh is extracted (scene option ``mesh``, default on)."""
-        return bool(self.options.get("mesh", True))
+        """Whether the stage-one field's mesh is extracted (scene option ``mesh``; off by default:
+        a field with no surface at the mesh level is an error, which would stop a batch run)."""
+        return bool(self.options.get("mesh", False))
 
     @property
     def isolates(self) -> bool:
-        """Whether the masked object is isolated in 3D (scene option ``isolate``, default on; only
-        for scenes with masks, :attr:`removes`)."""
-        return self.removes and bool(self.options.get("isolate", True))
+        """Whether the masked object is isolated in 3D (scene option ``isolate``, off by default;
+        only for scenes with masks, :attr:`removes`, and a support plane: its box stands on it)."""
+        return self.removes and self.geometry_plane != "none" and bool(self.options.get("isolate", False))
 
     @property
     def boosts(self) -> bool:

@@ -5,9 +5,9 @@ same field trained as long without them (the control the paper lacks), both scor
 Starting from a trained field (stage one):
 
 1. **Walked views.** ``views`` training cameras, evenly spread over the capture, are walked
-   (:func:`nerase.boost.walk.walk`) on the starting field's rendered depth; ``eval_views`` other
-   cameras (between them, another seed) are walked the same way for scoring only: no boosted
-   target is ever made from them.
+   (:func:`nerase.boost.walk.walk`) on the starting field's rendered depth; ``eval_views`` cameras
+   walked from the other training frames (another seed) the same way are for scoring only: no
+   boosted target is ever made from them or from their frames.
 2. **Targets.** At the continuation's first step every walked training view is rendered with the
    field as it is, its low-accumulation mask made (:func:`nerase.boost.masks.low_accumulation_mask`)
    and the render inpainted inside it (:func:`nerase.inpaint.backends.inpaint`, classical by
@@ -16,7 +16,8 @@ Starting from a trained field (stage one):
    whose mask is skipped (no low accumulation worth painting, a mask over everything) is not
    inserted then.
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
-   rendered again with the current field, masked and inpainted, and replaces its earlier target.
+   rendered again with the current field, masked and inpainted, and replaces its earlier target
+   (a view whose mask is now skipped leaves the training set until its next turn).
 4. **Control.** The same starting field trained for the same number of steps on the photos alone.
 
 Both continue at a constant learning rate, ``lr_ratio`` times the field's starting rates (the
@@ -245,8 +246,8 @@ class BoostHook:
         if step % self.cfg.every == 0:
             v = self.train_views[self.next_view % len(self.train_views)]
             self.next_view += 1
-            t = self._target(fld, v, step)
-            return {v.name: t} if t is not None else None
+            # a view with nothing left to paint drops its earlier target (made from an older field)
+            return {v.name: self._target(fld, v, step)}
         return None
 
 
@@ -276,13 +277,18 @@ def run_boost(scene: Scene, start_field, train_cfg: TrainConfig, cfg: BoostConfi
     rng = np.random.default_rng(cfg.seed)
     train_idx = scene.indices("train")
     t0 = time.perf_counter()
-    walked = walk_views(start_field, scene, source_frames(train_idx, cfg.views), "train", cfg.walk, rng,
-                        train_cfg.near, train_cfg.far)
-    evals = walk_views(start_field, scene, source_frames(train_idx, cfg.eval_views, 0.5), "eval", cfg.walk,
+    sources = source_frames(train_idx, cfg.views)
+    rest = [i for i in train_idx if i not in sources]
+    if not rest:
+        raise ValueError(f"boost: the {len(train_idx)} training frames are all walked for training (views "
+                         f"{cfg.views}); evaluation walks need frames of their own: lower boost.views")
+    walked = walk_views(start_field, scene, sources, "train", cfg.walk, rng, train_cfg.near, train_cfg.far)
+    # evaluation walks start from the other frames only: none repeats a trained walk
+    evals = walk_views(start_field, scene, source_frames(rest, cfg.eval_views, 0.5), "eval", cfg.walk,
                        np.random.default_rng(cfg.seed + 1), train_cfg.near, train_cfg.far)
     walk_seconds = time.perf_counter() - t0
     if not any(v.c2w is not None for v in evals):
-        raise ValueError("no walked evaluation view: every walk was skipped (see the log for the reasons)")
+        raise ValueError("no walked evaluation view: every walk was skipped (the log says why for each)")
     cont = continuation_config(train_cfg, cfg, start_field.n)
     fields_, hooks, reports = {}, {}, {}
     for label, boosting in (("control", False), ("boosted", True)):

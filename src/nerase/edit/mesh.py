@@ -1,8 +1,8 @@
 """A coloured triangle mesh of a trained field: marching cubes over its density (seed 001, section
 3.1), vertex colours from the field, clean-up with pymeshlab.
 
-* **Where.** A box in the normalized scene (by default the field's content cube, clipped to the
-  normalization's [-1, 1]^3: the part of the grid that is not contracted), sampled at
+* **Where.** A box in the normalized scene (by default the field's content cube, the part of the
+  grid that is not contracted, clipped to the normalization's [-1, 1]^3), sampled at
   ``resolution`` points along its longest edge (the others in proportion).
 * **The level.** The density is read as the kernels read it (the raw channel trilinear, then
   ``softplus(raw + shift)``); the surface is where one march step of the field would reach
@@ -35,10 +35,9 @@ import numpy as np
 from scipy.ndimage import map_coordinates
 
 from nerase.field.grid import VoxelField
+from nerase.field.kernels import SH_C0
 
 log = logging.getLogger("nerase.edit")
-
-SH_C0 = 0.28209479177387814
 
 
 @dataclass(frozen=True)
@@ -147,7 +146,7 @@ def extract_mesh(fld: VoxelField, cfg: MeshConfig = MeshConfig(), box: tuple | N
     logd = np.pad(np.log(np.maximum(sigma, 1e-12)), 1, constant_values=math.log(1e-12))
     verts, faces, _, _ = marching_cubes(logd, level=math.log(level), spacing=(spacing,) * 3)
     # the padding's offset; a cap closing the surface at the border lands a hair past it: onto it
-    verts = np.clip(verts + lo - spacing, lo, hi)
+    verts = np.clip(verts + lo - spacing, lo, lo + (shape - 1) * spacing)
     raw_faces = len(faces)
     verts, faces = _clean(verts, faces, cfg)
     if not len(faces):

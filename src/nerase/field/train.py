@@ -373,7 +373,7 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
         content, refit = _content_frame(scene, cfg, bank, spec)
         fld = make_field(spec, cfg)
     else:
-        fld, refit = init, False
+        fld, refit = field_on_device(init, cfg), False
         content = {"source": "initial field", "center": list(map(float, fld.spec.center)), "half": float(fld.spec.half)}
         if _resolution_at(cfg.resolution_schedule, 0) != fld.n:
             raise ValueError(f"training continues from a {fld.n}^3 field but the resolution schedule starts at "
@@ -400,11 +400,15 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
 
 def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
     """Put the hook's synthetic views (key -> ``(origins, dirs, rgb)``; a key again replaces that
-    view's rays and targets) into the training rays."""
+    view's rays and targets, a key mapped to None removes it) into the training rays."""
     if run.codes is not None or run.poses is not None:
         raise ValueError("synthetic training views have no photo of their own: they cannot train with "
                          "appearance codes or pose refinement")
-    run.views.update(views)
+    for key, view in views.items():
+        if view is None:
+            run.views.pop(key, None)
+        else:
+            run.views[key] = view
     run.bank = run.base_bank.with_views([run.views[k] for k in sorted(run.views)])
     if run.skip_boxes:
         run.ray_near = skip_box_near(cfg.near, cfg.far, run.bank.origins, run.bank.dirs, run.skip_boxes)
@@ -569,7 +573,7 @@ def train(
     ``init``: a trained field to continue from (trained further in place; the schedule must start
     at its resolution). ``hook(field, step)``: called before every step and once after the last
     (``step`` = steps done); it may return synthetic views to train on, ``{key: (origins, dirs,
-    rgb)}`` (a known key replaces that view), or None. Its seconds are reported as
+    rgb)}`` (a known key replaces that view, a key mapped to None removes it), or None. Its seconds are reported as
     ``hook_time_s``, off the training clock.
     """
     run = _prepare(scene, cfg, skip_boxes, init)

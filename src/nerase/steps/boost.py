@@ -67,7 +67,10 @@ def boost_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pa
     train_cfg.device, train_cfg.threads = device, threads
     start = field_on_device(start, train_cfg)
     t0 = time.perf_counter()
-    result = run_boost(scene, start, train_cfg, cfg, model, progress)
+    try:
+        result = run_boost(scene, start, train_cfg, cfg, model, progress)
+    except ValueError as exc:
+        raise InputError(f"{checkpoint} on {scene_dir}: {exc}") from None
     total = time.perf_counter() - t0
     report = summary(result, cfg)
     report.update(checkpoint=str(checkpoint), total_seconds=total, scene=scene.meta.get("scene"),
