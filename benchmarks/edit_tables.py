@@ -4,11 +4,11 @@ true surfaces, and object isolation from 2, 3 and 4 views against the true boxes
     snakemake --cores 2 --configfile config/config.yaml config/edit_sims.yaml
     .venv/bin/python benchmarks/edit_tables.py [--results results]
 
-* **Mesh** (``results/{scene}/mesh/mesh.ply``, the stage-one field's): its surface sampled by
-  area against the points of the simulator's exact depth maps (every frame, through the true
-  cameras: the surfaces the capture saw), both inside the meshed box only; accuracy (mesh to
-  truth), completeness (truth to mesh), mean and 95th percentile, metres. Time: the mesh rule's
-  benchmark TSV.
+* **Mesh**: the pipeline's mesh rule (its time, from the rule's benchmark TSV), and meshes of the
+  same stage-one field at several surface levels (``--opacities``: the opacity one march step
+  reaches), each sampled by area against the points of the simulator's exact depth maps (every
+  frame, through the true cameras: the surfaces the capture saw), both inside the meshed box
+  only; accuracy (mesh to truth), completeness (truth to mesh), mean and 95th percentile, metres.
 * **Isolation** (:func:`nerase.edit.isolate.isolate` on the pipeline's stage-one field, support
   plane and masks): 3D box IoU against the simulator's box of the object, from 2, 3 and 4 views,
   with the masks the mask step made from ONE click (shrunk back by its dilation, as the pipeline
@@ -24,6 +24,7 @@ import argparse
 import csv
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.edit.isolate import IsolateConfig, box_in_normalized, isolate, pick_views  # noqa: E402
-from nerase.edit.mesh import chamfer, surface_samples  # noqa: E402
+from nerase.edit.mesh import MeshConfig, chamfer, extract_mesh, mesh_box, surface_samples  # noqa: E402
 from nerase.field.grid import load_checkpoint  # noqa: E402
 from nerase.geometry.box import box_iou  # noqa: E402
 from nerase.geometry.records import load_boxes, load_plane  # noqa: E402
@@ -70,26 +71,41 @@ def bench_seconds(tsv: Path) -> float:
     return float(rows[0]["s"])
 
 
-def mesh_row(res: Path, name: str) -> dict:
+def mesh_rows(res: Path, name: str, opacities: list[float]) -> dict:
+    """The pipeline's mesh (its rule's time) and meshes of the same field at other surface levels,
+    each against the truth where the scene is simulated."""
     rep = read_json(res / name / "mesh" / "mesh_report.json")
-    row = {"faces": rep["faces"], "vertices": rep["vertices"], "touches_border": rep["touches_border"],
-           "mesh_seconds": rep["seconds_total"], "rule_seconds": bench_seconds(res / "benchmarks" / "mesh" / f"{name}.tsv"),
-           "spacing_world": rep["spacing_world"]}
+    out = {"rule": {"faces": rep["faces"], "opacity": rep["opacity"], "touches_border": rep["touches_border"],
+                    "mesh_seconds": rep["seconds_total"],
+                    "rule_seconds": bench_seconds(res / "benchmarks" / "mesh" / f"{name}.tsv")}, "levels": []}
+    scene = Scene(res / name / "scene")
+    fld, _ = load_checkpoint(res / name / "stage1" / "field.pt", threads=2)
     gt = res / "sim" / name / "gt"
+    truth = None
     if gt.is_dir():
-        scene = Scene(res / name / "scene")
-        verts, faces = read_mesh(res / name / "mesh" / "mesh.ply")
         truth = truth_points(gt)
-        lo, hi = (np.asarray(b) for b in rep["box"])
+        lo, hi = mesh_box(fld, "content")
         tn = (truth - scene.center) * scene.scale
         truth = truth[np.all((tn >= lo) & (tn <= hi), axis=1)]
         rng = np.random.default_rng(0)
         truth = truth[rng.choice(len(truth), size=min(SAMPLES, len(truth)), replace=False)]
-        row["chamfer_m"] = chamfer(surface_samples(verts, faces, SAMPLES, rng), truth)
-    return row
+    for opacity in opacities:
+        t0 = time.perf_counter()
+        try:
+            m = extract_mesh(fld, MeshConfig(opacity=opacity))
+        except ValueError as exc:
+            out["levels"].append({"opacity": opacity, "error": str(exc)})
+            continue
+        row = {"opacity": opacity, "faces": m.info["faces"], "seconds": time.perf_counter() - t0}
+        if truth is not None:
+            verts = scene.to_world(m.vertices)
+            row["chamfer_m"] = chamfer(surface_samples(verts, m.faces, SAMPLES, np.random.default_rng(0)), truth)
+        out["levels"].append(row)
+        print(name, row)
+    return out
 
 
-def isolation_rows(res: Path, name: str, obj: str) -> dict:
+def isolation_rows(res: Path, name: str, obj: str, opacity: float) -> dict:
     scene = Scene(res / name / "scene").training()
     nfw = np.asarray(scene.meta["normalization"]["normalized_from_world"], np.float64)
     truth_rec = next(o for o in read_json(res / "sim" / name / "gt" / "scene.json")["objects"] if o["name"] == obj)
@@ -105,31 +121,31 @@ def isolation_rows(res: Path, name: str, obj: str) -> dict:
                "true masks": {i: m > 0 for i, m in enumerate(true) if m is not None}}
     out = {"neraser_route_all_frames": box_iou(load_boxes(res / name / "geometry" / "box.json")[0], truth), "rows": []}
     for label, masks in sources.items():
-        for views in (2, 3, 4):
+        for views, steps in ((2, 200), (3, 200), (4, 200), (3, 0)):
             chosen = pick_views(scene, masks, views)
-            for steps in (0, 200):
-                iso = isolate(fld, scene, masks, chosen, plane, depth, IsolateConfig(views=views, steps=steps))
-                out["rows"].append({"masks": label, "views": views, "optimisation": steps > 0,
-                                    "iou": box_iou(iso.box, truth), "isolated": iso.info["isolated"],
-                                    "added": iso.info["added"], "removed": iso.info["removed"],
-                                    "seconds": iso.info["seconds"]})
-                print(name, out["rows"][-1])
+            iso = isolate(fld, scene, masks, chosen, plane, depth, IsolateConfig(views=views, steps=steps, opacity=opacity))
+            out["rows"].append({"masks": label, "views": views, "optimisation": steps > 0,
+                                "iou": box_iou(iso.box, truth), "isolated": iso.info["isolated"],
+                                "added": iso.info["added"], "removed": iso.info["removed"],
+                                "seconds": iso.info["seconds"]})
+            print(name, out["rows"][-1])
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, default=ROOT / "results")
+    ap.add_argument("--opacities", type=float, nargs="+", default=[0.5, 0.2, 0.1, 0.05], help="mesh levels to measure")
+    ap.add_argument("--isolate-opacity", type=float, default=IsolateConfig().opacity)
     args = ap.parse_args()
     res = args.results
-    result = {"machine": describe_machine(), "mesh": {}, "isolation": {}}
+    result = {"machine": describe_machine(), "mesh": {}, "isolation": {}, "isolate_opacity": args.isolate_opacity}
     for name in ("demo", "multi_box", "lego"):
         if (res / name / "mesh" / "mesh_report.json").is_file():
-            result["mesh"][name] = mesh_row(res, name)
-            print(name, json.dumps(result["mesh"][name]))
+            result["mesh"][name] = mesh_rows(res, name, args.opacities)
     for name, obj in SIMULATED.items():
         if (res / name / "stage1" / "field.pt").is_file():
-            result["isolation"][name] = isolation_rows(res, name, obj)
+            result["isolation"][name] = isolation_rows(res, name, obj, args.isolate_opacity)
     out = ROOT / "benchmarks" / "out" / "edit_tables.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
