@@ -113,7 +113,7 @@ properties:
     description: the stage-one field's coloured mesh (nerase.edit.mesh), for scenes with the scene option mesh (default on)
     properties:
       resolution: {type: integer, minimum: 8, default: 192, description: "marching-cubes samples along the box's longest edge"}
-      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "the surface: where one march step of the field reaches this opacity"}
+      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.1, description: "the surface: where one march step of the field reaches this opacity (measured best of 0.5, 0.2, 0.1, 0.05 by Chamfer on two simulated scenes)"}
       min_component: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.01, description: "connected components with fewer than this share of the faces are dropped"}
       target_faces: {type: integer, minimum: 0, default: 0, description: "decimate to about this many faces (0: no decimation)"}
       box:
@@ -131,7 +131,7 @@ properties:
       beta: {type: number, minimum: 0, default: 0.5, description: "weight of the seed's prior towards the carve"}
       steps: {type: integer, minimum: 0, default: 200, description: "the seed's optimisation steps (0: the carve alone)"}
       lr: {type: number, exclusiveMinimum: 0, default: 0.1, description: "Adam's rate on the occupancy logits"}
-      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "the field's surface level (as the mesh's)"}
+      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: "the field's surface level: where one march step reaches this opacity (measured at 0.5: box IoU 0.94-0.98 on two simulated scenes)"}
   boost:
     type: object
     default: {}

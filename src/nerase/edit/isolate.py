@@ -49,7 +49,7 @@ class IsolateConfig:
     beta: float = 0.5  # weight of the prior towards the carve
     steps: int = 200  # optimisation steps
     lr: float = 0.1  # Adam's rate on the occupancy logits
-    opacity: float = 0.5  # the field's surface level (as the mesh's)
+    opacity: float = 0.5  # the field's surface level (one march step's opacity; measured at 0.5, module docstring)
 
     def __post_init__(self) -> None:
         if self.views < 1 or self.steps < 0:

@@ -6,7 +6,7 @@
   ``resolution`` points along its longest edge (the others in proportion).
 * **The level.** The density is read as the kernels read it (the raw channel trilinear, then
   ``softplus(raw + shift)``); the surface is where one march step of the field would reach
-  ``opacity`` (0.5: ``sigma = ln 2 / step``), so the threshold does not depend on the grid's
+  ``opacity`` (0.1: ``sigma = -ln 0.9 / step``), so the threshold does not depend on the grid's
   resolution or the scene's scale. Marching cubes (scikit-image, Lewiner) runs on ``log(sigma)``,
   whose level set is the same surface but whose interpolation is better behaved across the steep
   density edges a trained field has.
@@ -45,7 +45,11 @@ class MeshConfig:
     """Mesh extraction's constants (config ``mesh``)."""
 
     resolution: int = 192  # samples along the box's longest edge
-    opacity: float = 0.5  # the surface: where one march step of the field reaches this opacity
+    #: the surface: where one march step of the field reaches this opacity. A trained field's surfaces
+    #: are soft (several steps thick): measured on the demo and the multi-object scene (Chamfer mean
+    #: of accuracy and completeness against the truth, cm): 0.5 7.1 / 19.3 (holes), 0.2 4.1 / 13.9,
+    #: 0.1 5.6 / 8.8, 0.05 6.4 / 10.5 (benchmarks/edit_tables.py)
+    opacity: float = 0.1
     min_component: float = 0.01  # components with fewer than this share of the faces are dropped
     target_faces: int = 0  # decimate to about this many faces (0: no decimation)
     box: str = "content"  # content: the field's content cube within [-1, 1]^3; scene: [-1, 1]^3
