@@ -6,7 +6,7 @@ properties:
   preset:
     type: string
     enum: [fast, balanced, quality]
-    description: fast (about 1.5 min), balanced (5 min), quality (15 min) on 2 CPU cores
+    description: "fast (1.5 min), balanced (5 min), quality (15 min, up to 192^3) on 2 CPU cores"
   max_time_s: {type: number, exclusiveMinimum: 0, description: "training time budget"}
   max_steps: {type: integer, minimum: 1}
   batch_rays: {type: integer, minimum: 64}

@@ -31,6 +31,11 @@ held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB
   256x192 render 0.80 -> 0.44 s); 1e-2: 23.22 at 150 s;
 * TV on density or colour under Adam: any weight tried dominates the photometric gradient (fox
   150 s: ``tv_density`` 1e-5 5.30 dB, 1e-4 5.43 at 60 s; ``tv_color`` 1e-5 15.00): off;
+* preset ``quality`` = ``balanced`` grown to 192^3 at step 1800, 6000 steps, 900 s: fox 26.30 dB /
+  0.829 at 15 min (25.04 at 5 min, 25.71 at 10; 2413 steps, a session whose machine made 35 % fewer
+  steps per second than the one that measured balanced's 25.37 at 5 min and 25.63 at 10). The
+  former quality (8192 rays, SH degree 2, 160^3) gave 24.25 at 15 min, worse than balanced. On lego
+  the 192^3 step pays at 5 min too (from step 1200 with 4500 steps: 26.84 against balanced's 25.95);
 * preset ``fast`` = ``balanced`` cut at 90 s: 24.23 at 90 s; without the distortion loss the
   former ``fast`` (48 -> 80 voxels, 1200 steps) gave 23.08 at 90 s, the balanced schedule with
   800 steps 23.22, balanced itself 23.22 at 60 s;
@@ -144,7 +149,8 @@ PRESETS: dict[str, dict] = {
     # balanced cut at 90 s: measured better there than a coarser schedule or a faster decay (docstring)
     "fast": {"max_time_s": 90.0},
     "balanced": {},
-    # balanced's schedule grown to 192^3 at step 1800, more steps and three times the time (docstring)
+    # balanced's schedule grown to 192^3 at step 1800, more steps and three times the time: fox 26.30 dB
+    # at 15 min against balanced's 25.63 at 10 (module docstring)
     "quality": {
         "resolution_schedule": [[0, 64], [300, 96], [900, 128], [1800, 192]],
         "max_steps": 6000,
