@@ -32,6 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from nerase.camera import lift_depth  # noqa: E402
 from nerase.edit.isolate import IsolateConfig, box_in_normalized, isolate, pick_views  # noqa: E402
 from nerase.edit.mesh import MeshConfig, chamfer, extract_mesh, mesh_box, surface_samples  # noqa: E402
 from nerase.field.grid import load_checkpoint  # noqa: E402
@@ -53,9 +54,8 @@ def truth_points(gt: Path, stride: int = 2) -> np.ndarray:
         z = np.load(gt / "depth" / f"{c['name']}.npy")[::stride, ::stride]
         v, u = np.mgrid[0 : c["height"] : stride, 0 : c["width"] : stride].astype(np.float64)
         ok = z > 0
-        cam = np.stack([(u - c["cx"]) / c["fx"] * z, (v - c["cy"]) / c["fy"] * z, z], -1)[ok]
-        c2w = np.asarray(c["c2w"], np.float64)
-        pts.append(cam @ c2w[:3, :3].T + c2w[:3, 3])
+        K = np.array([[c["fx"], 0.0, c["cx"]], [0.0, c["fy"], c["cy"]], [0.0, 0.0, 1.0]])
+        pts.append(lift_depth(z[ok], K, np.asarray(c["c2w"], np.float64), u[ok], v[ok]))
     return np.concatenate(pts)
 
 

@@ -105,8 +105,8 @@ def _render_set(fld, result: BoostResult, folder: Path, cfg: TrainConfig) -> Non
         if v.c2w is None:
             continue
         out = render_camera(fld, v.K, v.c2w, v.width, v.height, cfg.near, cfg.far)
-        Image.fromarray(np.round(out["rgb"] * 255).astype(np.uint8)).save(folder / "rgb" / f"{v.name}.png")
-        Image.fromarray(np.round(out["acc"] * 255).astype(np.uint8)).save(folder / "acc" / f"{v.name}.png")
+        Image.fromarray(_u8(out["rgb"])).save(folder / "rgb" / f"{v.name}.png")
+        Image.fromarray(_u8(out["acc"])).save(folder / "acc" / f"{v.name}.png")
 
 
 def _cameras(result: BoostResult, scene: Scene) -> dict:
@@ -124,13 +124,13 @@ def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
         w.writerows(rows)
 
 
+def _u8(a: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] (clipped) as 8-bit."""
+    return np.round(np.clip(a, 0, 1) * 255).astype(np.uint8)
+
+
 def _gray(a: np.ndarray) -> np.ndarray:
-    g = np.round(np.clip(a, 0, 1) * 255).astype(np.uint8)
-    return np.repeat(g[..., None], 3, axis=2)
-
-
-def _u8(rgb: np.ndarray) -> np.ndarray:
-    return np.round(np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+    return np.repeat(_u8(a)[..., None], 3, axis=2)
 
 
 def _sheet(result: BoostResult, path: Path) -> None:
