@@ -18,6 +18,7 @@ include: "rules/accumulation.smk"
 include: "rules/boost.smk"
 include: "rules/mesh.smk"
 include: "rules/isolate.smk"
+include: "rules/edit.smk"
 
 
 rule all:

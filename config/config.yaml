@@ -22,6 +22,8 @@ scenes:
     holdout: {every: 10, offset: 5}   # 6 views held out of every step: the accuracy curve and scoring
     mesh: true                        # the stage-one field's coloured mesh (results/demo/mesh)
     isolate: true                     # the box isolated in 3D from 3 views' masks (results/demo/isolate)
+    edits:                            # the box moved in the field, scored against the simulator (results/demo/edit)
+      - {name: move, kind: move, offset: [0.25, 0.12, 0.0]}
 
 # Radiance field training (stage one and two): a preset plus any knob of
 # config/schemas/field.schema.yaml. balanced is a 5-minute budget; the demo trains 4 minutes

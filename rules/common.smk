@@ -215,6 +215,26 @@ def boost_inputs(wildcards):
     return {"model": model} if model else {}
 
 
+def scene_edits(wildcards):
+    """The scene's edits (SceneSpec.edits)."""
+    try:
+        return scene(wildcards).edits
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
+
+
+def edit_metric_inputs(wildcards):
+    """Per edit its field's folder, its 2D baseline's and its simulated truth."""
+    base = f"{RESULTS}/{wildcards.scene}"
+    names = [e["name"] for e in scene_edits(wildcards)]
+    return {
+        "scene": f"{base}/scene",
+        "fields": [f"{base}/edit/{n}" for n in names],
+        "baselines": [f"{base}/edit_baseline/{n}" for n in names],
+        "truths": [f"{RESULTS}/sim/{wildcards.scene}/edit/{n}" for n in names],
+    }
+
+
 def accumulation_set(wildcards):
     """Where in its input folder a render set's acc/ lies and the split of views without
     render metrics (nerase.steps.accumulation.render_set)."""
@@ -255,6 +275,14 @@ def all_targets():
         ]
     targets += [f"{RESULTS}/{s.name}/mesh" for s in SCENES.values() if s.meshes]
     targets += [f"{RESULTS}/{s.name}/isolate" for s in SCENES.values() if s.isolates]
+    for s in SCENES.values():
+        try:
+            names, scored = discovery.edit_targets(s, config["removal"]["enabled"])
+        except InputError as exc:
+            raise WorkflowError(str(exc)) from None
+        targets += [f"{RESULTS}/{s.name}/edit/{name}" for name in names]
+        if scored:
+            targets.append(f"{RESULTS}/{s.name}/edit/metrics.json")
     boosted = [s.name for s in SCENES.values() if s.boosts]
     targets += [f"{RESULTS}/{name}/boost" for name in boosted]
     targets += [

@@ -13,6 +13,8 @@ rule object_masks:
         f"{RESULTS}/logs/object_masks/{{scene}}.log",
     benchmark:
         f"{RESULTS}/benchmarks/object_masks/{{scene}}.tsv"
+    # before the stage-one field: a bad prompt (a click outside the image) fails in seconds
+    priority: 50
     conda:
         "../envs/nerase.yaml"
     threads: 1

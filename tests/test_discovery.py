@@ -12,6 +12,7 @@ from nerase.discovery import (
     GEOMETRY_TAU,
     IMPORT_OPTIONS,
     SceneSpec,
+    edit_targets,
     removal_methods,
     stage2_variants,
 )
@@ -41,6 +42,7 @@ NOT_IMPORTED = {
     "boost": "SceneSpec.boosts (the boost rule)",
     "mesh": "SceneSpec.meshes (the mesh rule)",
     "isolate": "SceneSpec.isolates (the isolate rule)",
+    "edits": "SceneSpec.edits (the edit rules)",
     "prompt": "the mask step, SceneSpec.truth_folder",
 }
 
@@ -148,6 +150,26 @@ def test_editing_rules_run_where_they_can() -> None:
     assert not spec({"isolate": True}).isolates  # no masks: nothing to isolate
     # no support plane: the isolated box has nothing to stand on
     assert not spec({**prompt, "isolate": True, "geometry": {"plane": "none"}}).isolates
+
+
+def test_edits_are_checked_at_discovery(sim_spec: Path) -> None:
+    prompt = {"prompt": {"frame": "f", "points": [[1, 2]], "object": "box"}, "isolate": True}
+    move = {"name": "move", "kind": "move", "offset": [0.1, 0, 0]}
+    s = spec({**prompt, "edits": [move, {"name": "gone", "kind": "remove"}]}, simulate=sim_spec)
+    assert [e["name"] for e in s.edits] == ["move", "gone"] and s.edit("gone")["kind"] == "remove"
+    assert edit_targets(s, True) == (["move", "gone"], True)
+    assert edit_targets(spec({**prompt, "edits": [move]}), True) == (["move"], False)  # no truth: not scored
+    with pytest.raises(InputError, match="removal: {enabled: true}"):
+        edit_targets(s, False)
+    with pytest.raises(InputError, match="isolate: true"):
+        _ = spec({"prompt": prompt["prompt"], "edits": [move]}).edits
+    with pytest.raises(InputError, match="used twice"):
+        _ = spec({**prompt, "edits": [move, move]}).edits
+    with pytest.raises(InputError, match=r"edits\[0\].*flip needs"):
+        _ = spec({**prompt, "edits": [{"name": "f", "kind": "flip"}]}).edits
+    assert edit_targets(spec(prompt), False) == ([], False)
+    with pytest.raises(InputError, match="no edit 'spin'.*move, gone"):
+        s.edit("spin")
 
 
 def test_mask_options() -> None:

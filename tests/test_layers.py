@@ -19,6 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS: list[tuple[str, ...]] = [
     ("io",),  # errors, atomic files, JSON, logging
     ("camera", "morphology", "align", "metrics", "onnxrt"),  # camera math, mask morphology, pose alignment, image metrics, ONNX
+    ("placement",),  # edits of an object as rigid placements (the pipeline's and the simulator's truth)
     ("rays", "scene"),  # rays against boxes; the normalized scene on disk
     ("colmap", "sim"),  # structure from motion; the simulator
     ("importers",),  # every capture format into the normalized scene

@@ -269,7 +269,33 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     # (measured centre (0.006, 0.007, 0.014) against (0, 0, 0.075); the pipeline's 240 s field is within
     # 2 mm of the truth, README)
     assert np.allclose(iso["world"]["center"][:2], truth["center"][:2], atol=0.03), (iso["world"], truth)
+    # the demo's edit (the box moved in the field): every view, the path's video, the mesh, and the
+    # scores against the simulator's truth of the move, beside the 2D cut-and-paste baseline
+    e = res / "demo" / "edit" / "move"
+    rec = json.loads((e / "edit.json").read_text())
+    assert rec["edit"]["kind"] == "move" and rec["pasted"][0]["object_vertices"] > 0 and rec["carved_vertices"] > 0
+    assert len(list((e / "renders" / "rgb").glob("*.png"))) == 60 and (e / "path" / "rgb.mp4").stat().st_size > 1000
+    assert (e / "mesh" / "mesh.ply").is_file() and (e / "field.pt").is_file()
+    assert len(list((res / "demo" / "edit_baseline" / "move" / "images").glob("*.png"))) == 54
+    assert len(list((res / "sim" / "demo" / "edit" / "move" / "new").glob("*.png"))) == 60
+    scores = json.loads((res / "demo" / "edit" / "metrics.json").read_text())["edits"]["move"]
+    assert scores["field"]["train"]["frames"] == 54 and scores["field"]["eval"]["frames"] == 6
+    assert scores["cut_paste"]["train"]["frames"] == 54 and "eval" not in scores["cut_paste"]
+    assert all(np.isfinite(v) for v in scores["field"]["train"].values())
+    assert (res / "benchmarks" / "edit" / "demo.move.tsv").is_file()
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
+
+
+def test_a_click_outside_the_image_fails_before_the_field_trains(tmp_path: Path) -> None:
+    """The mask step runs first after the import (its priority), so a bad prompt is an error in
+    seconds, not after minutes of stage one; what the import made stays."""
+    prompt = {"frame": "frame-000000", "points": [[999, 95]], "object": "box"}
+    proc = snakemake(tmp_path, {"field": FAST_FIELD, "scenes": {"demo": {"prompt": prompt}}}, check=False)
+    assert proc.returncode != 0
+    log = (tmp_path / "results" / "logs" / "object_masks" / "demo.log").read_text()
+    assert "points[0] = [999, 95] is outside the image of frame frame-000000" in log
+    assert not (tmp_path / "results" / "logs" / "train_stage1" / "demo.log").exists()
+    assert (tmp_path / "results" / "demo" / "scene" / "cameras.json").is_file()
 
 
 def test_bad_simulator_spec_fails_at_start(tmp_path: Path) -> None:

@@ -121,6 +121,16 @@ properties:
         enum: [content, scene]
         default: content
         description: "content: the field's content cube within [-1, 1]^3 of the normalized scene; scene: all of [-1, 1]^3"
+  edit:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: how an edit pastes the isolated object into the stage-two field (nerase.edit.place.EditConfig), for scenes with edits
+    properties:
+      opacity: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.02, description: "a vertex is the object's where one voxel of its density reaches this opacity"}
+      dilate: {type: integer, minimum: 0, default: 1, description: "vertices the object's set is grown by (its soft edge)"}
+      pad: {type: number, minimum: 0, default: 1.0, description: "the isolated box grown on every side by this many stage-one voxels"}
+      floor: {type: number, minimum: 0, default: 0.5, description: "stage-one voxels above the support plane left out of the object (the support stays; measured on the demo's move: 1.0 loses the box's bottom, 20.5 dB inside the object's pixels at 0.5 against 17.7 at 1.0, 0.25 and 0.0 equal to 0.5)"}
   isolate:
     type: object
     default: {}

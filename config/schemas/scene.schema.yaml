@@ -192,6 +192,33 @@ properties:
     description: >
       isolate the masked object in 3D from a few views (config isolate; results/{scene}/isolate);
       scenes with masks and a support plane
+  edits:
+    type: array
+    default: []
+    description: >
+      edits of the masked object applied to the field (results/{scene}/edit/NAME; config edit;
+      nerase.placement.Edit): each needs isolate and the removal chain; simulated scenes are
+      scored against the simulator's truth of the edit beside a 2D cut-and-paste baseline
+    items:
+      type: object
+      additionalProperties: false
+      required: [name, kind]
+      properties:
+        name: {type: string, pattern: "^[A-Za-z0-9_-]+$", description: "the edit's folder name"}
+        kind: {type: string, enum: [remove, move, rotate, flip, duplicate]}
+        offset:
+          type: array
+          items: {type: number}
+          minItems: 3
+          maxItems: 3
+          description: "move, duplicate: the shift in world units (its part along the support normal is dropped)"
+        angle_deg: {type: number, description: "rotate, duplicate: the turn about the support normal through the object's centre"}
+        normal:
+          type: array
+          items: {type: number}
+          minItems: 3
+          maxItems: 3
+          description: "flip: the mirror plane's normal (world), the plane standing on the support through the object's centre"
   boost:
     type: boolean
     default: false

@@ -63,6 +63,18 @@ definitions:
         maxItems: 2
         default: [0.0, 0.0]
       yaw_deg: {description: rotation about the plane normal, type: number, default: 0.0}
+      mirror:
+        description: >
+          the object's mirror image: its local x axis reversed before the yaw (geometry and texture;
+          an edit's flip, nerase.sim.edit)
+        type: boolean
+        default: false
+      texture_seed:
+        description: >
+          the noise texture's index (null: the object's place in the list); a duplicate keeps its
+          original's texture by naming the original's index
+        type: [integer, "null"]
+        default: null
       color: {$ref: "#/definitions/rgb", default: [0.75, 0.2, 0.15]}
       texture: {$ref: "#/definitions/texture", default: noise}
       texture_scale: {type: number, exclusiveMinimum: 0, default: 0.02}

@@ -23,6 +23,7 @@ import yaml
 
 from nerase.importers import detect_format
 from nerase.io import InputError
+from nerase.placement import Edit
 from nerase.sim.spec import load_spec
 from nerase.steps.variants import METHOD, VARIANTS
 
@@ -115,6 +116,39 @@ class SceneSpec:
         """Whether the masked object is isolated in 3D (scene option ``isolate``, off by default;
         only for scenes with masks, :attr:`removes`, and a support plane: its box stands on it)."""
         return self.removes and self.geometry_plane != "none" and bool(self.options.get("isolate", False))
+
+    @property
+    def edits(self) -> list[dict]:
+        """The scene's edits of its masked object (scene option ``edits``), each checked by
+        :meth:`nerase.placement.Edit.from_dict` and their names unique. An edit pastes the isolated
+        object into the removal chain's stage-two field, so it needs :attr:`isolates`.
+
+        Raises:
+            InputError: an edit that is not valid, a name used twice, or edits without ``isolate``.
+        """
+        raw = self.options.get("edits") or []
+        if raw and not self.isolates:
+            raise InputError(f"scene {self.name}: edits need the object isolated in 3D (isolate: true, masks and a "
+                             "support plane)")
+        names: list[str] = []
+        for k, d in enumerate(raw):
+            e = Edit.from_dict(d, where=f"scene {self.name}: edits[{k}]")
+            if e.name in names:
+                raise InputError(f"scene {self.name}: edit name {e.name!r} used twice")
+            names.append(e.name)
+        return [copy.deepcopy(d) for d in raw]
+
+    def edit(self, name: str) -> dict:
+        """The scene's edit called ``name`` (:attr:`edits`).
+
+        Raises:
+            InputError: the scene has no edit of that name.
+        """
+        edits = self.edits
+        for e in edits:
+            if e["name"] == name:
+                return e
+        raise InputError(f"scene {self.name}: no edit {name!r} (its edits: {', '.join(e['name'] for e in edits) or 'none'})")
 
     @property
     def boosts(self) -> bool:
@@ -246,6 +280,21 @@ def removal_methods(spec: SceneSpec, baselines: list[str], stage2_baselines: boo
         if stage2_baselines:  # their stage-two fields are trained: score them too
             rows += [(b, "stage2") for b in baselines]
     return [(VARIANTS[v].label(output), v, output) for v, output in rows]
+
+
+def edit_targets(spec: SceneSpec, removal_enabled: bool) -> tuple[list[str], bool]:
+    """The names of the scene's edits and whether they are scored (a simulated scene: the
+    simulator renders each edit's truth).
+
+    Raises:
+        InputError: edits that are not valid (:attr:`SceneSpec.edits`), or edits while the removal
+            chain, whose stage-two field an edit starts from, is off.
+    """
+    edits = spec.edits
+    if edits and not removal_enabled:
+        raise InputError(f"scene {spec.name}: edits start from the removal chain's stage-two field "
+                         "(removal: {enabled: true})")
+    return [e["name"] for e in edits], bool(edits) and spec.truth_kind == "simulator"
 
 
 def stage2_variants(removal: dict) -> list[str]:

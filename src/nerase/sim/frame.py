@@ -216,7 +216,7 @@ class FrameRenderer:
             depth, hit_frame = (a.ravel() for a in self.depth(frame_pose))
         masks = (cover > 0) | (hit_frame[None, :] == FIRST_OBJECT + np.arange(k)[:, None])
         at_frame = np.where(hit_frame >= FIRST_OBJECT, hit_frame - FIRST_OBJECT + 1, 0)
-        segm = np.where(cover.max(axis=0) > 0, np.argmax(cover, axis=0) + 1, at_frame)
+        segm = np.where(cover.max(axis=0) > 0, np.argmax(cover, axis=0) + 1, at_frame) if k else at_frame
         if shadow is not None:
             shadow &= ~masks
             shadow = shadow.reshape(k, h, w)

@@ -296,5 +296,6 @@ def render_views(spec: dict, poses_world: list[np.ndarray]) -> list[dict[str, np
     for pose in poses_world:
         local = to_local @ np.asarray(pose, np.float64)
         fr = c.renderer.render([local], local)
-        out.append({"rgb": to_srgb8(fr.color), "depth": fr.depth.astype(np.float32)})
+        out.append({"rgb": to_srgb8(fr.color), "depth": fr.depth.astype(np.float32),
+                    "masks": {name: fr.masks[k] for k, name in enumerate(c.names)}})
     return out

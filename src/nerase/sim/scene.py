@@ -143,6 +143,8 @@ def _load_mesh(obj: dict):
 def _build_object(obj: dict, seed: int, k: int) -> tuple[SceneObject, Surface]:
     px, py = obj["position"]
     rot = rot_z(np.deg2rad(obj["yaw_deg"]))
+    if obj.get("mirror"):  # the object's mirror image: its local x reversed (a reflection, det -1)
+        rot = rot @ np.diag([-1.0, 1.0, 1.0])
     shape = obj["shape"]
     if shape == "box":
         half = np.asarray(obj["size"], float) / 2.0
@@ -173,7 +175,8 @@ def _build_object(obj: dict, seed: int, k: int) -> tuple[SceneObject, Surface]:
         raise InputError(f"object {obj['name']!r}: unknown shape {shape!r}")
     area = np.pi * float(half[0]) ** 2 if shape in ("cylinder", "sphere") else _polygon_area(footprint)
     sobj = SceneObject(obj["name"], shape, center, rot, half, footprint, area)
-    surf = Surface(obj["name"], "object", prim, _object_material(obj, seed, k, center, rot), float(obj["specular"]))
+    texture = k if obj.get("texture_seed") is None else int(obj["texture_seed"])
+    surf = Surface(obj["name"], "object", prim, _object_material(obj, seed, texture, center, rot), float(obj["specular"]))
     return sobj, surf
 
 
