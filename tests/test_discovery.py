@@ -170,6 +170,10 @@ def test_edits_are_checked_at_discovery(sim_spec: Path) -> None:
     assert edit_targets(spec(prompt), False) == ([], False)
     with pytest.raises(InputError, match="no edit 'spin'.*move, gone"):
         s.edit("spin")
+    # every object removed together: the simulator's truth of an edit moves one
+    together = {**prompt, "prompt": {"frame": "f", "points": [[1, 2]]}, "edits": [move]}
+    with pytest.raises(InputError, match="moves one object.*box, can, ball"):
+        edit_targets(spec(together, simulate=ROOT / "config" / "sim" / "multi.yaml"), True)
 
 
 def test_mask_options() -> None:

@@ -43,6 +43,10 @@ def test_edit_options_are_checked_and_named() -> None:
         Edit.from_dict({"name": "m", "kind": "move", "offset": [np.nan, 0, 0]})
     with pytest.raises(InputError, match="name must be"):
         Edit.from_dict({"name": "a/b", "kind": "remove"})
+    with pytest.raises(InputError, match="a move takes no angle_deg"):
+        Edit.from_dict({"name": "m", "kind": "move", "offset": [1, 0, 0], "angle_deg": 10})
+    with pytest.raises(InputError, match="offset must be 3"):
+        Edit.from_dict({"name": "m", "kind": "move", "offset": 0.3})
     with pytest.raises(InputError, match="along the support's"):
         Edit.from_dict({"name": "f", "kind": "flip", "normal": [0, 0, 1]}).matrices([0, 0, 0], UP)
 
@@ -101,6 +105,20 @@ def test_simulated_edits_place_the_object_as_the_edit_says() -> None:
     assert view["old"].any() and not view["new"].any()
     with pytest.raises(InputError, match="no object 'ball'"):
         edited_spec(spec, "ball", flip)
+
+
+def test_the_other_objects_keep_their_texture() -> None:
+    two = {**SPEC, "objects": SPEC["objects"] + [{"name": "ball", "shape": "sphere", "radius": 0.09,
+                                                  "position": [-0.25, 0.15], "texture": "noise"}]}
+    spec = validate_spec(two)
+    cam = look_at(np.array([-0.3, -0.9, 0.6]), np.array([-0.1, 0.05, 0.05]))
+    (before,) = render_views(spec, [cam])
+    for edit in ({"name": "x", "kind": "remove"}, {"name": "d", "kind": "duplicate", "offset": [0.3, 0.2, 0.0]}):
+        edited, _ = edited_spec(spec, "box", Edit.from_dict(edit))
+        (after,) = render_views(edited, [cam])
+        both = before["masks"]["ball"] & after["masks"]["ball"]
+        assert both.sum() > 40, both.sum()
+        assert np.abs(after["rgb"].astype(int) - before["rgb"].astype(int))[both].mean() < 1.0, edit
 
 
 def test_simulated_move_is_the_same_object_seen_from_a_shifted_camera() -> None:
@@ -206,10 +224,57 @@ def test_the_skip_box_is_emptied_down_to_the_support() -> None:
     assert density_at(fld, np.array([[OBJ.center[0], 0.0, -0.01]]))[0] > 1.0  # the support under it
 
 
-def test_an_empty_object_pastes_nothing_and_stays_valid() -> None:
+def test_an_empty_object_is_a_clear_error() -> None:
     empty = _with_object(_field(), Box(OBJ.center, OBJ.axes, np.zeros(3)), floor=False)
-    fld, info = apply_edit(_field(), empty, OBJ, FLOOR, [np.eye(4)], [], EditConfig())
-    assert info["pasted"][0]["object_vertices"] == 0 and np.isfinite(fld.params).all()
+    with pytest.raises(InputError, match="nothing to paste"):
+        apply_edit(_field(), empty, OBJ, FLOOR, [np.eye(4)], [], EditConfig(), "edit e: placement 0")
+
+
+def _l_shape(fld: VoxelField) -> tuple[VoxelField, Box]:
+    """An L of two bars (asymmetric under any turn) with a view-dependent red, on the floor."""
+    bars = [Box(np.array([-0.25, 0.0, 0.2]), np.eye(3), np.array([0.3, 0.13, 0.2])),
+            Box(np.array([-0.42, 0.35, 0.2]), np.eye(3), np.array([0.13, 0.22, 0.2]))]
+    pts = _grid_points()
+    grid = fld.params.reshape(N, N, N, -1)
+    solid = (points_in_box(pts, bars[0]) | points_in_box(pts, bars[1])).reshape(N, N, N)
+    grid[..., 0] = np.where(solid, 30.0, -30.0)
+    grid[..., 0][(np.abs(pts[:, 2]) < 0.04).reshape(N, N, N)] = 30.0
+    grid[..., 1][solid] = 2.0
+    grid[..., 1 + 3][solid] = 1.5  # red's x term (basis -C1 x)
+    return fld, Box(np.array([-0.25, 0.22, 0.2]), np.eye(3), np.array([0.3, 0.35, 0.2]))
+
+
+def test_a_turn_moves_an_asymmetric_object_and_its_view_dependent_colour() -> None:
+    source, box = _l_shape(_field())
+    (r,), _ = Edit.from_dict({"name": "r", "kind": "rotate", "angle_deg": 90}).matrices(box.center, UP)
+    # the base: another frame and resolution than the source (densities rescale through the softplus)
+    base = VoxelField.create(FieldSpec(resolution=81, sh_degree=1, density_shift=-2.0, center=[0.05, 0.0, 0.0],
+                                       half=0.9), threads=2)
+    base.params.reshape(81, 81, 81, -1)[..., 0] = -30.0
+    fld, _ = apply_edit(base, source, box, FLOOR, [r], [], EditConfig())
+    inside = np.array([[-0.1, 0.0, 0.2], [-0.42, 0.4, 0.2]])  # a point deep in each bar
+    moved = inside @ r[:3, :3].T + r[:3, 3]
+    sig_src = density_at(source, inside) / source.spec.half  # per normalized unit
+    assert np.allclose(density_at(fld, moved) / fld.spec.half, sig_src, rtol=1e-3)
+    # where the un-turned L stood and the turned one does not, nothing
+    gone = np.array([[-0.42, 0.5, 0.2]])  # the un-turned L's tip: the turned L is not there
+    assert density_at(source, gone)[0] > 1.0 and density_at(fld, gone)[0] < 1e-3
+    # turned by 90 degrees about z: seen along d it looks as the original along (d_y, -d_x, d_z), so
+    # the x term (basis 3, -C1 x) becomes the y term (basis 1, -C1 y)
+    coef = field_channels(fld, moved[:1], [1, 1 + 1, 1 + 3])[0]
+    assert np.allclose(coef, [2.0, 1.5, 0.0], atol=1e-4), coef
+
+
+def test_a_move_empties_the_old_place_and_keeps_the_support() -> None:
+    source = _with_object(_field(), OBJ)
+    base = _with_object(_field(), OBJ)  # a stage-two field that never learned its skip box: the object is still there
+    skip = Box(OBJ.center, OBJ.axes, OBJ.half_extents + 0.05)
+    m = np.eye(4)
+    m[:3, 3] = [0.6, 0.1, 0.0]
+    fld, info = apply_edit(base, source, OBJ, FLOOR, [m], [skip], EditConfig())
+    assert info["carved_vertices"] > 0
+    assert density_at(fld, OBJ.center[None])[0] < 1e-4 and density_at(fld, (OBJ.center + m[:3, 3])[None])[0] > 1.0
+    assert (density_at(fld, np.array([[0.3, 0.1, 0.0], [-0.3, 0.0, 0.0]])) > 1.0).all()
 
 
 # ------------------------------------------------------------------------------ 2D baseline

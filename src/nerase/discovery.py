@@ -294,7 +294,11 @@ def edit_targets(spec: SceneSpec, removal_enabled: bool) -> tuple[list[str], boo
     if edits and not removal_enabled:
         raise InputError(f"scene {spec.name}: edits start from the removal chain's stage-two field "
                          "(removal: {enabled: true})")
-    return [e["name"] for e in edits], bool(edits) and spec.truth_kind == "simulator"
+    scored = bool(edits) and spec.truth_kind == "simulator"
+    if scored and len(spec.removed_objects()) != 1:
+        raise InputError(f"scene {spec.name}: the simulator's truth of an edit moves one object; the scene's masks "
+                         f"hold {', '.join(spec.removed_objects())} (prompt one object, or set removal_truth: none)")
+    return [e["name"] for e in edits], scored
 
 
 def stage2_variants(removal: dict) -> list[str]:

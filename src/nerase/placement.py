@@ -26,6 +26,10 @@ from nerase.io import InputError
 
 KINDS = ("remove", "move", "rotate", "flip", "duplicate")
 
+#: the keys each kind reads (besides ``name`` and ``kind``)
+USES = {"remove": (), "move": ("offset",), "rotate": ("angle_deg",), "flip": ("normal",),
+        "duplicate": ("offset", "angle_deg")}
+
 #: a flip's mirror normal must keep at least this share of its length once the support normal's
 #: component is dropped (a normal along the support's would mirror the object into the support)
 MIN_HORIZONTAL = 0.1
@@ -57,13 +61,17 @@ class Edit:
         kind = d.get("kind")
         if kind not in KINDS:
             raise InputError(f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}")
-        e = cls(name=name, kind=kind, offset=list(d.get("offset") or [0.0, 0.0, 0.0]),
-                angle_deg=d.get("angle_deg", 0.0), normal=d.get("normal"))
+        unused = sorted(set(d) - {"name", "kind"} - set(USES[kind]))
+        if unused:
+            raise InputError(f"{where}: a {kind} takes no {', '.join(unused)} (it reads {', '.join(USES[kind]) or 'nothing'})")
+        e = cls(name=name, kind=kind, offset=d.get("offset") or [0.0, 0.0, 0.0], angle_deg=d.get("angle_deg", 0.0),
+                normal=d.get("normal"))
         try:
             offset = np.asarray(e.offset, np.float64)
             angle = float(e.angle_deg)
         except (TypeError, ValueError):
-            raise InputError(f"{where}: offset must be 3 numbers and angle_deg a number") from None
+            raise InputError(f"{where}: offset must be 3 numbers and angle_deg a number, got {e.offset!r}, "
+                             f"{e.angle_deg!r}") from None
         if offset.shape != (3,) or not np.all(np.isfinite(offset)) or not np.isfinite(angle):
             raise InputError(f"{where}: offset must be 3 finite numbers and angle_deg finite, got "
                              f"{e.offset!r}, {e.angle_deg!r}")

@@ -57,19 +57,21 @@ def copy_field(fld: VoxelField) -> VoxelField:
     return out
 
 
-def box_vertices(fld: VoxelField, box: Box, margin: int, what: str) -> tuple[tuple[slice, ...], np.ndarray]:
-    """The block of ``fld``'s vertices around ``box`` (normalized) grown by ``margin`` vertices:
-    its index slices and the vertices' normalized positions (nx, ny, nz, 3). The box must lie
-    inside the field's content cube, where the grid is uniform; ``what`` names it in the error."""
+def box_vertices(fld: VoxelField, box: Box, margin: int, what: str, clip: bool = False) -> tuple[tuple[slice, ...], np.ndarray]:
+    """The block of ``fld``'s vertices around ``box`` (normalized) grown by ``margin`` vertices,
+    within the field's content cube (where the grid is uniform): its index slices and the
+    vertices' normalized positions (nx, ny, nz, 3). A box reaching out of the cube is an error
+    naming ``what``, or with ``clip`` cut to the cube."""
     spec, n = fld.spec, fld.n
     g = (box_corners(box) - spec.origin) / spec.half
-    if np.abs(g).max() > 1.0:
+    if np.abs(g).max() > 1.0 and not clip:
         raise InputError(f"{what} leaves the field's content cube (the uniform part of its grid): its "
-                         f"corners reach {np.abs(g).max():.2f} of the cube's half width; a move must keep the "
+                         f"corners reach {np.abs(g).max():.2f} of the cube's half width; an edit must keep the "
                          "object inside the scene's content")
-    idx = (g + 2.0) * (n - 1) / 4.0
-    lo = np.clip(np.floor(idx.min(0)).astype(int) - margin, 0, n - 1)
-    hi = np.clip(np.ceil(idx.max(0)).astype(int) + margin, 0, n - 1)
+    idx = (np.clip(g, -1.0, 1.0) + 2.0) * (n - 1) / 4.0
+    first, last = int(np.ceil((n - 1) / 4)), int(np.floor(3 * (n - 1) / 4))  # the content cube's vertices
+    lo = np.clip(np.floor(idx.min(0)).astype(int) - margin, first, last)
+    hi = np.clip(np.ceil(idx.max(0)).astype(int) + margin, first, last)
     axes = [np.arange(lo[a], hi[a] + 1) for a in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).astype(np.float64)
     pos = spec.origin + spec.half * (grid * 4.0 / (n - 1) - 2.0)
@@ -83,7 +85,7 @@ def carve_boxes(fld: VoxelField, boxes: list[Box], plane: PlaneFit) -> int:
     grid = fld.params.reshape(n, n, n, c)
     count = 0
     for k, box in enumerate(boxes):
-        sl, pos = box_vertices(fld, box, 1, f"skip box {k}")
+        sl, pos = box_vertices(fld, box, 1, f"skip box {k}", clip=True)  # outside the cube: what the grid holds
         flat = pos.reshape(-1, 3)
         inside = (points_in_box(flat, box, 0.5 * fld.spec.voxel)
                   & (plane.signed_distance(flat) > 0.5 * fld.spec.voxel)).reshape(pos.shape[:3])
@@ -130,7 +132,7 @@ def paste_object(fld: VoxelField, source: VoxelField, box: Box, plane: PlaneFit,
     q = (pos.reshape(-1, 3) - m[:3, 3]) @ lin  # back into the source: lin^-1 = lin^T
     keep = points_in_box(q, grown) & (plane.signed_distance(q) > cfg.floor * source.spec.voxel)
     if not keep.any():
-        return {"vertices": 0, "object_vertices": 0}
+        raise InputError(f"{what}: the isolated box holds no vertex above the support plane: nothing to paste")
     vals = np.zeros((len(q), source.spec.channels), np.float64)
     vals[keep] = field_channels(source, q[keep], list(range(source.spec.channels)))
     # density: per source grid unit -> per normalized unit -> per base grid unit
@@ -153,6 +155,9 @@ def paste_object(fld: VoxelField, source: VoxelField, box: Box, plane: PlaneFit,
         coef = vals[:, 1 + ch * nb_s: 1 + (ch + 1) * nb_s] @ x.T
         k = min(nb_s, nb_t)
         out[:, 1 + ch * nb_t: 1 + ch * nb_t + k] = coef[:, :k]
+    if not obj.any():
+        raise InputError(f"{what}: no voxel of the stage-one field inside the isolated box reaches the object's "
+                         f"opacity {cfg.opacity} (edit.opacity): nothing to paste")
     n, c = fld.n, fld.spec.channels
     block = fld.params.reshape(n, n, n, c)[sl]
     block[obj] = out.reshape(*shape, c)[obj].astype(np.float32)

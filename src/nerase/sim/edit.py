@@ -38,6 +38,10 @@ def edited_spec(spec: dict, name: str, edit: Edit) -> tuple[dict, list[str]]:
     out = copy.deepcopy(spec)
     # the cameras look where they did (by default at the objects' mean centre, which the edit moves)
     out["path"]["look_at"] = look_at_center(spec, scene).tolist()
+    # every object keeps its texture: the noise follows the place in the list, which the edit shifts
+    for j, o in enumerate(out["objects"]):
+        if o.get("texture_seed") is None:
+            o["texture_seed"] = j
     entry = out["objects"].pop(k)
     placed = []
     for j, m in enumerate(mats):
@@ -48,10 +52,11 @@ def edited_spec(spec: dict, name: str, edit: Edit) -> tuple[dict, list[str]]:
         mirrored = bool(np.linalg.det(rot) < 0)
         upright = rot @ np.diag([-1.0, 1.0, 1.0]) if mirrored else rot
         new = {**copy.deepcopy(entry), "position": [float(center[0]), float(center[1])],
-               "yaw_deg": float(np.rad2deg(np.arctan2(upright[1, 0], upright[0, 0]))), "mirror": mirrored,
-               "texture_seed": k if entry.get("texture_seed") is None else entry["texture_seed"]}
+               "yaw_deg": float(np.rad2deg(np.arctan2(upright[1, 0], upright[0, 0]))), "mirror": mirrored}
         if j:
             new["name"] = f"{name}_copy" if j == 1 else f"{name}_copy{j}"
+            if new["name"] in names:
+                raise InputError(f"edit {edit.name}: the copy's name {new['name']!r} is taken in {spec['name']!r}")
         placed.append(new)
     out["objects"][k:k] = placed
     return out, [p["name"] for p in placed]

@@ -124,6 +124,9 @@ def edit_baseline(scene_dir, masks_dir: str | Path, erased_dir: str | Path, edit
             if f.name not in erased_names:
                 raise InputError(f"{erased_dir}: no erased frame {f.name}")
             bg = erased.image(erased.names.index(f.name)) / 255.0  # Scene.image: 8-bit RGB
+            if bg.shape[:2] != (f.height, f.width):
+                raise InputError(f"{erased_dir}: erased frame {f.name} is {bg.shape[1]}x{bg.shape[0]}, the scene's "
+                                 f"{f.width}x{f.height}")
             img, _, s = paste_frame(scene.image(i) / 255.0, masks[i], bg, f.K, f.c2w, corners, norm)
             skipped += s
             Image.fromarray(_u8(img)).save(tmp / "images" / f"{f.name}.png")
@@ -196,8 +199,14 @@ def score_edits(scene_dir, edits: list[dict]) -> tuple[list[dict], dict]:
             preds = {"field": Path(ed["field"]) / "renders" / "rgb"}
             if f.split == "train":
                 preds["cut_paste"] = Path(ed["baseline"]) / "images"
+            if gt.shape[:2] != (f.height, f.width) or union.shape != (f.height, f.width):
+                raise InputError(f"{truth}: the truth of frame {f.name} is {gt.shape[1]}x{gt.shape[0]}, the scene's "
+                                 f"{f.width}x{f.height}")
             for method, folder in preds.items():
                 pred = load_images(folder, [f.name])[0]
+                if pred.shape != gt.shape:
+                    raise InputError(f"{folder}/{f.name}.png is {pred.shape[1]}x{pred.shape[0]}, its truth "
+                                     f"{gt.shape[1]}x{gt.shape[0]}")
                 crop = box_crop(union) if union.any() else None
                 rows.append({"edit": ed["name"], "method": method, "frame": f.name, "split": f.split,
                              "psnr": psnr(pred, gt), "ssim": ssim(pred, gt),
