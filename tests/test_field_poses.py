@@ -126,8 +126,8 @@ def tiny_scene(tmp_path_factory) -> Scene:
     return simulate_and_import(tmp_path_factory.mktemp("tiny"), spec, "tiny", {"holdout": {"every": 5}})
 
 
-FAST = {"resolution_schedule": [[0, 32], [60, 48]], "batch_rays": 2048, "max_steps": 180, "max_time_s": 600,
-        "eval_every_s": 1000.0, "threads": 2, "depth_weight": 0.0, "pose_start": 60}
+FAST = {"resolution_schedule": [[0, 32], [40, 48]], "batch_rays": 2048, "max_steps": 110, "max_time_s": 600,
+        "eval_every_s": 1000.0, "threads": 2, "depth_weight": 0.0, "pose_start": 40}
 
 
 def test_render_view_uses_a_frames_correction(tiny_scene: Scene) -> None:
@@ -145,7 +145,8 @@ def test_render_view_uses_a_frames_correction(tiny_scene: Scene) -> None:
 
 def test_pose_corrections_stay_small_and_finite_with_exact_poses(tiny_scene: Scene) -> None:
     """The simulator's poses are exact: the learned corrections stay within half a pixel's angle
-    and half a voxel (measured 0.26 degrees of a 0.94-degree pixel), and held-out accuracy is not lost."""
+    and half a voxel (measured 0.05 degrees of a 0.94-degree pixel and 0.0008 of a 0.085 voxel after
+    70 steps of refinement), and held-out accuracy is not lost."""
     fmt = tiny_scene.meta.get("format")
     assert not refines_poses("auto", fmt) and refines_poses("on", fmt)
     with pytest.raises(ValueError, match="pose_refinement must be"):

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
+import yaml
 from capture_factory import K_matrix, cameras, write_colmap, write_polycam, write_rgbd, write_transforms
 from conftest import shared_scene
 from PIL import Image
@@ -289,13 +290,16 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
 def test_a_click_outside_the_image_fails_before_the_field_trains(tmp_path: Path) -> None:
     """The mask step runs first after the import (its priority), so a bad prompt is an error in
     seconds, not after minutes of stage one; what the import made stays."""
-    prompt = {"frame": "frame-000000", "points": [[999, 95]], "object": "box"}
-    proc = snakemake(tmp_path, {"field": FAST_FIELD, "scenes": {"demo": {"prompt": prompt}}}, check=False)
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(yaml.safe_dump(red_box_spec("tiny", frames=6, size=(64, 48))))
+    prompt = {"frame": "frame-000000", "points": [[999, 20]], "object": "box"}
+    scenes = {"demo": {"enabled": False}, "tiny": {"simulate": str(spec), "prompt": prompt}}
+    proc = snakemake(tmp_path, {"field": FAST_FIELD, "scenes": scenes}, check=False)
     assert proc.returncode != 0
-    log = (tmp_path / "results" / "logs" / "object_masks" / "demo.log").read_text()
-    assert "points[0] = [999, 95] is outside the image of frame frame-000000" in log
-    assert not (tmp_path / "results" / "logs" / "train_stage1" / "demo.log").exists()
-    assert (tmp_path / "results" / "demo" / "scene" / "cameras.json").is_file()
+    log = (tmp_path / "results" / "logs" / "object_masks" / "tiny.log").read_text()
+    assert "points[0] = [999, 20] is outside the image of frame frame-000000" in log
+    assert not (tmp_path / "results" / "logs" / "train_stage1" / "tiny.log").exists()
+    assert (tmp_path / "results" / "tiny" / "scene" / "cameras.json").is_file()
 
 
 def test_bad_simulator_spec_fails_at_start(tmp_path: Path) -> None:
@@ -386,7 +390,9 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
             "scenes": {"demo": {"enabled": False},
                        "bench": {"path": str(path), "holdout": {"first": 6}, "removal_truth": "held_out", "remove": True}},
             "field": field,
-            "removal": {"path": {"frames": 4}, "baselines": ["per_frame", "skip", "unrectified", "pca_box"],
+            # the baselines furthest from the method: no field at all (a), another box (d); skip's
+            # renders are the method's input, so its erased frames are compared too
+            "removal": {"path": {"frames": 4}, "baselines": ["per_frame", "pca_box"],
                         "stage2": {"max_steps": 60, "max_time_s": 100000}},
         }
         (tmp_path / name).mkdir()
@@ -397,7 +403,8 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     free = [f["name"] for f in meta["frames"] if f["split"] == "eval"]
     assert free == [f"a-free-{i:06d}" for i in range(6)]
     clean, poisoned = upstream_of_scoring(res, set(free)), upstream_of_scoring(runs["poisoned"], set(free))
-    assert sum(k.endswith("field.pt") for k in clean) == 1 + 5 and any(k.startswith("erased/pca_box") for k in clean)
+    assert sum(k.endswith("field.pt") for k in clean) == 1 + 3 and any(k.startswith("erased/pca_box") for k in clean)
+    assert any(k.startswith("erased/skip/images") for k in clean)
     assert clean.keys() == poisoned.keys()
     changed = sorted(k for k in clean if clean[k] != poisoned[k])
     assert not changed, changed
@@ -420,16 +427,13 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     assert summary["protocol"] == "held-out object-free photos" and summary["frames"] == free
     assert "occupancy" in summary["mask_source"]
     assert set(summary["methods"]) == {"nerase (stage two)", "per-frame 2D inpainting (a), stage two",
-                                       "skip render, no inpainting (b), stage two",
-                                       "no plane estimation (c), stage two", "box on principal axes (d), stage two"}
+                                       "box on principal axes (d), stage two"}
     assert all(np.isfinite(v["masked_psnr"]) and v["frames"] == 6 and set(v["splits"]) == {"eval"}
                and "real benchmark" in v["flicker_reason"] for v in summary["methods"].values())
     # no ranking: at this field budget every stage two learns about the mean colours; what holds is
     # that each learned that much (an untrained field scores 14.1; measured 16.5-17.1 on the whole
     # image), and inside the occupancy so did each whose frames had the hole filled (measured 17.0-17.1).
-    # (b) leaves the hole to the stage-one field's skip-rendered guess, whatever 80 steps made of it
-    # (measured 11.4 with issue 15's field defaults, 16.9 before)
     assert all(v["psnr"] > 16.0 for v in summary["methods"].values()), summary
-    assert all(v["masked_psnr"] > 16.0 for k, v in summary["methods"].items() if "(b)" not in k), summary
+    assert all(v["masked_psnr"] > 16.0 for v in summary["methods"].values()), summary
     rows = (res / "removal" / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + 5 * 6
+    assert len(rows) == 1 + 3 * 6

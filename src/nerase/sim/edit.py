@@ -62,16 +62,19 @@ def edited_spec(spec: dict, name: str, edit: Edit) -> tuple[dict, list[str]]:
     return out, [p["name"] for p in placed]
 
 
-def edit_truth(spec: dict, name: str, edit: Edit, poses_world: list[np.ndarray]) -> list[dict[str, np.ndarray]]:
+def edit_truth(spec: dict, name: str, edit: Edit, poses_world: list[np.ndarray],
+               old: list[np.ndarray] | None = None) -> list[dict[str, np.ndarray]]:
     """The edited scene seen from ``poses_world``: per pose ``rgb`` (8-bit), ``old`` (the object's
-    pixels before the edit) and ``new`` (its copies' pixels after it), both bool."""
+    pixels before the edit: rendered, or ``old`` when given, e.g. the capture's truth masks) and
+    ``new`` (its copies' pixels after it), both bool."""
     edited, copies = edited_spec(spec, name, edit)
-    before = render_views(spec, poses_world)
+    if old is None:
+        old = [v["masks"][name] for v in render_views(spec, poses_world)]
     after = render_views(edited, poses_world)
     out = []
-    for b, a in zip(before, after, strict=True):
+    for o, a in zip(old, after, strict=True):
         new = np.zeros(a["rgb"].shape[:2], bool)
         for c in copies:
             new |= a["masks"][c]
-        out.append({"rgb": a["rgb"], "old": b["masks"][name], "new": new})
+        out.append({"rgb": a["rgb"], "old": np.asarray(o, bool), "new": new})
     return out

@@ -136,19 +136,21 @@ def edit_baseline(scene_dir, masks_dir: str | Path, erased_dir: str | Path, edit
     return report
 
 
-def simulate_edit(spec_path: str | Path, cameras_json: str | Path, objects: list[str], edit: dict,
+def simulate_edit(spec_path: str | Path, gt_dir: str | Path, objects: list[str], edit: dict,
                   out_dir: str | Path) -> dict:
     """The ``simulate_edit`` step: the simulator's truth of ``edit`` applied to its object (the one
-    the removal takes away) at every capture camera: ``images/``, ``old/`` and ``new/`` (the
-    object's pixels before and after, 0/255) and ``truth.json``."""
+    the removal takes away) at every capture camera of the truth folder ``gt_dir``: ``images/``,
+    ``old/`` and ``new/`` (the object's pixels before, the capture's truth masks, and after, 0/255)
+    and ``truth.json``."""
     if len(objects) != 1:
         raise InputError(f"edit {edit.get('name')}: a simulated edit's truth moves one object, the scene removes "
                          f"{', '.join(objects) or 'none'}")
     e = Edit.from_dict(edit)
     spec = load_spec(spec_path)
-    frames = read_json(cameras_json)["frames"]
+    frames = read_json(Path(gt_dir) / "cameras.json")["frames"]
+    old = [_mask(Path(gt_dir) / "masks" / objects[0] / f"{f['name']}.png") for f in frames]
     t0 = time.perf_counter()
-    views = edit_truth(spec, objects[0], e, [np.asarray(f["c2w"], np.float64) for f in frames])
+    views = edit_truth(spec, objects[0], e, [np.asarray(f["c2w"], np.float64) for f in frames], old)
     with atomic_dir(out_dir) as tmp:
         for sub in ("images", "old", "new"):
             (tmp / sub).mkdir()
