@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -15,7 +16,7 @@ from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
-from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint
+from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint, save_checkpoint
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField, distortion, render_torch
 from nerase.field.train import RayBank, evaluate, make_config, scene_background, train
@@ -439,3 +440,25 @@ def test_every_preset_trains(tiny_scene: Scene, preset: str) -> None:
     fld, rep = train(tiny_scene, cfg, progress=False)
     assert rep["steps"] == 3 and np.isfinite(rep["final_loss"])
     assert fld.spec.sh_degree == cfg.sh_degree and fld.n == cfg.resolution_schedule[0][1]
+
+
+def test_a_damaged_checkpoint_is_an_error_that_names_it(tmp_path: Path) -> None:
+    """Missing, truncated, zero-byte, garbage and field-less checkpoints: each an InputError naming the file."""
+    fld = VoxelField.create(FieldSpec(resolution=9, sh_degree=0), threads=1)
+    good = tmp_path / "field.pt"
+    save_checkpoint(good, fld, {"train_config": {}})
+    data = good.read_bytes()
+    cases = {"missing.pt": None, "truncated.pt": data[: len(data) // 2], "empty.pt": b"",
+             "garbage.pt": b"\x00not a checkpoint" * 50}
+    for name, content in cases.items():
+        p = tmp_path / name
+        if content is not None:
+            p.write_bytes(content)
+        with pytest.raises(InputError, match=re.escape(str(p))):
+            load_checkpoint(p)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(InputError, match="not a readable field checkpoint"):
+        load_checkpoint(other)
+    loaded, extra = load_checkpoint(good)
+    assert np.array_equal(loaded.params, fld.params) and extra == {"train_config": {}}

@@ -20,7 +20,7 @@ import torch
 
 from nerase.camera import FAR_T, NEAR_T
 from nerase.field import kernels
-from nerase.io import atomic_file
+from nerase.io import InputError, atomic_file
 
 SH_BASIS = {0: 1, 1: 4, 2: 9}
 
@@ -320,9 +320,24 @@ def save_checkpoint(path: str | Path, field_: VoxelField, extra: dict) -> None:
 
 
 def load_checkpoint(path: str | Path, threads: int | None = None) -> tuple[VoxelField, dict]:
-    """The field saved at ``path`` and the rest of the checkpoint (``train_config``, ...)."""
-    state = torch.load(path, map_location="cpu", weights_only=False)
-    return VoxelField.from_state(state.pop("field"), threads=threads), state
+    """The field saved at ``path`` and the rest of the checkpoint (``train_config``, ...).
+
+    Raises:
+        InputError: a missing, truncated or corrupt file, or one that holds no field, named.
+    """
+    if not Path(path).is_file():
+        raise InputError(f"{path}: field checkpoint not found")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        field_state = state.pop("field")
+        fld = VoxelField.from_state(field_state, threads=threads)
+    except Exception as exc:  # torch raises many kinds on a damaged file: each is the same problem here
+        raise InputError(f"{path}: not a readable field checkpoint ({type(exc).__name__}: {exc}); it is truncated "
+                         "or corrupt: delete it and rerun the step that wrote it") from None
+    n, c = fld.n, fld.spec.channels
+    if fld.params.size != n**3 * c:
+        raise InputError(f"{path}: the field holds {fld.params.size} parameters, its spec {n}^3 x {c}: corrupt")
+    return fld, state
 
 
 def checkpoint_bounds(extra: dict) -> tuple[float, float]:
