@@ -1,0 +1,175 @@
+"""The bad-input corpus (issue 18): one table of broken captures, prompts, masks and configs across
+the formats. Each case is a clear error (an :class:`~nerase.io.InputError`, or Snakemake's schema
+error for a config) that names the file or the key at fault, and nothing already produced is lost:
+a capture imported before it broke keeps its imported scene byte for byte."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import zipfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+from capture_factory import K_matrix, cameras, write_llff, write_polycam, write_rgbd, write_transforms
+from PIL import Image
+from workflow_runner import snakemake
+
+from nerase.importers import import_scene
+from nerase.io import InputError
+from nerase.masks.prompt import parse_prompt
+from nerase.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+K = K_matrix()
+LLFF_K = K_matrix(fx=60.0, fy=60.0, cx=64 / 2 - 0.5, cy=48 / 2 - 0.5)
+
+
+def _tree(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _truncate(p: Path) -> None:
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 3])
+
+
+def _pose(index: int, change) -> callable:
+    def corrupt(src: Path) -> None:
+        p = src / f"frame-{index:06d}.pose.txt"
+        m = np.loadtxt(p)
+        change(m)
+        np.savetxt(p, m)
+    return corrupt
+
+
+def _transforms(change) -> callable:
+    def corrupt(src: Path) -> None:
+        meta = json.loads((src / "transforms.json").read_text())
+        change(meta)
+        (src / "transforms.json").write_text(json.dumps(meta))
+    return corrupt
+
+
+def _unsafe_zip(root: Path) -> Path:
+    bad = root / "bad.zip"
+    with zipfile.ZipFile(bad, "w") as zf:
+        zf.writestr("keyframes/cameras/1.json", "{}")
+        zf.writestr("../../evil.txt", "x")
+    return bad
+
+
+WRITERS = {"rgbd": lambda r: write_rgbd(r, cameras(), K), "transforms": lambda r: write_transforms(r, cameras(), K),
+           "llff": lambda r: write_llff(r, cameras(), LLFF_K), "polycam": lambda r: write_polycam(r, cameras(), K)}
+
+#: (case, format, how the capture breaks, what the error must say: the file or frame at fault)
+IMPORT_CASES = [
+    ("truncated colour image", "rgbd", lambda s: _truncate(s / "frame-000003.color.png"),
+     r"frame-000003\.color\.png: unreadable or corrupt"),
+    ("zero-byte colour image", "rgbd", lambda s: (s / "frame-000002.color.png").write_bytes(b""),
+     r"frame-000002\.color\.png: unreadable or corrupt"),
+    ("missing pose", "rgbd", lambda s: (s / "frame-000002.pose.txt").unlink(), r"5 colour images but 4 poses.*frame-000002"),
+    ("NaN pose", "rgbd", _pose(1, lambda m: m.__setitem__((0, 3), np.nan)), r"frame-000001\.pose\.txt.*NaN or inf"),
+    ("scaled (non-rigid) pose", "rgbd", _pose(1, lambda m: m.__setitem__((slice(0, 3), 0), m[:3, 0] * 1.2)),
+     r"frame-000001\.pose\.txt.*not rigid"),
+    ("mirrored pose", "rgbd", _pose(4, lambda m: m.__setitem__((slice(0, 3), 0), -m[:3, 0])),
+     r"frame-000004\.pose\.txt.*not rigid"),
+    ("depth of another size", "rgbd", lambda s: cv2.imwrite(str(s / "frame-000004.depth.png"), np.zeros((30, 50), np.uint16)),
+     r"frame-000004\.depth\.png: depth map size 50x30 does not match"),
+    ("zero-byte depth", "rgbd", lambda s: (s / "frame-000001.depth.png").write_bytes(b""), r"frame-000001\.depth\.png"),
+    ("missing images", "transforms", lambda s: (s / "images" / "0002.png").unlink(),
+     r"referenced image\(s\) missing[\s\S]*0002\.png"),
+    ("zero focal length", "transforms", _transforms(lambda m: m["frames"][2].__setitem__("fl_x", 0.0)),
+     r"transforms\.json.*frame 2.*focal length must be positive"),
+    ("NaN camera matrix", "transforms",
+     _transforms(lambda m: m["frames"][1]["transform_matrix"][0].__setitem__(3, float("nan"))),
+     r"transforms\.json.*NaN or inf"),
+    ("transforms.json not JSON", "transforms", lambda s: (s / "transforms.json").write_text("{frames: ["),
+     r"transforms\.json"),
+    ("zero-byte image", "transforms", lambda s: (s / "images" / "0001.png").write_bytes(b""),
+     r"0001\.png: unreadable or corrupt"),
+    ("fewer poses than images", "llff", lambda s: np.save(s / "poses_bounds.npy", np.load(s / "poses_bounds.npy")[:4]),
+     r"poses_bounds\.npy.*4 poses but 5 images"),
+    ("corrupt camera file", "polycam", lambda s: (s / "keyframes" / "cameras" / sorted(
+        p.name for p in (s / "keyframes" / "cameras").iterdir())[0]).write_text("{not json"),
+     r"keyframes/cameras/.*\.json"),
+]
+
+
+@pytest.mark.parametrize("case, fmt, corrupt, message", IMPORT_CASES, ids=[c[0] for c in IMPORT_CASES])
+def test_a_broken_capture_is_named_and_loses_nothing(tmp_path: Path, case, fmt, corrupt, message) -> None:
+    src = WRITERS[fmt](tmp_path / "cap")
+    out = tmp_path / "results" / "scene"
+    import_scene(src, out, "cap", {})  # an earlier run's import of the good capture
+    before = _tree(out)
+    corrupt(src)
+    with pytest.raises(InputError, match=message):
+        import_scene(src, out, "cap", {})
+    assert _tree(out) == before, case
+    assert not [p for p in out.parent.iterdir() if p.name != "scene"], "no half-written folder is left"
+
+
+def test_an_unsafe_zip_is_refused_before_anything_is_extracted(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"bad\.zip.*unsafe paths.*\.\./\.\./evil\.txt"):
+        import_scene(_unsafe_zip(tmp_path), tmp_path / "out", "z", {})
+    assert not (tmp_path / "out").exists() and not (tmp_path.parent / "evil.txt").exists()
+
+
+def _prompt_scene(tmp_path: Path) -> Scene:
+    src = write_rgbd(tmp_path / "cap", cameras(), K)
+    import_scene(src, tmp_path / "scene", "cap", {})
+    return Scene(tmp_path / "scene")
+
+
+#: (case, prompt, the mask file it names (written under tmp), what the error must say)
+PROMPT_CASES = [
+    ("a click outside the image", {"frame": "frame-000000", "points": [[500, 10]]}, None,
+     r"points\[0\] = \[500, 10\] is outside the image of frame frame-000000"),
+    ("an unknown frame", {"frame": "frame-000099", "points": [[5, 5]]}, None, r"frame-000099"),
+    ("a box outside the image", {"frame": "frame-000001", "box": [100, 100, 200, 200]}, None,
+     r"box .* outside the image of frame frame-000001"),
+    ("an empty mask file", {"frame": "frame-000000"}, np.zeros, r"mask of .*frame-000000.* is empty"),
+    ("a full mask file", {"frame": "frame-000000"}, np.ones, r"mask of .*frame-000000.* covers 100%"),
+    ("a mask file of another size", {"frame": "frame-000000"}, "small", r"first\.png"),
+]
+
+
+@pytest.mark.parametrize("case, prompt, mask, message", PROMPT_CASES, ids=[c[0] for c in PROMPT_CASES])
+def test_a_bad_prompt_is_named_before_any_work(tmp_path: Path, case, prompt, mask, message) -> None:
+    scene = _prompt_scene(tmp_path)
+    before = _tree(scene.root)
+    if mask is not None:
+        h, w = (10, 10) if mask == "small" else (scene.frames[0].height, scene.frames[0].width)
+        arr = np.zeros((h, w)) if mask == "small" else mask((h, w))
+        Image.fromarray((arr * 255).astype(np.uint8)).save(tmp_path / "first.png")
+        prompt = {**prompt, "mask": str(tmp_path / "first.png")}
+    with pytest.raises(InputError, match=message):
+        parse_prompt(prompt, scene)
+    assert _tree(scene.root) == before
+
+
+#: (case, config, what Snakemake's schema error must say: the value and the key at fault)
+CONFIG_CASES = [
+    ("a budget of the wrong type", {"field": {"max_time_s": "fast"}},
+     r"'fast' is not of type 'number'[\s\S]*On instance\['field'\]\['max_time_s'\]"),
+    ("an unknown top-level key", {"feild": {"preset": "fast"}}, r"Additional properties are not allowed \('feild' was unexpected\)"),
+    ("an unknown scene option", {"scenes": {"demo": {"isolated": True}}},
+     r"Additional properties are not allowed \('isolated' was unexpected\)"),
+    ("an edit of an unknown kind", {"scenes": {"demo": {"edits": [{"name": "a", "kind": "teleport"}]}}},
+     r"'teleport' is not one of"),
+]
+
+
+@pytest.mark.parametrize("case, config, message", CONFIG_CASES, ids=[c[0] for c in CONFIG_CASES])
+def test_a_bad_config_is_an_error_at_start(tmp_path: Path, case, config, message) -> None:
+    proc = snakemake(tmp_path, config, "-n", check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0, out[-2000:]
+    assert re.search(message, out), out[-3000:]
+    assert not (tmp_path / "results").exists()
+    yaml.safe_load((tmp_path / "test_config.yaml").read_text())  # the config itself was written whole
