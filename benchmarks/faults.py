@@ -1,0 +1,128 @@
+"""Issue 18's fault checks on a tiny simulated scene, through the real workflow:
+
+* **kill -9**: ``snakemake`` (and the job it runs) killed while ``train_stage1`` trains; a rerun
+  is refused while the dead run's lock stays (``snakemake --unlock`` lifts it);
+  ``snakemake --rerun-incomplete`` then trains again and finishes, and the stage-one field
+  equals an uninterrupted run's, tensor for tensor (training counts steps here, not seconds, so
+  both runs take the same steps);
+* **a corrupt field.pt**: the checkpoint truncated, the next step that reads it fails naming it;
+* **nothing lost**: every output made before the kill or the corruption is still there, unchanged.
+
+    .venv/bin/python benchmarks/faults.py [--work /tmp/nerase_faults]
+
+Prints a table and writes benchmarks/out/faults.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from tiny_scene import red_box_spec  # noqa: E402
+
+FIELD = {"preset": "fast", "max_time_s": 100000, "max_steps": 400, "resolution_schedule": [[0, 32]],
+         "batch_rays": 2048}
+
+
+def snakemake(work: Path, *args: str, wait: bool = True):
+    cmd = [sys.executable, "-m", "snakemake", *args, "-s", str(ROOT / "Snakefile"), "-d", str(work), "--cores", "2",
+           "--configfile", str(work / "config.yaml")]
+    if wait:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def setup(work: Path, spec: Path) -> None:
+    work.mkdir(parents=True, exist_ok=True)
+    cfg = {"scenes": {"demo": {"enabled": False}, "tiny": {"simulate": str(spec), "remove": False}}, "field": FIELD}
+    (work / "config.yaml").write_text(yaml.safe_dump(cfg))
+
+
+def tensors(path: Path) -> dict[str, bytes]:
+    state = torch.load(path, map_location="cpu", weights_only=False)["field"]
+    return {k: v.numpy().tobytes() for k, v in state.items() if torch.is_tensor(v)}
+
+
+def digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default="/tmp/nerase_faults")
+    args = ap.parse_args()
+    root = Path(args.work)
+    subprocess.run(["rm", "-rf", str(root)], check=True)
+    root.mkdir(parents=True)
+    spec = root / "tiny.yaml"
+    spec.write_text(yaml.safe_dump(red_box_spec("tiny", frames=12, size=(96, 72))))
+    target = "results/tiny/stage1/field.pt"
+    rows = []
+
+    # the uninterrupted run
+    setup(root / "straight", spec)
+    t0 = time.perf_counter()
+    proc = snakemake(root / "straight", target)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    straight_s = time.perf_counter() - t0
+
+    # killed while training: wait for train_stage1's progress in its log, then kill -9 the whole group
+    work = root / "killed"
+    setup(work, spec)
+    job = snakemake(work, target, wait=False)
+    log = work / "results" / "logs" / "train_stage1" / "tiny.log"
+    deadline = time.time() + 600
+    while time.time() < deadline and not (log.is_file() and "train:" in log.read_text(errors="replace")):
+        time.sleep(0.5)
+    time.sleep(3.0)  # some steps in
+    before = digest(work / "results" / "tiny" / "scene")
+    os.killpg(job.pid, signal.SIGKILL)
+    job.wait()
+    killed_field = (work / target).exists()
+    # Snakemake's own recovery: the killed run left its lock (--unlock) and the job marked incomplete
+    locked = "LockException" in (snakemake(work, target).stderr or "")
+    unlocked = snakemake(work, "--unlock").returncode == 0
+    proc = snakemake(work, target, "--rerun-incomplete")  # what a user runs after a crash
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    reran = "train_stage1" in proc.stdout + proc.stderr
+    same = tensors(work / target) == tensors(root / "straight" / target)
+    kept = digest(work / "results" / "tiny" / "scene") == before
+    rows.append({"fault": "kill -9 during train_stage1, then --unlock and --rerun-incomplete",
+                 "field.pt after the kill": killed_field, "rerun refused: lock left": locked, "--unlock": unlocked,
+                 "--rerun-incomplete retrained": reran, "field equals the uninterrupted run's": same,
+                 "import kept": kept})
+
+    # a truncated checkpoint: the next step (render_stage1) names it
+    data = (work / target).read_bytes()
+    (work / target).write_bytes(data[: len(data) // 2])
+    before = digest(work / "results" / "tiny" / "scene")
+    proc = snakemake(work, "results/tiny/stage1/render_metrics.json")
+    logtext = (work / "results" / "logs" / "render_stage1" / "tiny.log").read_text(errors="replace")
+    named = f"{target}: not a readable field checkpoint" in logtext
+    rows.append({"fault": "field.pt truncated, then render_stage1", "failed": proc.returncode != 0,
+                 "error names the checkpoint": named,
+                 "import kept": digest(work / "results" / "tiny" / "scene") == before,
+                 "no render folder left": not (work / "results" / "tiny" / "stage1" / "renders").exists()})
+    out = {"uninterrupted_s": straight_s, "field": FIELD, "cases": rows}
+    (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
+    (ROOT / "benchmarks" / "out" / "faults.json").write_text(json.dumps(out, indent=1))
+    for r in rows:
+        print(" | ".join(f"{k}: {v}" for k, v in r.items()))
+
+
+if __name__ == "__main__":
+    main()
