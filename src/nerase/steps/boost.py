@@ -37,6 +37,7 @@ from nerase.inpaint.backends import OnnxInpainter
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.masks.sheet import contact_sheet
 from nerase.scene import Scene
+from nerase.steps.render import to_u8
 
 log = logging.getLogger("nerase.boost")
 
@@ -105,8 +106,8 @@ def _render_set(fld, result: BoostResult, folder: Path, cfg: TrainConfig) -> Non
         if v.c2w is None:
             continue
         out = render_camera(fld, v.K, v.c2w, v.width, v.height, cfg.near, cfg.far)
-        Image.fromarray(_u8(out["rgb"])).save(folder / "rgb" / f"{v.name}.png")
-        Image.fromarray(_u8(out["acc"])).save(folder / "acc" / f"{v.name}.png")
+        Image.fromarray(to_u8(out["rgb"])).save(folder / "rgb" / f"{v.name}.png")
+        Image.fromarray(to_u8(out["acc"])).save(folder / "acc" / f"{v.name}.png")
 
 
 def _cameras(result: BoostResult, scene: Scene) -> dict:
@@ -124,13 +125,8 @@ def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
         w.writerows(rows)
 
 
-def _u8(a: np.ndarray) -> np.ndarray:
-    """Values in [0, 1] (clipped) as 8-bit."""
-    return np.round(np.clip(a, 0, 1) * 255).astype(np.uint8)
-
-
 def _gray(a: np.ndarray) -> np.ndarray:
-    return np.repeat(_u8(a)[..., None], 3, axis=2)
+    return np.repeat(to_u8(a)[..., None], 3, axis=2)
 
 
 def _sheet(result: BoostResult, path: Path) -> None:
@@ -141,7 +137,7 @@ def _sheet(result: BoostResult, path: Path) -> None:
         if v.name not in first:
             continue
         f = first[v.name]
-        images += [_u8(f["rgb"]), _gray(f["acc"]), _u8(f["rgb"]), _u8(f["target"])]
+        images += [to_u8(f["rgb"]), _gray(f["acc"]), to_u8(f["rgb"]), to_u8(f["target"])]
         masks += [None, None, f["mask"], None]
         names += [f"{v.name} render", "accumulation", "mask", "inpainted"]
     if not images:  # nothing was inserted: the sheet says so with the walked views' renders

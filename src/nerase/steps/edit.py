@@ -37,13 +37,9 @@ from nerase.sim.spec import load_spec
 from nerase.steps.mesh import mesh_scene
 from nerase.steps.novel_path import novel_path
 from nerase.steps.removal_metrics import load_images
-from nerase.steps.render import render_scene_views
+from nerase.steps.render import render_scene_views, to_u8
 
 log = logging.getLogger("nerase.edit")
-
-
-def _u8(img: np.ndarray) -> np.ndarray:
-    return np.clip(np.round(np.asarray(img, np.float64) * 255.0), 0, 255).astype(np.uint8)
 
 
 def object_box(isolate_dir: str | Path) -> Box:
@@ -129,7 +125,7 @@ def edit_baseline(scene_dir, masks_dir: str | Path, erased_dir: str | Path, edit
                                  f"{f.width}x{f.height}")
             img, _, s = paste_frame(scene.image(i) / 255.0, masks[i], bg, f.K, f.c2w, corners, norm)
             skipped += s
-            Image.fromarray(_u8(img)).save(tmp / "images" / f"{f.name}.png")
+            Image.fromarray(to_u8(img)).save(tmp / "images" / f"{f.name}.png")
         report = {"frames": len(scene.frames), "placements": len(norm), "skipped": skipped,
                   "method": "2D cut-and-paste: the mask's pixels warped by the homography of the box's projected corners"}
         write_json(tmp / "report.json", report)

@@ -17,6 +17,11 @@ from nerase.rays import Box
 from nerase.scene import Scene
 
 
+def to_u8(a: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] (clipped) as 8-bit, as every rendered PNG is written."""
+    return np.round(np.clip(a, 0, 1) * 255).astype(np.uint8)
+
+
 def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = None, boxes=None) -> dict:
     """Render all frames: ``rgb/NAME.png``, ``depth/NAME.npy`` (z-depth in source-world units),
     ``acc/NAME.png`` (opacity, 0-255). Returns per-view PSNR/SSIM against the input images,
@@ -34,10 +39,9 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             t0 = time.perf_counter()
             out = render_view(fld, scene, i, near, far, boxes=boxes, corrections=extra.get("pose_corrections"))
             seconds = time.perf_counter() - t0
-            rgb8 = np.round(out["rgb"] * 255).astype(np.uint8)
-            Image.fromarray(rgb8).save(tmp / "rgb" / f"{f.name}.png")
+            Image.fromarray(to_u8(out["rgb"])).save(tmp / "rgb" / f"{f.name}.png")
             np.save(tmp / "depth" / f"{f.name}.npy", (out["depth"] / scene.scale).astype(np.float32))
-            Image.fromarray(np.round(out["acc"] * 255).astype(np.uint8)).save(tmp / "acc" / f"{f.name}.png")
+            Image.fromarray(to_u8(out["acc"])).save(tmp / "acc" / f"{f.name}.png")
             gt = scene.image(i)
             views.append({"name": f.name, "split": f.split, "psnr": psnr(out["rgb"], gt), "ssim": ssim(out["rgb"], gt),
                           "mean_acc": float(out["acc"].mean()), "seconds": seconds})
