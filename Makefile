@@ -5,7 +5,7 @@ CORES  ?= 2
 STAMP  := $(VENV)/.installed
 RESULTS ?= results
 
-.PHONY: venv demo test lint shared colmap-fox clean
+.PHONY: venv demo report test lint shared colmap-fox clean
 
 venv: $(STAMP)
 
@@ -20,6 +20,11 @@ $(STAMP): pyproject.toml
 ## Run the main job on the built-in demo scene.
 demo: venv
 	$(VENV)/bin/snakemake --cores $(CORES)
+
+## The self-contained HTML report of the demo's results (runs what is missing first): results/report.html.
+report: venv
+	$(VENV)/bin/snakemake --cores $(CORES)
+	$(VENV)/bin/snakemake --report $(RESULTS)/report.html
 
 ## Run the test suite.
 test: venv

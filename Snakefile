@@ -19,12 +19,17 @@ include: "rules/boost.smk"
 include: "rules/mesh.smk"
 include: "rules/isolate.smk"
 include: "rules/edit.smk"
+include: "rules/summary.smk"
+
+
+report: "report/workflow.rst"
 
 
 rule all:
     default_target: True
     input:
         all_targets(),
+        f"{RESULTS}/summary/provenance.json",
 
 
 rule imports:

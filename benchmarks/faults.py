@@ -6,7 +6,14 @@
   equals an uninterrupted run's, tensor for tensor (training counts steps here, not seconds, so
   both runs take the same steps);
 * **a corrupt field.pt**: the checkpoint truncated, the next step that reads it fails naming it;
-* **nothing lost**: every output made before the kill or the corruption is still there, unchanged.
+* **a full disk**: the results folder on a tmpfs a little larger than the import's outputs, then
+  stage one: it fails with a "disk full" error naming the checkpoint it could not write;
+* **a read-only dataset**: the capture bind-mounted read-only; the import and stage one run;
+* **nothing lost**: every output made before the kill, the corruption or the full disk is still
+  there, unchanged, and the read-only capture too.
+
+The full-disk and read-only cases mount (tmpfs, a read-only bind mount): they need root and
+CAP_SYS_ADMIN, and are reported as skipped without them.
 
     .venv/bin/python benchmarks/faults.py [--work /tmp/nerase_faults]
 
@@ -59,6 +66,78 @@ def tensors(path: Path) -> dict[str, bytes]:
 def digest(folder: Path) -> dict[str, str]:
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def mount(*args: str) -> bool:
+    return subprocess.run(["mount", *args], capture_output=True).returncode == 0
+
+
+def du(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def full_disk(root: Path, spec: Path) -> dict:
+    """The import on a normal disk, its results copied onto a tmpfs with 256 KiB to spare, then
+    stage one on that tmpfs: its checkpoint cannot be written."""
+    case = {"fault": "results folder on a full disk (tmpfs), then train_stage1"}
+    work = root / "full"
+    setup(work, spec)
+    proc = snakemake(work, "results/tiny/scene")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = work / "results"
+    size = du(results)
+    (root / "full_saved").mkdir()
+    subprocess.run(["cp", "-a", str(results), str(root / "full_saved")], check=True)
+    subprocess.run(["rm", "-rf", str(results)], check=True)
+    results.mkdir()
+    if not mount("-t", "tmpfs", "-o", f"size={size + 256 * 1024}", "tmpfs", str(results)):
+        return {**case, "skipped": "mount -t tmpfs refused (needs root and CAP_SYS_ADMIN)"}
+    try:
+        subprocess.run(["cp", "-a", f"{root / 'full_saved' / 'results'}/.", str(results)], check=True)
+        before = digest(results / "tiny" / "scene")
+        proc = snakemake(work, "results/tiny/stage1/field.pt")
+        log = results / "logs" / "train_stage1" / "tiny.log"
+        text = log.read_text(errors="replace") if log.is_file() else ""
+        line = next((ln for ln in text.splitlines() if "disk full" in ln), "")
+        case.update({"tmpfs_bytes": size + 256 * 1024, "failed": proc.returncode != 0,
+                     "error": line.split("ERROR nerase: ")[-1][:200],
+                     "error names the checkpoint": "results/tiny/stage1/field.pt: no space left" in line,
+                     "no field.pt": not (results / "tiny" / "stage1" / "field.pt").exists(),
+                     "no temporary file left": not list((results / "tiny" / "stage1").glob(".*tmp*"))
+                     if (results / "tiny" / "stage1").exists() else True,
+                     "import kept": digest(results / "tiny" / "scene") == before})
+    finally:
+        subprocess.run(["umount", str(results)], check=False)
+    return case
+
+
+def read_only_dataset(root: Path, spec: Path) -> dict:
+    """The capture simulated into a folder, bind-mounted read-only, imported and trained on."""
+    case = {"fault": "read-only dataset folder, import and stage one"}
+    sys.path.insert(0, str(ROOT / "src"))
+    from nerase.sim.render import simulate
+
+    capture, ro = root / "ro_capture", root / "ro_view"
+    simulate(yaml.safe_load(spec.read_text()), capture, root / "ro_gt", progress=False)
+    ro.mkdir()
+    if not (mount("--bind", str(capture), str(ro)) and mount("-o", "remount,bind,ro", str(ro))):
+        subprocess.run(["umount", str(ro)], check=False)
+        return {**case, "skipped": "a read-only bind mount was refused (needs root and CAP_SYS_ADMIN)"}
+    try:
+        writable = os.access(ro, os.W_OK)
+        probe = subprocess.run(["touch", str(ro / "probe")], capture_output=True).returncode == 0
+        before = digest(capture)
+        work = root / "ro"
+        work.mkdir()
+        cfg = {"scenes": {"demo": {"enabled": False}, "tiny": {"path": str(ro), "remove": False}}, "field": FIELD}
+        (work / "config.yaml").write_text(yaml.safe_dump(cfg))
+        proc = snakemake(work, "results/tiny/stage1/render_metrics.json")
+        case.update({"writes refused": not probe, "access(W_OK)": writable, "ran": proc.returncode == 0,
+                     "dataset unchanged": digest(capture) == before,
+                     "error": "" if proc.returncode == 0 else (proc.stderr or "")[-300:]})
+    finally:
+        subprocess.run(["umount", str(ro)], check=False)
+    return case
 
 
 def main() -> None:
@@ -117,6 +196,8 @@ def main() -> None:
                  "error names the checkpoint": named,
                  "import kept": digest(work / "results" / "tiny" / "scene") == before,
                  "no render folder left": not (work / "results" / "tiny" / "stage1" / "renders").exists()})
+    rows.append(full_disk(root, spec))
+    rows.append(read_only_dataset(root, spec))
     out = {"uninterrupted_s": straight_s, "field": FIELD, "cases": rows}
     (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
     (ROOT / "benchmarks" / "out" / "faults.json").write_text(json.dumps(out, indent=1))

@@ -9,7 +9,13 @@ rule boost:
         scene=f"{RESULTS}/{{scene}}/scene",
         checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
     output:
-        folder=directory(f"{RESULTS}/{{scene}}/boost"),
+        folder=report(
+            directory(f"{RESULTS}/{{scene}}/boost"),
+            patterns=["{name,[^/]+}.png"],
+            caption="../report/boost.rst",
+            category="{scene}",
+            subcategory="boosting",
+        ),
     log:
         f"{RESULTS}/logs/boost/{{scene}}.log",
     benchmark:

@@ -295,4 +295,21 @@ def all_targets():
         for s in SCENES.values()
         if s.colmap_mode == "evaluate"
     ]
+    targets += [
+        f"{RESULTS}/{s.name}/presets/{p}/curve.csv"
+        for s in SCENES.values()
+        for p in s.presets
+    ]
+    targets += [f"{RESULTS}/{name}/render_sheet.png" for name in SCENES]
     return targets
+
+
+def render_sheet_inputs(wildcards):
+    """Stage one's renders, and where the scene removes its object the method's erased frames
+    and its stage-two renders: the columns of the scene's render sheet."""
+    base = f"{RESULTS}/{wildcards.scene}"
+    inputs = {"scene": f"{base}/scene", "stage1": f"{base}/stage1/renders"}
+    if scene(wildcards).removes and config["removal"]["enabled"]:
+        inputs["erased"] = f"{base}/erased/{METHOD}"
+        inputs["stage2"] = f"{base}/stage2/{METHOD}/renders"
+    return inputs

@@ -11,7 +11,14 @@ rule edit:
         geometry=f"{RESULTS}/{{scene}}/geometry",
         isolate=f"{RESULTS}/{{scene}}/isolate",
     output:
-        folder=directory(f"{RESULTS}/{{scene}}/edit/{{edit}}"),
+        folder=report(
+            directory(f"{RESULTS}/{{scene}}/edit/{{edit}}"),
+            patterns=["path/{name,[^/]+}.mp4"],
+            caption="../report/edit.rst",
+            category="{scene}",
+            subcategory="edits",
+            labels={"edit": "{edit}", "video": "{name}"},
+        ),
     log:
         f"{RESULTS}/logs/edit/{{scene}}.{{edit}}.log",
     benchmark:
@@ -86,7 +93,12 @@ rule edit_metrics:
     input:
         unpack(edit_metric_inputs),
     output:
-        csv=f"{RESULTS}/{{scene}}/edit/metrics.csv",
+        csv=report(
+            f"{RESULTS}/{{scene}}/edit/metrics.csv",
+            caption="../report/edit_metrics.rst",
+            category="{scene}",
+            subcategory="edits",
+        ),
         summary=f"{RESULTS}/{{scene}}/edit/metrics.json",
     log:
         f"{RESULTS}/logs/edit_metrics/{{scene}}.log",

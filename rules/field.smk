@@ -47,3 +47,34 @@ rule render_stage1:
         runtime=30,
     script:
         "../scripts/render_field.py"
+
+
+rule train_preset:
+    # stage one trained with one field preset at the preset's own budget (scene option presets):
+    # the accuracy-versus-time curve of each preset, gathered by the summary rule
+    input:
+        unpack(depth_inputs),
+        scene=f"{RESULTS}/{{scene}}/scene",
+    output:
+        checkpoint=f"{RESULTS}/{{scene}}/presets/{{preset}}/field.pt",
+        curve=f"{RESULTS}/{{scene}}/presets/{{preset}}/curve.csv",
+        report=f"{RESULTS}/{{scene}}/presets/{{preset}}/train_report.json",
+    log:
+        f"{RESULTS}/logs/train_preset/{{scene}}.{{preset}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/train_preset/{{scene}}.{{preset}}.tsv"
+    wildcard_constraints:
+        preset="[A-Za-z0-9_]+",
+    conda:
+        "../envs/nerase.yaml"
+    threads: 2
+    resources:
+        mem_mb=8000,
+        runtime=60,
+    params:
+        field=lambda wc: scene(wc).preset_field_options(wc.preset),
+        seed=config["seed"],
+        device=config["device"],
+        depth=depth_source,
+    script:
+        "../scripts/train_field.py"

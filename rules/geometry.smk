@@ -5,7 +5,13 @@ rule removal_geometry:
     input:
         unpack(geometry_inputs),
     output:
-        geometry=directory(f"{RESULTS}/{{scene}}/geometry"),
+        geometry=report(
+            directory(f"{RESULTS}/{{scene}}/geometry"),
+            patterns=["{name,[^/]+}.png"],
+            caption="../report/geometry.rst",
+            category="{scene}",
+            subcategory="geometry",
+        ),
         report=f"{RESULTS}/{{scene}}/geometry_report.json",
     log:
         f"{RESULTS}/logs/removal_geometry/{{scene}}.log",

@@ -7,7 +7,12 @@ rule object_masks:
         scene=f"{RESULTS}/{{scene}}/scene",
     output:
         masks=directory(f"{RESULTS}/{{scene}}/masks"),
-        sheet=f"{RESULTS}/{{scene}}/mask_sheet.png",
+        sheet=report(
+            f"{RESULTS}/{{scene}}/mask_sheet.png",
+            caption="../report/masks.rst",
+            category="{scene}",
+            subcategory="masks",
+        ),
         report=f"{RESULTS}/{{scene}}/masks_report.json",
     log:
         f"{RESULTS}/logs/object_masks/{{scene}}.log",

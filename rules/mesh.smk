@@ -7,7 +7,13 @@ rule mesh:
         scene=f"{RESULTS}/{{scene}}/scene",
         checkpoint=f"{RESULTS}/{{scene}}/stage1/field.pt",
     output:
-        folder=directory(f"{RESULTS}/{{scene}}/mesh"),
+        folder=report(
+            directory(f"{RESULTS}/{{scene}}/mesh"),
+            patterns=["{name,[^/]+}.png"],
+            caption="../report/mesh.rst",
+            category="{scene}",
+            subcategory="mesh",
+        ),
     log:
         f"{RESULTS}/logs/mesh/{{scene}}.log",
     benchmark:

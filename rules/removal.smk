@@ -79,7 +79,12 @@ rule removal_metrics:
     input:
         unpack(removal_metric_inputs),
     output:
-        csv=f"{RESULTS}/{{scene}}/removal/metrics.csv",
+        csv=report(
+            f"{RESULTS}/{{scene}}/removal/metrics.csv",
+            caption="../report/removal.rst",
+            category="{scene}",
+            subcategory="removal",
+        ),
         summary=f"{RESULTS}/{{scene}}/removal/metrics.json",
     log:
         f"{RESULTS}/logs/removal_metrics/{{scene}}.log",
@@ -107,7 +112,14 @@ rule render_path:
         scene=f"{RESULTS}/{{scene}}/scene",
         checkpoint=lambda wc: path_checkpoint(wc),
     output:
-        path=directory(f"{RESULTS}/{{scene}}/path/{{which}}"),
+        path=report(
+            directory(f"{RESULTS}/{{scene}}/path/{{which}}"),
+            patterns=["{name,[^/]+}.mp4"],
+            caption="../report/path.rst",
+            category="{scene}",
+            subcategory="novel path",
+            labels={"path": "{which}", "video": "{name}"},
+        ),
         report=f"{RESULTS}/{{scene}}/path/{{which}}.json",
     log:
         f"{RESULTS}/logs/render_path/{{scene}}.{{which}}.log",

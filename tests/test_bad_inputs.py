@@ -173,3 +173,70 @@ def test_a_bad_config_is_an_error_at_start(tmp_path: Path, case, config, message
     assert re.search(message, out), out[-3000:]
     assert not (tmp_path / "results").exists()
     yaml.safe_load((tmp_path / "test_config.yaml").read_text())  # the config itself was written whole
+
+
+def _noisy_depth(scene_dir: Path) -> None:
+    """Every depth map of an imported scene a random field: no flat support beside the object."""
+    rng = np.random.default_rng(0)
+    for p in sorted((scene_dir / "depth").glob("*.npy")):
+        z = np.load(p)
+        np.save(p, np.where(z > 0, rng.uniform(0.2, 3.0, z.shape), 0).astype(np.float32))
+
+
+#: (case, how the imported scene breaks, what the geometry's error must say)
+GEOMETRY_CASES = [
+    ("a scene with no support plane", _noisy_depth,
+     r"no support plane under the object from the sensor depth[\s\S]*plane fit:[\s\S]*three clicks[\s\S]*plane: none"),
+]
+
+
+@pytest.mark.parametrize("case, corrupt, message", GEOMETRY_CASES, ids=[c[0] for c in GEOMETRY_CASES])
+def test_a_scene_the_geometry_cannot_use_is_named(tmp_path: Path, case, corrupt, message) -> None:
+    from tiny_scene import red_box_spec, simulate_and_import
+
+    from nerase.steps.geometry import removal_geometry
+
+    scene = simulate_and_import(tmp_path, red_box_spec(frames=6, size=(64, 48)), "nosupport")
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    for i, f in enumerate(scene.frames):
+        Image.fromarray(scene.mask(i).astype(np.uint8) * 255).save(masks / f"{f.name}.png")
+    corrupt(scene.root)
+    before = _tree(scene.root)
+    with pytest.raises(InputError, match=message) as err:
+        removal_geometry(scene.root, masks, tmp_path / "geometry")
+    assert str(scene.root) in str(err.value), case
+    assert not (tmp_path / "geometry").exists() and _tree(scene.root) == before
+
+
+def test_a_full_disk_is_named_and_keeps_what_was_written(tmp_path: Path) -> None:
+    """An output that does not fit on its disk: a DiskFullError naming it, the partial file gone,
+    the earlier output of that name kept. On a real 64 KiB tmpfs where this machine lets the test
+    mount one (root with CAP_SYS_ADMIN), else on a file whose writes fail with ENOSPC."""
+    import errno
+    import subprocess
+
+    from nerase.io import DiskFullError, atomic_dir, atomic_file
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)],
+                             capture_output=True).returncode == 0
+    try:
+        (disk / "field.pt").write_bytes(b"earlier run")
+        with pytest.raises(DiskFullError, match=r"field\.pt: no space left on its device"):
+            with atomic_file(disk / "field.pt", "wb") as fh:
+                if not mounted:
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                fh.write(b"x" * 256 * 1024)
+        assert (disk / "field.pt").read_bytes() == b"earlier run"
+        assert sorted(p.name for p in disk.iterdir()) == ["field.pt"]
+        with pytest.raises(DiskFullError, match=r"renders: no space left on its device"):
+            with atomic_dir(disk / "renders") as out:
+                if not mounted:
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                (out / "a.png").write_bytes(b"x" * 256 * 1024)
+        assert sorted(p.name for p in disk.iterdir()) == ["field.pt"]
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(disk)], check=False)

@@ -33,6 +33,7 @@ NOT_IMPORTED = {
     "format": "discovery (the import gets the detected format)",
     "colmap": "SceneSpec.colmap_mode (the import's inputs)",
     "field": "SceneSpec.field_options (stage one)",
+    "presets": "SceneSpec.presets / preset_field_options (the train_preset rule)",
     "depth_source": "SceneSpec.depth_source (every step that uses depth; the import only through depth.withhold)",
     "depth_estimation": "SceneSpec.depth_estimation (the estimate_depth rule)",
     "masks": "the mask step",
@@ -126,6 +127,13 @@ def test_every_option_the_importers_read_is_an_import_option() -> None:
         read |= set(re.findall(r"options(?:\.get\(|\[)\s*[\"'](\w+)[\"']", path.read_text()))
     assert read, "the importers read no option: the pattern is stale"
     assert read - {"format"} <= set(IMPORT_OPTIONS), read - set(IMPORT_OPTIONS)
+
+
+def test_a_preset_run_takes_the_presets_budget_and_the_scenes_other_field_options() -> None:
+    s = spec({"presets": ["fast", "quality"], "field": {"preset": "balanced", "max_time_s": 30, "max_steps": 9,
+                                                        "pose_refinement": "on"}})
+    assert s.presets == ["fast", "quality"] and spec().presets == []
+    assert s.preset_field_options("quality") == {"preset": "quality", "pose_refinement": "on"}
 
 
 def test_every_scene_option_belongs_to_a_step() -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 import yaml
@@ -148,65 +149,80 @@ def test_plain_photos_are_posed_by_the_colmap_fallback(tmp_path: Path) -> None:
 FAST_FIELD = {"preset": "fast", "max_time_s": 20, "max_steps": 80, "resolution_schedule": [[0, 32]], "batch_rays": 2048}
 
 
+def half_size_demo(folder: Path) -> dict:
+    """The demo scene's options with its simulator spec at half the frames (30) and half the size
+    (128x96), the click scaled with it: the whole chain in about a third of the time."""
+    spec = yaml.safe_load((ROOT / "config" / "sim" / "demo.yaml").read_text())
+    spec["frames"] //= 2
+    spec["image"].update(width=spec["image"]["width"] // 2, height=spec["image"]["height"] // 2)
+    path = folder / "demo_half.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    demo = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["scenes"]["demo"]
+    prompt = {**demo["prompt"], "points": [[x // 2, y // 2] for x, y in demo["prompt"]["points"]]}
+    return {"simulate": str(path), "prompt": prompt}
+
+
 def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: Path) -> None:
-    """The README's main job (with a tiny field budget and a short path): simulate, import, masks,
-    geometry, stage one, removal, stage two, renders, the path, the metrics."""
+    """The README's main job (with a tiny field budget, a short path, the demo at half its frames
+    and size): simulate, import, masks, geometry, stage one, removal, stage two, renders, the path,
+    the metrics, the mesh, isolation, the edit, boosting, the render sheet, the summary, the report."""
     boost = {"views": 2, "eval_views": 2, "steps": 10, "every": 5, "checkpoint_every": 5}
-    snakemake(tmp_path, {"field": FAST_FIELD, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True}},
-                         "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05},
-                         "isolate": {"opacity": 0.05}})
+    # 200 steps: at 80 the half-size capture's 32^3 field is too soft for the isolation's surface level
+    field = {**FAST_FIELD, "max_steps": 200}
+    cfg = {"field": field, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True, **half_size_demo(tmp_path)}},
+           "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05}, "isolate": {"opacity": 0.05}}
+    snakemake(tmp_path, cfg)
     res = tmp_path / "results"
     report = json.loads((res / "demo" / "stage1" / "train_report.json").read_text())
     assert report["depth_supervision"] and report["steps"] > 0
     metrics = json.loads((res / "demo" / "stage1" / "render_metrics.json").read_text())
-    # measured: 24.6 dB on the training views, 24.5 dB held out (19.7 / 19.5 before issue 15's field
-    # defaults; an untrained field: 13.8 dB)
-    assert len(metrics["views"]) == 60
+    # measured on the half-size demo: 24.3 dB on the training views, 23.8 dB held out (the full demo
+    # at 80 steps: 24.6 / 24.5; an untrained field: 13.8 dB)
+    assert len(metrics["views"]) == 30
     assert metrics["summary"]["train"]["psnr"] > 21.0 and metrics["summary"]["eval"]["psnr"] > 21.0, metrics["summary"]
-    assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 60
-    # the removal chain: erased frames of the method and the baselines (the 54 training frames; the 6
+    assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 30
+    # the removal chain: erased frames of the method and the baselines (the 27 training frames; the 3
     # held-out ones copied through), stage two, the metrics table
     train = [v["name"] for v in metrics["views"] if v["split"] == "train"]
-    assert len(train) == 54
+    assert len(train) == 27
     for kind in ("nsa", "skip", "per_frame", "unrectified", "pca_box"):
-        assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 60, kind
+        assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 30, kind
         assert sorted(p.stem for p in (res / "demo" / "erased" / kind / "masks").glob("*.png")) == sorted(train)
     erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
-    assert erased["reference"] and erased["carried_frames"] >= 50 and erased["reprojected_share"] > 0.5, erased
-    assert erased["held_out_frames_copied"] == 6
+    assert erased["reference"] and erased["carried_frames"] >= 25 and erased["reprojected_share"] > 0.5, erased
+    assert erased["held_out_frames_copied"] == 3
     s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
     assert s2["steps"] > 0
-    assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 60
+    assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 30
     out = json.loads((res / "demo" / "removal" / "metrics.json").read_text())
     summary = out["methods"]
     assert len(summary) == 6 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
     assert "true masks of box" in out["mask_source"] and out["inputs"]["perfect"] == ["depth", "poses"]
     method = summary["nerase (erased frames)"]
-    assert method["frames"] == 54 and set(method["splits"]) == {"train"}
+    assert method["frames"] == 27 and set(method["splits"]) == {"train"}
     stage2 = summary["nerase (stage two)"]
-    assert stage2["frames"] == 60 and set(stage2["splits"]) == {"train", "eval"}
-    # masked PSNR inside the true mask, measured (80 steps at 32^3): the method's erased frames 33.0 dB,
-    # (a) per-frame 2D inpainting 24.9, (b) skip render 15.4, (c) no plane estimation 30.9, (d)
-    # principal-axes box 33.0; stage two 27.7 (28.0 on the whole image). Before issue 15's field
-    # defaults (a field eight times slower to learn): 32.4, 24.9, 18.2, 32.8, 32.0 and stage two 19.2
-    assert method["masked_psnr"] > 31.5, summary
+    assert stage2["frames"] == 30 and set(stage2["splits"]) == {"train", "eval"}
+    # masked PSNR inside the true mask, measured on the half-size demo (200 steps at 32^3): the
+    # method's erased frames 31.5 dB, (a) per-frame 2D inpainting 24.4, (b) skip render 13.8, (c) no
+    # plane estimation 31.0, (d) principal-axes box 31.5; stage two 26.9 (27.8 on the whole image).
+    # The full demo at 80 steps: 33.0, 24.9, 15.4, 30.9, 33.0 and stage two 27.7
+    assert method["masked_psnr"] > 30.0, summary
     # the photos carried in beat painting each frame, and (even with a tiny stage one) the field's own colours
     assert method["masked_psnr"] > summary["per-frame 2D inpainting (a)"]["masked_psnr"] + 4, summary
     assert method["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 10, summary
-    # (c) and (d) come close on this tiny scene: all three reproject the photos that saw the floor (65%
+    # (c) and (d) come close on this tiny scene: all three reproject the photos that saw the floor (60%
     # of the masked pixels). (d) carries the never-seen area by the plane as the method does, and
-    # here its box changes neither the hole nor where it lands: the same 33.0 dB. (That gap was 2.1 dB
-    # while the rest painting took the skip render's colours inside the carried region: it now paints
-    # from the photos only, tests/test_inpaint.py.) (c) paints it in every frame: 2.2 dB below
+    # here its box changes neither the hole nor where it lands: the same 31.5 dB. (c) paints it in
+    # every frame: 0.6 dB below (2.1 on the full demo)
     assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"], summary
     assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 0.5, summary
-    # flicker through the true plane, measured: the method 0.0032 (the truth's own change 0.0047),
-    # per-frame painting 0.0163 (4.2x)
+    # flicker through the true plane, measured: the method 0.0074, per-frame painting 0.0213 (2.9x;
+    # the full demo: 0.0032 against 0.0163)
     assert method["flicker"] < 0.5 * summary["per-frame 2D inpainting (a)"]["flicker"], summary
-    assert stage2["psnr"] > 25.0, summary  # measured 28.0 (21.0 before issue 15; an untrained field: 13.8)
+    assert stage2["psnr"] > 25.0, summary  # measured 27.8 (an untrained field: 13.8)
     assert all(stage2["splits"][s]["masked_psnr"] > 25.0 for s in ("train", "eval")), stage2["splits"]
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + 60 + 5 * 54
+    assert len(rows) == 1 + 30 + 5 * 27
     # the novel path, with and without the object, as PNG frames and MP4s
     for which in ("with_object", "without_object"):
         rep = json.loads((res / "demo" / "path" / f"{which}.json").read_text())
@@ -216,12 +232,12 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
         assert (res / "demo" / "path" / which / "depth.mp4").is_file()
     meta = json.loads((res / "demo" / "scene" / "cameras.json").read_text())
     assert meta["format"] == "rgbd" and meta["has_depth"] and meta["has_masks"]
-    assert len(meta["frames"]) == 60 and meta["frames"][0]["width"] == 256
+    assert len(meta["frames"]) == 30 and meta["frames"][0]["width"] == 128
     assert (res / "sim" / "demo" / "gt" / "scene.json").is_file()
     assert "train:" in (res / "logs" / "train_stage1" / "demo.log").read_text()  # the progress bar is logged
     masks = json.loads((res / "demo" / "masks_report.json").read_text())
-    assert masks["source"] == "prompt (depth)" and masks["frames"] == 54  # one click, propagated
-    assert (res / "demo" / "mask_sheet.png").is_file() and len(list((res / "demo" / "masks").glob("*.png"))) == 54
+    assert masks["source"] == "prompt (depth)" and masks["frames"] == 27  # one click, propagated
+    assert (res / "demo" / "mask_sheet.png").is_file() and len(list((res / "demo" / "masks").glob("*.png"))) == 27
     geo = res / "demo" / "geometry"
     for name in ("plane.json", "box.json", "nsa.json", "box_pca.json", "nsa_pca.json", "occupancy.ply", "geometry.png"):
         assert (geo / name).is_file()
@@ -233,7 +249,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert np.allclose(box["center"], truth["center"], atol=0.005), (box, truth)
     assert np.allclose(np.abs(np.asarray(box["axes"]) @ np.asarray(truth["axes"]).T), np.eye(3), atol=0.01), (box, truth)
     # the accumulation maps of every render set, measured per view and summarized
-    for renders, views in (("stage1", 60), ("stage2.nsa", 60), ("path.with_object", 8), ("path.without_object", 8)):
+    for renders, views in (("stage1", 30), ("stage2.nsa", 30), ("path.with_object", 8), ("path.without_object", 8)):
         rows = (res / "demo" / "accumulation" / f"{renders}.csv").read_text().splitlines()
         assert rows[0] == "view,split,ratio,mean,threshold" and len(rows) == 1 + views, renders
         acc = json.loads((res / "demo" / "accumulation" / f"{renders}.json").read_text())
@@ -252,7 +268,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
                  "heldout.csv", "checkpoints.png", "report.json"):
         assert (b / name).is_file(), name
     rep = json.loads((b / "report.json").read_text())
-    assert rep["runs"]["boosted"]["steps"] == rep["runs"]["control"]["steps"] == 10 and rep["heldout_views"] == 6
+    assert rep["runs"]["boosted"]["steps"] == rep["runs"]["control"]["steps"] == 10 and rep["heldout_views"] == 3
     for run in ("boosted", "control"):
         acc = json.loads((res / "demo" / "accumulation" / f"boost.{run}.json").read_text())
         assert 1 <= acc["splits"]["all"]["views"] <= 2 and set(acc["splits"]) == {"all", "walked"}
@@ -266,8 +282,8 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     # the box isolated from 3 views' masks (the tiny field's surface level as the mesh's)
     iso = json.loads((res / "demo" / "isolate" / "object_box.json").read_text())
     assert len(iso["views"]) == 3 and iso["isolated"] > 0 and (res / "demo" / "isolate" / "object.ply").is_file()
-    # on the box's footprint; its height needs a trained field: this 80-step 32^3 one's box is soft
-    # (measured centre (0.006, 0.007, 0.014) against (0, 0, 0.075); the pipeline's 240 s field is within
+    # on the box's footprint; its height needs a trained field: this 200-step 32^3 one's box is soft
+    # (measured centre (0.006, 0.020, 0.018) against (0, 0, 0.075); the pipeline's 240 s field is within
     # 2 mm of the truth, README)
     assert np.allclose(iso["world"]["center"][:2], truth["center"][:2], atol=0.03), (iso["world"], truth)
     # the demo's edit (the box moved in the field): every view, the path's video, the mesh, and the
@@ -275,16 +291,44 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     e = res / "demo" / "edit" / "move"
     rec = json.loads((e / "edit.json").read_text())
     assert rec["edit"]["kind"] == "move" and rec["pasted"][0]["object_vertices"] > 0 and rec["carved_vertices"] > 0
-    assert len(list((e / "renders" / "rgb").glob("*.png"))) == 60 and (e / "path" / "rgb.mp4").stat().st_size > 1000
+    assert len(list((e / "renders" / "rgb").glob("*.png"))) == 30 and (e / "path" / "rgb.mp4").stat().st_size > 1000
     assert (e / "mesh" / "mesh.ply").is_file() and (e / "field.pt").is_file()
-    assert len(list((res / "demo" / "edit_baseline" / "move" / "images").glob("*.png"))) == 54
-    assert len(list((res / "sim" / "demo" / "edit" / "move" / "new").glob("*.png"))) == 60
+    assert len(list((res / "demo" / "edit_baseline" / "move" / "images").glob("*.png"))) == 27
+    assert len(list((res / "sim" / "demo" / "edit" / "move" / "new").glob("*.png"))) == 30
     scores = json.loads((res / "demo" / "edit" / "metrics.json").read_text())["edits"]["move"]
-    assert scores["field"]["train"]["frames"] == 54 and scores["field"]["eval"]["frames"] == 6
-    assert scores["cut_paste"]["train"]["frames"] == 54 and "eval" not in scores["cut_paste"]
+    assert scores["field"]["train"]["frames"] == 27 and scores["field"]["eval"]["frames"] == 3
+    assert scores["cut_paste"]["train"]["frames"] == 27 and "eval" not in scores["cut_paste"]
     assert all(np.isfinite(v) for v in scores["field"]["train"].values())
     assert (res / "benchmarks" / "edit" / "demo.move.tsv").is_file()
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
+    # the render sheet, the results folder gathered (issue 18) and the report over it
+    assert (res / "demo" / "render_sheet.png").stat().st_size > 10000
+    summary_dir = res / "summary"
+    bench = pd.read_csv(summary_dir / "benchmarks.csv")
+    tsvs = sorted((res / "benchmarks").glob("*/*.tsv"))
+    assert len(bench) == len(tsvs) - 1  # every job's but the summary's own (written after it)
+    erase = bench[bench["rule"] == "erase_frames"]
+    assert sorted(erase["variant"]) == sorted(["nsa", "skip", "per_frame", "unrectified", "pca_box"])
+    assert (bench["seconds"] > 0).all() and bench.loc[bench["rule"] == "train_stage1", "preset"].tolist() == ["fast"]
+    curves = pd.read_csv(summary_dir / "curves.csv")
+    assert set(curves["run"]) == {"stage1", "stage2.nsa"} and set(curves["preset"]) == {"fast"}
+    assert np.isclose(curves.loc[curves["run"] == "stage1", "psnr"].iloc[-1], report["curve"][-1]["psnr"])
+    tidy = pd.read_csv(summary_dir / "metrics.csv")
+    row = tidy[(tidy["source"] == "removal") & (tidy["item"] == "nerase (erased frames)") & (tidy["metric"] == "masked_psnr")]
+    assert np.isclose(row["value"].item(), method["masked_psnr"])
+    budget = pd.read_csv(summary_dir / "removal.csv").set_index("method")
+    assert np.isclose(budget.loc["nerase (stage two)", "budget_s"], report["train_time_s"] + s2["train_time_s"])
+    assert budget.loc["nerase (erased frames)", "stage2_s"] == 0.0
+    prov = json.loads((summary_dir / "provenance.json").read_text())
+    assert prov["packages"]["torch"] and prov["machine"]["cores"] >= 1 and prov["seed"] == 0
+    assert prov["config"]["field"]["max_steps"] == 200 and prov["results"]["jobs"] == len(bench)
+    for name in ("accuracy_time.png", "removal_budget.png", "time_memory.png"):
+        assert (summary_dir / name).stat().st_size > 10000, name
+    html = tmp_path / "report.html"
+    snakemake(tmp_path, cfg, "--report", str(html))
+    text = html.read_text()
+    for name in ("mask_sheet.png", "geometry.png", "render_sheet.png", "rgb.mp4", "accuracy_time.png", "removal.csv"):
+        assert name in text, name
 
 
 def test_a_click_outside_the_image_fails_before_the_field_trains(tmp_path: Path) -> None:

@@ -94,6 +94,13 @@ properties:
         type: boolean
         default: false
         description: also train stage two on each baseline's frames and score its renders
+  summary:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: the report's figures and the results folder gathered (rules render_sheet, summary; results/summary)
+    properties:
+      sheet_views: {type: integer, minimum: 1, default: 4, description: "views per scene's render sheet (held-out ones first)"}
   accumulation:
     type: object
     default: {}

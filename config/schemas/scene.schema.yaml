@@ -192,6 +192,17 @@ properties:
     description: >
       isolate the masked object in 3D from a few views (config isolate; results/{scene}/isolate);
       scenes with masks and a support plane
+  presets:
+    type: array
+    default: []
+    description: >
+      the stage-one field also trained with each of these presets at the preset's own budget
+      (results/{scene}/presets/PRESET; the scene's own field options other than the budget apply):
+      the accuracy-versus-time curve of every preset, gathered by the summary rule
+    items:
+      type: string
+      enum: [fast, balanced, quality]
+    uniqueItems: true
   edits:
     type: array
     default: []

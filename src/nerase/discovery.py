@@ -30,6 +30,9 @@ from nerase.steps.variants import METHOD, VARIANTS
 NAME_RE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
+#: Field options that set a training's budget: a preset run takes its preset's own.
+BUDGET_KEYS = ("max_time_s", "max_steps")
+
 #: Scene options the import reads (``nerase.importers``: the format readers and ``write_scene``;
 #: the COLMAP accuracy check reads the scene's own poses through the same readers). ``format`` is
 #: not among them: the import is given the detected format (``SceneSpec.format``) instead.
@@ -259,6 +262,18 @@ class SceneSpec:
     def geometry_tau(self) -> float:
         """``geometry.tau``: the occupancy vote threshold (default ``GEOMETRY_TAU``)."""
         return (self.options.get("geometry") or {}).get("tau", GEOMETRY_TAU)
+
+    @property
+    def presets(self) -> list[str]:
+        """The field presets the scene's stage one is also trained with (scene option ``presets``)."""
+        return list(self.options.get("presets") or [])
+
+    def preset_field_options(self, preset: str) -> dict:
+        """A preset run's field options: the preset at its own budget, with the scene's own field
+        options other than the budget (``BUDGET_KEYS``) and the preset; the config's field section
+        stays out (it sets the pipeline's budget, not the preset's)."""
+        own = {k: v for k, v in (self.options.get("field") or {}).items() if k not in BUDGET_KEYS and k != "preset"}
+        return {**copy.deepcopy(own), "preset": preset}
 
     def field_options(self, field_config: dict) -> dict:
         """The config's field section, overridden by the scene's own field options."""

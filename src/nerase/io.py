@@ -4,6 +4,7 @@ listing in natural name order, and the machine a timing report was measured on."
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import os
@@ -62,6 +63,18 @@ def describe_machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
 
 
+class DiskFullError(OSError):
+    """An output could not be written: its file system is full (or over quota)."""
+
+
+def _raise_if_disk_full(exc: BaseException, target: Path) -> None:
+    """Re-raise a full-disk error while writing ``target`` as a :class:`DiskFullError` naming it."""
+    if isinstance(exc, OSError) and not isinstance(exc, DiskFullError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        raise DiskFullError(exc.errno, f"{target}: no space left on its device while writing it (the partial "
+                                       "output was removed; outputs written before are kept: free space and rerun)"
+                            ) from exc
+
+
 @contextlib.contextmanager
 def atomic_dir(target: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary directory next to ``target``; rename it to ``target`` on success.
@@ -74,8 +87,9 @@ def atomic_dir(target: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
     try:
         yield tmp
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
+        _raise_if_disk_full(exc, target)
         raise
     if target.exists():
         shutil.rmtree(target)
@@ -92,9 +106,10 @@ def atomic_file(target: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
     try:
         with open(tmp, mode) as fh:
             yield fh
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        _raise_if_disk_full(exc, target)
         raise
     os.replace(tmp, target)
 
@@ -186,6 +201,9 @@ def logged_step(log_file: str | os.PathLike | None) -> Iterator[logging.Logger]:
         yield logger
     except InputError as exc:
         logger.error("bad input: %s", exc)
+        raise
+    except DiskFullError as exc:
+        logger.error("disk full: %s", exc.strerror)
         raise
     except BaseException:
         logger.exception("step failed")

@@ -322,6 +322,8 @@ def score_removal(scene_dir: str | Path, geometry_dir: str | Path, truth_dir: st
             raise InputError(f"{folder}: no frame of this {output} output has a truth to be scored against")
         methods[label] = (names, load_images(folder, names))
     rows, summary = removal_table(truth, methods)
+    for label, folder, output in zip(labels, folders, outputs, strict=True):
+        summary[label].update(output=output, images=str(folder))  # which field or frames: the summary's budgets
     with open(out_csv, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()

@@ -31,5 +31,6 @@ def train_field(scene_dir: str | Path, options: dict, seed: int, device: str, ch
     scene = open_scene(scene_dir, depth, depth_dir)
     _, report = train(scene, cfg, checkpoint=checkpoint, curve_csv=curve_csv, skip_boxes=boxes)
     report["depth_source"] = scene.depth_origin
+    report["preset"] = preset  # the preset the options start from (the summary's curves are labelled by it)
     write_json(report_json, report)
     return report
