@@ -73,7 +73,8 @@ def mount(*args: str) -> bool:
 
 
 def du(folder: Path) -> int:
-    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+    """Bytes ``folder`` takes on a tmpfs: whole 4 KiB pages per file, a page per folder."""
+    return sum(-(-p.stat().st_size // 4096) * 4096 if p.is_file() else 4096 for p in folder.rglob("*"))
 
 
 def full_disk(root: Path, spec: Path) -> dict:

@@ -237,6 +237,14 @@ def test_a_full_disk_is_named_and_keeps_what_was_written(tmp_path: Path) -> None
                     raise OSError(errno.ENOSPC, "No space left on device")
                 (out / "a.png").write_bytes(b"x" * 256 * 1024)
         assert sorted(p.name for p in disk.iterdir()) == ["field.pt"]
+        # a writer that wraps the OSError (torch.save raises a RuntimeError while handling it)
+        with pytest.raises(DiskFullError, match=r"ckpt\.pt: no space left"):
+            with atomic_file(disk / "ckpt.pt", "wb"):
+                try:
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                except OSError:
+                    raise RuntimeError("unexpected pos 3392 vs 3286") from None
+        assert sorted(p.name for p in disk.iterdir()) == ["field.pt"]
     finally:
         if mounted:
             subprocess.run(["umount", str(disk)], check=False)

@@ -67,11 +67,25 @@ class DiskFullError(OSError):
     """An output could not be written: its file system is full (or over quota)."""
 
 
+def _full_disk_cause(exc: BaseException | None) -> OSError | None:
+    """The full-disk (or over-quota) OSError in ``exc``'s chain: a writer may wrap it (torch.save
+    raises a RuntimeError while handling it)."""
+    seen = 0
+    while exc is not None and seen < 16:
+        if isinstance(exc, DiskFullError):
+            return None
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            return exc
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
 def _raise_if_disk_full(exc: BaseException, target: Path) -> None:
     """Re-raise a full-disk error while writing ``target`` as a :class:`DiskFullError` naming it."""
-    if isinstance(exc, OSError) and not isinstance(exc, DiskFullError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        raise DiskFullError(exc.errno, f"{target}: no space left on its device while writing it (the partial "
-                                       "output was removed; outputs written before are kept: free space and rerun)"
+    cause = _full_disk_cause(exc)
+    if cause is not None:
+        raise DiskFullError(cause.errno, f"{target}: no space left on its device while writing it (the partial "
+                                         "output was removed; outputs written before are kept: free space and rerun)"
                             ) from exc
 
 
