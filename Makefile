@@ -5,7 +5,7 @@ CORES  ?= 2
 STAMP  := $(VENV)/.installed
 RESULTS ?= results
 
-.PHONY: venv demo report test lint shared colmap-fox clean
+.PHONY: venv demo report app test browser lint shared colmap-fox clean
 
 venv: $(STAMP)
 
@@ -26,8 +26,16 @@ report: venv
 	$(VENV)/bin/snakemake --cores $(CORES)
 	$(VENV)/bin/snakemake --report $(RESULTS)/report.html
 
+## The app on http://127.0.0.1:8765/ (localhost only): click the object, check the masks, run, see the result.
+app: venv
+	$(VENV)/bin/nerase-app --root . $(if $(APP_CONFIG),--configfile $(APP_CONFIG))
+
+## Debian's Chromium and ChromeDriver for the app's browser test (installed when missing and root).
+browser:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; } || echo "warning: chromium / chromedriver missing; the app's browser test will skip"
+
 ## Run the test suite.
-test: venv
+test: venv browser
 	$(PY) -m pytest -q
 
 ## Workflow and code style checks.

@@ -110,9 +110,11 @@ def cost(root: Path) -> tuple[pd.DataFrame, dict]:
     (work / "config.yaml").write_text(yaml.safe_dump(cfg))
     changes = snakemake(work, "--list-changes", "params")
     dry = snakemake(work, "-n", "--quiet", "rules")
-    listed = sorted({line.split("/")[2] + "/" + line.split("/")[3] for line in changes.stdout.split()
-                     if line.startswith("results/")})
-    return bench, {"cost_run_s": wall, "list_changes_params": listed, "dry_run": dry.stdout.strip()[-1500:]}
+    # results/SCENE/STEP/... (or results/summary/...): the outputs whose rule's params changed
+    listed = sorted({"/".join(line.split("/")[1:3]) for line in (changes.stdout + changes.stderr).split()
+                     if line.startswith("results/") and line.count("/") >= 2})
+    return bench, {"cost_run_s": wall, "list_changes_params": listed,
+                   "dry_run": (dry.stdout + dry.stderr).strip()[-1500:]}
 
 
 def plot(bench: pd.DataFrame, out: Path) -> None:

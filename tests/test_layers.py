@@ -32,6 +32,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("edit",),  # scene editing (seed 001): meshes from the field, object isolation, edits
     ("steps",),  # one module per pipeline step: read files, call the floors below, write files
     ("discovery",),  # the workflow config into scenes and their decisions
+    ("app",),  # the local web app: the config's scenes, prompts, runs of the workflow, its outputs
 ]
 FLOOR = {pkg: i for i, floor in enumerate(LAYERS) for pkg in floor}
 

@@ -43,7 +43,7 @@ def _curve(folder: Path, preset: str, points: list[tuple[int, float, float]], se
 @pytest.fixture()
 def results(tmp_path: Path) -> Path:
     r = tmp_path / "results"
-    _bench(r, "train_stage1", "a.b", 10.0, 12.0)  # a scene name with a dot; a rerun appended a row
+    _bench(r, "train_stage1", "a.b", 10.0, 12.0)  # a scene name with a dot; two rows (a repeated benchmark)
     _bench(r, "erase_frames", "a.b.nsa", 3.0)
     _bench(r, "train_stage2", "a.b.nsa", 5.0)
     _bench(r, "import_scene", "a", 1.0)
@@ -64,7 +64,8 @@ def test_a_job_name_splits_at_the_longest_scene_name() -> None:
     assert split_job_name("a.b.nsa", ["a", "a.b"]) == ("a.b", "nsa")
     assert split_job_name("a.b", ["a", "a.b"]) == ("a.b", "")
     assert split_job_name("a.nsa", ["a", "a.b"]) == ("a", "nsa")
-    assert split_job_name("other.x", ["a"]) == ("other", "x")  # a scene no longer configured
+    assert split_job_name("other.x", ["a"]) == ("", "other.x")  # a scene no longer configured
+    assert split_job_name("summary", ["a"]) == ("", "summary")  # the summary's own job
 
 
 def test_benchmarks_one_row_per_job_its_last_run(results: Path) -> None:
@@ -73,6 +74,18 @@ def test_benchmarks_one_row_per_job_its_last_run(results: Path) -> None:
     assert t.loc[("train_stage1", ""), "seconds"] == 12.0 and t.loc[("train_stage1", ""), "scene"] == "a.b"
     assert t.loc[("train_stage1", ""), "preset"] == "fast" and t.loc[("train_stage2", "nsa"), "preset"] == "fast"
     assert t.loc[("erase_frames", "nsa"), "max_rss_mb"] == 103.0 and t.loc[("import_scene", ""), "scene"] == "a"
+
+
+def test_unsampled_memory_and_broken_benchmark_files(results: Path, tmp_path: Path) -> None:
+    (results / "benchmarks" / "mesh").mkdir()
+    (results / "benchmarks" / "mesh" / "a.tsv").write_text(HEADER + "2.0\t0:00:02\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\n")
+    (results / "benchmarks" / "mesh" / "a.b.tsv").write_bytes(b"")  # a zero-byte file (a full disk)
+    t = benchmark_table(results, ["a", "a.b"])
+    assert len(t) == 5 and np.isnan(t.loc[t["rule"] == "mesh", "max_rss_mb"].item())
+    from nerase.steps.summary import plot_time_memory
+
+    plot_time_memory(t, tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000
 
 
 def test_curves_and_metrics_are_tidy(results: Path) -> None:

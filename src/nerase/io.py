@@ -68,8 +68,11 @@ class DiskFullError(OSError):
 
 
 def _full_disk_cause(exc: BaseException | None) -> OSError | None:
-    """The full-disk (or over-quota) OSError in ``exc``'s chain: a writer may wrap it (torch.save
-    raises a RuntimeError while handling it)."""
+    """The full-disk (or over-quota) OSError in ``exc``'s chain, followed through ``__cause__`` and
+    ``__context__`` (even past ``raise ... from None``): a writer may wrap it (torch.save raises a
+    RuntimeError while handling it). An interrupt (not an Exception) is never one."""
+    if not isinstance(exc, Exception):
+        return None
     seen = 0
     while exc is not None and seen < 16:
         if isinstance(exc, DiskFullError):
@@ -84,9 +87,10 @@ def _raise_if_disk_full(exc: BaseException, target: Path) -> None:
     """Re-raise a full-disk error while writing ``target`` as a :class:`DiskFullError` naming it."""
     cause = _full_disk_cause(exc)
     if cause is not None:
-        raise DiskFullError(cause.errno, f"{target}: no space left on its device while writing it (the partial "
-                                         "output was removed; outputs written before are kept: free space and rerun)"
-                            ) from exc
+        where = f" ({cause.filename}: {cause.strerror})" if cause.filename else f" ({cause.strerror})"
+        raise DiskFullError(cause.errno, f"{target}: no space left on its device while writing it{where}; the "
+                                         "partial output was removed, outputs written before are kept: free space "
+                                         "and rerun") from exc
 
 
 @contextlib.contextmanager

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from nerase.field.grid import VoxelField
+from nerase.field.grid import VoxelField, contract_points, grid_index
 from nerase.field.kernels import SH_C0
 
 log = logging.getLogger("nerase.edit")
@@ -70,10 +70,7 @@ def _grid_coords(fld: VoxelField, points: np.ndarray) -> np.ndarray:
     """Vertex-grid coordinates (3, N) of normalized points (contracted as the kernels do)."""
     spec = fld.spec
     g = (np.asarray(points, np.float64) - spec.origin) / spec.half
-    r = np.abs(g).max(axis=1, keepdims=True)
-    outside = r > 1.0
-    g = np.where(outside, (2.0 - 1.0 / np.maximum(r, 1.0)) * g / np.maximum(r, 1e-12), g)
-    return ((g + 2.0) * (fld.n - 1) / 4.0).T
+    return grid_index(contract_points(g), fld.n).T
 
 
 def field_channels(fld: VoxelField, points: np.ndarray, channels: list[int]) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from nerase.edit.mesh import field_channels
-from nerase.field.grid import VoxelField
+from nerase.field.grid import VoxelField, grid_index, grid_point
 from nerase.field.kernels import FLOOR_RAW
 from nerase.field.torch_field import sh_basis
 from nerase.geometry.box import box_corners, points_in_box
@@ -68,13 +68,13 @@ def box_vertices(fld: VoxelField, box: Box, margin: int, what: str, clip: bool =
         raise InputError(f"{what} leaves the field's content cube (the uniform part of its grid): its "
                          f"corners reach {np.abs(g).max():.2f} of the cube's half width; an edit must keep the "
                          "object inside the scene's content")
-    idx = (np.clip(g, -1.0, 1.0) + 2.0) * (n - 1) / 4.0
+    idx = grid_index(np.clip(g, -1.0, 1.0), n)
     first, last = int(np.ceil((n - 1) / 4)), int(np.floor(3 * (n - 1) / 4))  # the content cube's vertices
     lo = np.clip(np.floor(idx.min(0)).astype(int) - margin, first, last)
     hi = np.clip(np.ceil(idx.max(0)).astype(int) + margin, first, last)
     axes = [np.arange(lo[a], hi[a] + 1) for a in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).astype(np.float64)
-    pos = spec.origin + spec.half * (grid * 4.0 / (n - 1) - 2.0)
+    pos = spec.origin + spec.half * grid_point(grid, n)
     return tuple(slice(lo[a], hi[a] + 1) for a in range(3)), pos
 
 

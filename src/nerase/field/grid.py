@@ -286,6 +286,24 @@ def uncontract(xc: torch.Tensor, r_max: float) -> torch.Tensor:
     return torch.where(rc <= 1.0, xc, xc * r / rc.clamp_min(1e-12))
 
 
+def contract_points(g: np.ndarray) -> np.ndarray:
+    """The L-inf contraction of the kernels (``kernels._contract``) on grid-frame points [..., 3]
+    (numpy): inside the unit cube unchanged, outside it radius r mapped to 2 - 1 / r."""
+    g = np.asarray(g, np.float64)
+    r = np.abs(g).max(axis=-1, keepdims=True)
+    return np.where(r > 1.0, (2.0 - 1.0 / np.maximum(r, 1.0)) * g / np.maximum(r, 1e-12), g)
+
+
+def grid_index(gc: np.ndarray, n: int) -> np.ndarray:
+    """Contracted grid-frame coordinates (in [-2, 2]) to fractional vertex indices of an n^3 grid."""
+    return (np.asarray(gc, np.float64) + 2.0) * (n - 1) / 4.0
+
+
+def grid_point(idx: np.ndarray, n: int) -> np.ndarray:
+    """Vertex indices of an n^3 grid to contracted grid-frame coordinates (the inverse of :func:`grid_index`)."""
+    return np.asarray(idx, np.float64) * 4.0 / (n - 1) - 2.0
+
+
 def contract(x: torch.Tensor) -> torch.Tensor:
     """The L-inf contraction of the kernels (``kernels._contract``) on a torch tensor [..., 3]."""
     r = x.abs().amax(-1, keepdim=True)

@@ -89,7 +89,8 @@ def edit_field(scene_dir, stage1: str | Path, stage2: str | Path, plane_json: st
         ckpt = tmp / "field.pt"
         save_checkpoint(ckpt, fld, {**extra, "edit": record["edit"]})
         t1 = time.perf_counter()
-        views = render_scene_views(scene_dir, ckpt, tmp / "renders", threads=threads)
+        # the photos show the unedited scene: nothing to score the renders against here (edit_metrics does)
+        views = render_scene_views(scene_dir, ckpt, tmp / "renders", threads=threads, score=False)
         record["seconds_render"] = time.perf_counter() - t1
         record["seconds_per_view"] = float(np.mean([v["seconds"] for v in views["views"]])) if views["views"] else 0.0
         record["path"] = novel_path(scene_dir, ckpt, tmp / "path", tmp / "path.json", path["frames"], path["smooth"],

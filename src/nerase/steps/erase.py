@@ -68,6 +68,7 @@ from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
 from nerase.rays import Box
 from nerase.scene import Scene, load_masks, open_scene
+from nerase.steps.render import to_u8
 from nerase.steps.variants import VARIANTS, EraseVariant
 
 
@@ -273,7 +274,7 @@ def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndar
                     _write_depth(tmp, fr, scene, i, None)
                 continue
             img, m = erased[fr["name"]]
-            Image.fromarray(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)).save(p)
+            Image.fromarray(to_u8(img)).save(p)
             fr["mask"] = f"masks/{fr['name']}.png"
             (tmp / "masks").mkdir(exist_ok=True)
             Image.fromarray(m.astype(np.uint8) * 255).save(tmp / fr["mask"])

@@ -22,10 +22,12 @@ def to_u8(a: np.ndarray) -> np.ndarray:
     return np.round(np.clip(a, 0, 1) * 255).astype(np.uint8)
 
 
-def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = None, boxes=None) -> dict:
+def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = None, boxes=None,
+                       score: bool = True) -> dict:
     """Render all frames: ``rgb/NAME.png``, ``depth/NAME.npy`` (z-depth in source-world units),
-    ``acc/NAME.png`` (opacity, 0-255). Returns per-view PSNR/SSIM against the input images,
-    render times, and means per split."""
+    ``acc/NAME.png`` (opacity, 0-255). Returns per-view PSNR/SSIM against the input images (with
+    ``score``; without it, for a field of another scene than the photos show, an edited one, only
+    the render times), render times, and means per split."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     near, far = checkpoint_bounds(extra)
@@ -42,13 +44,16 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             Image.fromarray(to_u8(out["rgb"])).save(tmp / "rgb" / f"{f.name}.png")
             np.save(tmp / "depth" / f"{f.name}.npy", (out["depth"] / scene.scale).astype(np.float32))
             Image.fromarray(to_u8(out["acc"])).save(tmp / "acc" / f"{f.name}.png")
-            gt = scene.image(i)
-            views.append({"name": f.name, "split": f.split, "psnr": psnr(out["rgb"], gt), "ssim": ssim(out["rgb"], gt),
-                          "mean_acc": float(out["acc"].mean()), "seconds": seconds})
+            view = {"name": f.name, "split": f.split, "mean_acc": float(out["acc"].mean()), "seconds": seconds}
+            if score:
+                gt = scene.image(i)
+                view.update(psnr=psnr(out["rgb"], gt), ssim=ssim(out["rgb"], gt))
+            views.append(view)
     summary = {}
+    keys = ("psnr", "ssim", "seconds") if score else ("seconds",)
     for split in ("train", "eval"):
         vs = [v for v in views if v["split"] == split]
         if vs:
-            summary[split] = {k: float(np.mean([v[k] for v in vs])) for k in ("psnr", "ssim", "seconds")}
+            summary[split] = {k: float(np.mean([v[k] for v in vs])) for k in keys}
     return {"checkpoint": str(checkpoint), "views": views, "summary": summary,
             "image_size": [scene.frames[0].width, scene.frames[0].height] if scene.frames else None}

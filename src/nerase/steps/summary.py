@@ -42,14 +42,14 @@ PACKAGES = ("nerase", "numpy", "torch", "numba", "opencv-contrib-python-headless
 
 def split_job_name(name: str, scenes: list[str]) -> tuple[str, str]:
     """A benchmark file's stem (``SCENE`` or ``SCENE.VARIANT``) to ``(scene, variant)``: the longest
-    configured scene name that the stem starts with (a scene name may itself hold dots)."""
+    configured scene name that the stem starts with (a scene name may itself hold dots); a stem of
+    no configured scene is ``("", stem)``."""
     for s in sorted(scenes, key=len, reverse=True):
         if name == s:
             return s, ""
         if name.startswith(s + "."):
             return s, name[len(s) + 1:]
-    scene, _, variant = name.partition(".")
-    return scene, variant
+    return "", name  # not a configured scene's job (the summary's own, a scene no longer configured)
 
 
 def _train_report(results: Path, scene: str, rule: str, variant: str) -> Path | None:
@@ -69,13 +69,17 @@ def _preset(report: Path | None) -> str:
 
 
 def benchmark_table(results: str | Path, scenes: list[str]) -> pd.DataFrame:
-    """One row per benchmark TSV under ``results/benchmarks`` (the last row of each: a rerun's)."""
+    """One row per benchmark TSV under ``results/benchmarks`` (a job's; its last row where a rule
+    repeats its benchmark)."""
     results = Path(results)
     rows = []
     for tsv in sorted((results / "benchmarks").glob("*/*.tsv")):
         rule = tsv.parent.name
         scene, variant = split_job_name(tsv.stem, scenes)
-        frame = pd.read_csv(tsv, sep="\t")
+        try:
+            frame = pd.read_csv(tsv, sep="\t")
+        except (pd.errors.EmptyDataError, pd.errors.ParserError):  # e.g. written as a disk filled up
+            continue
         if frame.empty:
             continue
         last = frame.iloc[-1]
@@ -177,8 +181,11 @@ def removal_budget_table(results: str | Path, scenes: list[str]) -> pd.DataFrame
         for label, m in data["methods"].items():
             # a stage-two method's images are results/SCENE/stage2/VARIANT/renders/rgb
             images = Path(m.get("images", ""))
-            stage2 = m.get("output") == "stage2" and len(images.parts) >= 3
-            seconds = s2.get(images.parts[-3], np.nan) if stage2 else 0.0
+            if "output" not in m:  # a table from before the summary: which field it came from is unknown
+                seconds = np.nan
+            else:
+                stage2 = m["output"] == "stage2" and len(images.parts) >= 3
+                seconds = s2.get(images.parts[-3], np.nan) if stage2 else 0.0
             rows.append({"scene": scene, "method": label, "output": m.get("output", ""), "stage1_s": s1,
                          "stage2_s": seconds, "budget_s": s1 + seconds, "masked_psnr": m.get("masked_psnr", np.nan),
                          "psnr": m.get("psnr", np.nan)})
@@ -255,7 +262,7 @@ def plot_time_memory(bench: pd.DataFrame, path: str | Path) -> None:
         t = bench.pivot_table(index="rule", columns="scene", values="seconds", aggfunc="sum").fillna(0.0)
         m = bench.pivot_table(index="rule", columns="scene", values="max_rss_mb", aggfunc="max").fillna(0.0)
         t = t.loc[t.sum(axis=1).sort_values().index]
-        m = m.loc[t.index]
+        m = m.reindex(t.index).fillna(0.0)  # a job Snakemake could not sample has no max_rss (NA)
         t.plot.barh(stacked=True, ax=a, legend=False)
         m.plot.barh(ax=b)
         a.set_xlabel("seconds (all the rule's jobs)")
@@ -303,7 +310,7 @@ def provenance(config: dict, base: str | Path) -> dict:
         except metadata.PackageNotFoundError:
             versions[name] = None
     base = Path(base)
-    status = _git(base, "status", "--porcelain", "--untracked-files=no")
+    status = _git(base, "status", "--porcelain", "--", "src", "rules", "scripts", "Snakefile", "config")
     return {
         "git": {"commit": _git(base, "rev-parse", "HEAD") or None, "tree_changed": bool(status)},
         "python": sys.version.split()[0],

@@ -1,0 +1,267 @@
+"""What the app knows and writes, as plain functions over the workflow's files (no web server here):
+the scenes of the config, a scene's frames and outputs, the prompt written into the app's own user
+config file, the Snakemake targets of each run, the progress of a run read from its log and the
+rule logs, and the one gate every served file passes (inside the results or a dataset folder).
+
+The app never runs a step itself: every result it shows is a pipeline output that a batch run with
+the same config files reproduces (``snakemake --configfile config/config.yaml ... APP_CONFIG``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from nerase.discovery import SceneSpec, discover, merge
+from nerase.io import InputError, atomic_file, read_json
+
+#: The stages a user starts from the app, each a set of the scene's pipeline targets.
+STAGES = ("import", "masks", "chain")
+
+STEP_RE = re.compile(r"^(\d+) of (\d+) steps \(")
+RULE_RE = re.compile(r"^(?:local)?rule (\w+):")
+LOG_RE = re.compile(r"^\s+log: ([^\s,]+)")
+JOBID_RE = re.compile(r"^\s+jobid: (\d+)")
+FINISHED_RE = re.compile(r"^Finished jobid: (\d+)")
+ERROR_RE = re.compile(r"^Error in rule (\w+):")
+BAR_RE = re.compile(r"(\w+):\s+(\d+)%\|")
+
+
+@dataclass
+class Workspace:
+    """The workflow folder the app serves: ``root`` (the repository: Snakefile and config/),
+    ``extra`` config files given to the app (e.g. a short budget), and ``user`` (the app's own
+    config file, holding the prompts it wrote; default ``RESULTS/app/config.yaml``)."""
+
+    root: Path
+    extra: list[Path] = field(default_factory=list)
+    user: Path | None = None
+
+    def __post_init__(self) -> None:
+        self.root = Path(self.root).resolve()
+        self.extra = [Path(p).resolve() for p in self.extra]
+        if self.user is None:
+            self.user = self.results / "app" / "config.yaml"
+        self.user = Path(self.user).resolve()
+
+    @property
+    def config_files(self) -> list[Path]:
+        """Every config file, in the order Snakemake reads them (later ones override)."""
+        files = [self.root / "config" / "config.yaml", *self.extra]
+        return files + ([self.user] if self.user and self.user.is_file() else [])
+
+    def config(self) -> dict:
+        cfg: dict = {}
+        for path in [self.root / "config" / "config.yaml", *self.extra]:
+            cfg = merge(cfg, _read_yaml(path))
+        if self.user and self.user.is_file():
+            cfg = merge(cfg, _read_yaml(self.user))
+        return cfg
+
+    @property
+    def results(self) -> Path:
+        cfg: dict = {}
+        for path in [self.root / "config" / "config.yaml", *self.extra]:
+            cfg = merge(cfg, _read_yaml(path))
+        return (self.root / cfg.get("results", "results")).resolve()
+
+    def scenes(self) -> dict[str, SceneSpec]:
+        return discover(self.config(), base=self.root)
+
+    def scene(self, name: str) -> SceneSpec:
+        """The configured scene called ``name``; an InputError for any other name (so a name from
+        the browser never becomes a path or a target unless the config has it)."""
+        scenes = self.scenes()
+        if name not in scenes:
+            raise InputError(f"no scene {name!r} in the config (scenes: {', '.join(scenes)})")
+        return scenes[name]
+
+    def allowed_roots(self) -> list[Path]:
+        """Folders whose files the app may serve: the results and every configured dataset / scene folder."""
+        cfg = self.config()
+        roots = [self.results]
+        roots += [(self.root / d).resolve() for d in cfg.get("datasets") or []]
+        for s in self.scenes().values():
+            roots.append((self.root / s.path).resolve() if not Path(s.path).is_absolute() else Path(s.path).resolve())
+        return roots
+
+    def safe_path(self, path: str | Path) -> Path:
+        """``path`` (relative to the repository, or absolute) resolved, if it lies inside an allowed
+        root and is a file; an InputError otherwise (``..``, links out, anything else)."""
+        p = Path(path)
+        p = (p if p.is_absolute() else self.root / p).resolve()
+        if not any(p == r or p.is_relative_to(r) for r in self.allowed_roots()):
+            raise InputError(f"{path}: outside the results and dataset folders")
+        if not p.is_file():
+            raise InputError(f"{path}: no such file")
+        return p
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"{path}: not a readable YAML config ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: a config must be a mapping")
+    return data
+
+
+def scene_info(ws: Workspace, name: str) -> dict:
+    """What the app shows of one scene: whether it is imported, its frames (names, splits, sizes,
+    image paths), the prompt in use, and which of its outputs exist."""
+    s = ws.scene(name)
+    base = ws.results / name
+    info = {"name": name, "format": s.format, "simulated": s.simulate is not None, "removes": s.removes,
+            "prompt": s.options.get("prompt"), "imported": (base / "scene" / "cameras.json").is_file(), "frames": []}
+    if info["imported"]:
+        meta = read_json(base / "scene" / "cameras.json")
+        info["frames"] = [{"name": f["name"], "split": f["split"], "width": f["width"], "height": f["height"],
+                           "image": _rel(ws, base / "scene" / f["image"]),
+                           "mask": _rel(ws, base / "masks" / f"{f['name']}.png")
+                           if (base / "masks" / f"{f['name']}.png").is_file() else None}
+                          for f in meta["frames"]]
+    info["outputs"] = outputs(ws, name)
+    return info
+
+
+def _rel(ws: Workspace, p: Path) -> str:
+    return str(p.relative_to(ws.root)) if p.is_relative_to(ws.root) else str(p)
+
+
+def outputs(ws: Workspace, name: str) -> dict:
+    """The scene's results the app displays, those that exist (paths relative to the repository)."""
+    base = ws.results / name
+    files = {"mask_sheet": base / "mask_sheet.png", "masks_report": base / "masks_report.json",
+             "geometry": base / "geometry" / "geometry.png", "render_sheet": base / "render_sheet.png",
+             "with_object": base / "path" / "with_object" / "rgb.mp4",
+             "without_object": base / "path" / "without_object" / "rgb.mp4",
+             "removal": base / "removal" / "metrics.json", "curve": base / "stage1" / "curve.csv",
+             "curve_stage2": base / "stage2" / "nsa" / "curve.csv",
+             "stage1_renders": base / "stage1" / "renders" / "rgb", "stage2_renders": base / "stage2" / "nsa" / "renders" / "rgb"}
+    out = {k: _rel(ws, p) for k, p in files.items() if p.exists()}
+    if (base / "removal" / "metrics.json").is_file():
+        data = read_json(base / "removal" / "metrics.json")
+        out["removal_table"] = [{"method": k, "frames": v.get("frames"), "psnr": v.get("psnr"), "ssim": v.get("ssim"),
+                                 "masked_psnr": v.get("masked_psnr")} for k, v in data.get("methods", {}).items()]
+    for key in ("curve", "curve_stage2"):
+        if key in out:
+            out[f"{key}_points"] = _curve_points(ws.root / out[key])
+    return out
+
+
+def _curve_points(path: Path) -> list[dict]:
+    lines = path.read_text().splitlines()
+    if not lines:
+        return []
+    head = lines[0].split(",")
+    rows = [dict(zip(head, ln.split(","), strict=False)) for ln in lines[1:] if ln]
+    points = [{"seconds": float(r["train_time_s"]), "psnr": float(r["psnr"])} for r in rows]
+    return [q for q in points if math.isfinite(q["seconds"]) and math.isfinite(q["psnr"])]
+
+
+def write_prompt(ws: Workspace, name: str, frame: str, points: list | None = None, negative: list | None = None,
+                 box: list | None = None) -> dict:
+    """The scene's prompt (positive / negative clicks or a box in ``frame``), checked against the
+    imported scene by the mask step's own parser, written into the app's user config (never the
+    repository's). Written as a one-item list, so that it replaces the config's prompt whole."""
+    from nerase.masks.prompt import parse_prompt
+    from nerase.scene import Scene
+
+    s = ws.scene(name)
+    prompt: dict = {"frame": str(frame), "object": "object"}
+    if box:
+        prompt["box"] = [int(round(float(v))) for v in box]
+    if points:
+        prompt["points"] = [[int(round(float(u))), int(round(float(v)))] for u, v in points]
+    if negative:
+        prompt["negative"] = [[int(round(float(u))), int(round(float(v)))] for u, v in negative]
+    if "points" not in prompt and "box" not in prompt:
+        raise InputError("prompt: click the object at least once (or draw a box) before running the mask step")
+    scene_dir = ws.results / name / "scene"
+    if not (scene_dir / "cameras.json").is_file():
+        raise InputError(f"scene {name}: import it first (no {scene_dir / 'cameras.json'})")
+    parse_prompt(prompt, Scene(scene_dir))  # a click outside the image, a held-out frame: an error now
+    user = _read_yaml(ws.user) if ws.user.is_file() else {}
+    scenes = user.setdefault("scenes", {})
+    scenes.setdefault(s.name, {})["prompt"] = [prompt]
+    with atomic_file(ws.user) as fh:
+        fh.write("# Written by the nerase app: the prompts clicked in it. A batch run reproduces the app's:\n"
+                 "#   snakemake --cores N --configfile config/config.yaml [extra configs] THIS_FILE\n")
+        yaml.safe_dump(user, fh, sort_keys=False)
+    return prompt
+
+
+def targets(ws: Workspace, name: str, stage: str) -> list[str]:
+    """The pipeline targets (paths relative to the repository) of ``stage`` for the scene."""
+    if stage not in STAGES:
+        raise InputError(f"stage must be one of {', '.join(STAGES)}, got {stage!r}")
+    s = ws.scene(name)
+    base = ws.results / name
+    if stage == "import":
+        out = [base / "scene"]
+    elif stage == "masks":
+        out = [base / "masks_report.json"]
+    else:  # as the pipeline's all_targets() has them for the scene
+        out = [base / "stage1" / "render_metrics.json", base / "render_sheet.png"]
+        if s.removes:
+            out.append(base / "geometry_report.json")
+            if ws.config().get("removal", {}).get("enabled", True):
+                out += [base / "path" / "without_object.json", base / "path" / "with_object.json"]
+                if s.truth_kind != "none":
+                    out.append(base / "removal" / "metrics.json")
+    return [_rel(ws, p) for p in out]
+
+
+def _block(lines: list[str], k: int) -> tuple[str | None, str | None]:
+    """The ``log:`` and ``jobid:`` of the job block that starts at line ``k`` (its indented lines)."""
+    log = jobid = None
+    for line in lines[k + 1:]:
+        if not line.startswith((" ", "\t")):
+            break
+        if (m := LOG_RE.match(line)) and log is None:
+            log = m.group(1)
+        elif m := JOBID_RE.match(line):
+            jobid = m.group(1)
+    return log, jobid
+
+
+def progress(run_log: Path, root: Path) -> dict:
+    """A run's progress from Snakemake's output (``run_log``) and the running jobs' own logs:
+    steps done of total, the jobs started and not finished (with their progress bars), and on a
+    failure the failed rule and the tail of its log."""
+    text = run_log.read_text(errors="replace") if run_log.is_file() else ""
+    done = total = 0
+    started: dict[str, tuple[str, str | None]] = {}  # jobid -> (rule, log)
+    finished: set[str] = set()
+    failed = None
+    lines = text.splitlines()
+    for k, line in enumerate(lines):
+        if m := STEP_RE.match(line):
+            done, total = int(m.group(1)), int(m.group(2))
+        elif m := RULE_RE.match(line):
+            log, jobid = _block(lines, k)
+            started[jobid or f"line{k}"] = (m.group(1), log)
+        elif m := FINISHED_RE.match(line):
+            finished.add(m.group(1))
+        elif m := ERROR_RE.match(line):
+            failed = {"rule": m.group(1), "log": _block(lines, k)[0]}
+    active = []
+    for jobid, (rule, log) in started.items():
+        if jobid in finished or rule == "all":
+            continue
+        bar = None
+        if log and (root / log).is_file():
+            tail = (root / log).read_text(errors="replace")[-2000:].replace("\r", "\n")
+            bars = BAR_RE.findall(tail)
+            bar = {"name": bars[-1][0], "percent": int(bars[-1][1])} if bars else None
+        active.append({"rule": rule, "log": log, "bar": bar})
+    if failed and failed["log"] and (root / failed["log"]).is_file():
+        failed["tail"] = (root / failed["log"]).read_text(errors="replace")[-3000:]
+    nothing = "Nothing to be done" in text
+    return {"done": done, "total": total, "percent": 100 if nothing else (round(100 * done / total) if total else 0),
+            "running": active, "failed": failed, "nothing_to_do": nothing}
