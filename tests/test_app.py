@@ -44,6 +44,10 @@ def test_the_prompt_goes_to_the_apps_own_config_and_replaces_the_configs(importe
     repo_config = (ROOT / "config" / "config.yaml").read_bytes()
     p = write_prompt(imported, "tiny", "frame-000001", points=[[30.4, 20.6]], negative=[[2, 3]])
     assert p == {"frame": "frame-000001", "object": "object", "points": [[30, 21]], "negative": [[2, 3]]}
+    # the object keeps the name the scene's prompt gave it (a simulated scene's truth is looked up by it)
+    assert write_prompt(imported, "tiny", "frame-000001", points=[[30, 21]], obj="box")["object"] == "box"
+    assert write_prompt(imported, "tiny", "frame-000001", points=[[30, 21]])["object"] == "box"
+    p = write_prompt(imported, "tiny", "frame-000001", points=[[30.4, 20.6]], negative=[[2, 3]], obj="object")
     assert imported.user == imported.results / "app" / "config.yaml" and imported.user.is_file()
     assert (ROOT / "config" / "config.yaml").read_bytes() == repo_config  # never the repository's config
     # the pipeline's discovery reads it (a one-item list: it replaces the config's prompt whole)
@@ -210,18 +214,31 @@ def _browser():
     return webdriver.Chrome(service=Service(executable_path=DRIVER), options=opts)
 
 
-def _wait_run(driver, timeout: float) -> str:
-    from selenium.webdriver.common.by import By
-
+def _wait_js(driver, script: str, timeout: float = 60.0):
+    """The first truthy value ``script`` returns, polled (the page answers after a server round trip)."""
     deadline = time.time() + timeout
-    time.sleep(1.5)
     while time.time() < deadline:
-        els = driver.find_elements(By.ID, "run-state")
-        if els and els[0].get_attribute("data-state") in ("done", "failed"):
-            time.sleep(1.5)  # the page reloads the scene after the run
-            return els[0].get_attribute("data-state")
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.5)
+    raise AssertionError(f"timed out waiting for: {script}")
+
+
+def _wait_run(driver, timeout: float, number: int) -> str:
+    """Wait for run ``number``'s state on the page to be done or failed (read in one script: the
+    progress panel is redrawn every second)."""
+    deadline = time.time() + timeout
+    script = ("var e = document.getElementById('run-state');"
+              "return e ? [e.dataset.state, e.dataset.number] : null;")
+    while time.time() < deadline:
+        got = driver.execute_script(script)
+        if got and got[1] == str(number) and got[0] in ("done", "failed"):
+            time.sleep(2.0)  # the page reloads the scene after the run
+            return got[0]
         time.sleep(1.0)
-    raise AssertionError("the run did not finish in time: " + driver.find_element(By.ID, "progress").text)
+    raise AssertionError("the run did not finish in time: " + driver.execute_script(
+        "return document.getElementById('progress').innerText"))
 
 
 @pytest.mark.integration
@@ -254,7 +271,7 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
         time.sleep(1.0)
         Select(driver.find_element(By.ID, "scene")).select_by_value("demo")
         driver.find_element(By.ID, "import").click()
-        assert _wait_run(driver, 300) == "done"
+        assert _wait_run(driver, 300, 1) == "done"
         driver.save_screenshot(str(shots / "1_imported.png"))
         img = driver.find_element(By.ID, "frame-image")
         assert driver.execute_script("return arguments[0].naturalWidth", img) == 128
@@ -263,29 +280,30 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
         ActionChains(driver).move_to_element_with_offset(img, int(64 * w / 128 - w / 2), int(47 * h / 96 - h / 2)
                                                          ).click().perform()
         driver.find_element(By.ID, "save-prompt").click()
-        time.sleep(1.0)
-        assert "prompt saved" in driver.find_element(By.ID, "prompt-msg").text
+        msg = _wait_js(driver, "var t = document.getElementById('prompt-msg').innerText;"
+                               "return /saved|error|outside|first/.test(t) ? t : null;")
+        assert "prompt saved" in msg, msg
         saved = yaml.safe_load(ws.user.read_text())["scenes"]["demo"]["prompt"][0]
+        assert saved["object"] == "box"  # the demo's prompt names it so: its removal truth is the box's
         assert saved["frame"] == "frame-000000" and abs(saved["points"][0][0] - 64) <= 2 and abs(saved["points"][0][1] - 47) <= 2
         driver.save_screenshot(str(shots / "2_clicked.png"))
         driver.find_element(By.ID, "run-masks").click()
-        assert _wait_run(driver, 300) == "done"
+        assert _wait_run(driver, 300, 2) == "done"
         mask = driver.find_element(By.ID, "overlay-mask")
-        assert driver.execute_script("return arguments[0].complete && arguments[0].naturalWidth", mask) == 128
-        assert "/masks/" in mask.get_attribute("src")
+        assert _wait_js(driver, "var m = document.getElementById('overlay-mask');"
+                                "return m.complete && m.naturalWidth;") == 128
+        assert "/demo/masks/frame-" in urllib.request.unquote(mask.get_attribute("src"))
         report = json.loads((ws.results / "demo" / "masks_report.json").read_text())
         assert report["frames"] == 27 and min(report["coverage"]) > 0.03  # the box in every training frame
         driver.execute_script("var s = document.getElementById('slider'); s.value = 10; s.oninput();")
-        time.sleep(1.0)
+        _wait_js(driver, "var m = document.getElementById('overlay-mask'); return m.complete && m.naturalWidth;")
         driver.save_screenshot(str(shots / "3_mask_overlay.png"))
         driver.find_element(By.ID, "run-chain").click()
         time.sleep(3.0)
         driver.save_screenshot(str(shots / "4_running.png"))
-        assert _wait_run(driver, 900) == "done", driver.find_element(By.ID, "progress").text
-        after = driver.find_element(By.ID, "after")
-        driver.execute_script("arguments[0].scrollIntoView()", after)
-        time.sleep(1.0)
-        assert driver.execute_script("return arguments[0].complete && arguments[0].naturalWidth", after) == 128
+        assert _wait_run(driver, 900, 3) == "done", driver.find_element(By.ID, "progress").text
+        assert _wait_js(driver, "var a = document.getElementById('after'); return a && a.complete && a.naturalWidth;") == 128
+        driver.execute_script("document.getElementById('after').scrollIntoView()")
         rows = driver.find_elements(By.CSS_SELECTOR, "#metrics tr")
         assert len(rows) == 1 + 2 and "nerase (stage two)" in driver.find_element(By.ID, "metrics").text
         driver.save_screenshot(str(shots / "5_result.png"))

@@ -167,7 +167,8 @@ def make_handler(ws: Workspace, runner: Runner):
                     if runner.current is not None and runner.current.returncode is None:
                         raise InputError("a run is using the prompts: wait for it before changing them")
                     prompt = write_prompt(ws, str(body.get("scene", "")), str(body.get("frame", "")),
-                                          body.get("points"), body.get("negative"), body.get("box"))
+                                          body.get("points"), body.get("negative"), body.get("box"),
+                                          body.get("object"))
                     self._json({"prompt": prompt, "config": str(ws.user)})
                 elif url.path == "/api/run":
                     run = runner.start(str(body.get("scene", "")), str(body.get("stage", "")))

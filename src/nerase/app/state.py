@@ -164,16 +164,25 @@ def _curve_points(path: Path) -> list[dict]:
     return [q for q in points if math.isfinite(q["seconds"]) and math.isfinite(q["psnr"])]
 
 
+def object_name(spec: SceneSpec) -> str:
+    """The name of the object the scene's prompt takes (its first prompt's ``object``; ``object``
+    when none is given): a simulated scene's removal is scored against the truth of that object."""
+    prompt = spec.options.get("prompt")
+    first = prompt[0] if isinstance(prompt, list) and prompt else prompt
+    return str(first.get("object") or "object") if isinstance(first, dict) else "object"
+
+
 def write_prompt(ws: Workspace, name: str, frame: str, points: list | None = None, negative: list | None = None,
-                 box: list | None = None) -> dict:
-    """The scene's prompt (positive / negative clicks or a box in ``frame``), checked against the
-    imported scene by the mask step's own parser, written into the app's user config (never the
-    repository's). Written as a one-item list, so that it replaces the config's prompt whole."""
+                 box: list | None = None, obj: str | None = None) -> dict:
+    """The scene's prompt (positive / negative clicks or a box in ``frame``, the object named
+    ``obj``, by default the name the scene's prompt gives it), checked against the imported scene
+    by the mask step's own parser, written into the app's user config (never the repository's).
+    Written as a one-item list, so that it replaces the config's prompt whole."""
     from nerase.masks.prompt import parse_prompt
     from nerase.scene import Scene
 
     s = ws.scene(name)
-    prompt: dict = {"frame": str(frame), "object": "object"}
+    prompt: dict = {"frame": str(frame), "object": str(obj) if obj else object_name(s)}
     if box:
         prompt["box"] = [int(round(float(v))) for v in box]
     if points:
