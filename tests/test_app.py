@@ -122,6 +122,7 @@ localrule object_masks:
     input: results/x/scene
     log: results/logs/object_masks/x.log
     jobid: 4
+    benchmark: results/benchmarks/object_masks/x.tsv
 Finished jobid: 4 (Rule: object_masks)
 1 of 5 steps (20%) done
 """
@@ -137,7 +138,11 @@ def test_progress_from_the_run_log_and_the_rule_logs(tmp_path: Path) -> None:
     assert (p["done"], p["total"], p["percent"]) == (1, 5, 20)
     assert p["running"] == [{"rule": "train_stage1", "log": "results/logs/train_stage1/x.log",
                              "bar": {"name": "train", "percent": 45}}]
-    assert p["failed"] is None
+    assert p["failed"] is None and p["finished"] == [{"rule": "object_masks", "log": "results/logs/object_masks/x.log",
+                                                      "seconds": None}]
+    (tmp_path / "results" / "benchmarks" / "object_masks").mkdir(parents=True)
+    (tmp_path / "results" / "benchmarks" / "object_masks" / "x.tsv").write_text("s\th:m:s\tmax_rss\n5.25\t0:00:05\t100\n")
+    assert progress(run, tmp_path)["finished"][0]["seconds"] == 5.25
     failed = SNAKEMAKE_LOG + ("Error in rule train_stage1:\n    message: None\n    jobid: 3\n"
                               "    log: results/logs/train_stage1/x.log (check log file(s) for error details)\n")
     (tmp_path / "results" / "logs" / "train_stage1" / "x.log").write_text("ERROR nerase: bad input: frame-000003.png")
@@ -297,6 +302,7 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
         assert report["frames"] == 27 and min(report["coverage"]) > 0.03  # the box in every training frame
         driver.execute_script("var s = document.getElementById('slider'); s.value = 10; s.oninput();")
         _wait_js(driver, "var m = document.getElementById('overlay-mask'); return m.complete && m.naturalWidth;")
+        assert _wait_js(driver, "var m = document.getElementById('mask-sheet'); return m && m.complete && m.naturalWidth;")
         driver.save_screenshot(str(shots / "3_mask_overlay.png"))
         driver.find_element(By.ID, "run-chain").click()
         time.sleep(3.0)

@@ -26,6 +26,7 @@ STEP_RE = re.compile(r"^(\d+) of (\d+) steps \(")
 RULE_RE = re.compile(r"^(?:local)?rule (\w+):")
 LOG_RE = re.compile(r"^\s+log: ([^\s,]+)")
 JOBID_RE = re.compile(r"^\s+jobid: (\d+)")
+BENCH_RE = re.compile(r"^\s+benchmark: (\S+)")
 FINISHED_RE = re.compile(r"^Finished jobid: (\d+)")
 ERROR_RE = re.compile(r"^Error in rule (\w+):")
 BAR_RE = re.compile(r"(\w+):\s+(\d+)%\|")
@@ -226,9 +227,10 @@ def targets(ws: Workspace, name: str, stage: str) -> list[str]:
     return [_rel(ws, p) for p in out]
 
 
-def _block(lines: list[str], k: int) -> tuple[str | None, str | None]:
-    """The ``log:`` and ``jobid:`` of the job block that starts at line ``k`` (its indented lines)."""
-    log = jobid = None
+def _block(lines: list[str], k: int) -> tuple[str | None, str | None, str | None]:
+    """The ``log:``, ``jobid:`` and ``benchmark:`` of the job block that starts at line ``k`` (its
+    indented lines)."""
+    log = jobid = bench = None
     for line in lines[k + 1:]:
         if not line.startswith((" ", "\t")):
             break
@@ -236,7 +238,18 @@ def _block(lines: list[str], k: int) -> tuple[str | None, str | None]:
             log = m.group(1)
         elif m := JOBID_RE.match(line):
             jobid = m.group(1)
-    return log, jobid
+        elif m := BENCH_RE.match(line):
+            bench = m.group(1)
+    return log, jobid, bench
+
+
+def _bench_seconds(path: Path) -> float | None:
+    """A job's seconds from its Snakemake benchmark file (None while it has none)."""
+    try:
+        head, row = path.read_text().splitlines()[:2]
+        return float(dict(zip(head.split("\t"), row.split("\t"), strict=False))["s"])
+    except (OSError, ValueError, KeyError):
+        return None
 
 
 def progress(run_log: Path, root: Path) -> dict:
@@ -245,7 +258,7 @@ def progress(run_log: Path, root: Path) -> dict:
     failure the failed rule and the tail of its log."""
     text = run_log.read_text(errors="replace") if run_log.is_file() else ""
     done = total = 0
-    started: dict[str, tuple[str, str | None]] = {}  # jobid -> (rule, log)
+    started: dict[str, tuple[str, str | None, str | None]] = {}  # jobid -> (rule, log, benchmark)
     finished: set[str] = set()
     failed = None
     lines = text.splitlines()
@@ -253,15 +266,19 @@ def progress(run_log: Path, root: Path) -> dict:
         if m := STEP_RE.match(line):
             done, total = int(m.group(1)), int(m.group(2))
         elif m := RULE_RE.match(line):
-            log, jobid = _block(lines, k)
-            started[jobid or f"line{k}"] = (m.group(1), log)
+            log, jobid, bench = _block(lines, k)
+            started[jobid or f"line{k}"] = (m.group(1), log, bench)
         elif m := FINISHED_RE.match(line):
             finished.add(m.group(1))
         elif m := ERROR_RE.match(line):
             failed = {"rule": m.group(1), "log": _block(lines, k)[0]}
-    active = []
-    for jobid, (rule, log) in started.items():
-        if jobid in finished or rule == "all":
+    active, done_jobs = [], []
+    for jobid, (rule, log, bench) in started.items():
+        if rule == "all":
+            continue
+        if jobid in finished:  # its time from its benchmark file
+            done_jobs.append({"rule": rule, "log": log,
+                              "seconds": _bench_seconds(root / bench) if bench else None})
             continue
         bar = None
         if log and (root / log).is_file():
@@ -273,4 +290,4 @@ def progress(run_log: Path, root: Path) -> dict:
         failed["tail"] = (root / failed["log"]).read_text(errors="replace")[-3000:]
     nothing = "Nothing to be done" in text
     return {"done": done, "total": total, "percent": 100 if nothing else (round(100 * done / total) if total else 0),
-            "running": active, "failed": failed, "nothing_to_do": nothing}
+            "running": active, "finished": done_jobs, "failed": failed, "nothing_to_do": nothing}
