@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.sim.render import simulate  # noqa: E402
+from nerase.sim.spec import load_spec  # noqa: E402
 
 FIELD = {"preset": "fast", "max_time_s": 100000, "max_steps": 150, "resolution_schedule": [[0, 32]], "batch_rays": 2048}
 STAGE2 = {"max_steps": 100, "max_time_s": 100000}
@@ -60,7 +61,10 @@ def batch(root: Path, n: int) -> dict:
         obj["position"] = [round(0.15 * ((k % 5) - 2) / 2, 3), round(0.1 * ((k // 5) - 1.5) / 1.5, 3)]
         obj["yaw_deg"] = (17 * k) % 90
         obj["color"] = [round(0.2 + 0.6 * ((k * 37) % 10) / 10, 2), 0.45, round(0.8 - 0.05 * (k % 10), 2)]
-        simulate(spec, data / f"scene{k:02d}", root / "batch_truth" / f"scene{k:02d}", progress=False)
+        path = root / "batch_specs" / f"scene{k:02d}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(yaml.safe_dump(spec))
+        simulate(load_spec(path), data / f"scene{k:02d}", root / "batch_truth" / f"scene{k:02d}", progress=False)
     simulate_s = time.perf_counter() - t0
     work = root / "batch"
     work.mkdir()
@@ -109,12 +113,17 @@ def cost(root: Path) -> tuple[pd.DataFrame, dict]:
     cfg["removal"]["inpaint"] = {"method": "telea", "radius": 7, "box_margin": "auto"}
     (work / "config.yaml").write_text(yaml.safe_dump(cfg))
     changes = snakemake(work, "--list-changes", "params")
-    dry = snakemake(work, "-n", "--quiet", "rules")
-    # results/SCENE/STEP/... (or results/summary/...): the outputs whose rule's params changed
-    listed = sorted({"/".join(line.split("/")[1:3]) for line in (changes.stdout + changes.stderr).split()
-                     if line.startswith("results/") and line.count("/") >= 2})
-    return bench, {"cost_run_s": wall, "list_changes_params": listed,
-                   "dry_run": (dry.stdout + dry.stderr).strip()[-1500:]}
+    dry = snakemake(work, "-n")
+    text = dry.stdout + dry.stderr
+    # the dry run's job counts (its last "Job stats" table) and the rules whose own params changed
+    stats = text[text.rfind("Job stats:"):].split("Reasons:")[0]
+    counts = {ln.split()[0]: int(ln.split()[1]) for ln in stats.splitlines()[3:] if len(ln.split()) == 2
+              and ln.split()[1].isdigit()}
+    reason = text[text.find("params have changed since last execution:"):].splitlines()
+    changed = reason[1].strip().split(", ") if len(reason) > 1 else []
+    listed = [ln for ln in (changes.stdout + changes.stderr).split() if ln.startswith("results/")]
+    return bench, {"cost_run_s": wall, "rerun_jobs": counts, "params_changed": changed,
+                   "list_changes_params_files": len(listed)}
 
 
 def plot(bench: pd.DataFrame, out: Path) -> None:

@@ -73,34 +73,46 @@ def digests(res: Path, pattern: str) -> dict[str, str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", default="/tmp/nerase_slurm")
+    ap.add_argument("--compare-only", action="store_true", help="compare an earlier call's two runs again")
     args = ap.parse_args()
     root = Path(args.work)
-    subprocess.run(["rm", "-rf", str(root)], check=True)
-    lines: list[str] = []
-    stop = threading.Event()
-    watcher = threading.Thread(target=watch_squeue, args=(lines, stop), daemon=True)
-    watcher.start()
-    cluster, cluster_s = run(root / "slurm", "--profile", str(ROOT / "profiles" / "slurm"), "--slurm-no-account",
-                             "--jobs", "4")
-    stop.set()
-    watcher.join()
-    assert cluster.returncode == 0, (cluster.stdout[-3000:], cluster.stderr[-5000:])
-    local, local_s = run(root / "local", "--cores", "2")
-    assert local.returncode == 0, local.stderr[-5000:]
+    if args.compare_only:  # the two runs' folders from an earlier call: compare them again
+        previous = json.loads((ROOT / "benchmarks" / "out" / "slurm.json").read_text())
+        lines, cluster_s, local_s = previous["squeue_lines"], previous["cluster_s"], previous["local_s"]
+        cluster = local = subprocess.CompletedProcess([], 0, "", "Finished jobid" * previous["snakemake_jobs"])
+    else:
+        subprocess.run(["rm", "-rf", str(root)], check=True)
+        lines = []
+        stop = threading.Event()
+        watcher = threading.Thread(target=watch_squeue, args=(lines, stop), daemon=True)
+        watcher.start()
+        cluster, cluster_s = run(root / "slurm", "--profile", str(ROOT / "profiles" / "slurm"), "--slurm-no-account",
+                                 "--jobs", "4")
+        stop.set()
+        watcher.join()
+        assert cluster.returncode == 0, (cluster.stdout[-3000:], cluster.stderr[-5000:])
+        local, local_s = run(root / "local", "--cores", "2")
+        assert local.returncode == 0, local.stderr[-5000:]
     a, b = root / "slurm" / "results", root / "local" / "results"
-    jobs = sorted({ln.split()[1] for ln in lines})
-    names = sorted({ln.split()[3] for ln in lines})
+    rows = [ln.split() for ln in lines if len(ln.split()) > 3 and ln.split()[1].isdigit()]
+    jobs = sorted({r[1] for r in rows}, key=int)
+    names = sorted({r[3] for r in rows})
+    if args.compare_only:
+        jobs, names = previous["job_ids"], previous["job_names"]
     fa, fb = fields(a), fields(b)
     same_fields = fa.keys() == fb.keys() and all(fa[k] == fb[k] for k in fa)
     metrics = ["demo/removal/metrics.json", "demo/stage1/render_metrics.json", "demo/stage2/nsa/render_metrics.json"]
 
     def numbers(p: Path) -> str:
-        """The file's numbers, NaN written the same on both sides (NaN never equals NaN), paths left out."""
+        """The file's scores, NaN written the same on both sides (NaN never equals NaN); paths and
+        render seconds (wall-clock) left out."""
         data = json.loads(p.read_text())
-        data = data["methods"] if "methods" in data else data["summary"]
-        for v in data.values():
-            if isinstance(v, dict):
+        if "methods" in data:
+            data = data["methods"]
+            for v in data.values():
                 v.pop("images", None)
+        else:
+            data = [(v["name"], v["psnr"], v["ssim"]) for v in data["views"]]
         return json.dumps(data, sort_keys=True)
 
     same_metrics = {m: numbers(a / m) == numbers(b / m) for m in metrics}
@@ -109,7 +121,7 @@ def main() -> None:
     rb.update(digests(b, "demo/stage2/*/renders/rgb/*.png"))
     out = {"cluster_s": cluster_s, "local_s": local_s, "slurm_jobs_seen": len(jobs), "job_ids": jobs,
            "job_names": names, "squeue_lines": lines[:40] + (["..."] if len(lines) > 40 else []),
-           "squeue_samples": len(lines), "fields_compared": sorted(fa), "fields_equal": same_fields,
+           "squeue_samples": previous["squeue_samples"] if args.compare_only else len(lines), "fields_compared": sorted(fa), "fields_equal": same_fields,
            "metrics_equal": same_metrics, "renders_compared": len(ra), "renders_equal": ra == rb,
            "snakemake_jobs": (cluster.stdout + cluster.stderr).count("Finished jobid"),
            "cluster_log_tail": (cluster.stderr or "")[-1200:]}
