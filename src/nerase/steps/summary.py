@@ -361,8 +361,8 @@ def _spread(names: list[str], k: int) -> list[str]:
 def render_sheet(scene_dir: str | Path, stage1: str | Path, out: str | Path, views: int = 4,
                  erased: str | Path | None = None, stage2: str | Path | None = None) -> list[str]:
     """A grid of ``views`` views (held-out first, then training ones spread over the capture): per
-    row the photo, stage one's render and, where given, the method's erased frame and stage two's
-    render. Returns the views shown."""
+    row the photo (labelled with the view), stage one's render and, where given, the method's
+    erased frame and stage two's render (labelled with what they are). Returns the views shown."""
     from PIL import Image, ImageDraw
 
     from nerase.scene import Scene
@@ -391,7 +391,8 @@ def render_sheet(scene_dir: str | Path, stage1: str | Path, out: str | Path, vie
                 tile = Image.open(path).convert("RGB").resize((w, h))
                 sheet.paste(tile, (c * w, r * (h + label_h)))
             split = "held out" if frame[name].split == "eval" else "train"
-            draw.text((c * w + 2, r * (h + label_h) + h + 1), f"{title}: {name} ({split})", fill=(255, 255, 255))
+            label = f"{name} ({split})" if c == 0 else title  # the tiles are small: the view once per row
+            draw.text((c * w + 2, r * (h + label_h) + h + 1), label, fill=(255, 255, 255))
     with atomic_file(out, "wb") as fh:
         sheet.save(fh, format="PNG")
     return shown
