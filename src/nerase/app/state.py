@@ -56,22 +56,17 @@ class Workspace:
         return files + ([self.user] if self.user and self.user.is_file() else [])
 
     def config(self) -> dict:
-        cfg: dict = {}
-        for path in [self.root / "config" / "config.yaml", *self.extra]:
-            cfg = merge(cfg, _read_yaml(path))
-        if self.user and self.user.is_file():
-            cfg = merge(cfg, _read_yaml(self.user))
-        return cfg
+        return _merged(self.config_files)
 
     @property
     def results(self) -> Path:
-        cfg: dict = {}
-        for path in [self.root / "config" / "config.yaml", *self.extra]:
-            cfg = merge(cfg, _read_yaml(path))
+        """The results folder, as the repository's and the extra configs set it (the app's own
+        config, which lies in it, holds prompts only)."""
+        cfg = _merged([self.root / "config" / "config.yaml", *self.extra])
         return (self.root / cfg.get("results", "results")).resolve()
 
-    def scenes(self) -> dict[str, SceneSpec]:
-        return discover(self.config(), base=self.root)
+    def scenes(self, cfg: dict | None = None) -> dict[str, SceneSpec]:
+        return discover(self.config() if cfg is None else cfg, base=self.root)
 
     def scene(self, name: str) -> SceneSpec:
         """The configured scene called ``name``; an InputError for any other name (so a name from
@@ -86,7 +81,7 @@ class Workspace:
         cfg = self.config()
         roots = [self.results]
         roots += [(self.root / d).resolve() for d in cfg.get("datasets") or []]
-        for s in self.scenes().values():
+        for s in self.scenes(cfg).values():
             roots.append((self.root / s.path).resolve() if not Path(s.path).is_absolute() else Path(s.path).resolve())
         return roots
 
@@ -100,6 +95,14 @@ class Workspace:
         if not p.is_file():
             raise InputError(f"{path}: no such file")
         return p
+
+
+def _merged(paths: list[Path]) -> dict:
+    """The config files merged as Snakemake merges --configfile files (later ones override)."""
+    cfg: dict = {}
+    for path in paths:
+        cfg = merge(cfg, _read_yaml(path))
+    return cfg
 
 
 def _read_yaml(path: Path) -> dict:
