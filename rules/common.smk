@@ -243,65 +243,15 @@ def accumulation_set(wildcards):
 
 
 def all_targets():
-    targets = [f"{RESULTS}/{name}/scene" for name in SCENES]
-    targets += [f"{RESULTS}/{name}/stage1/render_metrics.json" for name in SCENES]
-    targets += [f"{RESULTS}/{name}/accumulation/stage1.json" for name in SCENES]
-    # masks: scenes with a prompt, and simulated scenes (their masks are provided)
-    masked = [s.name for s in SCENES.values() if s.removes]
-    targets += [f"{RESULTS}/{name}/masks_report.json" for name in masked]
-    targets += [f"{RESULTS}/{name}/geometry_report.json" for name in masked]
-    if config["removal"]["enabled"]:
-        variants = discovery.stage2_variants(config["removal"])
-        targets += [
-            f"{RESULTS}/{name}/stage2/{v}/render_metrics.json"
-            for name in masked
-            for v in variants
-        ]
-        targets += [
-            f"{RESULTS}/{s.name}/removal/metrics.json"
+    """Every scene's outputs of the default job (nerase.discovery.scene_targets)."""
+    try:
+        return [
+            t
             for s in SCENES.values()
-            if s.name in masked and truth_kind(s) != "none"
+            for t in discovery.scene_targets(s, config["removal"], RESULTS)
         ]
-        targets += [
-            f"{RESULTS}/{name}/path/{which}.json"
-            for name in masked
-            for which in ("with_object", "without_object")
-        ]
-        targets += [
-            f"{RESULTS}/{name}/accumulation/{renders}.json"
-            for name in masked
-            for renders in [f"stage2.{v}" for v in variants]
-            + ["path.with_object", "path.without_object"]
-        ]
-    targets += [f"{RESULTS}/{s.name}/mesh" for s in SCENES.values() if s.meshes]
-    targets += [f"{RESULTS}/{s.name}/isolate" for s in SCENES.values() if s.isolates]
-    for s in SCENES.values():
-        try:
-            names, scored = discovery.edit_targets(s, config["removal"]["enabled"])
-        except InputError as exc:
-            raise WorkflowError(str(exc)) from None
-        targets += [f"{RESULTS}/{s.name}/edit/{name}" for name in names]
-        if scored:
-            targets.append(f"{RESULTS}/{s.name}/edit/metrics.json")
-    boosted = [s.name for s in SCENES.values() if s.boosts]
-    targets += [f"{RESULTS}/{name}/boost" for name in boosted]
-    targets += [
-        f"{RESULTS}/{name}/accumulation/boost.{run}.json"
-        for name in boosted
-        for run in ("boosted", "control")
-    ]
-    targets += [
-        f"{RESULTS}/{s.name}/colmap/accuracy.json"
-        for s in SCENES.values()
-        if s.colmap_mode == "evaluate"
-    ]
-    targets += [
-        f"{RESULTS}/{s.name}/presets/{p}/curve.csv"
-        for s in SCENES.values()
-        for p in s.presets
-    ]
-    targets += [f"{RESULTS}/{name}/render_sheet.png" for name in SCENES]
-    return targets
+    except InputError as exc:
+        raise WorkflowError(str(exc)) from None
 
 
 def render_sheet_inputs(wildcards):

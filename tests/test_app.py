@@ -83,7 +83,9 @@ def test_targets_are_the_scenes_pipeline_outputs(imported: Workspace) -> None:
     res = str(imported.results.relative_to(ROOT)) if imported.results.is_relative_to(ROOT) else str(imported.results)
     assert targets(imported, "tiny", "import") == [f"{res}/tiny/scene"]
     assert targets(imported, "tiny", "masks") == [f"{res}/tiny/masks_report.json"]
-    assert targets(imported, "tiny", "chain") == [f"{res}/tiny/stage1/render_metrics.json", f"{res}/tiny/render_sheet.png"]
+    # the default job's list for the scene (nerase.discovery.chain_targets): no prompt, no removal
+    assert targets(imported, "tiny", "chain") == [f"{res}/tiny/{t}" for t in (
+        "scene", "stage1/render_metrics.json", "accumulation/stage1.json", "render_sheet.png")]
     write_prompt(imported, "tiny", "frame-000000", points=[[30, 20]])  # with a prompt, the scene removes its object
     chain = targets(imported, "tiny", "chain")
     assert f"{res}/tiny/path/without_object.json" in chain and f"{res}/tiny/render_sheet.png" in chain

@@ -235,7 +235,7 @@ def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: P
     n = start.n
     start.params.reshape(n, n, n, -1)[n // 2 + 2:, :, :, 0] = -40.0
     save_checkpoint(tmp_path / "holed.pt", start, extra)
-    opts = {"views": 2, "eval_views": 3, "steps": 20, "every": 5, "checkpoint_every": 10}
+    opts = {"views": 2, "eval_views": 3, "steps": 20, "every": 5, "checkpoint_every": 10, "revive": True}
     report = boost_scene(scene.root, tmp_path / "holed.pt", tmp_path / "boost", opts, seed=0, device="cpu", threads=2,
                          progress=False)
     out = tmp_path / "boost"
@@ -266,6 +266,8 @@ def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: P
     assert b["updates"] == 2 + 3 and b["inserted"] + len(b["skipped"]) == b["updates"]
     assert b["inserted"] >= 1 and b["mask_paths"]["kmeans"] >= 1, b  # views were inserted, by k-means
     assert b["synthetic_rays"] > 0 and report["runs"]["control"]["synthetic_rays"] == 0
+    # the inserted views' masked rays reopened the emptied part (the control has nothing to revive)
+    assert b["revived_cells"] > 0 and report["runs"]["control"]["revived_cells"] == 0
     assert min(report["runs"]["control"]["ratio_start"].values()) < 0.9  # the hole is seen
     assert json.loads((out / "report.json").read_text())["config"]["steps"] == 20
 

@@ -11,7 +11,7 @@ from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.content import MARGIN, content_cube, field_points
-from nerase.field.grid import FieldSpec, VoxelField
+from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, cell_vertices, ray_cells
 from nerase.field.torch_field import march, render_torch
 from nerase.field.train import make_config, train
 from nerase.io import InputError
@@ -188,3 +188,65 @@ def test_field_points_ignore_fog_in_the_contracted_shell() -> None:
     centre, half = content_cube(pts)
     np.testing.assert_allclose(centre, BLOB, atol=0.05)
     assert 0.15 < half < 0.45  # the rays end inside the half-transparent ball, not on its surface
+
+
+def test_ray_cells_follow_the_grid_frame_and_the_contraction() -> None:
+    spec = FieldSpec(resolution=33, sh_degree=0, center=[0.5, 0.0, 0.0], half=0.5)
+    o, d = np.array([[0.5, 0.0, -3.0]]), np.array([[0.0, 0.0, 1.0]])
+    cells = ray_cells(spec, o, d, NEAR_T, FAR_T)
+    m = cells.shape[0]
+    hit = np.argwhere(cells)
+    # one column along z through the frame's centre, nothing off it: from the start (grid z -5.9,
+    # contracted -1.83: vertex index 1.36 of 33, voxel 1, cell 0) to the far end (cell m - 1)
+    assert set(map(tuple, hit[:, :2])) <= {(7, 7), (7, 8), (8, 7), (8, 8)}
+    assert sorted(set(hit[:, 2])) == list(range(m))
+    assert not ray_cells(spec, np.zeros((0, 3)), np.zeros((0, 3)), NEAR_T, FAR_T).any()
+    with pytest.raises(ValueError, match="0 < near < far"):
+        ray_cells(spec, o, d, NEAR_T, np.inf)
+    # every vertex of the voxels over a marked cell, and no other
+    one = np.zeros_like(cells)
+    one[3, 4, 5] = True
+    verts = cell_vertices(one, 33)
+    assert verts[6:9, 8:11, 10:13].all() and verts.sum() <= 4**3
+
+
+def test_revive_reopens_pruned_space_to_training_and_keeps_it_from_pruning() -> None:
+    """A pruned (floored, unoccupied) region has no gradient: an opaque target along rays through it
+    is never learned, unless the rays revive it first."""
+    o, d, n, fa = cameras(2)
+    white = np.ones((len(o), 3), np.float32)
+    zero = np.zeros(len(o), np.float32)
+    accs = {}
+    for revive in (False, True):
+        f = blob_field(fog=-9.0)
+        p = f.params.reshape(f.n**3, f.spec.channels)
+        p[:, 0] = -20.0  # nothing anywhere: the ball gone, and every cell pruned
+        f.pruned[:] = True
+        f.occ[:] = 0
+        if revive:
+            assert f.revive(o, d, float(n.min()), float(fa.max())) > 0
+            assert f.occ.any() and not f.pruned.all() and np.isfinite(f.params).all()
+        for _ in range(60):
+            fwd = f.render_for_training(o, d, n, fa)
+            f.backward(o, d, n, fa, fwd, 2 * (fwd["rgb"] - white) / len(o), zero, zero)
+            f.adam(AdamConfig(lr_density=0.2, lr_color=0.2))
+            f.update_occupancy()
+        if revive:  # revived cells are kept: a pruning now leaves them (and everything else pruned stays)
+            kept = f.kept.copy()
+            f.prune(0.5)
+            assert not (f.pruned & kept).any()
+        accs[revive] = float(f.render(o, d, n, fa)["acc"].mean())
+    assert accs[False] < 1e-3 and accs[True] > 0.5, accs
+
+
+def test_both_backends_revive_the_same_cells_and_densities() -> None:
+    from nerase.field.torch_field import TorchVoxelField
+
+    f = blob_field(fog=-9.0)
+    f.params.reshape(f.n**3, f.spec.channels)[::3, 0] = -15.0
+    f.occ[:] = 0
+    t = TorchVoxelField.from_state(f.state(), device="cpu")
+    o, d, n, fa = cameras(1)
+    assert f.revive(o[::7], d[::7], NEAR_T, FAR_T) == t.revive(o[::7], d[::7], NEAR_T, FAR_T) > 0
+    np.testing.assert_array_equal(t.tparams.detach().numpy(), f.params)
+    np.testing.assert_array_equal(t.occ_t.numpy(), f.occ)

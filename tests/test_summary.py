@@ -131,3 +131,16 @@ def test_an_empty_results_folder_still_summarizes(tmp_path: Path) -> None:
 
 def test_provenance_outside_a_git_tree_has_no_commit(tmp_path: Path) -> None:
     assert provenance({}, tmp_path)["git"]["commit"] is None
+
+
+def test_a_benchmark_file_reads_as_its_last_row_of_numbers(tmp_path: Path) -> None:
+    from nerase.io import read_benchmark
+
+    _bench(tmp_path, "r", "x", 4.0, 7.5)
+    row = read_benchmark(tmp_path / "benchmarks" / "r" / "x.tsv")
+    assert row["s"] == 7.5 and row["max_rss"] == 107.5 and row["cpu_time"] == 3.75
+    assert np.isnan(row["h:m:s"])  # not a number
+    assert read_benchmark(tmp_path / "missing.tsv") is None
+    (tmp_path / "head_only.tsv").write_text(HEADER)
+    (tmp_path / "empty.tsv").write_text("")
+    assert read_benchmark(tmp_path / "head_only.tsv") is None and read_benchmark(tmp_path / "empty.tsv") is None

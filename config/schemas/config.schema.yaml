@@ -176,6 +176,7 @@ properties:
         enum: [all, masked]
         default: all
         description: "which pixels of a walked view train: all (the paper: the whole inpainted image) or masked (the inpainted pixels alone)"
+      revive: {type: boolean, default: false, description: "open the cells a walked view's masked rays cross to training again (pruned or near-empty cells have no gradient)"}
       seed: {type: integer, minimum: 0, default: 0, description: "added to the config's seed: the walks' random components"}
       walk:
         type: object

@@ -316,6 +316,55 @@ def edit_targets(spec: SceneSpec, removal_enabled: bool) -> tuple[list[str], boo
     return [e["name"] for e in edits], scored
 
 
+def chain_targets(spec: SceneSpec, removal: dict, results: str = "results") -> list[str]:
+    """The outputs of one scene's import, stage one and erasing chain, as the config asks for them
+    (paths under ``results``): the import, stage one with its accumulation and the render sheet;
+    with an object to remove (a prompt, or a simulated scene, whose masks are provided) its masks
+    and geometry, and with ``removal.enabled`` the stage-two fields, the novel paths and their
+    accumulation, scored where the scene has a truth.
+
+    Raises:
+        InputError: a scene whose truth to score against is not valid.
+    """
+    base = f"{results}/{spec.name}"
+    out = [f"{base}/scene", f"{base}/stage1/render_metrics.json", f"{base}/accumulation/stage1.json"]
+    if spec.removes:
+        out += [f"{base}/masks_report.json", f"{base}/geometry_report.json"]
+        if removal["enabled"]:
+            variants = stage2_variants(removal)
+            out += [f"{base}/stage2/{v}/render_metrics.json" for v in variants]
+            if spec.truth_kind != "none":
+                out.append(f"{base}/removal/metrics.json")
+            out += [f"{base}/path/{which}.json" for which in ("with_object", "without_object")]
+            out += [f"{base}/accumulation/{renders}.json"
+                    for renders in [f"stage2.{v}" for v in variants] + ["path.with_object", "path.without_object"]]
+    return out + [f"{base}/render_sheet.png"]
+
+
+def scene_targets(spec: SceneSpec, removal: dict, results: str = "results") -> list[str]:
+    """Every output the default job makes for one scene: :func:`chain_targets`, and the meshes,
+    isolation, edits, boosting, COLMAP evaluation and preset curves the scene asks for.
+
+    Raises:
+        InputError: a scene option that is not valid (edits, the truth to score against).
+    """
+    base = f"{results}/{spec.name}"
+    out = chain_targets(spec, removal, results)
+    if spec.meshes:
+        out.append(f"{base}/mesh")
+    if spec.isolates:
+        out.append(f"{base}/isolate")
+    names, scored = edit_targets(spec, removal["enabled"])
+    out += [f"{base}/edit/{name}" for name in names]
+    if scored:
+        out.append(f"{base}/edit/metrics.json")
+    if spec.boosts:
+        out += [f"{base}/boost"] + [f"{base}/accumulation/boost.{run}.json" for run in ("boosted", "control")]
+    if spec.colmap_mode == "evaluate":
+        out.append(f"{base}/colmap/accuracy.json")
+    return out + [f"{base}/presets/{p}/curve.csv" for p in spec.presets]
+
+
 def stage2_variants(removal: dict) -> list[str]:
     """Erase methods whose frames train a stage-two field: the full method (``METHOD``), and the
     baselines too with ``removal.stage2_baselines``."""

@@ -4,6 +4,7 @@ listing in natural name order, and the machine a timing report was measured on."
 from __future__ import annotations
 
 import contextlib
+import copy
 import errno
 import json
 import logging
@@ -17,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import jsonschema
 import numpy as np
 
 
@@ -158,6 +160,73 @@ def read_json(path: str | os.PathLike) -> Any:
         raise InputError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
+
+
+def read_benchmark(path: str | os.PathLike) -> dict[str, float] | None:
+    """The last row of a Snakemake ``benchmark:`` file (tab-separated, a header line, one row per
+    repeat) as numbers by column (``s``, ``max_rss``, ``cpu_time``...; a column that is not a
+    number, such as ``h:m:s`` or ``NA``, is NaN); None while the file is missing, empty or has no row."""
+    try:
+        lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip()]
+    except OSError:
+        return None
+    if len(lines) < 2:
+        return None
+    out = {}
+    for key, value in zip(lines[0].split("\t"), lines[-1].split("\t"), strict=False):
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = float("nan")
+    return out
+
+
+def _defaults_filling(base):
+    """The validator class ``base`` extended to write each ``properties`` default into the instance
+    before checking it. Nested objects with ``default: {}`` get their own defaults too, because the
+    filled-in value is then validated (and so filled) like any other."""
+    validate_properties = base.VALIDATORS["properties"]
+
+    def set_defaults(validator, properties, instance, schema):
+        if isinstance(instance, dict):
+            for name, sub in properties.items():
+                if isinstance(sub, dict) and "default" in sub and name not in instance:
+                    instance[name] = copy.deepcopy(sub["default"])
+        yield from validate_properties(validator, properties, instance, schema)
+
+    return jsonschema.validators.extend(base, {"properties": set_defaults})
+
+
+def validate_with_defaults(instance: Any, schema: dict, what: str, folder: str | os.PathLike | None = None) -> Any:
+    """A deep copy of ``instance`` checked against the JSON schema ``schema`` (its ``$schema``'s
+    draft, else draft-07) with every default filled in, as ``snakemake.utils.validate(...,
+    set_default=True)`` fills a config. ``folder``: where the schema's relative ``$ref`` files lie.
+
+    Raises:
+        InputError: ``what`` (the file and what it is), then the first ten problems, each with where.
+    """
+    import referencing
+    import referencing.jsonschema
+    import yaml
+
+    base = jsonschema.validators.validator_for(schema, default=jsonschema.Draft7Validator)
+    spec = referencing.jsonschema.specification_with(schema.get("$schema", "http://json-schema.org/draft-07/schema#"))
+
+    def retrieve(uri: str):
+        path = Path(folder or ".") / uri
+        try:
+            return referencing.Resource.from_contents(yaml.safe_load(path.read_text()), default_specification=spec)
+        except OSError as exc:
+            raise InputError(f"{what}: the schema's $ref {uri} cannot be read ({exc})") from None
+
+    validator = _defaults_filling(base)(schema, registry=referencing.Registry(retrieve=retrieve))
+    instance = copy.deepcopy(instance)
+    errors = sorted(validator.iter_errors(instance), key=lambda e: list(map(str, e.absolute_path)))
+    if errors:
+        lines = "\n  ".join(f"{'/'.join(str(p) for p in e.absolute_path) or '(top level)'}: {e.message}"
+                            for e in errors[:10])
+        raise InputError(f"{what}:\n  {lines}")
+    return instance
 
 
 def setup_logging(log_file: str | os.PathLike | None = None, level: int = logging.INFO) -> logging.Logger:

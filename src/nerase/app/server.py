@@ -20,7 +20,7 @@ from pathlib import Path
 from urllib.parse import parse_qs, urlparse
 
 from nerase.app.runner import Runner
-from nerase.app.state import Workspace, scene_info, write_prompt
+from nerase.app.state import Workspace, scene_info, scene_summary, write_prompt
 from nerase.io import InputError
 
 STATIC = Path(__file__).with_name("static")
@@ -133,10 +133,7 @@ def make_handler(ws: Workspace, runner: Runner):
                 if url.path in ("/", "/index.html"):
                     self._send(200, (STATIC / "index.html").read_bytes(), "text/html; charset=utf-8")
                 elif url.path == "/api/scenes":
-                    scenes = ws.scenes()
-                    self._json([{"name": n, "simulated": s.simulate is not None, "removes": s.removes,
-                                 "imported": (ws.results / n / "scene" / "cameras.json").is_file()}
-                                for n, s in scenes.items()])
+                    self._json([scene_summary(ws, n, s) for n, s in ws.scenes().items()])
                 elif url.path == "/api/scene":
                     self._json(scene_info(ws, q.get("name", "")))
                 elif url.path == "/api/run":

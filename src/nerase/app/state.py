@@ -16,8 +16,9 @@ from pathlib import Path
 
 import yaml
 
+from nerase import discovery
 from nerase.discovery import SceneSpec, discover, merge
-from nerase.io import InputError, atomic_file, read_json
+from nerase.io import InputError, atomic_file, read_benchmark, read_json, validate_with_defaults
 
 #: The stages a user starts from the app, each a set of the scene's pipeline targets.
 STAGES = ("import", "masks", "chain")
@@ -57,6 +58,13 @@ class Workspace:
 
     def config(self) -> dict:
         return _merged(self.config_files)
+
+    def pipeline_config(self) -> dict:
+        """The merged config as the workflow sees it: checked against its schema, defaults filled."""
+        schemas = self.root / "config" / "schemas"
+        schema = _read_yaml(schemas / "config.schema.yaml")
+        return validate_with_defaults(self.config(), schema, "the workflow config (" + ", ".join(
+            _rel(self, p) for p in self.config_files) + ")", folder=schemas)
 
     @property
     def results(self) -> Path:
@@ -115,13 +123,19 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
+def scene_summary(ws: Workspace, name: str, s: SceneSpec) -> dict:
+    """A scene's line in the app's list: its name, whether it is simulated, removes an object and
+    is imported."""
+    return {"name": name, "simulated": s.simulate is not None, "removes": s.removes,
+            "imported": (ws.results / name / "scene" / "cameras.json").is_file()}
+
+
 def scene_info(ws: Workspace, name: str) -> dict:
-    """What the app shows of one scene: whether it is imported, its frames (names, splits, sizes,
-    image paths), the prompt in use, and which of its outputs exist."""
+    """What the app shows of one scene: its :func:`scene_summary`, its frames (names, splits,
+    sizes, image paths), the prompt in use, and which of its outputs exist."""
     s = ws.scene(name)
     base = ws.results / name
-    info = {"name": name, "format": s.format, "simulated": s.simulate is not None, "removes": s.removes,
-            "prompt": s.options.get("prompt"), "imported": (base / "scene" / "cameras.json").is_file(), "frames": []}
+    info = {**scene_summary(ws, name, s), "format": s.format, "prompt": s.options.get("prompt"), "frames": []}
     if info["imported"]:
         meta = read_json(base / "scene" / "cameras.json")
         info["frames"] = [{"name": f["name"], "split": f["split"], "width": f["width"], "height": f["height"],
@@ -216,18 +230,11 @@ def targets(ws: Workspace, name: str, stage: str) -> list[str]:
     s = ws.scene(name)
     base = ws.results / name
     if stage == "import":
-        out = [base / "scene"]
-    elif stage == "masks":
-        out = [base / "masks_report.json"]
-    else:  # as the pipeline's all_targets() has them for the scene
-        out = [base / "stage1" / "render_metrics.json", base / "render_sheet.png"]
-        if s.removes:
-            out.append(base / "geometry_report.json")
-            if ws.config().get("removal", {}).get("enabled", True):
-                out += [base / "path" / "without_object.json", base / "path" / "with_object.json"]
-                if s.truth_kind != "none":
-                    out.append(base / "removal" / "metrics.json")
-    return [_rel(ws, p) for p in out]
+        return [_rel(ws, base / "scene")]
+    if stage == "masks":
+        return [_rel(ws, base / "masks_report.json")]
+    # the default job's import, stage one and erasing chain for the scene (the pipeline's own list)
+    return discovery.chain_targets(s, ws.pipeline_config()["removal"], _rel(ws, ws.results))
 
 
 def _block(lines: list[str], k: int) -> tuple[str | None, str | None, str | None]:
@@ -244,15 +251,6 @@ def _block(lines: list[str], k: int) -> tuple[str | None, str | None, str | None
         elif m := BENCH_RE.match(line):
             bench = m.group(1)
     return log, jobid, bench
-
-
-def _bench_seconds(path: Path) -> float | None:
-    """A job's seconds from its Snakemake benchmark file (None while it has none)."""
-    try:
-        head, row = path.read_text().splitlines()[:2]
-        return float(dict(zip(head.split("\t"), row.split("\t"), strict=False))["s"])
-    except (OSError, ValueError, KeyError):
-        return None
 
 
 def progress(run_log: Path, root: Path) -> dict:
@@ -281,7 +279,7 @@ def progress(run_log: Path, root: Path) -> dict:
             continue
         if jobid in finished:  # its time from its benchmark file
             done_jobs.append({"rule": rule, "log": log,
-                              "seconds": _bench_seconds(root / bench) if bench else None})
+                              "seconds": (read_benchmark(root / bench) or {}).get("s") if bench else None})
             continue
         bar = None
         if log and (root / log).is_file():

@@ -67,6 +67,11 @@ class BoostConfig:
     #: which pixels of a walked view train: ``all`` (the paper: the whole inpainted image, the field's
     #: own render outside the mask included) or ``masked`` (the inpainted pixels alone)
     pixels: str = "all"
+    #: open the space a walked view's masked rays cross to training again when its target is made
+    #: (:meth:`nerase.field.grid.VoxelField.revive`): stage one pruned the cells its rays found empty
+    #: and left unseen space at the starting density, where a sample has almost no gradient, so an
+    #: inpainted colour there could not become density
+    revive: bool = False
     seed: int = 0
     walk: WalkConfig = field(default_factory=WalkConfig)
     mask: MaskConfig = field(default_factory=MaskConfig)
@@ -230,8 +235,10 @@ class BoostHook:
             self.first[v.name] = {"rgb": out["rgb"], "acc": out["acc"], "mask": mask, "target": target, "step": step}
         o, d, _ = camera_rays(v.K, v.c2w, v.width, v.height)
         rgb = target.reshape(-1, 3)
+        keep = mask.reshape(-1)
+        if self.cfg.revive:
+            info["revived_cells"] = fld.revive(o[keep], d[keep], self.train_cfg.near, self.train_cfg.far)
         if self.cfg.pixels == "masked":
-            keep = mask.reshape(-1)
             return o[keep], d[keep], rgb[keep]
         return o, d, rgb
 
@@ -329,6 +336,7 @@ def summary(result: BoostResult, cfg: BoostConfig) -> dict:
             "skipped": [{"step": u.step, "view": u.view, "reason": u.info.get("skip", "")} for u in ups if not u.inserted],
             "seconds_per_update": float(np.mean([u.seconds for u in ups])) if ups else None,
             "mask_paths": {p: sum(u.info.get("path") == p for u in ups) for p in ("kmeans", "laplacian")},
+            "revived_cells": sum(u.info.get("revived_cells", 0) for u in ups),
         }
     return out
 

@@ -110,6 +110,7 @@ class VoxelField:
         f = cls(spec=spec, params=np.zeros(n**3 * c, np.float32), threads=threads or default_threads())
         f.occ = np.ones((f.cells,) * 3, np.uint8)
         f.pruned = np.zeros((f.cells,) * 3, bool)
+        f.kept = np.zeros((f.cells,) * 3, bool)
         f.reset_optimizer()
         return f
 
@@ -237,7 +238,7 @@ class VoxelField:
         stay empty past it. A cell no training ray sampled is left as it is. Resets the weights
         (each call judges the rays since the last); returns the number of cells newly pruned."""
         w = self.wmax.max(axis=0).reshape((self.cells,) * 3)
-        empty = (w >= 0) & (w < min_weight) & ~self.pruned
+        empty = (w >= 0) & (w < min_weight) & ~self.pruned & ~self.kept
         self.reset_weights()
         if not empty.any():
             return 0
@@ -246,6 +247,23 @@ class VoxelField:
         kernels.floor_empty_density(self.params, self.n, self.spec.channels,
                                     np.ascontiguousarray(self.pruned.astype(np.uint8)), float(self.spec.density_shift))
         return int(empty.sum())
+
+    def revive(self, origins, dirs, near: float, far: float) -> int:
+        """Open the space these rays cross to training again (a synthetic view's rays that should
+        gain density where the field has none): their cells are no longer pruned, are kept out of
+        later prunings and are occupied, and the raw densities of their vertices below the starting
+        field's (0) are raised to it, so a training sample there has a gradient again
+        (:func:`ray_cells`). Returns the number of cells crossed."""
+        cells = ray_cells(self.spec, origins, dirs, near, far)
+        if not cells.any():
+            return 0
+        self.pruned &= ~cells
+        self.kept |= cells
+        self.occ[cells] = 1
+        raw = self.params.reshape(self.n**3, self.spec.channels)
+        verts = cell_vertices(cells, self.n).reshape(-1)
+        raw[verts, 0] = np.maximum(raw[verts, 0], 0.0)
+        return int(cells.sum())
 
     def upsample(self, resolution: int) -> None:
         """Trilinearly resample the parameters to ``resolution`` vertices per axis (optimiser reset)."""
@@ -262,6 +280,7 @@ class VoxelField:
         self.spec = new
         self.occ = np.ones((self.cells,) * 3, np.uint8)
         self.pruned = np.zeros((self.cells,) * 3, bool)
+        self.kept = np.zeros((self.cells,) * 3, bool)
         self.reset_optimizer()
 
     # ------------------------------------------------------------------ checkpoints
@@ -274,6 +293,7 @@ class VoxelField:
         f = cls(spec=spec, params=state["params"].numpy().astype(np.float32).copy(), threads=threads or default_threads())
         f.occ = state["occ"].numpy().astype(np.uint8).copy()
         f.pruned = np.zeros(f.occ.shape, bool)
+        f.kept = np.zeros(f.occ.shape, bool)
         f.reset_optimizer()
         return f
 
@@ -302,6 +322,47 @@ def grid_index(gc: np.ndarray, n: int) -> np.ndarray:
 def grid_point(idx: np.ndarray, n: int) -> np.ndarray:
     """Vertex indices of an n^3 grid to contracted grid-frame coordinates (the inverse of :func:`grid_index`)."""
     return np.asarray(idx, np.float64) * 4.0 / (n - 1) - 2.0
+
+
+def ray_cells(spec: FieldSpec, origins, dirs, near: float, far: float, samples: int = 1024,
+              chunk: int = 4096) -> np.ndarray:
+    """The occupancy cells ([m, m, m] bool, ``m`` = (n - 1) // occupancy_div) that rays (normalized
+    scene, unit directions) cross between ``near`` and ``far``: ``samples`` points per ray spaced
+    geometrically (the contraction squeezes far distances, so a fixed share of the distance
+    apart), mapped through the grid frame and the contraction as the kernels map them."""
+    n = spec.resolution
+    m = max(1, (n - 1) // spec.occupancy_div)
+    out = np.zeros((m, m, m), bool)
+    o_all, d_all = np.asarray(origins, np.float64).reshape(-1, 3), np.asarray(dirs, np.float64).reshape(-1, 3)
+    if len(o_all) == 0:
+        return out
+    if not (0 < near < far and np.isfinite(far)):
+        raise ValueError(f"ray_cells needs 0 < near < far < inf, got {near!r}, {far!r}")
+    t = near * (far / near) ** np.linspace(0.0, 1.0, samples)
+    nv = n - 1
+    for a in range(0, len(o_all), chunk):
+        p = o_all[a:a + chunk, None, :] + d_all[a:a + chunk, None, :] * t[None, :, None]
+        g = (p - spec.origin) / spec.half
+        g = g[np.abs(g).max(axis=-1) <= spec.r_max]  # the kernels' rays stop past r_max
+        vox = np.clip(np.floor(grid_index(contract_points(g), n)).astype(np.int64), 0, nv - 1)
+        cell = np.minimum((vox * m) // nv, m - 1)
+        out[cell[:, 0], cell[:, 1], cell[:, 2]] = True
+    return out
+
+
+def cell_vertices(cells: np.ndarray, n: int) -> np.ndarray:
+    """The vertices ([n, n, n] bool) of the voxels that overlap the marked occupancy ``cells``
+    (cells as :func:`nerase.field.kernels.occupancy_from_grid` maps voxels)."""
+    m, nv = cells.shape[0], n - 1
+    idx = np.minimum((np.arange(nv) * m) // nv, m - 1)
+    last = np.minimum(((np.arange(nv) + 1) * m) // nv, m - 1)
+    vox = cells[np.ix_(idx, idx, idx)] | cells[np.ix_(last, last, last)]
+    verts = np.zeros((n, n, n), bool)
+    for dx in (0, 1):
+        for dy in (0, 1):
+            for dz in (0, 1):
+                verts[dx:dx + nv, dy:dy + nv, dz:dz + nv] |= vox
+    return verts
 
 
 def contract(x: torch.Tensor) -> torch.Tensor:

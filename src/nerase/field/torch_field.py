@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from nerase.field.compositing import composite
-from nerase.field.grid import SH_BASIS, FieldSpec, contract, march_step, resample_grid
+from nerase.field.grid import SH_BASIS, FieldSpec, cell_vertices, contract, march_step, ray_cells, resample_grid
 from nerase.field.kernels import SH_C0, SH_C1, SH_C2
 
 
@@ -222,6 +222,20 @@ class TorchVoxelField:
 
     def reset_weights(self) -> None:
         pass
+
+    def revive(self, origins, dirs, near: float, far: float) -> int:
+        """As :meth:`VoxelField.revive` (nothing is pruned here: the cells are occupied and their
+        vertices' raw densities raised to at least the starting 0)."""
+        cells = ray_cells(self.spec, origins, dirs, near, far)
+        if not cells.any():
+            return 0
+        n, c = self.n, self.spec.channels
+        verts = torch.from_numpy(cell_vertices(cells, n).reshape(-1)).to(self.device)
+        with torch.no_grad():
+            raw = self.tparams.view(n**3, c)
+            raw[verts, 0] = raw[verts, 0].clamp_min(0.0)
+            self.occ_t[torch.from_numpy(cells).to(self.device)] = 1
+        return int(cells.sum())
 
     def upsample(self, resolution: int) -> None:
         self.refit(resolution, self.spec.center, self.spec.half)

@@ -40,7 +40,8 @@ held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB
   former ``fast`` (48 -> 80 voxels, 1200 steps) gave 23.08 at 90 s, the balanced schedule with
   800 steps 23.22, balanced itself 23.22 at 60 s;
 * measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
-  20.68, lego 21.14 -> 18.99), the grid grown by the time budget (fox 17.54: 128^3 too early), the
+  20.68, lego 21.14 -> 18.99; again on 2026-12-23 with ``quality`` cut at 300 s on lego /4, every
+  held-out view scored: 27.70 dB at 3162 steps by the steps, 26.53 at 2779 by the time), the grid grown by the time budget (fox 17.54: 128^3 too early), the
   contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
   per ray), a Cauchy penalty on every sample's optical depth (fox 14.94 at weight 1e-3, 21.47 at 1e-5).
 

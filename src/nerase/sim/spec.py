@@ -7,10 +7,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import yaml
 
-from nerase.io import InputError
+from nerase.io import InputError, validate_with_defaults
 
 #: The JSON schema (draft-07, YAML) of a scene spec.
 SCHEMA_PATH = Path(__file__).resolve().parents[3] / "config" / "schemas" / "sim.schema.yaml"
@@ -22,32 +21,6 @@ def load_schema() -> dict:
         return yaml.safe_load(fh)
 
 
-def _defaults_filling_validator(base=jsonschema.Draft7Validator):
-    """A validator class that writes each ``properties`` default into the instance before checking it.
-
-    Nested objects with ``default: {}`` get their own defaults too, because the filled-in value is then
-    validated (and so filled) like any other.
-    """
-    validate_properties = base.VALIDATORS["properties"]
-
-    def set_defaults(validator, properties, instance, schema):
-        if isinstance(instance, dict):
-            for name, sub in properties.items():
-                if isinstance(sub, dict) and "default" in sub and name not in instance:
-                    instance[name] = copy.deepcopy(sub["default"])
-        yield from validate_properties(validator, properties, instance, schema)
-
-    return jsonschema.validators.extend(base, {"properties": set_defaults})
-
-
-_Validator = _defaults_filling_validator()
-
-
-def _format_error(err: jsonschema.ValidationError) -> str:
-    where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-    return f"{where}: {err.message}"
-
-
 def validate_spec(spec: Any, source: str | os.PathLike = "<spec>", base_dir: str | os.PathLike | None = None) -> dict:
     """Validate ``spec`` (a parsed YAML mapping) and return a deep copy with every default filled in.
 
@@ -57,11 +30,7 @@ def validate_spec(spec: Any, source: str | os.PathLike = "<spec>", base_dir: str
     spec = copy.deepcopy(spec)
     if not isinstance(spec, dict):
         raise InputError(f"{source}: a scene spec must be a YAML mapping, got {type(spec).__name__}")
-    validator = _Validator(load_schema())
-    errors = sorted(validator.iter_errors(spec), key=lambda e: list(map(str, e.absolute_path)))
-    if errors:
-        lines = "\n  ".join(_format_error(e) for e in errors[:10])
-        raise InputError(f"{source}: invalid scene spec:\n  {lines}")
+    spec = validate_with_defaults(spec, load_schema(), f"{source}: invalid scene spec")
     names = [o["name"] for o in spec["objects"]]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from nerase.io import atomic_file, read_json, write_json
+from nerase.io import atomic_file, read_benchmark, read_json, write_json
 
 BENCH_COLUMNS = {"s": "seconds", "max_rss": "max_rss_mb", "mean_load": "mean_load", "cpu_time": "cpu_s"}
 PACKAGES = ("nerase", "numpy", "torch", "numba", "opencv-contrib-python-headless", "scipy", "scikit-image",
@@ -76,18 +76,12 @@ def benchmark_table(results: str | Path, scenes: list[str]) -> pd.DataFrame:
     for tsv in sorted((results / "benchmarks").glob("*/*.tsv")):
         rule = tsv.parent.name
         scene, variant = split_job_name(tsv.stem, scenes)
-        try:
-            frame = pd.read_csv(tsv, sep="\t")
-        except (pd.errors.EmptyDataError, pd.errors.ParserError):  # e.g. written as a disk filled up
+        last = read_benchmark(tsv)
+        if last is None:  # e.g. cut short as a disk filled up
             continue
-        if frame.empty:
-            continue
-        last = frame.iloc[-1]
         row = {"scene": scene, "rule": rule, "variant": variant,
                "preset": _preset(_train_report(results, scene, rule, variant))}
-        for src, dst in BENCH_COLUMNS.items():
-            value = pd.to_numeric(last.get(src), errors="coerce")
-            row[dst] = float(value) if pd.notna(value) else np.nan
+        row.update({dst: last.get(src, np.nan) for src, dst in BENCH_COLUMNS.items()})
         rows.append(row)
     return pd.DataFrame(rows, columns=["scene", "rule", "variant", "preset", *BENCH_COLUMNS.values()])
 
