@@ -244,15 +244,32 @@ def open_scene(root: str | os.PathLike, depth: str = "sensor", depth_dir: str | 
     return Scene(root).with_depth(depth, depth_dir)
 
 
+def read_mask(path: str | os.PathLike, shape: tuple[int, int] | None = None, what: str = "mask") -> np.ndarray:
+    """One mask PNG as a bool array (non-zero pixels), resized to ``shape`` (H, W) where it has
+    another size (area-averaged, then thresholded at one half).
+
+    Raises:
+        InputError: the file (``what`` it is) missing or not a readable image.
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise InputError(f"{path}: {what} missing")
+    img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"{path}: not a readable image")
+    if shape is not None and img.shape != tuple(shape):
+        return cv2.resize((img > 0).astype(np.float32), (shape[1], shape[0]), interpolation=cv2.INTER_AREA) >= 0.5
+    return img > 0
+
+
 def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) -> list[np.ndarray | None]:
     """Masks ``folder/<frame name>.png`` for every frame of ``scene`` (None where missing), at the frame's size.
 
     The one reader of a mask folder (the mask step's output, or a simulator's truth masks); the
     scene's own imported masks are :meth:`Scene.mask`.
 
-    Masks of another size are resized (area-averaged, then thresholded at one half). ``strict``
-    (masks the pipeline wrote itself): a missing mask or one of another size is an
-    :class:`~nerase.io.InputError` naming the file.
+    Masks of another size are resized (:func:`read_mask`). ``strict`` (masks the pipeline wrote
+    itself): a missing mask or one of another size is an :class:`~nerase.io.InputError` naming the file.
     """
     out: list[np.ndarray | None] = []
     for fr in scene.frames:
@@ -262,14 +279,8 @@ def load_masks(scene: Scene, folder: str | os.PathLike, strict: bool = False) ->
                 raise InputError(f"{path}: mask missing for frame {fr.name}")
             out.append(None)
             continue
-        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-        if img is None:
-            raise InputError(f"{path}: not a readable image")
-        if strict and img.shape != (fr.height, fr.width):
-            raise InputError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, frame {fr.name} is {fr.width}x{fr.height}")
+        img = read_mask(path, None if strict else (fr.height, fr.width))
         if img.shape != (fr.height, fr.width):
-            img = cv2.resize((img > 0).astype(np.float32), (fr.width, fr.height), interpolation=cv2.INTER_AREA)
-            out.append(img >= 0.5)
-        else:
-            out.append(img > 0)
+            raise InputError(f"{path}: mask is {img.shape[1]}x{img.shape[0]}, frame {fr.name} is {fr.width}x{fr.height}")
+        out.append(img)
     return out

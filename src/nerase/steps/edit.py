@@ -31,7 +31,7 @@ from nerase.io import InputError, atomic_dir, atomic_file, read_json, write_json
 from nerase.metrics import SSIM_WIN, psnr, ssim
 from nerase.placement import Edit, conjugate, similarity
 from nerase.rays import Box
-from nerase.scene import Scene, load_masks
+from nerase.scene import Scene, load_masks, read_mask
 from nerase.sim.edit import edit_truth
 from nerase.sim.spec import load_spec
 from nerase.steps.mesh import mesh_scene
@@ -145,7 +145,7 @@ def simulate_edit(spec_path: str | Path, gt_dir: str | Path, objects: list[str],
     e = Edit.from_dict(edit)
     spec = load_spec(spec_path)
     frames = read_json(Path(gt_dir) / "cameras.json")["frames"]
-    old = [_mask(Path(gt_dir) / "masks" / objects[0] / f"{f['name']}.png") for f in frames]
+    old = [read_mask(Path(gt_dir) / "masks" / objects[0] / f"{f['name']}.png", what="truth mask") for f in frames]
     t0 = time.perf_counter()
     views = edit_truth(spec, objects[0], e, [np.asarray(f["c2w"], np.float64) for f in frames], old)
     with atomic_dir(out_dir) as tmp:
@@ -158,12 +158,6 @@ def simulate_edit(spec_path: str | Path, gt_dir: str | Path, objects: list[str],
         report = {"edit": edit, "object": objects[0], "frames": len(frames), "seconds": time.perf_counter() - t0}
         write_json(tmp / "truth.json", report)
     return report
-
-
-def _mask(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise InputError(f"{path}: truth mask missing")
-    return np.asarray(Image.open(path).convert("L")) > 127
 
 
 def box_crop(mask: np.ndarray, pad: int = 4, min_size: int = SSIM_WIN) -> tuple[slice, slice]:
@@ -194,7 +188,8 @@ def score_edits(scene_dir, edits: list[dict]) -> tuple[list[dict], dict]:
         truth = Path(ed["truth"])
         for f in scene.frames:
             gt = load_images(truth / "images", [f.name])[0]
-            union = _mask(truth / "old" / f"{f.name}.png") | _mask(truth / "new" / f"{f.name}.png")
+            union = read_mask(truth / "old" / f"{f.name}.png", what="truth mask") | read_mask(
+                truth / "new" / f"{f.name}.png", what="truth mask")
             preds = {"field": Path(ed["field"]) / "renders" / "rgb"}
             if f.split == "train":
                 preds["cut_paste"] = Path(ed["baseline"]) / "images"
