@@ -118,6 +118,16 @@ class Mesh:
     info: dict
 
 
+def box_grid(lo: np.ndarray, hi: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The regular sample grid of the box ``lo`` .. ``hi``: ``resolution`` samples along its longest
+    edge, the same spacing on the others. Returns (points [N, 3] in x-major order, shape, spacing)."""
+    spacing = float((hi - lo).max()) / (resolution - 1)
+    shape = np.maximum(np.round((hi - lo) / spacing).astype(int) + 1, 2)
+    axes = [lo[k] + spacing * np.arange(shape[k]) for k in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    return np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1), shape, spacing
+
+
 def extract_mesh(fld: VoxelField, cfg: MeshConfig = MeshConfig(), box: tuple | None = None) -> Mesh:
     """The cleaned, coloured mesh of ``fld``'s surface (module docstring); ``box`` (lo, hi) overrides
     ``cfg.box``."""
@@ -127,11 +137,7 @@ def extract_mesh(fld: VoxelField, cfg: MeshConfig = MeshConfig(), box: tuple | N
     lo, hi = (np.asarray(b, np.float64) for b in box) if box is not None else mesh_box(fld, cfg.box)
     if np.any(hi <= lo):
         raise ValueError(f"mesh box must have lo < hi, got {lo.tolist()} and {hi.tolist()}")
-    spacing = float((hi - lo).max()) / (cfg.resolution - 1)
-    shape = np.maximum(np.round((hi - lo) / spacing).astype(int) + 1, 2)
-    axes = [lo[k] + spacing * np.arange(shape[k]) for k in range(3)]
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+    pts, shape, spacing = box_grid(lo, hi, cfg.resolution)
     sigma = density_at(fld, pts).reshape(tuple(shape))
     level = density_level(fld, cfg.opacity)
     if not np.isfinite(sigma).all():

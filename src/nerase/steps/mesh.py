@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nerase.edit.mesh import MeshConfig, density_at, density_level, diffuse_color, extract_mesh, mesh_box
+from nerase.edit.mesh import MeshConfig, box_grid, density_at, density_level, diffuse_color, extract_mesh, mesh_box
 from nerase.field.grid import load_checkpoint
 from nerase.geometry.ply import write_mesh_ply, write_ply
 from nerase.io import InputError, atomic_dir, write_json
@@ -63,11 +63,7 @@ def mesh_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pat
 
 def occupied_points(fld, cfg: MeshConfig, resolution: int) -> tuple[np.ndarray, np.ndarray]:
     """The grid samples of the mesh box whose density reaches the mesh level, with their colours."""
-    lo, hi = mesh_box(fld, cfg.box)
-    spacing = float((hi - lo).max()) / (resolution - 1)
-    axes = [np.arange(lo[k], hi[k] + 1e-9, spacing) for k in range(3)]
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+    pts, _, _ = box_grid(*mesh_box(fld, cfg.box), resolution)
     keep = density_at(fld, pts) >= density_level(fld, cfg.opacity)
     pts = pts[keep]
     return pts, diffuse_color(fld, pts)
