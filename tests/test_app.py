@@ -282,10 +282,23 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
         driver.save_screenshot(str(shots / "1_imported.png"))
         img = driver.find_element(By.ID, "frame-image")
         assert driver.execute_script("return arguments[0].naturalWidth", img) == 128
-        # the box in frame 0: pixel (64, 47) of 128x96, shown 4x (offsets from the image's centre)
         w, h = img.size["width"], img.size["height"]
-        ActionChains(driver).move_to_element_with_offset(img, int(64 * w / 128 - w / 2), int(47 * h / 96 - h / 2)
-                                                         ).click().perform()
+
+        def at(u, v):  # offsets from the image's centre of pixel (u, v) of 128x96, shown 4x
+            return int(u * w / 128 - w / 2), int(v * h / 96 - h / 2)
+
+        # a box prompt: dragged from (40, 30) to (90, 70), saved, read back
+        driver.find_element(By.ID, "box-mode").click()
+        ActionChains(driver).move_to_element_with_offset(img, *at(40, 30)).click_and_hold().move_to_element_with_offset(
+            img, *at(90, 70)).release().perform()
+        driver.find_element(By.ID, "save-prompt").click()
+        _wait_js(driver, "return /saved|error/.test(document.getElementById('prompt-msg').innerText) || null;")
+        saved = yaml.safe_load(ws.user.read_text())["scenes"]["demo"]["prompt"][0]
+        assert "points" not in saved and all(abs(a - b) <= 2 for a, b in zip(saved["box"], [40, 30, 90, 70], strict=True)), saved
+        driver.find_element(By.ID, "box-mode").click()
+        driver.find_element(By.ID, "clear").click()
+        # the click prompt the run uses: the box in frame 0 at pixel (64, 47)
+        ActionChains(driver).move_to_element_with_offset(img, *at(64, 47)).click().perform()
         driver.find_element(By.ID, "save-prompt").click()
         msg = _wait_js(driver, "var t = document.getElementById('prompt-msg').innerText;"
                                "return /saved|error|outside|first/.test(t) ? t : null;")

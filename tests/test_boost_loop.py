@@ -235,7 +235,7 @@ def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: P
     n = start.n
     start.params.reshape(n, n, n, -1)[n // 2 + 2:, :, :, 0] = -40.0
     save_checkpoint(tmp_path / "holed.pt", start, extra)
-    opts = {"views": 2, "eval_views": 3, "steps": 20, "every": 5, "checkpoint_every": 10, "revive": True}
+    opts = {"views": 2, "eval_views": 3, "steps": 20, "every": 5, "checkpoint_every": 10, "revive": "open"}
     report = boost_scene(scene.root, tmp_path / "holed.pt", tmp_path / "boost", opts, seed=0, device="cpu", threads=2,
                          progress=False)
     out = tmp_path / "boost"

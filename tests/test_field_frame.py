@@ -212,31 +212,46 @@ def test_ray_cells_follow_the_grid_frame_and_the_contraction() -> None:
 
 def test_revive_reopens_pruned_space_to_training_and_keeps_it_from_pruning() -> None:
     """A pruned (floored, unoccupied) region has no gradient: an opaque target along rays through it
-    is never learned, unless the rays revive it first."""
+    is never learned, unless the rays reopen it first; keeping it from pruning alone does not."""
     o, d, n, fa = cameras(2)
     white = np.ones((len(o), 3), np.float32)
     zero = np.zeros(len(o), np.float32)
     accs = {}
-    for revive in (False, True):
+    for mode in ("off", "keep", "open"):
         f = blob_field(fog=-9.0)
         p = f.params.reshape(f.n**3, f.spec.channels)
         p[:, 0] = -20.0  # nothing anywhere: the ball gone, and every cell pruned
         f.pruned[:] = True
         f.occ[:] = 0
-        if revive:
-            assert f.revive(o, d, float(n.min()), float(fa.max())) > 0
-            assert f.occ.any() and not f.pruned.all() and np.isfinite(f.params).all()
+        if mode != "off":
+            assert f.revive(o, d, float(n.min()), float(fa.max()), reopen=mode == "open") > 0
+            assert f.kept.any() and np.isfinite(f.params).all()
+            assert (f.occ.any() and not f.pruned.all()) == (mode == "open")
         for _ in range(60):
             fwd = f.render_for_training(o, d, n, fa)
             f.backward(o, d, n, fa, fwd, 2 * (fwd["rgb"] - white) / len(o), zero, zero)
             f.adam(AdamConfig(lr_density=0.2, lr_color=0.2))
             f.update_occupancy()
-        if revive:  # revived cells are kept: a pruning now leaves them (and everything else pruned stays)
+        if mode == "open":  # revived cells are kept: a pruning now leaves them (and everything else pruned stays)
             kept = f.kept.copy()
             f.prune(0.5)
             assert not (f.pruned & kept).any()
-        accs[revive] = float(f.render(o, d, n, fa)["acc"].mean())
-    assert accs[False] < 1e-3 and accs[True] > 0.5, accs
+        accs[mode] = float(f.render(o, d, n, fa)["acc"].mean())
+    assert accs["off"] < 1e-3 and accs["keep"] < 1e-3 and accs["open"] > 0.5, accs
+
+
+def test_kept_cells_are_never_pruned() -> None:
+    f = blob_field(fog=-6.0)  # fog a training ray weights below 1e-3: pruned (the test above)
+    o, d, n, fa = cameras(6)
+    f.update_occupancy()
+    f.revive(o[::5], d[::5], NEAR_T, FAR_T, reopen=False)
+    kept = f.kept.copy()
+    fwd = f.render_for_training(o, d, n, fa)
+    zero = np.zeros(len(o), np.float32)
+    f.backward(o, d, n, fa, fwd, np.zeros((len(o), 3), np.float32), zero, zero)
+    f.gbufs[:] = 0.0
+    assert f.prune(1e-3) > 0  # fog elsewhere is pruned ...
+    assert kept.any() and not (f.pruned & kept).any()  # ... the kept cells never
 
 
 def test_both_backends_revive_the_same_cells_and_densities() -> None:

@@ -67,11 +67,12 @@ class BoostConfig:
     #: which pixels of a walked view train: ``all`` (the paper: the whole inpainted image, the field's
     #: own render outside the mask included) or ``masked`` (the inpainted pixels alone)
     pixels: str = "all"
-    #: open the space a walked view's masked rays cross to training again when its target is made
-    #: (:meth:`nerase.field.grid.VoxelField.revive`): stage one pruned the cells its rays found empty
-    #: and left unseen space at the starting density, where a sample has almost no gradient, so an
-    #: inpainted colour there could not become density
-    revive: bool = False
+    #: the space a walked view's masked rays cross when its target is made
+    #: (:meth:`nerase.field.grid.VoxelField.revive`): ``off``; ``keep`` kept out of the
+    #: continuation's pruning (its rays sample the unseen space with little weight at first, and
+    #: pruned cells can never fill); ``open`` also reopened where stage one pruned it (raw densities
+    #: raised to the starting field's)
+    revive: str = "off"
     seed: int = 0
     walk: WalkConfig = field(default_factory=WalkConfig)
     mask: MaskConfig = field(default_factory=MaskConfig)
@@ -84,6 +85,8 @@ class BoostConfig:
                              f"{self.every}, {self.checkpoint_every}, {self.fills}")
         if not (math.isfinite(self.lr_ratio) and self.lr_ratio > 0):
             raise ValueError(f"boost lr_ratio must be a positive number, got {self.lr_ratio!r}")
+        if self.revive not in ("off", "keep", "open"):
+            raise ValueError(f"boost revive must be off, keep or open, got {self.revive!r}")
         if self.pixels not in ("all", "masked"):
             raise ValueError(f"boost pixels must be all or masked, got {self.pixels!r}")
         if self.inpaint not in METHODS:
@@ -93,6 +96,8 @@ class BoostConfig:
     def from_options(cls, options: dict | None) -> BoostConfig:
         """From the config's ``boost`` mapping (``walk`` and ``mask`` nested); unknown keys are errors."""
         opts = dict(options or {})
+        if opts.get("revive") is False:  # YAML reads a bare off as a boolean
+            opts["revive"] = "off"
         nested = {"walk": WalkConfig, "mask": MaskConfig}
         for key, kind in nested.items():
             sub = opts.pop(key, None) or {}
@@ -236,8 +241,9 @@ class BoostHook:
         o, d, _ = camera_rays(v.K, v.c2w, v.width, v.height)
         rgb = target.reshape(-1, 3)
         keep = mask.reshape(-1)
-        if self.cfg.revive:
-            info["revived_cells"] = fld.revive(o[keep], d[keep], self.train_cfg.near, self.train_cfg.far)
+        if self.cfg.revive != "off":
+            info["revived_cells"] = fld.revive(o[keep], d[keep], self.train_cfg.near, self.train_cfg.far,
+                                               reopen=self.cfg.revive == "open")
         if self.cfg.pixels == "masked":
             return o[keep], d[keep], rgb[keep]
         return o, d, rgb

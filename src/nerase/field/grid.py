@@ -248,21 +248,24 @@ class VoxelField:
                                     np.ascontiguousarray(self.pruned.astype(np.uint8)), float(self.spec.density_shift))
         return int(empty.sum())
 
-    def revive(self, origins, dirs, near: float, far: float) -> int:
-        """Open the space these rays cross to training again (a synthetic view's rays that should
-        gain density where the field has none): their cells are no longer pruned, are kept out of
-        later prunings and are occupied, and the raw densities of their vertices below the starting
-        field's (0) are raised to it, so a training sample there has a gradient again
-        (:func:`ray_cells`). Returns the number of cells crossed."""
+    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True) -> int:
+        """Keep the space these rays cross open to training (a synthetic view's rays that should
+        gain density where the field has none): their cells are kept out of later prunings (a
+        cell the rays sample with little weight would be pruned, and the view could never fill
+        it). With ``reopen`` the cells are also no longer pruned and are occupied, and the raw
+        densities of their vertices below the starting field's (0) are raised to it, so that the
+        space an earlier training found empty has a gradient again (:func:`ray_cells`). Returns
+        the number of cells crossed."""
         cells = ray_cells(self.spec, origins, dirs, near, far)
         if not cells.any():
             return 0
-        self.pruned &= ~cells
         self.kept |= cells
-        self.occ[cells] = 1
-        raw = self.params.reshape(self.n**3, self.spec.channels)
-        verts = cell_vertices(cells, self.n).reshape(-1)
-        raw[verts, 0] = np.maximum(raw[verts, 0], 0.0)
+        if reopen:
+            self.pruned &= ~cells
+            self.occ[cells] = 1
+            raw = self.params.reshape(self.n**3, self.spec.channels)
+            verts = cell_vertices(cells, self.n).reshape(-1)
+            raw[verts, 0] = np.maximum(raw[verts, 0], 0.0)
         return int(cells.sum())
 
     def upsample(self, resolution: int) -> None:

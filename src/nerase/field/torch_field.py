@@ -223,12 +223,12 @@ class TorchVoxelField:
     def reset_weights(self) -> None:
         pass
 
-    def revive(self, origins, dirs, near: float, far: float) -> int:
-        """As :meth:`VoxelField.revive` (nothing is pruned here: the cells are occupied and their
-        vertices' raw densities raised to at least the starting 0)."""
+    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True) -> int:
+        """As :meth:`VoxelField.revive` (nothing is pruned here: with ``reopen`` the cells are
+        occupied and their vertices' raw densities raised to at least the starting 0)."""
         cells = ray_cells(self.spec, origins, dirs, near, far)
-        if not cells.any():
-            return 0
+        if not cells.any() or not reopen:
+            return int(cells.sum())
         n, c = self.n, self.spec.channels
         verts = torch.from_numpy(cell_vertices(cells, n).reshape(-1)).to(self.device)
         with torch.no_grad():
