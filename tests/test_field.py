@@ -306,6 +306,31 @@ def test_torch_reference_matches_the_kernels_forward_and_backward() -> None:
     assert np.abs(ours - theirs).max() < 2e-3 * scale
 
 
+def test_empty_cells_skipped_whole_keep_every_sample_a_step_by_step_march_takes() -> None:
+    """The march skips the rest of an empty occupancy cell inside the unit cube at once: the samples
+    it keeps are the torch reference's (which marches every step and drops those in empty cells),
+    with rays along the grid's axes (a sample on a cell's face), diagonal and grazing ones."""
+    f = random_field(resolution=33, t_stop=0.0)
+    rng = np.random.default_rng(4)
+    f.occ = (rng.random(f.occ.shape) < 0.3).astype(np.uint8)  # 70 % of the cells empty, scattered
+    o, d, near, far = rays(40)
+    axis = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.577350, 0.577350, 0.577350],
+                     [1.0, 1e-7, 0.0], [0.0, -1.0, 1e-9]], np.float32)
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    o = np.concatenate([o, np.array([[0.0, 0.0, -0.99], [-0.99, 0.25, 0.0], [0.1, -0.99, 0.3], [-0.6, -0.6, -0.6],
+                                     [-0.99, 0.5, 0.125], [0.5, 0.99, -0.99]], np.float32)])
+    d = np.concatenate([d, axis])
+    near, far = np.full(len(o), NEAR_T, np.float32), np.full(len(o), FAR_T, np.float32)
+    fwd = f.render(o, d, near, far)
+    t = {k: torch.tensor(v, dtype=torch.float64) for k, v in (("o", o), ("d", d), ("n", near), ("f", far))}
+    ref = render_torch(torch.tensor(f.params, dtype=torch.float64), f.spec, t["o"], t["d"], t["n"], t["f"],
+                       occ=torch.from_numpy(f.occ))
+    assert 0.05 < fwd["acc"].mean() < 0.95  # the empty cells matter
+    np.testing.assert_allclose(ref["rgb"].numpy(), fwd["rgb"], atol=2e-4)
+    np.testing.assert_allclose(ref["acc"].numpy(), fwd["acc"], atol=2e-4)
+    np.testing.assert_allclose(ref["depth"].numpy(), fwd["depth"], atol=2e-3, rtol=1e-3)
+
+
 def test_distortion_is_the_double_sum_and_its_hard_cases() -> None:
     """The O(S) distortion equals its definition; a single sample has only its own interval's
     term; no weight, no distortion; weights far apart cost more than the same weights close."""

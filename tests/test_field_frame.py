@@ -217,16 +217,16 @@ def test_revive_reopens_pruned_space_to_training_and_keeps_it_from_pruning() -> 
     white = np.ones((len(o), 3), np.float32)
     zero = np.zeros(len(o), np.float32)
     accs = {}
-    for mode in ("off", "keep", "open"):
+    for mode in ("off", "keep", "open", "reopen"):
         f = blob_field(fog=-9.0)
         p = f.params.reshape(f.n**3, f.spec.channels)
         p[:, 0] = -20.0  # nothing anywhere: the ball gone, and every cell pruned
         f.pruned[:] = True
         f.occ[:] = 0
         if mode != "off":
-            assert f.revive(o, d, float(n.min()), float(fa.max()), reopen=mode == "open") > 0
-            assert f.kept.any() and np.isfinite(f.params).all()
-            assert (f.occ.any() and not f.pruned.all()) == (mode == "open")
+            assert f.revive(o, d, float(n.min()), float(fa.max()), reopen=mode != "keep", keep=mode != "reopen") > 0
+            assert f.kept.any() == (mode != "reopen") and np.isfinite(f.params).all()
+            assert (f.occ.any() and not f.pruned.all()) == (mode != "keep")
         for _ in range(60):
             fwd = f.render_for_training(o, d, n, fa)
             f.backward(o, d, n, fa, fwd, 2 * (fwd["rgb"] - white) / len(o), zero, zero)
@@ -237,7 +237,7 @@ def test_revive_reopens_pruned_space_to_training_and_keeps_it_from_pruning() -> 
             f.prune(0.5)
             assert not (f.pruned & kept).any()
         accs[mode] = float(f.render(o, d, n, fa)["acc"].mean())
-    assert accs["off"] < 1e-3 and accs["keep"] < 1e-3 and accs["open"] > 0.5, accs
+    assert accs["off"] < 1e-3 and accs["keep"] < 1e-3 and accs["open"] > 0.5 and accs["reopen"] > 0.5, accs
 
 
 def test_kept_cells_are_never_pruned() -> None:

@@ -176,7 +176,7 @@ properties:
         enum: [all, masked]
         default: all
         description: "which pixels of a walked view train: all (the paper: the whole inpainted image) or masked (the inpainted pixels alone)"
-      revive: {enum: ["off", keep, open, false], default: "off", description: "the cells a walked view's masked rays cross: off (false); keep (never pruned during boosting); open (also reopened where stage one pruned them)"}
+      revive: {enum: ["off", keep, open, reopen, false], default: "off", description: "the cells a walked view's masked rays cross: off (false); keep (never pruned during boosting); open (reopened where stage one pruned or emptied them, and kept); reopen (reopened, then pruned again where the view has not made them dense)"}
       seed: {type: integer, minimum: 0, default: 0, description: "added to the config's seed: the walks' random components"}
       walk:
         type: object

@@ -14,7 +14,11 @@ Starting from a trained field (stage one):
    default, ONNX for a user's model; ``fills`` fills averaged where the backend can vary, the
    paper's two); the result is a training view of its own (its rays and these colours). A view
    whose mask is skipped (no low accumulation worth painting, a mask over everything) is not
-   inserted then.
+   inserted then. With ``revive`` the space the view's masked rays cross is kept out of the
+   continuation's pruning (``keep``), and also reopened where stage one pruned it or trained it
+   empty (``open``: raw densities raised to the starting field's): on fox the low-accumulation
+   rays of the walked views cross cells of which only about 42 % are occupied (23 % pruned), so
+   without it their inpainted colours have almost nowhere to become density.
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
    rendered again with the current field, masked and inpainted, and replaces its earlier target
    (a view whose mask is now skipped leaves the training set until its next turn).
@@ -49,6 +53,8 @@ log = logging.getLogger("nerase.boost")
 #: inpainting backends whose fill can differ between two calls on the same input (a user's ONNX
 #: model may sample); the classical ones are deterministic, so one fill is made for them
 MAY_VARY = ("onnx",)
+#: ``revive`` choices (:class:`BoostConfig`)
+REVIVE = ("off", "keep", "open", "reopen")
 
 
 @dataclass(frozen=True)
@@ -70,8 +76,9 @@ class BoostConfig:
     #: the space a walked view's masked rays cross when its target is made
     #: (:meth:`nerase.field.grid.VoxelField.revive`): ``off``; ``keep`` kept out of the
     #: continuation's pruning (its rays sample the unseen space with little weight at first, and
-    #: pruned cells can never fill); ``open`` also reopened where stage one pruned it (raw densities
-    #: raised to the starting field's)
+    #: pruned cells can never fill); ``open`` reopened where stage one pruned it or trained it empty
+    #: (raw densities raised to the starting field's) and kept; ``reopen`` reopened, then judged by
+    #: the next pruning like any cell (what the view has not made dense by then is emptied again)
     revive: str = "off"
     seed: int = 0
     walk: WalkConfig = field(default_factory=WalkConfig)
@@ -85,8 +92,8 @@ class BoostConfig:
                              f"{self.every}, {self.checkpoint_every}, {self.fills}")
         if not (math.isfinite(self.lr_ratio) and self.lr_ratio > 0):
             raise ValueError(f"boost lr_ratio must be a positive number, got {self.lr_ratio!r}")
-        if self.revive not in ("off", "keep", "open"):
-            raise ValueError(f"boost revive must be off, keep or open, got {self.revive!r}")
+        if self.revive not in REVIVE:
+            raise ValueError(f"boost revive must be one of {', '.join(REVIVE)}, got {self.revive!r}")
         if self.pixels not in ("all", "masked"):
             raise ValueError(f"boost pixels must be all or masked, got {self.pixels!r}")
         if self.inpaint not in METHODS:
@@ -243,7 +250,7 @@ class BoostHook:
         keep = mask.reshape(-1)
         if self.cfg.revive != "off":
             info["revived_cells"] = fld.revive(o[keep], d[keep], self.train_cfg.near, self.train_cfg.far,
-                                               reopen=self.cfg.revive == "open")
+                                               reopen=self.cfg.revive != "keep", keep=self.cfg.revive != "reopen")
         if self.cfg.pixels == "masked":
             return o[keep], d[keep], rgb[keep]
         return o, d, rgb

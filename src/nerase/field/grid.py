@@ -248,18 +248,20 @@ class VoxelField:
                                     np.ascontiguousarray(self.pruned.astype(np.uint8)), float(self.spec.density_shift))
         return int(empty.sum())
 
-    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True) -> int:
-        """Keep the space these rays cross open to training (a synthetic view's rays that should
-        gain density where the field has none): their cells are kept out of later prunings (a
-        cell the rays sample with little weight would be pruned, and the view could never fill
-        it). With ``reopen`` the cells are also no longer pruned and are occupied, and the raw
-        densities of their vertices below the starting field's (0) are raised to it, so that the
-        space an earlier training found empty has a gradient again (:func:`ray_cells`). Returns
-        the number of cells crossed."""
+    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True, keep: bool = True) -> int:
+        """Open the space these rays cross to training (a synthetic view's rays that should gain
+        density where the field has none; :func:`ray_cells`). ``keep``: their cells are kept out
+        of later prunings (a cell the rays sample with little weight would be pruned, and the view
+        could never fill it). ``reopen``: the cells are no longer pruned and are occupied, and the
+        raw densities of their vertices below the starting field's (0) are raised to it, so that
+        the space an earlier training found empty has a gradient again (without ``keep``, the next
+        pruning judges them as any other cell: what the rays have not made dense by then is
+        emptied again). Returns the number of cells crossed."""
         cells = ray_cells(self.spec, origins, dirs, near, far)
         if not cells.any():
             return 0
-        self.kept |= cells
+        if keep:
+            self.kept |= cells
         if reopen:
             self.pruned &= ~cells
             self.occ[cells] = 1

@@ -224,6 +224,40 @@ def _sample_grad(
         gout[1 + 2 * nb_basis + b] = k2 * basis[b]
 
 
+@nb.njit(cache=True, inline="always")
+def _axis_exit(p, d, c, w):
+    """Distance along a ray at ``p`` (direction component ``d``) to where it leaves cell ``c`` of
+    width ``w`` over [-2, 2] on this axis; -1 where the cell reaches outside [-1, 1]."""
+    lo = c * w - 2.0
+    hi = lo + w
+    if lo < -1.0 - 1e-9 or hi > 1.0 + 1e-9:
+        return -1.0
+    if d > 1e-12:
+        return (hi - p) / d
+    if d < -1e-12:
+        return (lo - p) / d
+    return 1e30
+
+
+@nb.njit(cache=True, inline="always")
+def _steps_in_cell(px, py, pz, dx, dy, dz, cx, cy, cz, m, step):
+    """How many more march steps of length ``step`` past the sample at (px, py, pz) (grid units,
+    inside the unit cube) still fall in its occupancy cell (cx, cy, cz) of ``m`` per axis over
+    [-2, 2]: an empty cell's samples need not be visited one by one (the samples kept are those a
+    step-by-step march takes). 0 where the cell reaches outside the unit cube (the contraction
+    bends the ray's path there). A sample within 1e-6 of the cell's exit is not skipped."""
+    w = 4.0 / m
+    ex = _axis_exit(px, dx, cx, w)
+    ey = _axis_exit(py, dy, cy, w)
+    ez = _axis_exit(pz, dz, cz, w)
+    if ex < 0.0 or ey < 0.0 or ez < 0.0:
+        return 0
+    t_exit = min(ex, ey, ez)
+    # the samples at p + j * step, j = 1 .. skip, lie before the exit
+    skip = int(math.ceil((t_exit - 1e-6) / step)) - 1
+    return max(skip, 0)
+
+
 @nb.njit(cache=True)
 def _march_ray(
     r, ox, oy, oz, dx, dy, dz, near, far, grid, n, nch, occ, m, shift, step, r_max, t_stop, max_samples,
@@ -291,6 +325,10 @@ def _march_ray(
         cz = min(int((zc + 2.0) * ms), m - 1)
         t += dt
         if occ[cx, cy, cz] == 0:
+            if rr <= 1.0:  # inside the unit cube (no contraction): skip the empty cell's other samples
+                skip = _steps_in_cell(px, py, pz, dx, dy, dz, cx, cy, cz, m, step)
+                t += skip * step
+                s += skip * step
             continue
         ix, iy, iz, fx, fy, fz = _corner_setup(xc, yc, zc, n)
         _trilinear_gather(grid, n, nch, ix, iy, iz, fx, fy, fz, feats)

@@ -223,9 +223,10 @@ class TorchVoxelField:
     def reset_weights(self) -> None:
         pass
 
-    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True) -> int:
-        """As :meth:`VoxelField.revive` (nothing is pruned here: with ``reopen`` the cells are
-        occupied and their vertices' raw densities raised to at least the starting 0)."""
+    def revive(self, origins, dirs, near: float, far: float, reopen: bool = True, keep: bool = True) -> int:
+        """As :meth:`VoxelField.revive` (nothing is pruned here, so ``keep`` changes nothing: with
+        ``reopen`` the cells are occupied and their vertices' raw densities raised to at least the
+        starting 0)."""
         cells = ray_cells(self.spec, origins, dirs, near, far)
         if not cells.any() or not reopen:
             return int(cells.sum())
