@@ -15,10 +15,12 @@ Starting from a trained field (stage one):
    paper's two); the result is a training view of its own (its rays and these colours). A view
    whose mask is skipped (no low accumulation worth painting, a mask over everything) is not
    inserted then. With ``revive`` the space the view's masked rays cross is kept out of the
-   continuation's pruning (``keep``), and also reopened where stage one pruned it or trained it
-   empty (``open``: raw densities raised to the starting field's): on fox the low-accumulation
-   rays of the walked views cross cells of which only about 42 % are occupied (23 % pruned), so
-   without it their inpainted colours have almost nowhere to become density.
+   continuation's pruning (``keep``), also reopened where stage one pruned it or trained it empty
+   (``open``: raw densities raised to the starting field's), or reopened and left to the next
+   pruning (``reopen``): on fox the low-accumulation rays of the walked views cross cells of which
+   only about 42 % are occupied (23 % pruned), so without it their inpainted colours have almost
+   nowhere to become density (README: every walked view 0.93 -> 0.99, held out 0.25 dB below the
+   control with ``reopen``; off by default, as on a scene where every view accumulates it hurts).
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
    rendered again with the current field, masked and inpainted, and replaces its earlier target
    (a view whose mask is now skipped leaves the training set until its next turn).
