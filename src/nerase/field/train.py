@@ -42,8 +42,9 @@ held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB
 * lego /4 at 5 minutes, every held-out view scored (13; 2026-12-23, ``quality`` cut at 300 s):
   27.70 dB / 0.931 (3162 steps); the 192^3 step at 1200 (128^3 at 700) 27.78 / 0.931 (2560
   steps); with the march skipping empty cells whole (:mod:`nerase.field.kernels`) 27.92 / 0.933
-  (2743 steps); learning rates twice as high 26.77; 256^3 from step 2600 27.13; SH degree 0 (twice
-  the steps: 24.20 at 60 s and 26.19 at 150 s against 22.99 and 25.46) 27.23 at 300 s;
+  (2743 steps); 224^3 at step 1200 (with the skipping) 28.13 / 0.936 and 28.02 / 0.935 on a second
+  run (2363, 2248 steps); learning rates twice as high 26.77; 256^3 from step 2600 27.13; SH
+  degree 0 (twice the steps: 24.20 at 60 s and 26.19 at 150 s against 22.99 and 25.46) 27.23 at 300 s;
 * measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
   20.68, lego 21.14 -> 18.99; again on lego /4 with ``quality`` cut at 300 s: 27.70 dB at 3162
   steps by the steps, 26.53 at 2779 by the time), the grid grown by the time budget (fox 17.54: 128^3 too early), the
