@@ -47,6 +47,11 @@ class FieldSpec:
         return 1 + 3 * SH_BASIS[self.sh_degree]
 
     @property
+    def cells(self) -> int:
+        """Occupancy cells per axis: ``occupancy_div`` voxels wide."""
+        return max(1, (self.resolution - 1) // self.occupancy_div)
+
+    @property
     def origin(self) -> np.ndarray:
         return np.zeros(3) if self.center is None else np.asarray(self.center, np.float64)
 
@@ -121,7 +126,7 @@ class VoxelField:
 
     @property
     def cells(self) -> int:
-        return max(1, (self.n - 1) // self.spec.occupancy_div)
+        return self.spec.cells
 
     @property
     def step(self) -> float:
@@ -331,12 +336,12 @@ def grid_point(idx: np.ndarray, n: int) -> np.ndarray:
 
 def ray_cells(spec: FieldSpec, origins, dirs, near: float, far: float, samples: int = 1024,
               chunk: int = 4096) -> np.ndarray:
-    """The occupancy cells ([m, m, m] bool, ``m`` = (n - 1) // occupancy_div) that rays (normalized
+    """The occupancy cells ([m, m, m] bool, ``m`` = ``spec.cells``) that rays (normalized
     scene, unit directions) cross between ``near`` and ``far``: ``samples`` points per ray spaced
     geometrically (the contraction squeezes far distances, so a fixed share of the distance
     apart), mapped through the grid frame and the contraction as the kernels map them."""
     n = spec.resolution
-    m = max(1, (n - 1) // spec.occupancy_div)
+    m = spec.cells
     out = np.zeros((m, m, m), bool)
     o_all, d_all = np.asarray(origins, np.float64).reshape(-1, 3), np.asarray(dirs, np.float64).reshape(-1, 3)
     if len(o_all) == 0:

@@ -110,7 +110,7 @@ class TorchVoxelField:
         self.device = torch.device(device)
         n, c = spec.resolution, spec.channels
         self.tparams = torch.zeros(n**3 * c, dtype=torch.float32, device=self.device, requires_grad=True)
-        self.occ_t = torch.ones((max(1, (n - 1) // spec.occupancy_div),) * 3, dtype=torch.uint8, device=self.device)
+        self.occ_t = torch.ones((spec.cells,) * 3, dtype=torch.uint8, device=self.device)
         self._graph = None
         self._opt = None
 
@@ -250,8 +250,7 @@ class TorchVoxelField:
             up = resample_grid(g, self.spec, new)
             self.tparams = up[0].permute(1, 2, 3, 0).reshape(-1).contiguous().requires_grad_(True)
         self.spec = new
-        self.occ_t = torch.ones((max(1, (resolution - 1) // self.spec.occupancy_div),) * 3, dtype=torch.uint8,
-                                device=self.device)
+        self.occ_t = torch.ones((new.cells,) * 3, dtype=torch.uint8, device=self.device)
         self._opt = None
 
     @classmethod

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import os
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,6 @@ def validate_spec(spec: Any, source: str | os.PathLike = "<spec>", base_dir: str
     ``source`` names the spec in error messages; relative ``mesh_path`` values are resolved against
     ``base_dir`` (default: the current directory). Raises :class:`InputError` on any problem.
     """
-    spec = copy.deepcopy(spec)
     if not isinstance(spec, dict):
         raise InputError(f"{source}: a scene spec must be a YAML mapping, got {type(spec).__name__}")
     spec = validate_with_defaults(spec, load_schema(), f"{source}: invalid scene spec")
