@@ -63,9 +63,31 @@ def test_synthetic_views_join_the_ray_bank_without_depth() -> None:
     assert len(bank) == 5 + W * H and bank.rgb.shape == (5 + W * H, 3)
     assert (bank.depth[5:] == 0).all() and (bank.image[5:] == -1).all()  # no depth target, no photo
     np.testing.assert_array_equal(bank.image[:5], base.image)
-    assert base.with_views([]) is base
+    assert base.with_views([]) is base and bank.weight is None  # every ray weighs 1
     with pytest.raises(ValueError, match="origins"):
         base.with_views([(o, d[:-1], np.zeros((H * W, 3)))])
+    # a view's colour weight: its rays carry it, the photos' rays 1; a bad weight is named
+    two = base.with_views([(o, d, np.zeros((H * W, 3)), 0.25), (o[:7], d[:7], np.zeros((7, 3)))])
+    assert two.weight.shape == (5 + W * H + 7,)
+    assert (two.weight[:5] == 1).all() and (two.weight[5:5 + W * H] == 0.25).all() and (two.weight[-7:] == 1).all()
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="colour weight"):
+            base.with_views([(o, d, np.zeros((H * W, 3)), bad)])
+
+
+def test_a_ray_s_colour_weight_scales_its_loss_and_gradient() -> None:
+    from nerase.field.losses import rgb_loss
+
+    rng = np.random.default_rng(0)
+    pred, gt = rng.random((6, 3)).astype(np.float32), rng.random((6, 3)).astype(np.float32)
+    loss, diff, grad = rgb_loss(pred, gt)
+    lw, dw, gw = rgb_loss(pred, gt, np.ones(6, np.float32))
+    assert lw == pytest.approx(loss) and np.allclose(gw, grad) and np.array_equal(dw, diff)
+    w = np.array([1, 0, 0.5, 1, 2, 0], np.float32)
+    lw, _, gw = rgb_loss(pred, gt, w)
+    assert lw == pytest.approx(float(np.mean(w[:, None] * (pred - gt) ** 2)))
+    np.testing.assert_allclose(gw, grad * w[:, None], rtol=1e-6)
+    assert (gw[[1, 5]] == 0).all()  # a ray of weight 0 does not train
 
 
 def test_the_hook_inserts_every_walked_view_then_replaces_one_in_turn() -> None:
@@ -85,7 +107,8 @@ def test_the_hook_inserts_every_walked_view_then_replaces_one_in_turn() -> None:
     assert sorted(given[0]) == ["walk00", "walk01", "walk02"]
     assert [sorted(given[s]) for s in (2, 4, 6, 8, 10)] == [["walk00"], ["walk01"], ["walk02"], ["walk00"], ["walk01"]]
     assert all(given[s] is None for s in (1, 3, 5, 7, 9))
-    o, d, rgb = given[0]["walk00"]
+    o, d, rgb, weight = given[0]["walk00"]
+    assert weight == 1.0  # the colour loss weight of the view's rays (boost weight)
     assert o.shape == d.shape == rgb.shape == (W * H, 3) and np.isfinite(rgb).all()
     # the empty half (positive x: the right of the image) was black; the target paints it from the left
     img = rgb.reshape(H, W, 3)
@@ -100,13 +123,47 @@ def test_the_hook_inserts_every_walked_view_then_replaces_one_in_turn() -> None:
         assert len(h.rows) == 6
     assert set(hook.first) == {"walk00", "walk01", "walk02"} and hook.first["walk00"]["step"] == 0
     # pixels: masked trains the inpainted pixels alone
-    masked = BoostHook(NoHeldOut(), walked, evals, BoostConfig(views=3, eval_views=2, pixels="masked"), train_cfg,
-                       boosting=True)
-    o2, d2, rgb2 = masked(fld, 0)["walk00"]
+    masked = BoostHook(NoHeldOut(), walked, evals, BoostConfig(views=3, eval_views=2, pixels="masked", weight=0.25),
+                       train_cfg, boosting=True)
+    o2, d2, rgb2, w2 = masked(fld, 0)["walk00"]
+    assert w2 == 0.25
     mask = hook.first["walk00"]["mask"].reshape(-1)
     assert len(o2) == mask.sum() < W * H
     np.testing.assert_allclose(rgb2, rgb[mask])
     np.testing.assert_allclose(d2, d[mask])
+
+
+def test_revive_acts_on_the_rays_the_field_leaves_empty_or_on_the_whole_mask() -> None:
+    class Reviving(HalfField):
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls = []
+
+        def revive(self, o, d, near, far, reopen=True, keep=True):
+            self.calls.append({"d": d, "reopen": reopen, "keep": keep})
+            return len(d)
+
+    got = {}
+    for rays in ("low", "mask"):
+        fld = Reviving()
+        cfg = BoostConfig(views=1, eval_views=1, revive="reopen", revive_rays=rays)
+        hook = BoostHook(NoHeldOut(), [view("walk00", "train")], [view("eval00", "eval")], cfg, make_config("fast"),
+                         boosting=True)
+        hook(fld, 0)
+        (call,) = fld.calls
+        assert call["reopen"] and not call["keep"]  # reopen: judged by the next pruning
+        assert hook.updates[0].info["revived_cells"] == len(call["d"])
+        got[rays] = call["d"]
+    mask = BoostHook(NoHeldOut(), [view("walk00", "train")], [view("eval00", "eval")], BoostConfig(views=1, eval_views=1),
+                     make_config("fast"), boosting=True)
+    mask(HalfField(), 0)
+    masked = mask.first["walk00"]["mask"].reshape(-1)
+    assert len(got["mask"]) == masked.sum()
+    # low: only the masked rays the field renders empty (positive x); the mask's grown edge is opaque
+    assert (got["low"][:, 0] >= 0).all() and 0 < len(got["low"]) < len(got["mask"])
+    assert (got["mask"][:, 0] < 0).any()
+    with pytest.raises(ValueError, match="revive_rays"):
+        BoostConfig(revive_rays="some")
 
 
 def test_a_view_with_nothing_to_paint_is_not_inserted() -> None:
@@ -159,7 +216,7 @@ def test_boost_config_and_its_schema_agree() -> None:
     cfg = BoostConfig.from_options({"steps": 5, "walk": {"step": 0.3}, "mask": {"grow": 0}})
     assert cfg.steps == 5 and cfg.walk.step == 0.3 and cfg.mask.grow == 0
     for bad, message in (({"stepz": 1}, "unknown boost options: stepz"), ({"walk": {"x": 1}}, "unknown boost walk"),
-                         ({"every": 0}, "every"), ({"inpaint": "lama"}, "inpaint")):
+                         ({"every": 0}, "every"), ({"inpaint": "lama"}, "inpaint"), ({"weight": -0.5}, "weight")):
         with pytest.raises(ValueError, match=message):
             BoostConfig.from_options(bad)
 
@@ -222,6 +279,14 @@ def test_training_learns_a_synthetic_view_and_continues_from_a_field(tiny) -> No
 
     # a red target of a training camera pulls its render towards red (measured 0.03 -> 0.20)
     assert redness(boosted) > redness(control) + 0.05, (redness(boosted), redness(control))
+    # the same view at colour weight 0 trains nothing: the field ends as the control does
+
+    def weightless(field_, step):
+        return {"red": (o, d, red, 0.0)} if step == 0 else None
+
+    unweighted, rep_0 = train(scene, cont, progress=False, init=copy.deepcopy(fld), hook=weightless)
+    assert rep_0["synthetic_rays"] == len(o)
+    assert abs(redness(unweighted) - redness(control)) < 0.01, (redness(unweighted), redness(control))
     with pytest.raises(ValueError, match="32\\^3 field but the resolution schedule starts at 64"):
         train(scene, make_config("fast", max_steps=2, resolution_schedule=[[0, 64]], device="cpu"), progress=False,
               init=copy.deepcopy(fld))

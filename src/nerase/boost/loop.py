@@ -75,6 +75,10 @@ class BoostConfig:
     #: which pixels of a walked view train: ``all`` (the paper: the whole inpainted image, the field's
     #: own render outside the mask included) or ``masked`` (the inpainted pixels alone)
     pixels: str = "all"
+    #: the colour loss weight of a walked view's rays against a photo's 1 (the paper: 1). Below 1
+    #: the photos win where both see the same space; the space only walked views see learns at
+    #: much the same pace, as Adam scales each parameter's steps by its own gradients
+    weight: float = 1.0
     #: the space a walked view's masked rays cross when its target is made
     #: (:meth:`nerase.field.grid.VoxelField.revive`): ``off``; ``keep`` kept out of the
     #: continuation's pruning (its rays sample the unseen space with little weight at first, and
@@ -82,6 +86,11 @@ class BoostConfig:
     #: (raw densities raised to the starting field's) and kept; ``reopen`` reopened, then judged by
     #: the next pruning like any cell (what the view has not made dense by then is emptied again)
     revive: str = "off"
+    #: which of a walked view's rays revive the space they cross: ``low`` the masked pixels whose
+    #: opacity is below ``mask.threshold`` (the field is empty along them), ``mask`` every masked
+    #: pixel (the mask's hull, feathering and growth, and the Laplacian path's smooth areas, take in
+    #: pixels the field already renders opaque: the free space in front of their surfaces)
+    revive_rays: str = "low"
     seed: int = 0
     walk: WalkConfig = field(default_factory=WalkConfig)
     mask: MaskConfig = field(default_factory=MaskConfig)
@@ -94,8 +103,12 @@ class BoostConfig:
                              f"{self.every}, {self.checkpoint_every}, {self.fills}")
         if not (math.isfinite(self.lr_ratio) and self.lr_ratio > 0):
             raise ValueError(f"boost lr_ratio must be a positive number, got {self.lr_ratio!r}")
+        if not (math.isfinite(self.weight) and self.weight >= 0):
+            raise ValueError(f"boost weight must be a number >= 0, got {self.weight!r}")
         if self.revive not in REVIVE:
             raise ValueError(f"boost revive must be one of {', '.join(REVIVE)}, got {self.revive!r}")
+        if self.revive_rays not in ("low", "mask"):
+            raise ValueError(f"boost revive_rays must be low or mask, got {self.revive_rays!r}")
         if self.pixels not in ("all", "masked"):
             raise ValueError(f"boost pixels must be all or masked, got {self.pixels!r}")
         if self.inpaint not in METHODS:
@@ -251,11 +264,12 @@ class BoostHook:
         rgb = target.reshape(-1, 3)
         keep = mask.reshape(-1)
         if self.cfg.revive != "off":
-            info["revived_cells"] = fld.revive(o[keep], d[keep], self.train_cfg.near, self.train_cfg.far,
+            rays = keep if self.cfg.revive_rays == "mask" else keep & (out["acc"].reshape(-1) < self.cfg.mask.threshold)
+            info["revived_cells"] = fld.revive(o[rays], d[rays], self.train_cfg.near, self.train_cfg.far,
                                                reopen=self.cfg.revive != "keep", keep=self.cfg.revive != "reopen")
         if self.cfg.pixels == "masked":
-            return o[keep], d[keep], rgb[keep]
-        return o, d, rgb
+            return o[keep], d[keep], rgb[keep], self.cfg.weight
+        return o, d, rgb, self.cfg.weight
 
     def __call__(self, fld, step: int) -> dict | None:
         if step % self.cfg.checkpoint_every == 0:

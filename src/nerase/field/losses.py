@@ -5,11 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 
-def rgb_loss(pred: np.ndarray, gt: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mean squared colour error of a batch: ``(loss, pred - gt, dloss/dpred)``."""
+def rgb_loss(pred: np.ndarray, gt: np.ndarray, weight: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mean squared colour error of a batch: ``(loss, pred - gt, dloss/dpred)``. ``weight`` (per
+    ray, >= 0; None: 1) scales each ray's squared error; the mean still divides by every ray."""
     diff = pred - gt
-    loss = float(np.mean(diff**2))
-    return loss, diff, (2.0 / diff.size) * diff
+    if weight is None:
+        return float(np.mean(diff**2)), diff, (2.0 / diff.size) * diff
+    w = np.asarray(weight, diff.dtype)[:, None]
+    return float(np.mean(w * diff**2)), diff, (2.0 / diff.size) * w * diff
 
 
 def depth_huber_loss(depth: np.ndarray, target: np.ndarray, weight: float, sigma: float,

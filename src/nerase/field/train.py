@@ -204,6 +204,8 @@ class RayBank:
     image: np.ndarray
     #: per ray, the depth's confidence in [0, 1] (estimated depth's; None: every depth counts fully)
     confidence: np.ndarray | None = None
+    #: per ray, its colour loss's weight (a synthetic view's may be below a photo's 1; None: all 1)
+    weight: np.ndarray | None = None
 
     @classmethod
     def from_scene(cls, scene: Scene, indices: list[int], exclude_mask: bool = False) -> RayBank:
@@ -243,11 +245,16 @@ class RayBank:
     def __len__(self) -> int:
         return len(self.origins)
 
-    def with_views(self, views: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> RayBank:
-        """This bank plus the rays of synthetic views (``(origins, dirs, rgb)`` each, no depth:
-        their depth and confidence are 0, their image index -1)."""
+    def with_views(self, views: list[tuple]) -> RayBank:
+        """This bank plus the rays of synthetic views (``(origins, dirs, rgb)`` each, or
+        ``(origins, dirs, rgb, weight)`` with the colour loss weight of its rays, 1 without; no
+        depth: their depth and confidence are 0, their image index -1)."""
         if not views:
             return self
+        weights = [1.0 if len(v) < 4 else float(v[3]) for v in views]
+        for w in weights:
+            if not (math.isfinite(w) and w >= 0):
+                raise ValueError(f"synthetic views: a colour weight must be a number >= 0, got {w!r}")
         o = np.concatenate([self.origins] + [np.asarray(v[0], np.float32) for v in views])
         d = np.concatenate([self.dirs] + [np.asarray(v[1], np.float32) for v in views])
         c = np.concatenate([self.rgb] + [np.asarray(v[2], np.float32).reshape(-1, 3) for v in views])
@@ -255,11 +262,16 @@ class RayBank:
             raise ValueError(f"synthetic views: {len(o)} origins, {len(d)} directions and {len(c)} colours")
         extra = len(o) - len(self)
         pad = np.zeros(extra, np.float32)
+        weight = None
+        if self.weight is not None or any(w != 1.0 for w in weights):
+            own = np.ones(len(self), np.float32) if self.weight is None else self.weight
+            weight = np.concatenate([own] + [np.full(len(v[0]), w, np.float32) for v, w in zip(views, weights, strict=True)])
         return RayBank(
             origins=o, dirs=d, rgb=c,
             depth=None if self.depth is None else np.concatenate([self.depth, pad]),
             image=np.concatenate([self.image, np.full(extra, -1, np.int32)]),
             confidence=None if self.confidence is None else np.concatenate([self.confidence, pad]),
+            weight=weight,
         )
 
 
@@ -545,7 +557,7 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
     distort = cfg.distortion_weight > 0
     fwd = fld.render_for_training(o, d, near, far, ray_grad=refine, distortion=distort)
     pred = run.codes.apply(fwd["rgb"], bank.image[idx]) if run.codes else fwd["rgb"]
-    loss, diff, g_rgb = rgb_loss(pred, gt)
+    loss, diff, g_rgb = rgb_loss(pred, gt, None if bank.weight is None else bank.weight[idx])
     g_dist = None
     if distort:
         loss += cfg.distortion_weight * float(np.mean(fwd["distortion"]))
