@@ -10,6 +10,11 @@ as many steps on the photos alone). Fox scores the 7 held-out photos; the simula
 scores every walked evaluation view against the simulator's truth rendered at its pose
 (:func:`nerase.sim.render.render_views`). Everything lands in benchmarks/out/boost_NAME/ (the boost
 folder) and benchmarks/out/boost_NAME.json.
+
+``--equal-time`` also trains the control from the same start for as many seconds as the boosted run
+spent training and making its targets (its checkpoints and held-out scoring are off the clock in
+both), and scores its held-out photos: the comparison at equal time, not only at equal steps. Run
+it on an otherwise idle machine: it is a time budget.
 """
 
 from __future__ import annotations
@@ -33,7 +38,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from field_bench import prepare  # noqa: E402
 
-from nerase.field.train import make_config, train  # noqa: E402
+from nerase.boost.loop import BoostConfig, continuation_config  # noqa: E402
+from nerase.field.grid import load_checkpoint  # noqa: E402
+from nerase.field.train import TrainConfig, evaluate, make_config, train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import describe_machine  # noqa: E402
 from nerase.metrics import psnr, ssim  # noqa: E402
@@ -93,6 +100,22 @@ def walked_truth(out_dir: Path, scene: Scene, spec: dict) -> dict:
     return res
 
 
+def equal_time_control(scene: Scene, ckpt: Path, opts: dict, boosted: dict) -> dict:
+    """The control trained from ``ckpt`` for the boosted run's training plus target-making seconds;
+    its held-out PSNR / SSIM then."""
+    seconds = boosted["train_time_s"] + boosted["seconds_per_update"] * boosted["updates"]
+    start, extra = load_checkpoint(ckpt, threads=2)
+    known = TrainConfig.__dataclass_fields__
+    train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
+    train_cfg.device, train_cfg.threads = "cpu", 2
+    cfg = BoostConfig.from_options(opts)
+    cont = continuation_config(train_cfg, cfg, start.n)
+    cont.max_steps, cont.max_time_s = 10**7, seconds
+    fld, rep = train(scene, cont, progress=False, init=start)
+    return {"seconds": seconds, "steps": rep["steps"], "train_time_s": rep["train_time_s"],
+            **evaluate(fld, scene, scene.indices("eval"), cont)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scene", choices=["fox", "one_side"])
@@ -101,6 +124,7 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
     ap.add_argument("--name", default=None, help="output name (default: the scene's)")
     ap.add_argument("--start", type=Path, default=None, help="a stage-one checkpoint to start from (no training)")
+    ap.add_argument("--equal-time", action="store_true", help="also the control at the boosted run's seconds")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     name = args.name or args.scene
@@ -137,6 +161,8 @@ def main() -> None:
     }
     if spec is not None:
         result["walked_truth"] = walked_truth(out_dir, scene, spec)
+    if args.equal_time:
+        result["control_equal_time"] = equal_time_control(scene, ckpt, opts, report["runs"]["boosted"])
     path = out_root / f"boost_{name}.json"
     path.write_text(json.dumps(result, indent=2, default=float))
     for run, r in report["runs"].items():
@@ -147,6 +173,10 @@ def main() -> None:
         wt = result["walked_truth"]
         print(f"walked views against the truth: boosted {wt['boosted']}, control {wt['control']} "
               f"(pose check {wt['pose_check_psnr']:.1f} dB)")
+    if "control_equal_time" in result:
+        et = result["control_equal_time"]
+        print(f"control at the boosted run's {et['seconds']:.0f} s: {et['steps']} steps, held out {et['psnr']:.2f} dB / "
+              f"{et['ssim']:.3f}")
     print(f"stage one {stage1_s:.0f} s, boost {boost_s:.0f} s; wrote {path}")
 
 

@@ -44,6 +44,9 @@ class HalfField:
         rgb = (acc[:, None] * np.repeat(tex, 3, axis=1)).astype(np.float32)
         return {"rgb": rgb, "depth": np.ones(len(o), np.float32), "acc": acc}
 
+    def revive(self, o, d, near, far, reopen=True, keep=True):
+        return len(d)  # (the space these rays cross, reopened: nothing to do here)
+
 
 class NoHeldOut:
     def indices(self, split):
@@ -108,7 +111,7 @@ def test_the_hook_inserts_every_walked_view_then_replaces_one_in_turn() -> None:
     assert [sorted(given[s]) for s in (2, 4, 6, 8, 10)] == [["walk00"], ["walk01"], ["walk02"], ["walk00"], ["walk01"]]
     assert all(given[s] is None for s in (1, 3, 5, 7, 9))
     o, d, rgb, weight = given[0]["walk00"]
-    assert weight == 1.0  # the colour loss weight of the view's rays (boost weight)
+    assert weight == 0.3  # the colour loss weight of the view's rays (boost weight)
     assert o.shape == d.shape == rgb.shape == (W * H, 3) and np.isfinite(rgb).all()
     # the empty half (positive x: the right of the image) was black; the target paints it from the left
     img = rgb.reshape(H, W, 3)
@@ -154,8 +157,8 @@ def test_revive_acts_on_the_rays_the_field_leaves_empty_or_on_the_whole_mask() -
         assert call["reopen"] and not call["keep"]  # reopen: judged by the next pruning
         assert hook.updates[0].info["revived_cells"] == len(call["d"])
         got[rays] = call["d"]
-    mask = BoostHook(NoHeldOut(), [view("walk00", "train")], [view("eval00", "eval")], BoostConfig(views=1, eval_views=1),
-                     make_config("fast"), boosting=True)
+    mask = BoostHook(NoHeldOut(), [view("walk00", "train")], [view("eval00", "eval")],
+                     BoostConfig(views=1, eval_views=1, revive="off"), make_config("fast"), boosting=True)
     mask(HalfField(), 0)
     masked = mask.first["walk00"]["mask"].reshape(-1)
     assert len(got["mask"]) == masked.sum()

@@ -14,13 +14,16 @@ Starting from a trained field (stage one):
    default, ONNX for a user's model; ``fills`` fills averaged where the backend can vary, the
    paper's two); the result is a training view of its own (its rays and these colours). A view
    whose mask is skipped (no low accumulation worth painting, a mask over everything) is not
-   inserted then. With ``revive`` the space the view's masked rays cross is kept out of the
-   continuation's pruning (``keep``), also reopened where stage one pruned it or trained it empty
-   (``open``: raw densities raised to the starting field's), or reopened and left to the next
-   pruning (``reopen``): on fox the low-accumulation rays of the walked views cross cells of which
-   only about 42 % are occupied (23 % pruned), so without it their inpainted colours have almost
-   nowhere to become density (README: every walked view 0.93 -> 0.99, held out 0.25 dB below the
-   control with ``reopen``; off by default, as on a scene where every view accumulates it hurts).
+   inserted then. With ``revive`` the space the view's rays cross (``revive_rays``: those the
+   field renders empty, or every masked ray) is kept out of the continuation's pruning (``keep``),
+   also reopened where stage one pruned it or trained it empty (``open``: raw densities raised to
+   the starting field's), or reopened and left to the next pruning (``reopen``, the default): on
+   fox the low-accumulation rays of the walked views cross cells of which only about 42 % are
+   occupied (23 % pruned), so without it their inpainted colours have almost nowhere to become
+   density. The view's rays train at ``weight`` (0.3) of a photo's colour loss, so that where a
+   photo and a walked view see the same space the photo wins (README: on fox every walked view
+   0.93 -> 0.97 with held out 0.09 dB below the control; at the paper's weight 1 held out fell
+   0.25-0.32 dB; on the one-sided room, where every view accumulates, little is reopened).
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
    rendered again with the current field, masked and inpainted, and replaces its earlier target
    (a view whose mask is now skipped leaves the training set until its next turn).
@@ -78,14 +81,14 @@ class BoostConfig:
     #: the colour loss weight of a walked view's rays against a photo's 1 (the paper: 1). Below 1
     #: the photos win where both see the same space; the space only walked views see learns at
     #: much the same pace, as Adam scales each parameter's steps by its own gradients
-    weight: float = 1.0
+    weight: float = 0.3
     #: the space a walked view's masked rays cross when its target is made
     #: (:meth:`nerase.field.grid.VoxelField.revive`): ``off``; ``keep`` kept out of the
     #: continuation's pruning (its rays sample the unseen space with little weight at first, and
     #: pruned cells can never fill); ``open`` reopened where stage one pruned it or trained it empty
     #: (raw densities raised to the starting field's) and kept; ``reopen`` reopened, then judged by
     #: the next pruning like any cell (what the view has not made dense by then is emptied again)
-    revive: str = "off"
+    revive: str = "reopen"
     #: which of a walked view's rays revive the space they cross: ``low`` the masked pixels whose
     #: opacity is below ``mask.threshold`` (the field is empty along them), ``mask`` every masked
     #: pixel (the mask's hull, feathering and growth, and the Laplacian path's smooth areas, take in
