@@ -108,7 +108,7 @@ def equal_time_control(scene: Scene, ckpt: Path, opts: dict, boosted: dict) -> d
     known = TrainConfig.__dataclass_fields__
     train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
     train_cfg.device, train_cfg.threads = "cpu", 2
-    cfg = BoostConfig.from_options(opts)
+    cfg = BoostConfig.from_options({k: v for k, v in opts.items() if k != "model"})  # (boost_scene's too)
     cont = continuation_config(train_cfg, cfg, start.n)
     cont.max_steps, cont.max_time_s = 10**7, seconds
     fld, rep = train(scene, cont, progress=False, init=start)

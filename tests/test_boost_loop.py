@@ -73,7 +73,7 @@ def test_synthetic_views_join_the_ray_bank_without_depth() -> None:
     two = base.with_views([(o, d, np.zeros((H * W, 3)), 0.25), (o[:7], d[:7], np.zeros((7, 3)))])
     assert two.weight.shape == (5 + W * H + 7,)
     assert (two.weight[:5] == 1).all() and (two.weight[5:5 + W * H] == 0.25).all() and (two.weight[-7:] == 1).all()
-    for bad in (-1.0, float("nan")):
+    for bad in (-1.0, float("nan"), None, "1"):
         with pytest.raises(ValueError, match="colour weight"):
             base.with_views([(o, d, np.zeros((H * W, 3)), bad)])
 
@@ -219,7 +219,8 @@ def test_boost_config_and_its_schema_agree() -> None:
     cfg = BoostConfig.from_options({"steps": 5, "walk": {"step": 0.3}, "mask": {"grow": 0}})
     assert cfg.steps == 5 and cfg.walk.step == 0.3 and cfg.mask.grow == 0
     for bad, message in (({"stepz": 1}, "unknown boost options: stepz"), ({"walk": {"x": 1}}, "unknown boost walk"),
-                         ({"every": 0}, "every"), ({"inpaint": "lama"}, "inpaint"), ({"weight": -0.5}, "weight")):
+                         ({"every": 0}, "every"), ({"inpaint": "lama"}, "inpaint"), ({"weight": -0.5}, "weight"),
+                         ({"weight": 0}, "weight")):
         with pytest.raises(ValueError, match=message):
             BoostConfig.from_options(bad)
 
@@ -280,9 +281,9 @@ def test_training_learns_a_synthetic_view_and_continues_from_a_field(tiny) -> No
         img = render_camera(fl, f.K, f.c2w, f.width, f.height)["rgb"]
         return float((img[..., 0] - img[..., 1:].mean(-1)).mean())
 
-    # a red target of a training camera pulls its render towards red (measured 0.03 -> 0.20)
+    # a red target of a training camera pulls its render towards red (measured 0.145 -> 0.485)
     assert redness(boosted) > redness(control) + 0.05, (redness(boosted), redness(control))
-    # the same view at colour weight 0 trains nothing: the field ends as the control does
+    # the same view at colour weight 0 trains nothing: the field ends as the control does (0.147)
 
     def weightless(field_, step):
         return {"red": (o, d, red, 0.0)} if step == 0 else None
@@ -337,7 +338,8 @@ def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: P
     # the inserted views' masked rays reopened the emptied part (the control has nothing to revive)
     assert b["revived_cells"] > 0 and report["runs"]["control"]["revived_cells"] == 0
     assert min(report["runs"]["control"]["ratio_start"].values()) < 0.9  # the hole is seen
-    assert json.loads((out / "report.json").read_text())["config"]["steps"] == 20
+    config = json.loads((out / "report.json").read_text())["config"]
+    assert config["steps"] == 20 and config["weight"] == 0.3 and config["revive_rays"] == "low"
 
 
 def test_the_boost_step_names_what_is_wrong_before_work(tmp_path: Path) -> None:

@@ -176,8 +176,8 @@ properties:
         enum: [all, masked]
         default: all
         description: "which pixels of a walked view train: all (the paper: the whole inpainted image) or masked (the inpainted pixels alone)"
-      weight: {type: number, minimum: 0, default: 0.3, description: "the colour loss weight of a walked view's rays against a photo's 1 (the paper: 1); below 1 the photos win where both see the same space"}
-      revive: {enum: ["off", keep, open, reopen, false], default: reopen, description: "the cells a walked view's masked rays cross: off (false); keep (never pruned during boosting); open (reopened where stage one pruned or emptied them, and kept); reopen (reopened, then pruned again where the view has not made them dense)"}
+      weight: {type: number, exclusiveMinimum: 0, default: 0.3, description: "the colour loss weight of a walked view's rays against a photo's 1 (the paper: 1); below 1 the photos win where both see the same space"}
+      revive: {enum: ["off", keep, open, reopen, false], default: reopen, description: "the cells a walked view's rays (revive_rays) cross: off (false); keep (never pruned during boosting); open (reopened where stage one pruned or emptied them, and kept); reopen (reopened, then pruned again where the view has not made them dense)"}
       revive_rays: {enum: [low, mask], default: low, description: "which rays of a walked view revive the space they cross: low (its masked pixels the field renders below mask.threshold) or mask (every masked pixel, the free space in front of opaque ones included)"}
       seed: {type: integer, minimum: 0, default: 0, description: "added to the config's seed: the walks' random components"}
       walk:

@@ -22,8 +22,8 @@ Starting from a trained field (stage one):
    occupied (23 % pruned), so without it their inpainted colours have almost nowhere to become
    density. The view's rays train at ``weight`` (0.3) of a photo's colour loss, so that where a
    photo and a walked view see the same space the photo wins (README: on fox every walked view
-   0.93 -> 0.97 with held out 0.09 dB below the control; at the paper's weight 1 held out fell
-   0.25-0.32 dB; on the one-sided room, where every view accumulates, little is reopened).
+   0.93 -> 0.97 with held out 0.09 dB below the control; reopened at the paper's weight 1,
+   held out fell 0.25-0.35 dB; on the one-sided room, where every view accumulates, little is reopened).
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
    rendered again with the current field, masked and inpainted, and replaces its earlier target
    (a view whose mask is now skipped leaves the training set until its next turn).
@@ -82,7 +82,7 @@ class BoostConfig:
     #: the photos win where both see the same space; the space only walked views see learns at
     #: much the same pace, as Adam scales each parameter's steps by its own gradients
     weight: float = 0.3
-    #: the space a walked view's masked rays cross when its target is made
+    #: the space a walked view's rays (``revive_rays``) cross when its target is made
     #: (:meth:`nerase.field.grid.VoxelField.revive`): ``off``; ``keep`` kept out of the
     #: continuation's pruning (its rays sample the unseen space with little weight at first, and
     #: pruned cells can never fill); ``open`` reopened where stage one pruned it or trained it empty
@@ -106,8 +106,8 @@ class BoostConfig:
                              f"{self.every}, {self.checkpoint_every}, {self.fills}")
         if not (math.isfinite(self.lr_ratio) and self.lr_ratio > 0):
             raise ValueError(f"boost lr_ratio must be a positive number, got {self.lr_ratio!r}")
-        if not (math.isfinite(self.weight) and self.weight >= 0):
-            raise ValueError(f"boost weight must be a number >= 0, got {self.weight!r}")
+        if not (math.isfinite(self.weight) and self.weight > 0):
+            raise ValueError(f"boost weight must be a positive number, got {self.weight!r}")
         if self.revive not in REVIVE:
             raise ValueError(f"boost revive must be one of {', '.join(REVIVE)}, got {self.revive!r}")
         if self.revive_rays not in ("low", "mask"):

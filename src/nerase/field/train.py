@@ -251,9 +251,9 @@ class RayBank:
         depth: their depth and confidence are 0, their image index -1)."""
         if not views:
             return self
-        weights = [1.0 if len(v) < 4 else float(v[3]) for v in views]
+        weights = [1.0 if len(v) < 4 else v[3] for v in views]
         for w in weights:
-            if not (math.isfinite(w) and w >= 0):
+            if not (isinstance(w, (int, float, np.floating, np.integer)) and math.isfinite(w) and w >= 0):
                 raise ValueError(f"synthetic views: a colour weight must be a number >= 0, got {w!r}")
         o = np.concatenate([self.origins] + [np.asarray(v[0], np.float32) for v in views])
         d = np.concatenate([self.dirs] + [np.asarray(v[1], np.float32) for v in views])
@@ -424,8 +424,9 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
 
 
 def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
-    """Put the hook's synthetic views (key -> ``(origins, dirs, rgb)``; a key again replaces that
-    view's rays and targets, a key mapped to None removes it) into the training rays."""
+    """Put the hook's synthetic views (key -> ``(origins, dirs, rgb)`` or ``(origins, dirs, rgb,
+    weight)``, :meth:`RayBank.with_views`; a key again replaces that view's rays and targets, a key
+    mapped to None removes it) into the training rays."""
     if run.codes is not None or run.poses is not None:
         raise ValueError("synthetic training views have no photo of their own: they cannot train with "
                          "appearance codes or pose refinement")
@@ -598,7 +599,8 @@ def train(
     ``init``: a trained field to continue from (trained further in place; the schedule must start
     at its resolution). ``hook(field, step)``: called before every step and once after the last
     (``step`` = steps done); it may return synthetic views to train on, ``{key: (origins, dirs,
-    rgb)}`` (a known key replaces that view, a key mapped to None removes it), or None. Its seconds are reported as
+    rgb)}`` or ``{key: (origins, dirs, rgb, weight)}`` with its rays' colour loss weight (a known
+    key replaces that view, a key mapped to None removes it), or None. Its seconds are reported as
     ``hook_time_s``, off the training clock.
     """
     run = _prepare(scene, cfg, skip_boxes, init)
