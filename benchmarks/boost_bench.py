@@ -38,16 +38,15 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from field_bench import prepare  # noqa: E402
 
-from nerase.boost.loop import BoostConfig, continuation_config  # noqa: E402
-from nerase.field.grid import load_checkpoint  # noqa: E402
-from nerase.field.train import TrainConfig, evaluate, make_config, train  # noqa: E402
+from nerase.boost.loop import continuation_config  # noqa: E402
+from nerase.field.train import evaluate, make_config, train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import describe_machine  # noqa: E402
 from nerase.metrics import psnr, ssim  # noqa: E402
 from nerase.scene import Scene  # noqa: E402
 from nerase.sim.render import render_views, simulate  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
-from nerase.steps.boost import boost_scene  # noqa: E402
+from nerase.steps.boost import boost_config, boost_scene, start_field  # noqa: E402
 
 PAPER = "NeRF This! Table 1, frame 4: accumulation ratio 0.819 before boosting, 0.971 after"
 
@@ -104,12 +103,8 @@ def equal_time_control(scene: Scene, ckpt: Path, opts: dict, boosted: dict) -> d
     """The control trained from ``ckpt`` for the boosted run's training plus target-making seconds;
     its held-out PSNR / SSIM then."""
     seconds = boosted["train_time_s"] + boosted["seconds_per_update"] * boosted["updates"]
-    start, extra = load_checkpoint(ckpt, threads=2)
-    known = TrainConfig.__dataclass_fields__
-    train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
-    train_cfg.device, train_cfg.threads = "cpu", 2
-    cfg = BoostConfig.from_options({k: v for k, v in opts.items() if k != "model"})  # (boost_scene's too)
-    cont = continuation_config(train_cfg, cfg, start.n)
+    start, train_cfg, _ = start_field(ckpt, "cpu", 2)
+    cont = continuation_config(train_cfg, boost_config(opts)[0], start.n)
     cont.max_steps, cont.max_time_s = 10**7, seconds
     fld, rep = train(scene, cont, progress=False, init=start)
     return {"seconds": seconds, "steps": rep["steps"], "train_time_s": rep["train_time_s"],

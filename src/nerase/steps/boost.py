@@ -42,17 +42,35 @@ from nerase.steps.render import to_u8
 log = logging.getLogger("nerase.boost")
 
 
+def boost_config(options: dict | None) -> tuple[BoostConfig, str | None]:
+    """The config's ``boost`` options as a :class:`BoostConfig`, and the path of the user's ONNX
+    inpainting model (``model``; None without)."""
+    opts = dict(options or {})
+    model_path = opts.pop("model", None)
+    try:
+        return BoostConfig.from_options(opts), model_path
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"config boost: {exc}") from None
+
+
+def start_field(checkpoint: str | Path, device: str = "auto", threads: int | None = None):
+    """A stage-one checkpoint's field (on ``device``), the training options it was trained with, and
+    the checkpoint's other records."""
+    start, extra = load_checkpoint(checkpoint, threads=threads)
+    if "train_config" not in extra:
+        raise InputError(f"{checkpoint}: no train_config in the checkpoint (not a field training wrote?)")
+    known = TrainConfig.__dataclass_fields__
+    train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
+    train_cfg.device, train_cfg.threads = device, threads
+    return field_on_device(start, train_cfg), train_cfg, extra
+
+
 def boost_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Path, options: dict | None,
                 seed: int = 0, device: str = "auto", threads: int | None = None, progress: bool = True) -> dict:
     """Boost ``checkpoint``'s field on ``scene_dir`` with the config's ``boost`` ``options``
     (``model``: a user's ONNX inpainting model for ``inpaint: onnx``; ``seed``, the config's, is
     added to the boost's own); write ``out_dir``."""
-    opts = dict(options or {})
-    model_path = opts.pop("model", None)
-    try:
-        cfg = BoostConfig.from_options(opts)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"config boost: {exc}") from None
+    cfg, model_path = boost_config(options)
     cfg = replace(cfg, seed=cfg.seed + seed)
     model = None
     if cfg.inpaint == "onnx":
@@ -60,13 +78,7 @@ def boost_scene(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Pa
             raise InputError("boost inpaint onnx needs boost.model: the path of an inpainting .onnx file")
         model = OnnxInpainter(model_path, threads=threads or 0)
     scene = Scene(scene_dir)
-    start, extra = load_checkpoint(checkpoint, threads=threads)
-    if "train_config" not in extra:
-        raise InputError(f"{checkpoint}: no train_config in the checkpoint (not a field training wrote?)")
-    known = TrainConfig.__dataclass_fields__
-    train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
-    train_cfg.device, train_cfg.threads = device, threads
-    start = field_on_device(start, train_cfg)
+    start, train_cfg, extra = start_field(checkpoint, device, threads)
     t0 = time.perf_counter()
     try:
         result = run_boost(scene, start, train_cfg, cfg, model, progress)
