@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import cv2
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from nerase.camera import smooth_path
 from nerase.rays import Box
-from nerase.steps.novel_path import box_regions, depth_colormap, path_consistency, write_mp4
+from nerase.steps.novel_path import box_regions, depth_colormap, path_consistency
 
 
 def orbit(m: int, radius: float = 1.0, arc: float = np.pi) -> np.ndarray:
@@ -62,12 +59,7 @@ def test_smooth_path_hard_cases() -> None:
         smooth_path(np.zeros((0, 4, 4)), 10)
 
 
-def test_mp4_and_depth_pictures(tmp_path: Path) -> None:
-    frames = [np.full((48, 64, 3), 10 * k, np.uint8) for k in range(12)]
-    write_mp4(tmp_path / "v.mp4", frames, fps=12)
-    cap = cv2.VideoCapture(str(tmp_path / "v.mp4"))
-    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 12 and int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 64
-    assert not list(tmp_path.glob(".*part*"))
+def test_depth_pictures() -> None:
     d = np.array([[0.0, 1.0], [2.0, 3.0]])
     pic = depth_colormap(d, 1.0, 3.0)
     assert pic.dtype == np.uint8 and (pic[0, 0] == 0).all() and not np.array_equal(pic[0, 1], pic[1, 1])

@@ -24,6 +24,7 @@ from nerase.field.render import render_camera
 from nerase.io import atomic_dir, write_json
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
+from nerase.video import write_mp4
 
 
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -32,20 +33,6 @@ def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
     rgb = cv2.applyColorMap(np.round((1.0 - d) * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1]
     rgb[depth <= 0] = 0
     return rgb
-
-
-def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 24) -> None:
-    """An MP4 (mp4v) of uint8 RGB frames, written to a temporary name and renamed."""
-    path = Path(path)
-    h, w = frames[0].shape[:2]
-    tmp = path.with_name(f".{path.stem}.part.mp4")
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    if not writer.isOpened():
-        raise RuntimeError(f"{path}: OpenCV cannot write MP4 (mp4v) here")
-    for f in frames:
-        writer.write(np.ascontiguousarray(f[..., ::-1]))
-    writer.release()
-    tmp.replace(path)
 
 
 def path_consistency(rgbs: list[np.ndarray], depths: list[np.ndarray], poses: np.ndarray, K: np.ndarray,

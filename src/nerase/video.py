@@ -1,0 +1,69 @@
+"""Videos that play in every browser: H.264 (yuv420p) MP4 files from uint8 RGB frames.
+
+The encoder is the ffmpeg binary that the ``imageio-ffmpeg`` wheel ships (with libx264), so nothing
+outside the Python environment is needed. Frames of odd width or height are padded by one edge
+pixel (yuv420p halves the chroma planes, so H.264 there needs even sizes); the index (``moov``)
+goes first so that a browser starts playing before the whole file is read; one encoder thread and
+no time stamps in the container make the same frames give the same bytes. Files are written to a
+temporary name next to the target and renamed when whole (:func:`nerase.io.atomic_file`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from nerase.io import atomic_file
+
+#: x264's constant rate factor: 18 is visually lossless for rendered frames.
+CRF = 18
+
+
+def even_frame(frame: np.ndarray) -> np.ndarray:
+    """``frame`` (H, W, 3) uint8, padded by repeating its last row / column to even sizes."""
+    h, w = frame.shape[:2]
+    pad = ((0, h % 2), (0, w % 2), (0, 0))
+    return np.pad(frame, pad, mode="edge") if h % 2 or w % 2 else frame
+
+
+def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 24) -> None:
+    """An H.264 (yuv420p) MP4 of ``frames`` (uint8 RGB, all of one size) at ``fps``, written whole
+    or not at all. An empty list, frames of several sizes or of the wrong type are an error naming
+    ``path``."""
+    import imageio_ffmpeg
+
+    path = Path(path)
+    if not frames:
+        raise ValueError(f"{path}: no frames to write")
+    shape = frames[0].shape
+    if len(shape) != 3 or shape[2] != 3:
+        raise ValueError(f"{path}: frames must be H x W x 3 RGB, got shape {shape}")
+    if any(f.shape != shape for f in frames):
+        raise ValueError(f"{path}: every frame must have the first frame's shape {shape}")
+    h, w = shape[0] + shape[0] % 2, shape[1] + shape[1] % 2
+    with atomic_file(path, "wb") as fh:
+        writer = imageio_ffmpeg.write_frames(
+            fh.name, (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None,
+            macro_block_size=1, ffmpeg_log_level="error",
+            output_params=["-crf", str(CRF), "-preset", "medium", "-threads", "1", "-movflags", "+faststart",
+                           "-map_metadata", "-1", "-fflags", "+bitexact", "-flags:v", "+bitexact", "-f", "mp4"])
+        writer.send(None)  # start ffmpeg
+        try:
+            for f in frames:
+                writer.send(np.ascontiguousarray(even_frame(np.asarray(f, dtype=np.uint8))))
+        finally:
+            writer.close()
+
+
+def probe(path: str | Path) -> dict:
+    """What a video file holds, as its decoder reads it: ``codec``, ``pix_fmt``, ``width``,
+    ``height``, ``fps`` and the number of ``frames`` decoded."""
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    n = sum(1 for _ in reader)
+    return {"codec": meta.get("codec"), "pix_fmt": str(meta.get("pix_fmt", "")).split("(")[0],
+            "width": int(meta["size"][0]), "height": int(meta["size"][1]), "fps": float(meta.get("fps", 0)),
+            "frames": n}
