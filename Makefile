@@ -5,7 +5,7 @@ CORES  ?= 2
 STAMP  := $(VENV)/.installed
 RESULTS ?= results
 
-.PHONY: venv demo report app test browser lint shared colmap-fox clean
+.PHONY: venv demo report app test browser lint results shared colmap-fox clean
 
 venv: $(STAMP)
 
@@ -43,6 +43,10 @@ lint: venv
 	$(VENV)/bin/snakemake --lint
 	$(VENV)/bin/snakefmt --check .
 	$(VENV)/bin/ruff check src scripts tests benchmarks
+
+## docs/results.md rebuilt from the published records docs/results/*.json (the benchmark scripts write them).
+results: venv
+	$(PY) -m nerase.publish
 
 ## Import the shared real captures in ../shared/data.
 shared: venv

@@ -1,4 +1,4 @@
-"""Issue 18's fault checks on a tiny simulated scene, through the real workflow:
+"""Fault checks on a tiny simulated scene, through the real workflow:
 
 * **kill -9**: ``snakemake`` (and the job it runs) killed while ``train_stage1`` trains; a rerun
   is refused while the dead run's lock stays (``snakemake --unlock`` lifts it);
@@ -17,14 +17,14 @@ CAP_SYS_ADMIN, and are reported as skipped without them.
 
     .venv/bin/python benchmarks/faults.py [--work /tmp/nerase_faults]
 
-Prints a table and writes benchmarks/out/faults.json.
+Prints a table and publishes it as docs/results/faults.json (every check with the value it must
+have, and whether it had it).
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import os
 import signal
 import subprocess
@@ -39,6 +39,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from tiny_scene import red_box_spec  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "src"))
+from nerase.publish import make_record, table, write_record  # noqa: E402
+
+#: The value each check must have for the fault to be handled (the other keys are descriptions).
+EXPECT = {"field.pt after the kill": False, "rerun refused: lock left": True, "--unlock": True,
+          "--rerun-incomplete retrained": True, "field equals the uninterrupted run's": True, "import kept": True,
+          "failed": True, "error names the checkpoint": True, "no render folder left": True, "no field.pt": True,
+          "no temporary file left": True, "writes refused": True, "access(W_OK)": False, "ran": True,
+          "dataset unchanged": True}
 
 FIELD = {"preset": "fast", "max_time_s": 100000, "max_steps": 400, "resolution_schedule": [[0, 32]],
          "batch_rays": 2048}
@@ -199,11 +209,31 @@ def main() -> None:
                  "no render folder left": not (work / "results" / "tiny" / "stage1" / "renders").exists()})
     rows.append(full_disk(root, spec))
     rows.append(read_only_dataset(root, spec))
-    out = {"uninterrupted_s": straight_s, "field": FIELD, "cases": rows}
-    (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
-    (ROOT / "benchmarks" / "out" / "faults.json").write_text(json.dumps(out, indent=1))
+    publish(rows, straight_s)
+
+
+def publish(rows: list[dict], straight_s: float) -> None:
+    """The cases as a table: each check with its value (and the value it must have), the error
+    where one was logged, and whether every check held."""
+    table_rows = []
     for r in rows:
-        print(" | ".join(f"{k}: {v}" for k, v in r.items()))
+        checks = {k: v for k, v in r.items() if k in EXPECT}
+        held = "skipped: " + r["skipped"] if "skipped" in r else all(v == EXPECT[k] for k, v in checks.items())
+        text = "; ".join(f"{k}: {'yes' if v else 'no'}" + ("" if v == EXPECT[k] else f" (must be {EXPECT[k]})")
+                         for k, v in checks.items())
+        table_rows.append([r["fault"], text, r.get("error") or "", held])
+    rec = make_record(
+        "faults", "Faults: a killed run, a corrupt checkpoint, a full disk, a read-only dataset",
+        "A tiny simulated scene (12 frames at 96x72, stage one 400 steps) broken four ways through the real "
+        f"workflow; the uninterrupted run took {straight_s:.0f} s. Every check is listed with the value it "
+        "had; a check that did not have the value it must have says so. The full-disk and read-only cases "
+        "mount a tmpfs and a read-only bind mount: they need root and are reported as skipped without.",
+        ["benchmarks/faults.py " + " ".join(sys.argv[1:])],
+        [table("Each fault and what the checks saw", ["fault", "checks", "error logged", "all held"], table_rows)],
+        inputs={"perfect": ["depth", "poses", "masks (the simulator's)"], "estimated": []}, order=40, base=ROOT)
+    print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
+    for r in table_rows:
+        print(" | ".join(str(c) for c in r))
 
 
 if __name__ == "__main__":

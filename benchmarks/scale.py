@@ -1,4 +1,4 @@
-"""Issue 18's scale checks, through the real workflow on simulated captures:
+"""Scale checks, through the real workflow on simulated captures:
 
 * **a batch**: a dataset folder of ``--scenes`` (20) small simulated captures (each its own seed,
   object, colour and place; 15 frames at 96x72, RGB-D with masks) run by one
@@ -12,7 +12,8 @@
 
     .venv/bin/python benchmarks/scale.py [--work /tmp/nerase_scale] [--scenes 20] [--skip-batch]
 
-Writes benchmarks/out/scale.json, benchmarks/out/scale_cost.csv and docs/issue18/scale.png.
+Publishes docs/results/scale.json (the tables), docs/results/scale_cost.csv (each job's seconds)
+and docs/results/scale.png.
 """
 
 from __future__ import annotations
@@ -28,8 +29,10 @@ import pandas as pd
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "results"
 sys.path.insert(0, str(ROOT / "src"))
 
+from nerase.publish import make_record, table, write_record  # noqa: E402
 from nerase.sim.render import simulate  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
 
@@ -166,17 +169,47 @@ def main() -> None:
     out = {}
     if not args.skip_cost:
         bench, changes = cost(root)
-        (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
-        bench.to_csv(ROOT / "benchmarks" / "out" / "scale_cost.csv", index=False)
-        plot(bench, ROOT / "docs" / "issue18" / "scale.png")
+        OUT.mkdir(parents=True, exist_ok=True)
+        bench.to_csv(OUT / "scale_cost.csv", index=False, float_format="%.5g")
+        plot(bench, OUT / "scale.png")
         per = bench.groupby("scene")["seconds"].sum()
         out["cost"] = {"scene_seconds": {s: float(per[s]) for s in SIZES if s in per}, **changes}
         print(json.dumps(out["cost"], indent=1))
     if not args.skip_batch:
         out["batch"] = batch(root, args.scenes)
         print(json.dumps(out["batch"], indent=1))
-    (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
-    (ROOT / "benchmarks" / "out" / "scale.json").write_text(json.dumps(out, indent=1))
+    publish(out)
+
+
+def publish(out: dict) -> None:
+    tables, figures, files = [], [], []
+    if "cost" in out:
+        c = out["cost"]
+        cols = [f"{SIZES[s][0]} frames at {SIZES[s][1]}x{SIZES[s][2]}" for s in SIZES if s in c["scene_seconds"]]
+        tables.append(table("Seconds of all the scene's jobs (Snakemake's benchmark files), per capture size",
+                            cols, [[round(c["scene_seconds"][s], 1) for s in SIZES if s in c["scene_seconds"]]]))
+        tables.append(table("A config change (the inpainting radius) reruns only what reads it: the dry run's jobs",
+                            ["rule", "jobs"], [[k, v] for k, v in c["rerun_jobs"].items()]))
+        figures.append({"file": "scale.png", "caption": "Each rule's seconds against the frames and the pixels per frame."})
+        files.append("scale_cost.csv")
+    if "batch" in out:
+        b = out["batch"]
+        tables.append(table("A batch: one snakemake --keep-going over a dataset folder of simulated captures",
+                            ["scenes", "frames each", "size", "jobs", "scenes through stage two", "wall s",
+                             "job seconds", "exit code"],
+                            [[b["scenes"], b["frames"], b["size"], b["jobs"], b["scenes_through_stage_two"],
+                              round(b["snakemake_s"], 1), round(b["job_seconds"], 1), b["returncode"]]]))
+    rec = make_record(
+        "scale", "Scale: cost against a capture's size, what a config change reruns, a batch of scenes",
+        "The whole removal chain on simulated captures of the demo's room; the fields train a fixed number "
+        "of steps (stage one 150, stage two 100), not seconds, so what grows with the capture is what reads, "
+        "writes or renders frames. "
+        + (f"After the size run the inpainting radius changed: Snakemake's reason for the reruns is that the "
+           f"params of {', '.join(out['cost']['params_changed']) or 'no rule'} changed. " if "cost" in out else ""),
+        ["benchmarks/scale.py " + " ".join(sys.argv[1:])], tables,
+        inputs={"perfect": ["depth", "poses (the simulator's)"], "estimated": ["masks (one click each)"]},
+        figures=figures, files=files, order=50, base=ROOT)
+    print(f"wrote {write_record(OUT, rec)}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Issue 18's cluster check: the demo (half its frames and size, a short field budget) run through a
+"""The cluster check: the demo (half its frames and size, a short field budget) run through a
 real SLURM cluster with ``profiles/slurm`` (snakemake-executor-plugin-slurm, job states from
 squeue), and the same config run locally with ``--cores 2``; the jobs seen in squeue while it ran,
 the job count, and the two runs' outputs compared (fields tensor for tensor, metrics, renders).
@@ -6,7 +6,7 @@ the job count, and the two runs' outputs compared (fields tensor for tensor, met
     benchmarks/slurm_local.sh start
     .venv/bin/python benchmarks/slurm_demo.py [--work /tmp/nerase_slurm]
 
-Writes benchmarks/out/slurm.json.
+Publishes docs/results/slurm.json (the comparison; the raw figures under its ``raw`` key).
 """
 
 from __future__ import annotations
@@ -24,6 +24,10 @@ import torch
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "results"
+sys.path.insert(0, str(ROOT / "src"))
+
+from nerase.publish import make_record, table, write_record  # noqa: E402
 
 FIELD = {"preset": "fast", "max_time_s": 100000, "max_steps": 200, "resolution_schedule": [[0, 32]], "batch_rays": 2048}
 
@@ -77,7 +81,7 @@ def main() -> None:
     args = ap.parse_args()
     root = Path(args.work)
     if args.compare_only:  # the two runs' folders from an earlier call: compare them again
-        previous = json.loads((ROOT / "benchmarks" / "out" / "slurm.json").read_text())
+        previous = json.loads((OUT / "slurm.json").read_text())["raw"]
         lines, cluster_s, local_s = previous["squeue_lines"], previous["cluster_s"], previous["local_s"]
         cluster = local = subprocess.CompletedProcess([], 0, "", "Finished jobid" * previous["snakemake_jobs"])
     else:
@@ -125,8 +129,24 @@ def main() -> None:
            "metrics_equal": same_metrics, "renders_compared": len(ra), "renders_equal": ra == rb,
            "snakemake_jobs": (cluster.stdout + cluster.stderr).count("Finished jobid"),
            "cluster_log_tail": (cluster.stderr or "")[-1200:]}
-    (ROOT / "benchmarks" / "out").mkdir(parents=True, exist_ok=True)
-    (ROOT / "benchmarks" / "out" / "slurm.json").write_text(json.dumps(out, indent=1))
+    rec = make_record(
+        "slurm", "A cluster run: the demo through a real single-node SLURM cluster against a local run",
+        "The demo at half its frames and size (stage one 200 steps, stage two 150) run through "
+        "`profiles/slurm` (snakemake-executor-plugin-slurm, job states from squeue) on a single-node cluster "
+        "started on this machine (`benchmarks/slurm_local.sh start`: Debian's slurmctld, slurmd and munge), "
+        "and the same config locally with `--cores 2`; squeue sampled every 2 s while it ran. The cluster "
+        "run is slower because the plugin polls squeue between jobs, which costs a tiny job far more than "
+        "its own work.",
+        ["benchmarks/slurm_local.sh start", "benchmarks/slurm_demo.py " + " ".join(sys.argv[1:])],
+        [table("Cluster against local", ["cluster s", "local s", "snakemake jobs", "jobs seen in squeue",
+                                         "fields equal, tensor for tensor", "renders equal", "metrics equal"],
+               [[round(cluster_s, 1), round(local_s, 1), out["snakemake_jobs"], len(jobs), same_fields,
+                 f"{ra == rb} ({len(ra)} renders)", all(same_metrics.values())]])],
+        inputs={"perfect": ["depth", "poses (the simulator's)"], "estimated": ["masks (one click)"]},
+        notes=["squeue, first lines: " + "; ".join(f"`{ln}`" for ln in lines[:3])] if lines else [],
+        order=60, base=ROOT)
+    rec["raw"] = out
+    write_record(OUT, rec)
     print(json.dumps({k: v for k, v in out.items() if k not in ("squeue_lines", "cluster_log_tail")}, indent=1))
     print("\n".join(lines[:25]))
 

@@ -13,7 +13,7 @@ rule edit:
     output:
         folder=report(
             directory(f"{RESULTS}/{{scene}}/edit/{{edit}}"),
-            patterns=["path/{name,[^/]+}.mp4"],
+            patterns=["path/{name,[^/]+}.html"],
             caption="../report/edit.rst",
             category="{scene}",
             subcategory="edits",

@@ -114,7 +114,7 @@ rule render_path:
     output:
         path=report(
             directory(f"{RESULTS}/{{scene}}/path/{{which}}"),
-            patterns=["{name,[^/]+}.mp4"],
+            patterns=["{name,[^/]+}.html"],
             caption="../report/path.rst",
             category="{scene}",
             subcategory="novel path",

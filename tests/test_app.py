@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from browser import assert_video_plays, browser, require_browser
 from tiny_scene import red_box_spec, simulate_and_import
 
 from nerase.app.runner import Runner
@@ -205,22 +206,6 @@ def test_the_server_listens_on_localhost_and_guards_its_routes(imported: Workspa
 
 # ---- the whole flow in a real headless Chromium -------------------------------------------------
 
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-
-
-def _browser():
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--window-size=1400,1500"):
-        opts.add_argument(flag)
-    return webdriver.Chrome(service=Service(executable_path=DRIVER), options=opts)
-
-
 def _wait_js(driver, script: str, timeout: float = 60.0):
     """The first truthy value ``script`` returns, polled (the page answers after a server round trip)."""
     deadline = time.time() + timeout
@@ -249,10 +234,8 @@ def _wait_run(driver, timeout: float, number: int) -> str:
 
 
 @pytest.mark.integration
-@pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="Debian's chromium and chromium-driver are not installed "
-                    "(make browser installs them as root)")
 def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
-    pytest.importorskip("selenium", reason="selenium is not installed (pip install -e '.[dev]')")
+    require_browser()
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select
@@ -272,7 +255,7 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
     shots = Path(os.environ.get("NERASE_SCREENSHOTS") or tmp_path / "shots")
     shots.mkdir(parents=True, exist_ok=True)
     httpd, runner = serve(ws, port=0)
-    driver = _browser()
+    driver = browser()
     try:
         driver.get(f"http://127.0.0.1:{httpd.server_address[1]}/")
         time.sleep(1.0)
@@ -327,10 +310,33 @@ def test_the_whole_flow_in_a_headless_browser(tmp_path: Path) -> None:
         driver.execute_script("document.getElementById('after').scrollIntoView()")
         rows = driver.find_elements(By.CSS_SELECTOR, "#metrics tr")
         assert len(rows) == 1 + 2 and "nerase (stage two)" in driver.find_element(By.ID, "metrics").text
-        driver.save_screenshot(str(shots / "5_result.png"))
-        # every result it shows is the pipeline's: the removal metrics the table shows are the rule's
+        # every result it shows is the pipeline's: the removal metrics the table shows are the rule's,
+        # the best of each column marked (masked PSNR: the erased frames here, higher than stage two's)
         table = json.loads((ws.results / "demo" / "removal" / "metrics.json").read_text())["methods"]
         assert f"{table['nerase (stage two)']['masked_psnr']:.2f}" in driver.find_element(By.ID, "metrics").text
+        best = {m: max(table, key=lambda k: table[k][m]) for m in ("psnr", "masked_psnr")}
+        marked = driver.execute_script(
+            "var out = {}; document.querySelectorAll('#metrics tr').forEach(function (r, i) {"
+            " if (i) out[r.cells[0].innerText] = Array.from(r.cells).slice(1).map(function (c) {"
+            " return c.classList.contains('best'); }); }); return out;")
+        assert marked[best["psnr"]][1] and not marked[next(k for k in table if k != best["psnr"])][1], marked
+        assert marked[best["masked_psnr"]][3], marked
+        # which inputs were exact: the simulator's depth and poses; the masks came from the click
+        inputs = driver.find_element(By.ID, "inputs").text
+        assert "depth sensor, exact (simulator) exact" in inputs and "from a prompt (click)" in inputs, inputs
+        # the held-out curve has its axes, with units and ticks
+        assert driver.find_element(By.ID, "xlabel").text == "training time (s)"
+        assert driver.find_element(By.ID, "ylabel").text == "held-out PSNR (dB)"
+        assert len(driver.find_elements(By.CSS_SELECTOR, "#curve .ytick")) >= 3
+        assert len(driver.find_elements(By.CSS_SELECTOR, "#curve .xtick")) >= 3
+        # both novel-path videos decode and play (H.264: Chromium refuses mp4v)
+        for which in ("with_object", "without_object"):
+            video = driver.find_element(By.ID, f"video-{which}")
+            driver.execute_script("arguments[0].scrollIntoView()", video)
+            state = assert_video_plays(driver, video)
+            assert state["width"] == 128 and state["height"] == 96, state
+        driver.execute_script("document.getElementById('before').scrollIntoView()")
+        driver.save_screenshot(str(shots / "5_result.png"))  # the videos stopped on a frame after the first
     finally:
         driver.quit()
         runner.stop_all()
@@ -356,3 +362,23 @@ localrule all:
     assert [a["log"] for a in p["running"]] == ["results/logs/erase_frames/x.nsa.log"]
     run.write_text("Building DAG of jobs...\nNothing to be done (all requested files are present and up to date).\n")
     assert progress(run, tmp_path)["percent"] == 100
+
+
+def test_the_removal_table_marks_each_columns_best_and_says_what_was_exact() -> None:
+    from nerase.app.state import removal_table
+
+    data = {"methods": {"nerase (erased frames)": {"frames": 27, "psnr": 30.0, "ssim": 0.9, "masked_psnr": 33.0,
+                                                   "flicker": 0.003},
+                        "per-frame 2D inpainting (a)": {"frames": 27, "psnr": 31.0, "ssim": 0.9, "masked_psnr": 24.9,
+                                                        "flicker": 0.016},
+                        "nerase (stage two)": {"frames": 30, "psnr": 29.0, "ssim": 0.8, "masked_psnr": float("nan")}},
+            "inputs": {"masks": "from a prompt (click), propagated", "depth": "sensor, exact (simulator)",
+                       "poses": "exact (simulator)", "perfect": ["depth", "poses"]}, "mask_source": "true masks of box"}
+    t = removal_table(data)
+    assert t["removal_columns"] == ["method", "frames", "PSNR (dB)", "SSIM", "masked PSNR (dB)", "flicker"]
+    best = {r["method"]: [c["best"] for c in r["cells"]] for r in t["removal_table"]}
+    # frames are no score; PSNR: (a); SSIM: a tie; masked PSNR: the method's frames (NaN never); flicker: the lowest
+    assert best["per-frame 2D inpainting (a)"] == [False, True, True, False, False]
+    assert best["nerase (erased frames)"] == [False, False, True, True, True]
+    assert best["nerase (stage two)"] == [False] * 5
+    assert t["removal_inputs"]["perfect"] == ["depth", "poses"] and t["removal_mask_source"] == "true masks of box"

@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: Floors of the package, ground floor first (top-level modules and sub-packages of ``nerase``).
 LAYERS: list[tuple[str, ...]] = [
     ("io",),  # errors, atomic files, JSON, logging
-    ("camera", "morphology", "align", "metrics", "onnxrt", "video"),  # camera math, mask morphology, pose alignment, image metrics, ONNX, H.264 video
+    ("camera", "morphology", "align", "metrics", "onnxrt", "video", "publish"),  # camera math, mask morphology, pose alignment, image metrics, ONNX, H.264 video, published result records
     ("placement",),  # edits of an object as rigid placements (the pipeline's and the simulator's truth)
     ("rays", "scene"),  # rays against boxes; the normalized scene on disk
     ("colmap", "sim"),  # structure from motion; the simulator

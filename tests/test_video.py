@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nerase.video import even_frame, probe, write_mp4
+from nerase.video import even_frame, probe, write_mp4, write_player
 
 
 def moving_square(n: int, h: int, w: int) -> list[np.ndarray]:
@@ -64,3 +64,15 @@ def test_bad_frames_are_named_and_leave_nothing(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="RGB"):
         write_mp4(tmp_path / "v.mp4", [np.zeros((8, 8), np.uint8)])
     assert not list(tmp_path.iterdir())
+
+
+def test_the_player_page_embeds_the_video(tmp_path: Path) -> None:
+    import base64
+    import re
+
+    write_mp4(tmp_path / "v.mp4", moving_square(4, 16, 16))
+    write_player(tmp_path / "v.html", tmp_path / "v.mp4", "path <with> object")
+    page = (tmp_path / "v.html").read_text()
+    data = re.search(r'src="data:video/mp4;base64,([^"]+)"', page).group(1)
+    assert base64.b64decode(data) == (tmp_path / "v.mp4").read_bytes()
+    assert "<title>path &lt;with&gt; object</title>" in page and "<video" in page

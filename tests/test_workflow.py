@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 import torch
 import yaml
+from browser import assert_report_video_plays, browser, require_browser
 from capture_factory import K_matrix, cameras, write_colmap, write_polycam, write_rgbd, write_transforms
 from conftest import shared_scene
 from PIL import Image
@@ -22,6 +23,7 @@ from tiny_scene import GREY, box, orbit, red_box_spec
 from workflow_runner import ROOT, snakemake
 
 from nerase.sim.render import simulate
+from nerase.video import probe
 
 K = K_matrix()
 
@@ -228,8 +230,10 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
         rep = json.loads((res / "demo" / "path" / f"{which}.json").read_text())
         assert rep["frames"] == 8 and (rep["consistency"].get("region_mean_abs_diff") is not None) == (which == "without_object")
         assert len(list((res / "demo" / "path" / which / "rgb").glob("*.png"))) == 8
-        assert (res / "demo" / "path" / which / "rgb.mp4").stat().st_size > 1000
-        assert (res / "demo" / "path" / which / "depth.mp4").is_file()
+        for video in ("rgb", "depth"):
+            info = probe(res / "demo" / "path" / which / f"{video}.mp4")
+            assert info["codec"] == "h264" and info["pix_fmt"] == "yuv420p" and info["frames"] == 8, info
+            assert (res / "demo" / "path" / which / f"{video}.html").stat().st_size > 1000
     meta = json.loads((res / "demo" / "scene" / "cameras.json").read_text())
     assert meta["format"] == "rgbd" and meta["has_depth"] and meta["has_masks"]
     assert len(meta["frames"]) == 30 and meta["frames"][0]["width"] == 128
@@ -291,7 +295,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     e = res / "demo" / "edit" / "move"
     rec = json.loads((e / "edit.json").read_text())
     assert rec["edit"]["kind"] == "move" and rec["pasted"][0]["object_vertices"] > 0 and rec["carved_vertices"] > 0
-    assert len(list((e / "renders" / "rgb").glob("*.png"))) == 30 and (e / "path" / "rgb.mp4").stat().st_size > 1000
+    assert len(list((e / "renders" / "rgb").glob("*.png"))) == 30 and probe(e / "path" / "rgb.mp4")["codec"] == "h264"
     assert (e / "mesh" / "mesh.ply").is_file() and (e / "field.pt").is_file()
     assert len(list((res / "demo" / "edit_baseline" / "move" / "images").glob("*.png"))) == 27
     assert len(list((res / "sim" / "demo" / "edit" / "move" / "new").glob("*.png"))) == 30
@@ -327,8 +331,17 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     html = tmp_path / "report.html"
     snakemake(tmp_path, cfg, "--report", str(html))
     text = html.read_text()
-    for name in ("mask_sheet.png", "geometry.png", "render_sheet.png", "rgb.mp4", "accuracy_time.png", "removal.csv"):
+    for name in ("mask_sheet.png", "geometry.png", "render_sheet.png", "rgb.html", "accuracy_time.png", "removal.csv"):
         assert name in text, name
+    # the videos play in a browser: the app's and the report's (H.264; the report shows each path's page)
+    require_browser()
+    driver = browser()
+    try:
+        state = assert_report_video_plays(driver, html, "path/without_object/rgb.html")
+        assert state["width"] == 128 and state["height"] == 96, state
+        assert_report_video_plays(driver, html, "edit/move/path/rgb.html")
+    finally:
+        driver.quit()
 
 
 def test_a_click_outside_the_image_fails_before_the_field_trains(tmp_path: Path) -> None:

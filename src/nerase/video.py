@@ -10,6 +10,8 @@ temporary name next to the target and renamed when whole (:func:`nerase.io.atomi
 
 from __future__ import annotations
 
+import base64
+import html
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +56,20 @@ def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 24) -> None
                 writer.send(np.ascontiguousarray(even_frame(np.asarray(f, dtype=np.uint8))))
         finally:
             writer.close()
+
+
+def write_player(path: str | Path, video: str | Path, title: str) -> None:
+    """A one-file HTML page that plays ``video`` (an MP4), embedded as a data URI, so that the page
+    plays wherever it is opened, also inside Snakemake's self-contained report (which shows an HTML
+    result in a frame, and offers an MP4 only as a download)."""
+    data = base64.b64encode(Path(video).read_bytes()).decode("ascii")
+    page = ("<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{t}</title>"
+            "<style>body{{margin:0;background:#111;color:#ddd;font:13px system-ui,sans-serif}}"
+            "video{{display:block;max-width:100%;margin:8px auto}}p{{text-align:center}}</style></head>"
+            "<body><video id=\"video\" controls autoplay muted loop playsinline "
+            "src=\"data:video/mp4;base64,{d}\"></video><p>{t}</p></body></html>\n").format(t=html.escape(title), d=data)
+    with atomic_file(path) as fh:
+        fh.write(page)
 
 
 def probe(path: str | Path) -> dict:

@@ -19,6 +19,7 @@ import yaml
 from nerase import discovery
 from nerase.discovery import SceneSpec, discover, merge
 from nerase.io import InputError, atomic_file, read_benchmark, read_json, validate_with_defaults
+from nerase.publish import best_cells, table
 
 #: The stages a user starts from the app, each a set of the scene's pipeline targets.
 STAGES = ("import", "masks", "chain")
@@ -135,7 +136,8 @@ def scene_info(ws: Workspace, name: str) -> dict:
     sizes, image paths), the prompt in use, and which of its outputs exist."""
     s = ws.scene(name)
     base = ws.results / name
-    info = {**scene_summary(ws, name, s), "format": s.format, "prompt": s.options.get("prompt"), "frames": []}
+    info = {**scene_summary(ws, name, s), "format": s.format, "prompt": s.options.get("prompt"), "frames": [],
+            "inputs": s.input_quality()}
     if info["imported"]:
         meta = read_json(base / "scene" / "cameras.json")
         info["frames"] = [{"name": f["name"], "split": f["split"], "width": f["width"], "height": f["height"],
@@ -163,13 +165,32 @@ def outputs(ws: Workspace, name: str) -> dict:
              "stage1_renders": base / "stage1" / "renders" / "rgb", "stage2_renders": base / "stage2" / "nsa" / "renders" / "rgb"}
     out = {k: _rel(ws, p) for k, p in files.items() if p.exists()}
     if (base / "removal" / "metrics.json").is_file():
-        data = read_json(base / "removal" / "metrics.json")
-        out["removal_table"] = [{"method": k, "frames": v.get("frames"), "psnr": v.get("psnr"), "ssim": v.get("ssim"),
-                                 "masked_psnr": v.get("masked_psnr")} for k, v in data.get("methods", {}).items()]
+        out.update(removal_table(read_json(base / "removal" / "metrics.json")))
     for key in ("curve", "curve_stage2"):
         if key in out:
             out[f"{key}_points"] = _curve_points(ws.root / out[key])
     return out
+
+
+#: The removal table's columns the app shows: (key in metrics.json, label, the better direction).
+REMOVAL_COLUMNS = (("frames", "frames", None), ("psnr", "PSNR (dB)", "max"), ("ssim", "SSIM", "max"),
+                   ("masked_psnr", "masked PSNR (dB)", "max"), ("flicker", "flicker", "min"))
+
+
+def removal_table(data: dict) -> dict:
+    """The removal metrics as the app shows them: one row per method (``removal_table``), each
+    cell with ``best`` set where it is the column's best (highest PSNR / SSIM, lowest flicker),
+    which inputs were perfect and how each was made (``removal_inputs``), and what the masked
+    scores are inside (``removal_mask_source``)."""
+    methods = data.get("methods", {})
+    rows = [[label, *(m.get(key) for key, _, _ in REMOVAL_COLUMNS)] for label, m in methods.items()]
+    t = table("removal", ["method", *(label for _, label, _ in REMOVAL_COLUMNS)], rows,
+              best={label: how for _, label, how in REMOVAL_COLUMNS if how})
+    best = best_cells(t)
+    return {"removal_columns": t["columns"],
+            "removal_table": [{"method": r[0], "cells": [{"value": v, "best": (i, c + 1) in best}
+                                                        for c, v in enumerate(r[1:])]} for i, r in enumerate(rows)],
+            "removal_inputs": data.get("inputs") or {}, "removal_mask_source": data.get("mask_source")}
 
 
 def _curve_points(path: Path) -> list[dict]:

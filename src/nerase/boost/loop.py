@@ -17,13 +17,11 @@ Starting from a trained field (stage one):
    inserted then. With ``revive`` the space the view's rays cross (``revive_rays``: those the
    field renders empty, or every masked ray) is kept out of the continuation's pruning (``keep``),
    also reopened where stage one pruned it or trained it empty (``open``: raw densities raised to
-   the starting field's), or reopened and left to the next pruning (``reopen``, the default): on
-   fox the low-accumulation rays of the walked views cross cells of which only about 42 % are
-   occupied (23 % pruned), so without it their inpainted colours have almost nowhere to become
-   density. The view's rays train at ``weight`` (0.3) of a photo's colour loss, so that where a
-   photo and a walked view see the same space the photo wins (README: on fox every walked view
-   0.93 -> 0.97 with held out 0.09 dB below the control; reopened at the paper's weight 1,
-   held out fell 0.25-0.35 dB; on the one-sided room, where every view accumulates, little is reopened).
+   the starting field's), or reopened and left to the next pruning (``reopen``): stage one prunes
+   the cells its rays weighted little and trains free space empty, where the view's inpainted
+   colours would have almost nowhere to become density. The view's rays train at ``weight`` of a
+   photo's colour loss, so that where a photo and a walked view see the same space the photo wins.
+   What the defaults were measured against: docs/boost.md.
 3. **Replacement.** Every ``every`` steps (the paper's 100) the next walked view in turn is
    rendered again with the current field, masked and inpainted, and replaces its earlier target
    (a view whose mask is now skipped leaves the training set until its next turn).

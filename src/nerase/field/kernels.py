@@ -1,10 +1,10 @@
 """CPU kernels of the voxel radiance field (numba): ray marching, compositing, analytic backward.
 
 Why custom kernels: on a 2-core CPU, PyTorch's ``grid_sample`` backward and dense optimiser
-steps over a 128^3 grid cost ~1 s per step (measured in the issue). Here one pass marches each
+steps over a 128^3 grid cost about a second per step. Here one pass marches each
 ray through the grid, skips empty cells with an occupancy bitfield (inside the unit cube the rest
 of an empty cell's march steps at once: the samples kept are exactly those of a step-by-step
-march; lego /4 at 5 minutes 2560 -> 2743 training steps), stops at low transmittance, and the
+march), stops at low transmittance, and the
 backward pass replays the same march and scatters analytic gradients to the touched
 voxels only. Each worker thread owns a slice of the rays and its own gradient buffer, so there
 are no write races; the optimiser then visits only the voxels some ray touched.

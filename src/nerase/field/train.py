@@ -1,66 +1,21 @@
 """Training the voxel field on a normalized scene: presets, ray batches, the training loop (losses in
 :mod:`nerase.field.losses`), held-out evaluation and the accuracy-versus-time log.
 
-Depth supervision (``depth_supervision``): the capture's own depth supervises by default, depth
-estimated from the photos (:mod:`nerase.depth`) only when asked (``on``). Measured on fox /8
-(balanced preset, 90 s, 2 cores, held-out PSNR; issue 14): without depth 19.9-20.1 dB; with the
-estimated depth (photo-consistent: a neighbour warped through it is 1.3-2.8 times closer in colour
-than through the depth scaled by 1.1) at weight 0.1 16.9 dB, 0.01 17.0, 1e-3 18.1, 1e-4 20.0 (no effect); the depth loss on
-only for the first 30 % of the time 16.4, only after it 17.0; both at a fixed 64^3 grid 16.7 vs 20.1.
-The supervised field follows the estimate (0.8 % median difference on the training views) and its
-training views fit worse too (20.3 vs 23.0 dB at 150 s). Sensor depth on the demo simulation: 23.4
-vs 23.7 dB without, at 60 s. The removal steps use estimated depth directly (masks, plane,
-occupancy, reprojection); the field does not need it.
+:class:`TrainConfig` holds every training option and :data:`PRESETS` the three presets (``fast``:
+``balanced`` cut at 90 s; ``balanced``; ``quality``: ``balanced``'s schedule grown to 192^3 at step
+1800, with more steps and time); :func:`make_config` applies a preset, then explicit options.
 
-Defaults measured for issue 15 (fox /8 and lego /4 of ``benchmarks/field_bench.py``, 150 s, 2 cores,
-held-out PSNR, one change at a time against the defaults before it: fox 21.59 dB, lego 18.11):
-
-* learning rates 0.4 / 0.16 (density / colour) instead of 0.05 / 0.02: alone, 0.2 / 0.08 gave fox
-  23.26 (0.1 / 0.04: 22.54); with the two options below on, 0.4 / 0.16 gave fox 150 s 23.83 (23.20
-  at 0.2 / 0.08; 0.8 / 0.32: 23.97), lego 5 min 25.69 (25.11), and the demo's whole chain 10:39
-  instead of 14:29 on 2 cores (stage one 31.75 dB held out at 20 samples per ray instead of 123:
-  pruning empties free space early);
-* ``content: auto``, the grid fitted to the content (:mod:`nerase.field.content`): lego 21.14 (its
-  cube's half edge 0.28 of the normalization's), fox 21.69 (0.94: its content fills the cube);
-* ``prune_weight: 5e-3``: lego with the fitted grid 21.14 -> 22.35 (samples per ray 65 -> 24,
-  1274 steps instead of 775), fox 21.73 (samples per ray 140 -> 100); 1e-2 on fox 21.54;
-* all three: the demo's stage one at its 240 s 26.29 -> 29.53 dB,
-  fox 10 min 24.07, lego 5 min 24.77; the demo's whole chain (README) stage two 30.49 dB masked;
-* ``distortion_weight: 1e-3`` (mip-NeRF 360's distortion loss, with the three above): fox 150 s
-  23.92 -> 24.60, 5 min 24.45 -> 25.37, 10 min 24.65 -> 25.63 (samples per ray 124 -> 81, a
-  256x192 render 0.80 -> 0.44 s); 1e-2: 23.22 at 150 s;
-* TV on density or colour under Adam: any weight tried dominates the photometric gradient (fox
-  150 s: ``tv_density`` 1e-5 5.30 dB, 1e-4 5.43 at 60 s; ``tv_color`` 1e-5 15.00): off;
-* preset ``quality`` = ``balanced`` grown to 192^3 at step 1800, 6000 steps, 900 s: fox 26.30 dB /
-  0.829 at 15 min (25.04 at 5 min, 25.71 at 10; 2413 steps, a session whose machine made 35 % fewer
-  steps per second than the one that measured balanced's 25.37 at 5 min and 25.63 at 10). The
-  former quality (8192 rays, SH degree 2, 160^3) gave 24.25 at 15 min, worse than balanced. On lego
-  the 192^3 step pays at 5 min too (from step 1200 with 4500 steps: 26.84 against balanced's 25.95);
-* preset ``fast`` = ``balanced`` cut at 90 s: 24.23 at 90 s; without the distortion loss the
-  former ``fast`` (48 -> 80 voxels, 1200 steps) gave 23.08 at 90 s, the balanced schedule with
-  800 steps 23.22, balanced itself 23.22 at 60 s;
-* lego /4 at 5 minutes, every held-out view scored (13; 2026-12-23, ``quality`` cut at 300 s):
-  27.70 dB / 0.931 (3162 steps); the 192^3 step at 1200 (128^3 at 700) 27.78 / 0.931 (2560
-  steps); with the march skipping empty cells whole (:mod:`nerase.field.kernels`) 27.92 / 0.933
-  (2743 steps); 224^3 at step 1200 (with the skipping) 28.13 / 0.936 and 28.02 / 0.935 on a second
-  run (2363, 2248 steps); learning rates twice as high 26.77; 256^3 from step 2600 27.13; SH
-  degree 0 (twice the steps: 24.20 at 60 s and 26.19 at 150 s against 22.99 and 25.46) 27.23 at 300 s;
-* measured and dropped: the learning rates decayed by the time budget as well as the steps (fox
-  20.68, lego 21.14 -> 18.99; again on lego /4 with ``quality`` cut at 300 s: 27.70 dB at 3162
-  steps by the steps, 26.53 at 2779 by the time), the grid grown by the time budget (fox 17.54: 128^3 too early), the
-  contracted shell started as empty per step as the unit cube (lego 19.76: three times the samples
-  per ray), a Cauchy penalty on every sample's optical depth (fox 14.94 at weight 1e-3, 21.47 at 1e-5).
-
-Pose refinement (``pose_refinement``, :mod:`nerase.field.poses`): per-image SE(3) corrections
-learned with the field from the kernels' ray gradients; ``auto`` refines the poses COLMAP made
-(formats colmap and llff). The held-out views are rendered from their own poses (no correction
-is learned for them); the stage-one renders of the training views use the corrected poses.
-Measured (``field_bench.py``, 2 cores, held-out PSNR off -> on, ``pose_lr`` 1e-4): fox /8 (COLMAP
-poses) 150 s 23.20 -> 23.02; statue /2 (LLFF) 150 s 21.74 -> 21.62 (``pose_lr`` 3e-5: 21.71);
-labelfusion (tracked RGB-D poses, depth supervised) 120 s 15.14 -> 14.76, its held-out depth
-error 3.44 -> 3.32 cm median. The corrections came out at 0.09-0.42 degrees median, a third of a
-pixel or less; they fit the training views (whose poses they fix) but the held-out views keep
-their own errors, so it is off by default, ``auto`` or ``on`` by choice.
+:func:`train` runs the loop: batches of training rays, the colour loss, the depth loss where
+``depth_supervision`` lets depth in (``auto``: the capture's own sensor depth only; ``on``:
+estimated depth too, weighted by its confidence; ``off``: none), mip-NeRF 360's distortion loss
+(``distortion_weight``), Adam with the rates decayed by the steps to ``lr_final_ratio``, the
+occupancy grid, pruning (``prune_weight``) and the resolution schedule, in the grid frame that
+``content`` chooses (:mod:`nerase.field.content`). With ``pose_refinement`` a small SE(3)
+correction per training image is learned from the kernels' ray gradients (:mod:`nerase.field.poses`;
+``auto``: on where COLMAP made the poses, the colmap and llff formats); the held-out views are
+rendered from their own poses, the stage-one renders of the training views use the corrected ones.
+Every ``eval_every_s`` training seconds (or at ``eval_at_s``) the held-out views are scored (PSNR,
+SSIM) into the accuracy-versus-time log. What each default was measured against: docs/field.md.
 """
 
 from __future__ import annotations
@@ -101,14 +56,13 @@ class TrainConfig:
     batch_rays: int = 4096
     max_steps: int = 3000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.4  # 0.05 / 0.02 before issue 15 (module docstring)
+    lr_density: float = 0.4  # Adam's starting rate on the densities (lr_color: on the colour coefficients)
     lr_color: float = 0.16
     lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
     tv_density: float = 0.0
     tv_color: float = 0.0
     #: mip-NeRF 360's distortion loss (weights pulled together along each ray, against floaters),
-    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off.
-    #: fox /8 held out 24.45 -> 25.37 dB at 5 min (module docstring)
+    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off
     distortion_weight: float = 1e-3
     density_shift: float = -4.0
     step_ratio: float = 0.5
@@ -120,9 +74,7 @@ class TrainConfig:
     jitter: bool = True  # start each training ray a random fraction of a march step late (no aliasing rings)
     depth_weight: float = 0.1  # used only when the scene has depth (and depth_supervision lets it)
     #: which depth supervises the field: ``auto`` the capture's own (sensor) depth only, ``on`` any
-    #: depth the scene has (estimated depth too, weighted by its confidence), ``off`` none. Estimated
-    #: depth is off under auto by measurement: it cost held-out PSNR on both real captures (module
-    #: docstring)
+    #: depth the scene has (estimated depth too, weighted by its confidence), ``off`` none
     depth_supervision: str = "auto"
     depth_sigma: float = 0.02  # normalized units: Huber loss on (D - D*) / sigma, D the expected ray depth
     exclude_mask: bool = False  # leave the masked pixels (the object) out of the loss
@@ -139,7 +91,7 @@ class TrainConfig:
     prune_start: int = 128  # no pruning before this step (the surfaces must have formed)
     #: per-image camera corrections learned with the field (:mod:`nerase.field.poses`): ``auto``
     #: on where the poses came from COLMAP (the colmap and llff formats, the COLMAP fallback), ``on``,
-    #: ``off``. Off by default: measured, it gained no held-out accuracy (module docstring)
+    #: ``off`` (the default)
     pose_refinement: str = "off"
     pose_lr: float = 1e-4  # Adam's rate on the corrections (radians and normalized units per step)
     pose_start: int = 100  # steps of the field alone before the corrections learn
@@ -153,11 +105,10 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict] = {
-    # balanced cut at 90 s: measured better there than a coarser schedule or a faster decay (docstring)
+    # balanced cut at 90 s
     "fast": {"max_time_s": 90.0},
     "balanced": {},
-    # balanced's schedule grown to 192^3 at step 1800, more steps and three times the time: fox 26.30 dB
-    # at 15 min against balanced's 25.63 at 10 (module docstring)
+    # balanced's schedule grown to 192^3 at step 1800, twice the steps and three times the time
     "quality": {
         "resolution_schedule": [[0, 64], [300, 96], [900, 128], [1800, 192]],
         "max_steps": 6000,

@@ -7,7 +7,7 @@ simulator's truth of it, and both scored against that truth.
 * ``field.pt``: the edited field (stage two with its skip box emptied and stage one's object pasted
   at every placement, :func:`nerase.edit.place.apply_edit`); it renders with no skip box;
 * ``renders/`` every frame's ``rgb``, ``depth`` and ``acc`` (as ``render_stage1``);
-* ``path/`` the novel path's frames and ``rgb.mp4`` / ``depth.mp4`` (as ``render_path``);
+* ``path/`` the novel path's frames, ``rgb.mp4`` / ``depth.mp4`` and their pages (as ``render_path``);
 * ``mesh/`` the edited field's coloured mesh (as ``mesh``);
 * ``edit.json``: the edit, its placements (world and normalized), the counts and the timings.
 """
@@ -94,7 +94,7 @@ def edit_field(scene_dir, stage1: str | Path, stage2: str | Path, plane_json: st
         record["seconds_render"] = time.perf_counter() - t1
         record["seconds_per_view"] = float(np.mean([v["seconds"] for v in views["views"]])) if views["views"] else 0.0
         record["path"] = novel_path(scene_dir, ckpt, tmp / "path", tmp / "path.json", path["frames"], path["smooth"],
-                                    path["fps"], threads=threads)
+                                    path["fps"], threads=threads, title=f"edit {e.name} ({e.kind}), novel path")
         record["mesh"] = {k: v for k, v in mesh_scene(scene_dir, ckpt, tmp / "mesh", mesh, threads=threads).items()
                           if k in ("faces", "vertices", "seconds_total")}
         write_json(tmp / "edit.json", record)

@@ -24,7 +24,7 @@ from nerase.field.render import render_camera
 from nerase.io import atomic_dir, write_json
 from nerase.rays import Box, ray_box_intersect
 from nerase.scene import Scene
-from nerase.video import write_mp4
+from nerase.video import write_mp4, write_player
 
 
 def depth_colormap(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -80,10 +80,12 @@ def box_regions(boxes, poses: np.ndarray, K: np.ndarray, width: int, height: int
 
 
 def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near: float, far: float,
-                boxes=None, fps: int = 24, depth_range: tuple[float, float] | None = None) -> dict:
+                boxes=None, fps: int = 24, depth_range: tuple[float, float] | None = None,
+                title: str = "novel path") -> dict:
     """Render ``poses`` with the scene's first camera's intrinsics: ``rgb/NNNN.png``,
     ``depth/NNNN.png`` (coloured), ``depth/NNNN.npy`` (z-depth, source units), ``acc/NNNN.png``
-    (opacity, 0-255), ``rgb.mp4``, ``depth.mp4``. Returns timings and the depth range used for the colours."""
+    (opacity, 0-255), ``rgb.mp4``, ``depth.mp4`` (H.264) and ``rgb.html``, ``depth.html`` (each a page
+    playing its MP4, titled ``title``). Returns timings and the depth range used for the colours."""
     f0 = scene.frames[0]
     rgbs, depths, accs, secs = [], [], [], []
     for pose in tqdm(poses, desc="path", mininterval=5.0):
@@ -110,23 +112,26 @@ def render_path(fld, scene: Scene, poses: np.ndarray, out_dir: str | Path, near:
             np.save(tmp / "depth" / f"{k:04d}.npy", d.astype(np.float32))
             dcol.append(depth_colormap(d, *depth_range))
             Image.fromarray(dcol[-1]).save(tmp / "depth" / f"{k:04d}.png")
-        write_mp4(tmp / "rgb.mp4", rgbs, fps)
-        write_mp4(tmp / "depth.mp4", dcol, fps)
+        for name, frames in (("rgb", rgbs), ("depth", dcol)):
+            write_mp4(tmp / f"{name}.mp4", frames, fps)
+            write_player(tmp / f"{name}.html", tmp / f"{name}.mp4", f"{title}: {name}, {len(poses)} frames at {fps} fps")
     return {"frames": len(poses), "seconds_per_frame": float(np.mean(secs)), "depth_range": list(depth_range),
             "fps": fps, "size": [f0.width, f0.height], "consistency": consistency}
 
 
 def novel_path(scene_dir: str | Path, checkpoint: str | Path, out_dir: str | Path, report_json: str | Path,
-               frames: int, smooth: float, fps: int, threads: int | None = None) -> dict:
+               frames: int, smooth: float, fps: int, threads: int | None = None, title: str | None = None) -> dict:
     """The ``render_path`` step: the capture's trajectory smoothed into ``frames`` novel poses and
     rendered from the field in ``checkpoint`` (skipping its skip boxes, if it was trained with them)
-    into ``out_dir``; the report (timings, consistency, poses) goes to ``report_json``."""
+    into ``out_dir``; the report (timings, consistency, poses) goes to ``report_json``. ``title``
+    names the videos' pages (default: the novel path and ``out_dir``'s name)."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     near, far = checkpoint_bounds(extra)
     boxes = [Box.from_dict(b) for b in extra.get("skip_boxes") or []] or None
     poses = smooth_path(np.stack([f.c2w for f in scene.frames]), frames, smooth)
-    report = render_path(fld, scene, poses, out_dir, near, far, boxes, fps=fps)
+    title = title or "novel path, " + Path(out_dir).name.replace("_", " ")
+    report = render_path(fld, scene, poses, out_dir, near, far, boxes, fps=fps, title=title)
     write_json(report_json, {**report, "checkpoint": str(checkpoint), "skip_boxes": bool(boxes),
                              "poses": poses.tolist()})
     return report

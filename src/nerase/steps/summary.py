@@ -23,9 +23,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import platform
-import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -34,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from nerase.io import atomic_file, read_benchmark, read_json, write_json
+from nerase.publish import code_state, machine
 
 BENCH_COLUMNS = {"s": "seconds", "max_rss": "max_rss_mb", "mean_load": "mean_load", "cpu_time": "cpu_s"}
 PACKAGES = ("nerase", "numpy", "torch", "numba", "opencv-contrib-python-headless", "scipy", "scikit-image",
@@ -270,31 +268,6 @@ def plot_time_memory(bench: pd.DataFrame, path: str | Path) -> None:
     _plot(Path(path), draw)
 
 
-def _git(base: Path, *args: str) -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(base), *args], capture_output=True, text=True, timeout=20)
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return out.stdout.strip() if out.returncode == 0 else ""
-
-
-def _memory_gib() -> float | None:
-    try:
-        return round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 2)
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _gpus() -> list[str]:
-    try:
-        import torch
-    except ImportError:
-        return []
-    if not torch.cuda.is_available():
-        return []
-    return [torch.cuda.get_device_name(i) for i in range(torch.cuda.device_count())]
-
-
 def provenance(config: dict, base: str | Path) -> dict:
     """Who made these results with what: versions, machine, commit, seed and config."""
     versions = {}
@@ -303,15 +276,14 @@ def provenance(config: dict, base: str | Path) -> dict:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = None
-    base = Path(base)
-    status = _git(base, "status", "--porcelain", "--", "src", "rules", "scripts", "Snakefile", "config")
+    code = code_state(base)
+    m = machine()
     return {
-        "git": {"commit": _git(base, "rev-parse", "HEAD") or None, "tree_changed": bool(status)},
+        "git": {"commit": code["commit"], "tree_changed": code["tree_changed"]},
         "python": sys.version.split()[0],
         "packages": versions,
-        "machine": {"cores": os.cpu_count(), "affinity_cores": len(os.sched_getaffinity(0))
-                    if hasattr(os, "sched_getaffinity") else None, "memory_gib": _memory_gib(),
-                    "cpu": platform.processor() or platform.machine(), "system": platform.platform(), "gpus": _gpus()},
+        "machine": {"cores": m["cores"], "affinity_cores": m["affinity_cores"], "memory_gib": m["memory_gib"],
+                    "cpu": m["cpu"], "system": m["system"], "gpus": m["gpus"]},
         "seed": config.get("seed"),
         "device": config.get("device"),
         "config": json.loads(json.dumps(config, default=str)),

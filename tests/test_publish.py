@@ -1,0 +1,143 @@
+"""Published results: the records the benchmark scripts write, the page built from them alone, and
+the documentation's promises about them (every file a page quotes exists and parses, every link
+resolves, results.md is what the records give, no page names a work item, the README stays short)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from nerase.io import InputError
+from nerase.publish import (
+    best_cells,
+    build_page,
+    check_quoted,
+    main,
+    make_record,
+    quoted_files,
+    read_records,
+    render_table,
+    table,
+    write_record,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PAGES = [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
+
+
+def demo_record(rid: str = "demo_removal", order: int = 10) -> dict:
+    t = table("masked PSNR inside the truth's masks", ["scene", "method", "masked PSNR", "flicker"],
+              [["demo", "nerase", 33.0, 0.003], ["", "(a)", 24.9, 0.016], ["", "(c)", 33.0, 0.004],
+               ["multi", "nerase", 20.1, 0.01], ["", "(a)", 21.5, None]],
+              best={"masked PSNR": "max", "flicker": "min"}, group="scene")
+    return make_record(rid, "The demo's removal", "What was measured.", ["make demo"], [t], order=order,
+                       inputs={"perfect": ["depth", "poses"], "estimated": ["masks"]}, base=ROOT,
+                       code={"commit": "abc123", "tree_changed": False}, date="2026-12-24")
+
+
+def test_best_is_marked_per_group_ties_included_and_never_a_missing_cell() -> None:
+    t = demo_record()["tables"][0]
+    # demo: 33.0 twice (a tie, both bold), flicker 0.003; multi: 21.5; its one flicker has nothing to beat
+    assert best_cells(t) == {(0, 2), (2, 2), (0, 3), (4, 2)}
+    lines = render_table(t)
+    assert lines[2] == "| demo | nerase | **33.0** | **0.003** |" and lines[6] == "| | (a) | **21.5** | - |"
+    assert lines[3] == "| | (a) | 24.9 | 0.016 |"
+
+
+def test_a_record_is_written_read_back_and_rendered_with_its_provenance(tmp_path: Path) -> None:
+    rec = demo_record()
+    assert rec["machine"]["cores"] >= 1 and rec["commit"] == "abc123" and rec["date"] == "2026-12-24"
+    write_record(tmp_path, rec)
+    write_record(tmp_path, demo_record("first", order=1))
+    assert [r["id"] for r in read_records(tmp_path)] == ["first", "demo_removal"]
+    (tmp_path / "older.md").write_text("### An old table\n\nNo committed result file backs this table.\n")
+    page = build_page(tmp_path)
+    assert page.index('<a id="first">') < page.index('<a id="demo_removal">') < page.index('<a id="older">')
+    assert "`make demo`" in page and "| perfect inputs | depth, poses |" in page and "`abc123`" in page
+    assert "| estimated inputs | masks |" in page and "An old table" in page
+
+
+def test_bad_records_are_refused_naming_the_file(tmp_path: Path) -> None:
+    (tmp_path / "x.json").write_text(json.dumps({"id": "x", "title": "t"}))
+    with pytest.raises(InputError, match=r"x.json: result record lacks summary"):
+        read_records(tmp_path)
+    rec = demo_record()
+    (tmp_path / "x.json").write_text(json.dumps(rec))
+    with pytest.raises(InputError, match="its id 'demo_removal' is not its file name"):
+        read_records(tmp_path)
+    rec["tables"][0]["rows"][0].append(1)
+    with pytest.raises(InputError, match="every row needs 4 cells"):
+        write_record(tmp_path, rec)
+    with pytest.raises(ValueError, match="lower-case"):
+        make_record("Bad Id", "t", "s", [], [])
+
+
+def test_check_fails_until_the_page_is_rebuilt(tmp_path: Path) -> None:
+    write_record(tmp_path, demo_record())
+    out = tmp_path / "results.md"
+    assert main(["--folder", str(tmp_path), "--out", str(out), "--check"]) == 1
+    assert main(["--folder", str(tmp_path), "--out", str(out)]) == 0
+    assert main(["--folder", str(tmp_path), "--out", str(out), "--check"]) == 0
+    rec = demo_record()
+    rec["tables"][0]["rows"][0][2] = 30.0
+    write_record(tmp_path, rec)
+    assert main(["--folder", str(tmp_path), "--out", str(out), "--check"]) == 1
+
+
+def test_quoted_files_are_found_and_checked(tmp_path: Path) -> None:
+    text = ("see docs/results/a.json and ![x](results/b.png), `results/c.csv`; not results/demo/removal/metrics.json "
+            "nor stage1/results/d.json")
+    assert quoted_files(text) == ["a.json", "b.png", "c.csv"]
+    (tmp_path / "a.json").write_text("{")
+    (tmp_path / "c.csv").write_text("a,b\n1\n")
+    page = tmp_path / "page.md"
+    page.write_text(text)
+    problems = check_quoted([page], tmp_path)
+    assert len(problems) == 3 and "a.json: does not parse" in problems[0] and "b.png: missing" in problems[1]
+    assert "c.csv: not a CSV table" in problems[2]
+
+
+# --- the committed documentation --------------------------------------------------------------------
+
+def test_results_md_is_what_the_committed_records_give() -> None:
+    assert (DOCS / "results.md").read_text() == build_page(DOCS / "results"), "run make results"
+
+
+def test_every_result_file_the_docs_quote_exists_and_parses() -> None:
+    assert check_quoted(PAGES, DOCS / "results") == []
+    quoted = {name for page in PAGES for name in quoted_files(page.read_text())}
+    assert len(read_records(DOCS / "results")) >= 4 and quoted  # the pages do quote them
+
+
+LINK_RE = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def test_every_link_and_picture_in_the_docs_resolves() -> None:
+    bad = []
+    for page in PAGES:
+        for target in LINK_RE.findall(page.read_text()):
+            if re.match(r"^[a-z]+:", target) or target.startswith("#"):
+                continue
+            path = target.split("#")[0]
+            if path and not (page.parent / path).exists():
+                bad.append(f"{page.relative_to(ROOT)}: {target}")
+    assert bad == []
+
+
+def test_no_page_names_a_work_item_or_an_uncommitted_output() -> None:
+    for page in PAGES:
+        text = page.read_text()
+        assert not re.search(r"\b[Ii]ssues? ?\d+|docs/issue", text), page
+        assert "benchmarks/out/" not in text, page  # ignored by git: nobody could read it
+
+
+def test_the_readme_is_a_short_entry_point() -> None:
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 205
+    text = "\n".join(lines)
+    for must in ("make demo", "make test", "make app", "profiles/slurm", "docs/results.md"):
+        assert must in text, must
