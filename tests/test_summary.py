@@ -56,7 +56,12 @@ def results(tmp_path: Path) -> Path:
                                "images": str(r / "a.b" / "stage2" / "nsa" / "renders" / "rgb"),
                                "splits": {"eval": {"masked_psnr": 25.5}}},
         "nerase (erased frames)": {"psnr": 40.0, "masked_psnr": float("nan"), "output": "erased",
-                                   "images": str(r / "a.b" / "erased" / "nsa" / "images"), "ok": True}}})
+                                   "images": str(r / "a.b" / "erased" / "nsa" / "images"), "ok": True},
+        "per-frame 2D inpainting (a)": {"psnr": 35.0, "masked_psnr": 24.0, "output": "erased",
+                                        "images": str(r / "a.b" / "erased" / "per_frame" / "images")},
+        "per-frame 2D inpainting (a), stage two": {"psnr": 27.0, "masked_psnr": 23.0, "output": "stage2",
+                                                   "images": str(r / "a.b" / "stage2" / "per_frame" / "renders" / "rgb")}}})
+    _json(r / "a.b" / "stage2" / "per_frame" / "train_report.json", {"preset": "fast", "train_time_s": 0.7})
     return r
 
 
@@ -104,6 +109,9 @@ def test_a_removal_method_is_charged_its_own_stage_two(results: Path) -> None:
     t = removal_budget_table(results, ["a", "a.b"]).set_index("method")
     assert t.loc["nerase (stage two)", "budget_s"] == 2.5 and t.loc["nerase (stage two)", "stage2_s"] == 0.5
     assert t.loc["nerase (erased frames)", "budget_s"] == 2.0 and np.isnan(t.loc["nerase (erased frames)", "masked_psnr"])
+    # per-frame 2D inpainting never reads the stage-one field: its frames cost no training, its stage two its own
+    assert t.loc["per-frame 2D inpainting (a)", "budget_s"] == 0.0
+    assert t.loc["per-frame 2D inpainting (a), stage two", "budget_s"] == 0.7
 
 
 def test_summarize_writes_every_table_plot_and_the_provenance(results: Path, tmp_path: Path) -> None:

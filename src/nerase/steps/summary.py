@@ -32,6 +32,7 @@ import pandas as pd
 
 from nerase.io import atomic_file, read_benchmark, read_json, write_json
 from nerase.publish import code_state, machine
+from nerase.steps.variants import VARIANTS
 
 BENCH_COLUMNS = {"s": "seconds", "max_rss": "max_rss_mb", "mean_load": "mean_load", "cpu_time": "cpu_s"}
 PACKAGES = ("nerase", "numpy", "torch", "numba", "opencv-contrib-python-headless", "scipy", "scikit-image",
@@ -159,8 +160,9 @@ def metrics_table(results: str | Path, scenes: list[str]) -> pd.DataFrame:
 
 def removal_budget_table(results: str | Path, scenes: list[str]) -> pd.DataFrame:
     """Per scene and removal method: the masked PSNR and the training budget it had: stage one's
-    seconds, plus the method's own stage-two seconds where it is a stage-two field (erased frames
-    are scored before any stage two)."""
+    seconds where its erase variant renders the stage-one field (per-frame 2D inpainting does not),
+    plus the method's own stage-two seconds where it is a stage-two field (erased frames are scored
+    before any stage two)."""
     results = Path(results)
     rows = []
     for scene in scenes:
@@ -178,8 +180,11 @@ def removal_budget_table(results: str | Path, scenes: list[str]) -> pd.DataFrame
             else:
                 stage2 = m["output"] == "stage2" and len(images.parts) >= 3
                 seconds = s2.get(images.parts[-3], np.nan) if stage2 else 0.0
-            rows.append({"scene": scene, "method": label, "output": m.get("output", ""), "stage1_s": s1,
-                         "stage2_s": seconds, "budget_s": s1 + seconds, "masked_psnr": m.get("masked_psnr", np.nan),
+            # results/SCENE/erased/VARIANT/images or results/SCENE/stage2/VARIANT/renders/rgb
+            variant = VARIANTS.get(images.parts[-3 if m.get("output") == "stage2" else -2]) if len(images.parts) >= 3 else None
+            first = s1 if variant is None or variant.field else 0.0
+            rows.append({"scene": scene, "method": label, "output": m.get("output", ""), "stage1_s": first,
+                         "stage2_s": seconds, "budget_s": first + seconds, "masked_psnr": m.get("masked_psnr", np.nan),
                          "psnr": m.get("psnr", np.nan)})
     return pd.DataFrame(rows, columns=["scene", "method", "output", "stage1_s", "stage2_s", "budget_s", "masked_psnr",
                                        "psnr"])
