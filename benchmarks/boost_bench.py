@@ -1,4 +1,4 @@
-"""NeRF This! boosting against its control (issue 16): checkpoint tables, held-out accuracy, time.
+"""NeRF This! boosting against its control: checkpoint tables, held-out accuracy, time.
 
     .venv/bin/python benchmarks/boost_bench.py fox        # fox /8 (field_bench's protocol), stage one 300 s
     .venv/bin/python benchmarks/boost_bench.py one_side   # config/sim/one_side.yaml: a 90 degree arc

@@ -1,4 +1,4 @@
-"""Depth, geometry, mask and removal tables of simulated scenes run by the workflow (issue 14).
+"""Depth, geometry, mask and removal tables of simulated scenes run by the workflow.
 
     .venv/bin/python benchmarks/depth_tables.py RESULTS [RESULTS ...] [--scenes a b ...] [--json OUT]
 

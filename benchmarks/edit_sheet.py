@@ -1,4 +1,4 @@
-"""Issue 17's edit pictures and table from a pipeline run with edits on a simulated scene:
+"""The edit pictures and table from a pipeline run with edits on a simulated scene:
 per edit one frame's truth, the edited field's render and the 2D cut-and-paste baseline, side by
 side, and the scores of ``results/{scene}/edit/metrics.json`` as a Markdown table.
 

@@ -1,4 +1,4 @@
-"""Issue 17's tables from a pipeline run of config/edit_sims.yaml: meshes against the simulator's
+"""The editing tables from a pipeline run of config/edit_sims.yaml: meshes against the simulator's
 true surfaces, and object isolation from 2, 3 and 4 views against the true boxes.
 
     snakemake --cores 2 --configfile config/config.yaml config/edit_sims.yaml

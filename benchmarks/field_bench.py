@@ -1,4 +1,4 @@
-"""Stage-one field benchmark (issue protocol): accuracy against training time, throughput, render speed.
+"""Stage-one field benchmark: accuracy against training time, throughput, render speed.
 
     .venv/bin/python benchmarks/field_bench.py fox          # 10 min: PSNR/SSIM at 1, 2.5, 5, 10 min
     .venv/bin/python benchmarks/field_bench.py lego         # white background, every 8th held out

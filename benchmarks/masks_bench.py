@@ -1,4 +1,4 @@
-"""Object-mask benchmark (issue 5): one automatic click per object, first frame + propagation vs truth.
+"""Object-mask benchmark: one automatic click per object, first frame + propagation vs truth.
 
     .venv/bin/python benchmarks/masks_bench.py                 # all built-in sim scenes + shared data
     .venv/bin/python benchmarks/masks_bench.py demo multi      # some scenes only

@@ -1,4 +1,4 @@
-"""Captures without depth on the shared real data (issue 14), from the workflow's results.
+"""Captures without depth on the shared real data, from the workflow's results.
 
     .venv/bin/snakemake --cores 2 --keep-going --configfile config/photo_captures.yaml
     .venv/bin/python benchmarks/photo_captures.py results_photos [--json OUT]

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A real single-node SLURM cluster on this machine (Debian's slurmctld, slurmd and munge; no
-# accounting: job states come from squeue), for issue 18's cluster check:
+# accounting: job states come from squeue), for the cluster check (benchmarks/slurm_demo.py):
 #
 #   benchmarks/slurm_local.sh start     # install (root, apt) if missing, configure, start; sinfo
 #   benchmarks/slurm_local.sh stop

@@ -1,4 +1,4 @@
-# Issue 17's measurements: meshes, isolation and edits on the demo (an isolated object) and the
+# The editing measurements: meshes, isolation and edits on the demo (an isolated object) and the
 # multi-object scene (a box among a can and a ball), lego meshed. The removal chain runs its full
 # method only (the edits start from its stage-two field).
 #   snakemake --cores 2 --configfile config/config.yaml config/edit_sims.yaml

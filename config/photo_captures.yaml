@@ -1,4 +1,4 @@
-# Captures without depth (issue 14) on the shared real data: photos and poses only.
+# Captures without depth on the shared real data: photos and poses only.
 #   .venv/bin/snakemake --cores 2 --keep-going --configfile config/photo_captures.yaml
 #   .venv/bin/python benchmarks/photo_captures.py results_photos    # mask IoU, plane, field tables
 # *_est: depth estimated from the photos (depth_source auto), here supervising stage one too

@@ -1,5 +1,5 @@
 # The accuracy-versus-time curve of each field preset (fast / balanced / quality at their own
-# budgets) on fox /8, lego /4 and the demo (issue 18); with config/shared_data.yaml:
+# budgets) on fox /8, lego /4 and the demo; with config/shared_data.yaml:
 #   .venv/bin/python benchmarks/presets.py
 scenes:
   demo:

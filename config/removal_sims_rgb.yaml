@@ -1,4 +1,4 @@
-# Captures without depth (issue 14): the removal sims with their depth WITHHELD (RGB and the same
+# Captures without depth: the removal sims with their depth WITHHELD (RGB and the same
 # poses only; the import never reads the depth maps), depth estimated from the photos:
 #   .venv/bin/snakemake --cores 2 --configfile config/removal_sims_rgb.yaml
 #   .venv/bin/python benchmarks/depth_tables.py results_rgb     # depth, geometry, mask and removal tables

@@ -73,32 +73,40 @@ def assert_video_plays(driver, video, timeout: float = 30.0) -> dict:
     return state
 
 
-def assert_report_video_plays(driver, report, suffix: str) -> dict:
-    """Open Snakemake's self-contained ``report`` (HTML), take its result whose path ends with
-    ``suffix`` (a video's player page), show it in a frame as the report's viewer does (an HTML
-    result is shown in an iframe of its data URI) and check that the video in it plays."""
+def assert_report_video_plays(driver, report, category: str, subcategory: str, row: str,
+                               toggles: tuple[str, ...] = (), screenshot: str | Path | None = None) -> dict:
+    """Open Snakemake's self-contained ``report`` (HTML) and go where a reader goes: the
+    ``category`` (a scene), its ``subcategory``, the label ``toggles`` (e.g. the ``rgb`` video), the
+    eye of the result in ``row`` (its label, or the end of its path); the report shows the result (a video's page) in a frame; check
+    that the video there plays, and optionally save a ``screenshot``. Returns the video's state."""
     from selenium.webdriver.common.by import By
 
     driver.get(Path(report).resolve().as_uri())
     deadline = time.time() + 60
-    keys = None
-    while time.time() < deadline and not keys:
-        keys = driver.execute_script("return typeof results === 'undefined' ? null : Object.keys(results);")
-        time.sleep(0.25)
-    assert keys, "the report defines no results"
-    match = [k for k in keys if k.endswith(suffix)]
-    assert match, f"no result ending in {suffix} among {len(keys)}: {sorted(keys)[:20]}"
-    driver.execute_script("var f = document.createElement('iframe'); f.id = 'player-frame'; f.style.width = '600px';"
-                          "f.style.height = '500px'; f.src = results[arguments[0]].data_uri;"
-                          "document.body.prepend(f);", match[0])
-    driver.switch_to.frame(driver.find_element(By.ID, "player-frame"))
-    try:
-        video = None
-        while time.time() < deadline and video is None:
-            found = driver.find_elements(By.TAG_NAME, "video")
-            video = found[0] if found else None
+
+    def find(how, what, within=None):
+        while time.time() < deadline:
+            found = (within or driver).find_elements(how, what)
+            if found:
+                return found
             time.sleep(0.25)
-        assert video is not None, f"{match[0]}: the report's page shows no video"
-        return assert_video_plays(driver, video)
+        raise AssertionError(f"{report}: nothing matches {what!r}")
+
+    find(By.LINK_TEXT, category)[0].click()
+    find(By.LINK_TEXT, subcategory)[0].click()
+    for label in toggles:
+        find(By.XPATH, f"//label[normalize-space()='{label}']")[0].click()
+    rows = [r for r in find(By.CSS_SELECTOR, "table tbody tr") if r.text.strip() == row  # a label's value
+            or r.text.strip().endswith("/" + row)]  # or, where the results have no labels, a file's path
+    assert rows, f"{report}: no result row {row!r} in {category} / {subcategory}"
+    find(By.CSS_SELECTOR, "a[iconname=eye]", rows[0])[0].click()
+    frame = find(By.TAG_NAME, "iframe")[0]
+    assert frame.get_attribute("src").startswith("data:text/html"), frame.get_attribute("src")[:80]
+    driver.switch_to.frame(frame)
+    try:
+        state = assert_video_plays(driver, find(By.TAG_NAME, "video")[0])
     finally:
         driver.switch_to.default_content()
+    if screenshot:
+        driver.save_screenshot(str(screenshot))
+    return state

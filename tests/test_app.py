@@ -1,4 +1,4 @@
-"""The app (issue 19): its prompt writing, progress reading and path gate as units; its HTTP routes
+"""The app: its prompt writing, progress reading and path gate as units; its HTTP routes
 against a real server on 127.0.0.1; and, where Debian's Chromium and ChromeDriver are installed,
 the whole flow in a headless browser (choose the demo, import, click the box, check the mask, run
 the removal, see the after-render and the metrics)."""

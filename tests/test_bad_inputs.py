@@ -1,4 +1,4 @@
-"""The bad-input corpus (issue 18): one table of broken captures, prompts, masks and configs across
+"""The bad-input corpus: one table of broken captures, prompts, masks and configs across
 the formats. Each case is a clear error (an :class:`~nerase.io.InputError`, or Snakemake's schema
 error for a config) that names the file or the key at fault, and nothing already produced is lost:
 a capture imported before it broke keeps its imported scene byte for byte."""

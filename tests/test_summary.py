@@ -1,4 +1,4 @@
-"""The summary step (issue 18): a results folder's benchmarks, curves and metrics as tidy tables."""
+"""The summary step: a results folder's benchmarks, curves and metrics as tidy tables."""
 
 from __future__ import annotations
 

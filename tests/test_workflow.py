@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -305,7 +306,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert all(np.isfinite(v) for v in scores["field"]["train"].values())
     assert (res / "benchmarks" / "edit" / "demo.move.tsv").is_file()
     assert (res / "benchmarks" / "accumulation" / "demo.path.without_object.tsv").is_file()
-    # the render sheet, the results folder gathered (issue 18) and the report over it
+    # the render sheet, the results folder gathered and the report over it
     assert (res / "demo" / "render_sheet.png").stat().st_size > 10000
     summary_dir = res / "summary"
     bench = pd.read_csv(summary_dir / "benchmarks.csv")
@@ -337,9 +338,11 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     require_browser()
     driver = browser()
     try:
-        state = assert_report_video_plays(driver, html, "path/without_object/rgb.html")
+        shots = os.environ.get("NERASE_SCREENSHOTS")
+        state = assert_report_video_plays(driver, html, "demo", "novel path", "without_object", toggles=("rgb",),
+                                          screenshot=Path(shots) / "report_video.png" if shots else None)
         assert state["width"] == 128 and state["height"] == 96, state
-        assert_report_video_plays(driver, html, "edit/move/path/rgb.html")
+        assert_report_video_plays(driver, html, "demo", "edits", "edit/move/path/rgb.html")
     finally:
         driver.quit()
 

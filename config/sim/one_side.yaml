@@ -1,4 +1,4 @@
-# A capture from one side only (issue 16): the demo's box on its table, 20 frames on a 90 degree
+# A capture from one side only: the demo's box on its table, 20 frames on a 90 degree
 # arc, so the far side of the box and of the room is never photographed. Walked cameras (NeRF
 # This!'s boosting) are scored against the simulator's truth at their own poses.
 name: one_side

@@ -264,8 +264,10 @@ def build_page(folder: str | os.PathLike) -> str:
     """``docs/results.md``: the header, every record of ``folder``, then ``folder/older.md``."""
     folder = Path(folder)
     recs = read_records(folder)
-    lines = [HEADER, "Contents: " + ", ".join(f"[{r['title']}](#{r['id']})" for r in recs)
-             + (", [older measurements](#older)" if (folder / "older.md").is_file() else "") + ".", ""]
+    contents = [f"[{r['title']}](#{r['id']})" for r in recs]
+    if (folder / "older.md").is_file():
+        contents.append("[older measurements](#older)")
+    lines = [HEADER, "Contents: " + ", ".join(contents) + "." if contents else "No published records yet.", ""]
     for rec in recs:
         lines += render_record(rec)
     if (folder / "older.md").is_file():
