@@ -48,7 +48,7 @@ def browser():
 
 
 STATE = ("var v = arguments[0]; return {ready: v.readyState, width: v.videoWidth, height: v.videoHeight, "
-         "time: v.currentTime, paused: v.paused, error: v.error ? v.error.code : null, src: (v.currentSrc || '').slice(0, 80)};")
+         "time: v.currentTime, duration: v.duration, paused: v.paused, error: v.error ? v.error.code : null, src: (v.currentSrc || '').slice(0, 80)};")
 
 
 def assert_video_plays(driver, video, timeout: float = 30.0) -> dict:
@@ -61,15 +61,17 @@ def assert_video_plays(driver, video, timeout: float = 30.0) -> dict:
         time.sleep(0.25)
         state = driver.execute_script(STATE, video)
     assert state["error"] is None and state["ready"] >= 2 and state["width"] > 0, f"the video does not decode: {state}"
-    driver.execute_script("arguments[0].muted = true; arguments[0].play();", video)
-    start = driver.execute_script(STATE, video)["time"]
-    played = start
-    while time.time() < deadline and played <= start + 0.2:
-        time.sleep(0.25)
+    driver.execute_script("arguments[0].muted = true; arguments[0].loop = false; arguments[0].currentTime = 0;"
+                          "arguments[0].play();", video)
+    # a short path is a fraction of a second long: a quarter of it (at most 0.2 s) played is playing
+    step = min(0.2, 0.25 * state["duration"])
+    played = 0.0
+    while time.time() < deadline and played <= step:
+        time.sleep(0.05)
         played = driver.execute_script(STATE, video)["time"]
     driver.execute_script("arguments[0].pause();", video)
     state = driver.execute_script(STATE, video)
-    assert played > start + 0.2 and state["time"] > 0, f"the video does not play: {state} (from {start})"
+    assert played > step and state["time"] > 0, f"the video does not play: {state} (needs {step:.3f} s)"
     return state
 
 
