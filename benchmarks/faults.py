@@ -228,7 +228,7 @@ def publish(rows: list[dict], straight_s: float) -> None:
         f"workflow; the uninterrupted run took {straight_s:.0f} s. Every check is listed with the value it "
         "had; a check that did not have the value it must have says so. The full-disk and read-only cases "
         "mount a tmpfs and a read-only bind mount: they need root and are reported as skipped without.",
-        ["benchmarks/faults.py " + " ".join(sys.argv[1:])],
+        [" ".join(["benchmarks/faults.py", *sys.argv[1:]])],
         [table("Each fault and what the checks saw", ["fault", "checks", "error logged", "all held"], table_rows)],
         inputs={"perfect": ["depth", "poses", "masks (the simulator's)"], "estimated": []}, order=40, base=ROOT)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")

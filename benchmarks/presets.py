@@ -74,10 +74,11 @@ def main() -> None:
         "time (8 held-out views per evaluation, as the training log has them), and the last point. The "
         "field is trained alone: fox's estimated depth only places the grid (it does not supervise), lego "
         "has no depth, the demo's sensor depth supervises.",
-        ["benchmarks/presets.py " + " ".join(sys.argv[1:])],
+        [" ".join(["benchmarks/presets.py", *sys.argv[1:]])],
         [table("Held-out PSNR (dB) reached by each training time", columns, rows,
                best={f"{m:g} min": "max" for m in MINUTES} | {"last PSNR": "max", "last SSIM": "max"},
-               group="scene")],
+               group="scene", digits={f"{m:g} min": 2 for m in MINUTES} | {"last PSNR": 2, "last SSIM": 3,
+                                                                          "last at (min)": 1})],
         inputs={"perfect": [INPUTS[s][0] for s in scenes if INPUTS[s][0]],
                 "estimated": [INPUTS[s][1] for s in scenes if INPUTS[s][1]]},
         figures=[{"file": "accuracy_time.png", "caption": "Held-out PSNR against training minutes, per scene and preset."}],

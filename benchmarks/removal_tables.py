@@ -95,9 +95,9 @@ def main() -> int:
     perfect = sorted({k for h in heads.values() for k in (h.get("inputs") or {}).get("perfect", [])})
     estimated = sorted({k for h in heads.values() for k in ("masks", "depth", "poses") if k not in
                         (h.get("inputs") or {}).get("perfect", [])})
-    described = "; ".join(f"{s}: masks {h['inputs']['masks']}, depth {h['inputs']['depth']}, poses "
-                          f"{h['inputs']['poses']}; scored inside {h['mask_source']}" for s, h in heads.items()
-                          if h.get("inputs"))
+    described = " ".join(f"{s}: masks {h['inputs']['masks']}; depth {h['inputs']['depth']}; poses "
+                         f"{h['inputs']['poses']}; scored inside {h['mask_source']}." for s, h in heads.items()
+                         if h.get("inputs"))
     here = "benchmarks/removal_tables.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     rec = make_record(
         args.publish, args.title,
@@ -111,7 +111,8 @@ def main() -> int:
         "blur: look at the pictures too (the render sheet, `results/demo/render_sheet.png`).",
         [args.made_by, here], [table("Removal, per method", COLUMNS, rows,
                                      best={"PSNR": "max", "SSIM": "max", "masked PSNR": "max", "flicker": "min"},
-                                     group="scene")],
+                                     group="scene", digits={"PSNR": 2, "SSIM": 3, "masked PSNR": 2, "flicker": 4,
+                                                            "flicker of the truth": 4, "training s": 0})],
         inputs={"perfect": perfect, "estimated": estimated, "note": described}, order=10, base=ROOT,
         code=code, date=date)
     print(f"wrote {write_record(args.out, rec)}")

@@ -206,7 +206,7 @@ def publish(out: dict) -> None:
         "writes or renders frames. "
         + (f"After the size run the inpainting radius changed: Snakemake's reason for the reruns is that the "
            f"params of {', '.join(out['cost']['params_changed']) or 'no rule'} changed. " if "cost" in out else ""),
-        ["benchmarks/scale.py " + " ".join(sys.argv[1:])], tables,
+        [" ".join(["benchmarks/scale.py", *sys.argv[1:]])], tables,
         inputs={"perfect": ["depth", "poses (the simulator's)"], "estimated": ["masks (one click each)"]},
         figures=figures, files=files, order=50, base=ROOT)
     print(f"wrote {write_record(OUT, rec)}")

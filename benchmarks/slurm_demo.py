@@ -137,7 +137,7 @@ def main() -> None:
         "and the same config locally with `--cores 2`; squeue sampled every 2 s while it ran. The cluster "
         "run is slower because the plugin polls squeue between jobs, which costs a tiny job far more than "
         "its own work.",
-        ["benchmarks/slurm_local.sh start", "benchmarks/slurm_demo.py " + " ".join(sys.argv[1:])],
+        ["benchmarks/slurm_local.sh start", " ".join(["benchmarks/slurm_demo.py", *sys.argv[1:]])],
         [table("Cluster against local", ["cluster s", "local s", "snakemake jobs", "jobs seen in squeue",
                                          "fields equal, tensor for tensor", "renders equal", "metrics equal"],
                [[round(cluster_s, 1), round(local_s, 1), out["snakemake_jobs"], len(jobs), same_fields,

@@ -44,8 +44,8 @@ def test_best_is_marked_per_group_ties_included_and_never_a_missing_cell() -> No
     # demo: 33.0 twice (a tie, both bold), flicker 0.003; multi: 21.5; its one flicker has nothing to beat
     assert best_cells(t) == {(0, 2), (2, 2), (0, 3), (4, 2)}
     lines = render_table(t)
-    assert lines[2] == "| demo | nerase | **33.0** | **0.003** |" and lines[6] == "| | (a) | **21.5** | - |"
-    assert lines[3] == "| | (a) | 24.9 | 0.016 |"
+    assert lines[2] == "| demo | nerase | **33.0** | **0.003** |" and lines[6] == "|  | (a) | **21.5** | - |"
+    assert lines[3] == "|  | (a) | 24.9 | 0.016 |"
 
 
 def test_a_record_is_written_read_back_and_rendered_with_its_provenance(tmp_path: Path) -> None:
@@ -141,3 +141,12 @@ def test_the_readme_is_a_short_entry_point() -> None:
     text = "\n".join(lines)
     for must in ("make demo", "make test", "make app", "profiles/slurm", "docs/results.md"):
         assert must in text, must
+
+
+def test_digits_format_a_columns_numbers_and_bad_ones_are_refused(tmp_path: Path) -> None:
+    t = table("t", ["a", "b"], [[1.5, 2], [0.12345, None]], digits={"a": 2})
+    assert render_table(t)[2:] == ["| 1.50 | 2 |", "| 0.12 | - |"]
+    rec = demo_record()
+    rec["tables"][0]["digits"] = {"masked PSNR": -1}
+    with pytest.raises(InputError, match="count of decimals"):
+        write_record(tmp_path, rec)

@@ -102,14 +102,17 @@ def make_record(rid: str, title: str, summary: str, commands: list[str], tables:
 
 
 def table(caption: str, columns: list[str], rows: list[list[Any]], best: dict[str, str] | None = None,
-          group: str | None = None) -> dict:
+          group: str | None = None, digits: dict[str, int] | None = None) -> dict:
     """One table of a record: ``best`` maps a column to ``max`` or ``min`` (marked in bold), within
-    each run of rows that share the ``group`` column (all rows when none)."""
+    each run of rows that share the ``group`` column (all rows when none); ``digits`` the decimals
+    a column's numbers are shown with (as stored when not given)."""
     t = {"caption": caption, "columns": list(columns), "rows": [list(r) for r in rows]}
     if best:
         t["best"] = dict(best)
     if group:
         t["group"] = group
+    if digits:
+        t["digits"] = dict(digits)
     return t
 
 
@@ -133,6 +136,9 @@ def validate(rec: Any, where: str) -> None:
                 raise InputError(f"{where}: tables[{k}].best: {col!r}: {how!r} (a column, max or min)")
         if t.get("group") is not None and t["group"] not in cols:
             raise InputError(f"{where}: tables[{k}].group {t['group']!r} is no column")
+        for col, n in (t.get("digits") or {}).items():
+            if col not in cols or not isinstance(n, int) or isinstance(n, bool) or n < 0:
+                raise InputError(f"{where}: tables[{k}].digits: {col!r}: {n!r} (a column, a count of decimals)")
 
 
 def write_record(folder: str | os.PathLike, rec: dict) -> Path:
@@ -173,11 +179,13 @@ def _number(v: Any) -> float | None:
     return None
 
 
-def _cell(v: Any) -> str:
+def _cell(v: Any, digits: int | None = None) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     if isinstance(v, bool):
         return "yes" if v else "no"
+    if digits is not None and isinstance(v, (int, float)):
+        return f"{v:.{digits}f}"
     return str(v).replace("|", "\\|").replace("\n", " ")
 
 
@@ -209,8 +217,9 @@ def best_cells(t: dict) -> set[tuple[int, int]]:
 def render_table(t: dict) -> list[str]:
     bold = best_cells(t)
     lines = ["| " + " | ".join(_cell(c) for c in t["columns"]) + " |", "|" + "---|" * len(t["columns"])]
+    digits = [(t.get("digits") or {}).get(col) for col in t["columns"]]
     for i, r in enumerate(t["rows"]):
-        cells = [f"**{_cell(v)}**" if (i, c) in bold else _cell(v) for c, v in enumerate(r)]
+        cells = [f"**{_cell(v, digits[c])}**" if (i, c) in bold else _cell(v, digits[c]) for c, v in enumerate(r)]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -229,7 +238,7 @@ def render_record(rec: dict) -> list[str]:
     commit = (rec["commit"] or "unknown")[:10] + (" (with uncommitted changes)" if rec.get("tree_changed") else "")
     out = [f'<a id="{rec["id"]}"></a>', "", f"## {rec['title']}", "", rec["summary"].strip(), ""]
     out += ["| | |", "|---|---|",
-            "| reproduce | " + "<br>".join(f"`{c}`" for c in rec["commands"]) + " |",
+            "| reproduce | " + "<br>".join(f"`{c.strip()}`" for c in rec["commands"]) + " |",
             f"| machine | {_cell(_machine_line(rec['machine']))} |",
             f"| date, commit | {rec['date']}, `{commit}` |",
             f"| perfect inputs | {_cell(perfect)} |",
