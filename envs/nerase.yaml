@@ -19,7 +19,7 @@ dependencies:
       - pyyaml>=6
       - jsonschema>=4
       - tqdm>=4.66
-      - imageio>=2.34
+      - imageio-ffmpeg>=0.5
       - numba>=0.60
       - matplotlib>=3.8
       - scikit-image>=0.22

@@ -74,6 +74,26 @@ def test_bad_records_are_refused_naming_the_file(tmp_path: Path) -> None:
         write_record(tmp_path, rec)
     with pytest.raises(ValueError, match="lower-case"):
         make_record("Bad Id", "t", "s", [], [])
+    for key, value, message in (("id", "../x", "lower-case"), ("commands", "make demo", "list of strings"),
+                                ("machine", "AMD", "machine must be an object"),
+                                ("inputs", {"perfect": "depth"}, "lists of strings"),
+                                ("figures", [{"caption": "c"}], "with a file")):
+        bad = {**demo_record(), key: value}
+        with pytest.raises(InputError, match=message):
+            write_record(tmp_path, bad)
+
+
+def test_a_missing_value_is_written_as_null_not_nan(tmp_path: Path) -> None:
+    import numpy as np
+
+    rec = demo_record()
+    rec["tables"][0]["rows"][0][2] = float("nan")
+    rec["tables"][0]["rows"][1][2] = np.float32(24.5)
+    rec["notes"] = [str(tmp_path)]
+    text = write_record(tmp_path, rec).read_text()
+    assert "NaN" not in text
+    back = json.loads(text)["tables"][0]["rows"]
+    assert back[0][2] is None and back[1][2] == 24.5
 
 
 def test_check_fails_until_the_page_is_rebuilt(tmp_path: Path) -> None:
@@ -116,15 +136,28 @@ def test_every_result_file_the_docs_quote_exists_and_parses() -> None:
 LINK_RE = re.compile(r"\]\(([^)\s]+)\)")
 
 
+def anchors(page: Path) -> set[str]:
+    """The anchors of a markdown page: its explicit ``<a id>``s and its headings' GitHub slugs."""
+    text = page.read_text()
+    ids = set(re.findall(r'<a id="([^"]+)"></a>', text))
+    for heading in re.findall(r"^#+ (.+)$", text, flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", heading.strip().lower().replace("`", "")).replace(" ", "-")
+        ids.add(slug)
+    return ids
+
+
 def test_every_link_and_picture_in_the_docs_resolves() -> None:
     bad = []
     for page in PAGES:
         for target in LINK_RE.findall(page.read_text()):
-            if re.match(r"^[a-z]+:", target) or target.startswith("#"):
+            if re.match(r"^[a-z]+:", target):
                 continue
-            path = target.split("#")[0]
-            if path and not (page.parent / path).exists():
+            path, _, fragment = target.partition("#")
+            where = (page.parent / path) if path else page
+            if not where.exists():
                 bad.append(f"{page.relative_to(ROOT)}: {target}")
+            elif fragment and where.suffix == ".md" and fragment not in anchors(where):
+                bad.append(f"{page.relative_to(ROOT)}: {target}: no such anchor")
     assert bad == []
 
 
@@ -146,6 +179,9 @@ def test_the_readme_is_a_short_entry_point() -> None:
 def test_digits_format_a_columns_numbers_and_bad_ones_are_refused(tmp_path: Path) -> None:
     t = table("t", ["a", "b"], [[1.5, 2], [0.12345, None]], digits={"a": 2})
     assert render_table(t)[2:] == ["| 1.50 | 2 |", "| 0.12 | - |"]
+    # the best is judged as shown: 30.004 and 30.001 both read 30.00, both bold
+    t = table("t", ["a"], [[30.004], [30.001], [29.0]], best={"a": "max"}, digits={"a": 2})
+    assert best_cells(t) == {(0, 0), (1, 0)}
     rec = demo_record()
     rec["tables"][0]["digits"] = {"masked PSNR": -1}
     with pytest.raises(InputError, match="count of decimals"):

@@ -76,3 +76,32 @@ def test_the_player_page_embeds_the_video(tmp_path: Path) -> None:
     data = re.search(r'src="data:video/mp4;base64,([^"]+)"', page).group(1)
     assert base64.b64decode(data) == (tmp_path / "v.mp4").read_bytes()
     assert "<title>path &lt;with&gt; object</title>" in page and "<video" in page
+
+
+def test_float_frames_are_refused_not_turned_black(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="uint8 RGB, got float64"):
+        write_mp4(tmp_path / "v.mp4", [np.full((8, 8, 3), 0.5)])
+    with pytest.raises(ValueError, match="fps must be positive"):
+        write_mp4(tmp_path / "v.mp4", moving_square(2, 8, 8), fps=0)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_failing_encoder_leaves_no_video_and_says_why(tmp_path: Path, monkeypatch) -> None:
+    import imageio_ffmpeg
+
+    from nerase.io import DiskFullError
+
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\ncat > /dev/null\necho 'Conversion failed: bad thing' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", lambda: str(fake))
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(RuntimeError, match=r"v.mp4: ffmpeg failed with exit status 3: Conversion failed: bad thing"):
+        write_mp4(out / "v.mp4", moving_square(2, 8, 8))
+    fake.write_text("#!/bin/sh\ncat > /dev/null\necho 'av_interleaved_write_frame(): No space left on device' >&2\n"
+                    "exit 1\n")
+    with pytest.raises(DiskFullError, match=r"v.mp4: no space left"):
+        write_mp4(out / "v.mp4", moving_square(2, 8, 8))
+    assert not list(out.iterdir())  # neither the video nor a temporary file

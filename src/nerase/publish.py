@@ -86,15 +86,17 @@ def machine() -> dict:
 def make_record(rid: str, title: str, summary: str, commands: list[str], tables: list[dict], *,
                 inputs: dict | None = None, figures: list[dict] | None = None, files: list[str] | None = None,
                 notes: list[str] | None = None, order: int = 100, base: str | os.PathLike = ".",
-                code: dict | None = None, date: str | None = None) -> dict:
-    """A record of this run on this machine: ``code`` (commit, tree_changed) and ``date`` default to
-    the repository at ``base`` now; pass those of the run that made the numbers when they were made
-    earlier (a results folder's ``provenance.json``)."""
+                code: dict | None = None, date: str | None = None, host: dict | None = None) -> dict:
+    """A record of a run made now on this machine: ``code`` (commit, tree_changed), ``date`` and
+    ``host`` (the machine) default to the repository at ``base``, today and :func:`machine`; a
+    script that publishes numbers made earlier passes those of the run that made them (a results
+    folder's ``provenance.json``)."""
     if not ID_RE.match(rid):
         raise ValueError(f"record id {rid!r}: lower-case letters, digits and _ only")
-    code = code or code_state(base)
+    code = code if code is not None else code_state(base)
     rec = {"id": rid, "order": order, "title": title, "summary": summary, "commands": list(commands),
-           "machine": machine(), "date": date or _dt.date.today().isoformat(), "commit": code.get("commit"),
+           "machine": host if host is not None else machine(), "date": date or _dt.date.today().isoformat(),
+           "commit": code.get("commit"),
            "tree_changed": bool(code.get("tree_changed")), "inputs": inputs or {"perfect": [], "estimated": []},
            "tables": tables, "figures": figures or [], "files": files or [], "notes": notes or []}
     validate(rec, rid)
@@ -123,6 +125,24 @@ def validate(rec: Any, where: str) -> None:
     missing = [k for k in REQUIRED if k not in rec]
     if missing:
         raise InputError(f"{where}: result record lacks {', '.join(missing)}")
+    if not isinstance(rec["id"], str) or not ID_RE.match(rec["id"]):
+        raise InputError(f"{where}: id {rec['id']!r}: lower-case letters, digits and _ only")
+    strings = {"title": rec["title"], "summary": rec["summary"], "date": rec["date"]}
+    for key, value in strings.items():
+        if not isinstance(value, str):
+            raise InputError(f"{where}: {key} must be a string")
+    for key in ("commands", "files", "notes"):
+        if not isinstance(rec.get(key, []), list) or not all(isinstance(c, str) for c in rec.get(key, [])):
+            raise InputError(f"{where}: {key} must be a list of strings")
+    if not isinstance(rec["machine"], dict):
+        raise InputError(f"{where}: machine must be an object")
+    inputs = rec["inputs"]
+    if not isinstance(inputs, dict) or not all(isinstance(inputs.get(k, []), list) and all(
+            isinstance(v, str) for v in inputs.get(k, [])) for k in ("perfect", "estimated")):
+        raise InputError(f"{where}: inputs must be an object whose perfect and estimated are lists of strings")
+    figures = rec.get("figures", [])
+    if not isinstance(figures, list) or not all(isinstance(f, dict) and isinstance(f.get("file"), str) for f in figures):
+        raise InputError(f"{where}: figures must be a list of objects with a file")
     if not isinstance(rec["tables"], list) or not all(isinstance(t, dict) for t in rec["tables"]):
         raise InputError(f"{where}: tables must be a list of objects")
     for k, t in enumerate(rec["tables"]):
@@ -146,17 +166,24 @@ def write_record(folder: str | os.PathLike, rec: dict) -> Path:
     validate(rec, rec.get("id", "record") if isinstance(rec, dict) else "record")
     path = Path(folder) / f"{rec['id']}.json"
     with atomic_file(path) as fh:
-        json.dump(rec, fh, indent=1, default=_plain)
+        json.dump(_plain(rec), fh, indent=1, allow_nan=False)  # NaN is no JSON: a missing value is null
         fh.write("\n")
     return path
 
 
 def _plain(obj: Any) -> Any:
-    if hasattr(obj, "item"):
-        return obj.item()
-    if hasattr(obj, "tolist"):
-        return obj.tolist()
-    raise TypeError(f"not JSON: {type(obj)}")
+    """``obj`` with numpy values as Python ones, paths as strings and non-finite numbers as None."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if hasattr(obj, "tolist"):  # numpy arrays and scalars
+        return _plain(obj.tolist())
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def read_records(folder: str | os.PathLike) -> list[dict]:
@@ -191,7 +218,8 @@ def _cell(v: Any, digits: int | None = None) -> str:
 
 def best_cells(t: dict) -> set[tuple[int, int]]:
     """(row, column) of every best cell: the ``max`` / ``min`` of each ``best`` column over the rows
-    of its group (ties all marked; cells that are no number never)."""
+    of its group (a row whose ``group`` cell is empty belongs to the group named above it), compared
+    as shown (rounded to the column's ``digits``), ties all marked; cells that are no number never."""
     cols = t["columns"]
     rows = t["rows"]
     g = cols.index(t["group"]) if t.get("group") else None
@@ -204,9 +232,10 @@ def best_cells(t: dict) -> set[tuple[int, int]]:
     out = set()
     for col, how in (t.get("best") or {}).items():
         c = cols.index(col)
+        digits = (t.get("digits") or {}).get(col)
         for members in groups.values():
             vals = [(i, _number(rows[i][c])) for i in members]
-            vals = [(i, v) for i, v in vals if v is not None]
+            vals = [(i, v if digits is None else round(v, digits)) for i, v in vals if v is not None]
             if len(vals) < 2:
                 continue
             target = max(v for _, v in vals) if how == "max" else min(v for _, v in vals)
