@@ -21,6 +21,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from nerase.io import atomic_file  # noqa: E402
 from nerase.publish import make_record, table, write_record  # noqa: E402
 from nerase.steps.summary import curve_table, plot_accuracy_time  # noqa: E402
 
@@ -29,6 +30,9 @@ SCENES = ("fox", "lego", "demo")
 INPUTS = {"fox": ("", "fox: poses (COLMAP, shipped with the capture)"),
           "lego": ("lego: poses (Blender)", ""),
           "demo": ("demo: depth and poses (the simulator's exact ones)", "")}
+#: What depth each scene's field has.
+DEPTH = {"fox": "Fox's estimated depth only places the grid (it does not supervise).",
+         "lego": "Lego has no depth.", "demo": "The demo's sensor depth supervises."}
 OUT = ROOT / "docs" / "results"
 PRESETS = ("fast", "balanced", "quality")
 MINUTES = (1, 2.5, 5, 10, 15)
@@ -43,7 +47,7 @@ def reached(curve: pd.DataFrame, minutes: float) -> float | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", default="results")
-    ap.add_argument("--scenes", nargs="*", default=list(SCENES), choices=SCENES)
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
     args = ap.parse_args()
     scenes = [s for s in SCENES if s in args.scenes]
     targets = [f"{args.results}/{s}/presets/{p}/curve.csv" for s in scenes for p in PRESETS]
@@ -53,27 +57,29 @@ def main() -> None:
     curves = curve_table(ROOT / args.results, scenes)
     curves = curves[curves["run"].str.startswith("preset.")]
     OUT.mkdir(parents=True, exist_ok=True)
-    curves.to_csv(OUT / "presets_curves.csv", index=False, float_format="%.5g")
+    with atomic_file(OUT / "presets_curves.csv") as fh:
+        curves.to_csv(fh, index=False, float_format="%.5g")
     plot_accuracy_time(curves, OUT / "accuracy_time.png")
     columns = ["scene", "preset", *(f"{m:g} min" for m in MINUTES), "last PSNR", "last SSIM", "last at (min)", "steps"]
     rows = []
     for s in scenes:
+        first = True
         for p in PRESETS:
             c = curves[(curves["scene"] == s) & (curves["preset"] == p)].sort_values("seconds")
             if c.empty:
                 continue
             last = c.iloc[-1]
             cells = [reached(c, m) for m in MINUTES]
-            rows.append([s if p == PRESETS[0] else "", p, *(None if v is None else round(v, 2) for v in cells),
+            rows.append([s if first else "", p, *(None if v is None else round(v, 2) for v in cells),
                          round(float(last["psnr"]), 2), round(float(last["ssim"]), 3),
                          round(float(last["seconds"]) / 60, 1), int(last["step"])])
+            first = False
     rec = make_record(
         "presets", "What accuracy costs in time: the field presets",
         "Stage one trained with each preset at its own budget (`fast` 90 s, `balanced` 5 min, `quality` "
         "15 min, each also capped by its steps); the held-out PSNR of the last evaluation at or before each "
         "time (8 held-out views per evaluation, as the training log has them), and the last point. The "
-        "field is trained alone: fox's estimated depth only places the grid (it does not supervise), lego "
-        "has no depth, the demo's sensor depth supervises.",
+        "field is trained alone (no masks). " + " ".join(DEPTH[s] for s in scenes),
         [" ".join(["benchmarks/presets.py", *sys.argv[1:]])],
         [table("Held-out PSNR (dB) reached by each training time", columns, rows,
                best={f"{m:g} min": "max" for m in MINUTES} | {"last PSNR": "max", "last SSIM": "max"},

@@ -49,7 +49,8 @@ def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dic
         first = True
         for name, v in data["methods"].items():
             sp = v.get("splits", {})
-            split = " / ".join(f"{sp[s]['masked_psnr']:.2f}" for s in ("train", "eval") if s in sp) or None
+            split = " / ".join("-" if _r(sp[s].get("masked_psnr"), 2) is None else f"{sp[s]['masked_psnr']:.2f}"
+                               for s in ("train", "eval") if s in sp) or None
             out.append([scene if first else "", name, v["frames"], _r(v["psnr"], 2), _r(v["ssim"], 3),
                         _r(v["masked_psnr"], 2), split, _r(v.get("flicker"), 4), _r(v.get("flicker_truth"), 4),
                         _r(budget.get(name), 0)])
@@ -62,13 +63,18 @@ def markdown(rows: list[list]) -> list[str]:
     return lines + ["| " + " | ".join("-" if c is None else str(c) for c in r) + " |" for r in rows]
 
 
-def run_code(results: Path) -> tuple[dict | None, str | None]:
-    """The commit and date of the run that made ``results`` (its summary's provenance)."""
+def run_code(results: Path) -> tuple[dict, str, dict]:
+    """The commit, date and machine of the run that made ``results`` (its summary's provenance):
+    numbers published without them could not say what made them, so a folder without one is refused."""
     prov = results / "summary" / "provenance.json"
     if not prov.is_file():
-        return None, None
-    git = json.loads(prov.read_text()).get("git") or {}
-    return git, dt.date.fromtimestamp(prov.stat().st_mtime).isoformat()
+        raise SystemExit(f"{prov}: missing; run the workflow's summary (`snakemake --cores 2`) before publishing")
+    data = json.loads(prov.read_text())
+    git, host = data.get("git"), data.get("machine")
+    if not isinstance(git, dict) or not isinstance(host, dict):
+        raise SystemExit(f"{prov}: has no git or machine record; rerun the summary")
+    host = {**host, "python": data.get("python")}
+    return git, dt.date.fromtimestamp(prov.stat().st_mtime).isoformat(), host
 
 
 def main() -> int:
@@ -91,7 +97,7 @@ def main() -> int:
     if not rows:
         print("no removal/metrics.json found", file=sys.stderr)
         return 2
-    code, date = run_code(args.results[0])
+    code, date, host = run_code(args.results[0])
     perfect = sorted({k for h in heads.values() for k in (h.get("inputs") or {}).get("perfect", [])})
     estimated = sorted({k for h in heads.values() for k in ("masks", "depth", "poses") if k not in
                         (h.get("inputs") or {}).get("perfect", [])})
@@ -114,7 +120,7 @@ def main() -> int:
                                      group="scene", digits={"PSNR": 2, "SSIM": 3, "masked PSNR": 2, "flicker": 4,
                                                             "flicker of the truth": 4, "training s": 0})],
         inputs={"perfect": perfect, "estimated": estimated, "note": described}, order=10, base=ROOT,
-        code=code, date=date)
+        code=code, date=date, host=host)
     print(f"wrote {write_record(args.out, rec)}")
     return 0
 

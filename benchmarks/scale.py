@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results"
 sys.path.insert(0, str(ROOT / "src"))
 
+from nerase.io import atomic_file  # noqa: E402
 from nerase.publish import make_record, table, write_record  # noqa: E402
 from nerase.sim.render import simulate  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
@@ -152,8 +153,8 @@ def plot(bench: pd.DataFrame, out: Path) -> None:
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7)
     fig.suptitle("cost of one scene's removal chain against its size (fields: fixed steps), 2 cores")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
+    with atomic_file(out, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110, bbox_inches="tight")
 
 
 def main() -> None:
@@ -170,7 +171,8 @@ def main() -> None:
     if not args.skip_cost:
         bench, changes = cost(root)
         OUT.mkdir(parents=True, exist_ok=True)
-        bench.to_csv(OUT / "scale_cost.csv", index=False, float_format="%.5g")
+        with atomic_file(OUT / "scale_cost.csv") as fh:
+            bench.to_csv(fh, index=False, float_format="%.5g")
         plot(bench, OUT / "scale.png")
         per = bench.groupby("scene")["seconds"].sum()
         out["cost"] = {"scene_seconds": {s: float(per[s]) for s in SIZES if s in per}, **changes}

@@ -8,6 +8,7 @@ failure, not a skip.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import time
@@ -18,19 +19,27 @@ import pytest
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 
 
-def require_browser() -> None:
-    """Skip (or, as root, fail) unless Chromium, ChromeDriver and selenium are all here."""
+def browser_missing() -> str | None:
+    """Why the browser checks cannot run here (None when they can); as root, a failure: make test
+    installs Chromium there, so CI always runs them."""
     missing = [name for name, ok in (("chromium", CHROMIUM), ("chromedriver", DRIVER)) if not ok]
     try:
         import selenium  # noqa: F401
     except ImportError:
         missing.append("selenium (pip install -e '.[dev]')")
     if not missing:
-        return
+        return None
     why = "missing for the browser test: " + ", ".join(missing) + " (make browser installs them as root)"
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         pytest.fail(why + "; running as root, make test should have installed them")
-    pytest.skip(why)
+    return why
+
+
+def require_browser() -> None:
+    """Skip (or, as root, fail) unless Chromium, ChromeDriver and selenium are all here."""
+    why = browser_missing()
+    if why:
+        pytest.skip(why)
 
 
 def browser():
@@ -61,16 +70,23 @@ def assert_video_plays(driver, video, timeout: float = 30.0) -> dict:
         time.sleep(0.25)
         state = driver.execute_script(STATE, video)
     assert state["error"] is None and state["ready"] >= 2 and state["width"] > 0, f"the video does not decode: {state}"
+    duration = state["duration"]
+    assert duration is not None and math.isfinite(duration) and duration > 0, f"the video has no duration: {state}"
     driver.execute_script("arguments[0].muted = true; arguments[0].loop = false; arguments[0].currentTime = 0;"
                           "arguments[0].play();", video)
-    # a short path is a fraction of a second long: a quarter of it (at most 0.2 s) played is playing
-    step = min(0.2, 0.25 * state["duration"])
+    # a short path is a fraction of a second long: a quarter of it (at most 0.2 s) played is playing;
+    # decoding had its own time, playing gets its own
+    step = min(0.2, 0.25 * duration)
+    play_deadline = time.time() + timeout
     played = 0.0
-    while time.time() < deadline and played <= step:
+    while time.time() < play_deadline and played <= step:
         time.sleep(0.05)
-        played = driver.execute_script(STATE, video)["time"]
+        now = driver.execute_script(STATE, video)
+        assert now["error"] is None, f"the video failed while playing: {now}"
+        played = now["time"]
     driver.execute_script("arguments[0].pause();", video)
     state = driver.execute_script(STATE, video)
+    assert state["error"] is None, f"the video failed while playing: {state}"
     assert played > step and state["time"] > 0, f"the video does not play: {state} (needs {step:.3f} s)"
     return state
 

@@ -382,3 +382,8 @@ def test_the_removal_table_marks_each_columns_best_and_says_what_was_exact() -> 
     assert best["nerase (erased frames)"] == [False, False, True, True, True]
     assert best["nerase (stage two)"] == [False] * 5
     assert t["removal_inputs"]["perfect"] == ["depth", "poses"] and t["removal_mask_source"] == "true masks of box"
+    # the page shows each column at its decimals, and the best is chosen at them: 0.0031 ties 0.0034
+    assert t["removal_digits"] == [None, 0, 2, 3, 2, 4]
+    data["methods"]["per-frame 2D inpainting (a)"]["flicker"] = 0.00304
+    best = {r["method"]: [c["best"] for c in r["cells"]] for r in removal_table(data)["removal_table"]}
+    assert best["per-frame 2D inpainting (a)"][4] and best["nerase (erased frames)"][4]

@@ -136,8 +136,12 @@ def scene_info(ws: Workspace, name: str) -> dict:
     sizes, image paths), the prompt in use, and which of its outputs exist."""
     s = ws.scene(name)
     base = ws.results / name
+    try:
+        inputs = s.input_quality()
+    except (InputError, OSError) as exc:  # a simulated scene whose spec no longer reads: say so, show the rest
+        inputs = {"error": str(exc)}
     info = {**scene_summary(ws, name, s), "format": s.format, "prompt": s.options.get("prompt"), "frames": [],
-            "inputs": s.input_quality()}
+            "inputs": inputs}
     if info["imported"]:
         meta = read_json(base / "scene" / "cameras.json")
         info["frames"] = [{"name": f["name"], "split": f["split"], "width": f["width"], "height": f["height"],
@@ -172,22 +176,25 @@ def outputs(ws: Workspace, name: str) -> dict:
     return out
 
 
-#: The removal table's columns the app shows: (key in metrics.json, label, the better direction).
-REMOVAL_COLUMNS = (("frames", "frames", None), ("psnr", "PSNR (dB)", "max"), ("ssim", "SSIM", "max"),
-                   ("masked_psnr", "masked PSNR (dB)", "max"), ("flicker", "flicker", "min"))
+#: The removal table's columns the app shows: (key in metrics.json, label, the better direction,
+#: the decimals shown; the best is chosen at those decimals).
+REMOVAL_COLUMNS = (("frames", "frames", None, 0), ("psnr", "PSNR (dB)", "max", 2), ("ssim", "SSIM", "max", 3),
+                   ("masked_psnr", "masked PSNR (dB)", "max", 2), ("flicker", "flicker", "min", 4))
 
 
 def removal_table(data: dict) -> dict:
     """The removal metrics as the app shows them: one row per method (``removal_table``), each
     cell with ``best`` set where it is the column's best (highest PSNR / SSIM, lowest flicker),
+    the decimals each column is shown with (``removal_digits``, aligned with ``removal_columns``),
     which inputs were perfect and how each was made (``removal_inputs``), and what the masked
     scores are inside (``removal_mask_source``)."""
     methods = data.get("methods", {})
-    rows = [[label, *(m.get(key) for key, _, _ in REMOVAL_COLUMNS)] for label, m in methods.items()]
-    t = table("removal", ["method", *(label for _, label, _ in REMOVAL_COLUMNS)], rows,
-              best={label: how for _, label, how in REMOVAL_COLUMNS if how})
+    rows = [[label, *(m.get(key) for key, *_ in REMOVAL_COLUMNS)] for label, m in methods.items()]
+    t = table("removal", ["method", *(label for _, label, *_ in REMOVAL_COLUMNS)], rows,
+              best={label: how for _, label, how, _ in REMOVAL_COLUMNS if how},
+              digits={label: d for _, label, _, d in REMOVAL_COLUMNS})
     best = best_cells(t)
-    return {"removal_columns": t["columns"],
+    return {"removal_columns": t["columns"], "removal_digits": [None, *(d for *_, d in REMOVAL_COLUMNS)],
             "removal_table": [{"method": r[0], "cells": [{"value": v, "best": (i, c + 1) in best}
                                                         for c, v in enumerate(r[1:])]} for i, r in enumerate(rows)],
             "removal_inputs": data.get("inputs") or {}, "removal_mask_source": data.get("mask_source")}
