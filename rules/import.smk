@@ -19,6 +19,7 @@ rule colmap_sfm:
         runtime=60,
     params:
         fmt=lambda wc: scene(wc).format,
+        options=import_options,
         colmap=config["colmap"],
         seed=config["seed"],
     script:

@@ -22,6 +22,7 @@ from capture_factory import (
     write_rgbd,
     write_transforms,
 )
+from PIL import Image
 
 from nerase.colmap.sfm import sfm_image_names
 from nerase.importers import detect_format, import_scene, sfm_image_dir
@@ -348,6 +349,91 @@ def test_test_mask_folder_gives_eval_frames_their_masks(tmp_path: Path, caplog) 
     own = _label(64, 48, slice(10, 20), slice(10, 30)) > 0
     for i in scene.indices("train"):
         np.testing.assert_array_equal(scene.mask(i), own)
+
+
+def test_test_masks_named_by_position_and_a_row_taller_import_as_shipped(tmp_path: Path, caplog) -> None:
+    """A benchmark's test masks named ``out_00001.png``.. (no frame's name) and a row taller than
+    the photos: matched to the held-out frames in natural order (``out_2`` before ``out_10``),
+    resized, and both said in the log and the report."""
+    src = write_rgbd(tmp_path / "cap", cameras(n=12), K)  # 64x48
+    labels = src / "test_label"
+    labels.mkdir()
+    # eleven held-out frames; a mask's rectangle starts at its own index, so the pairing shows
+    for k in range(11):
+        cv2.imwrite(str(labels / f"out_{k + 1}.png"), _label(64, 49, slice(2 * k, 2 * k + 4), slice(0, 8)))
+    opts = {"holdout": {"first": 11}, "test_mask_folder": "test_label"}
+    with caplog.at_level("INFO", logger="nerase.import"):
+        rep = import_scene(src, tmp_path / "out", "t", opts)
+    assert "matched by position" in caplog.text and "out_2.png -> frame-000001" in caplog.text
+    assert "out_10.png -> frame-000009" in caplog.text and "resized to its image" in caplog.text
+    assert rep["test_masks"] == 11 and rep["test_mask_resized"] == 11 and rep["test_mask_match"] == "position"
+    scene = Scene(tmp_path / "out")
+    for i, k in enumerate(scene.indices("eval")):
+        m = scene.mask(k)
+        rows = np.flatnonzero(m.any(axis=1))
+        assert m.shape == (48, 64) and rows[0] == 2 * i, (i, rows)
+
+
+def test_a_spin_nerf_shaped_folder_imports_without_edits(tmp_path: Path) -> None:
+    """SPIn-NeRF's release: LLFF poses, only ``images_4/``, its test masks in
+    ``images_4/test_label`` named ``out_00001.png``.. and a row taller than the photos."""
+    src = write_llff(tmp_path / "cap", cameras(n=6), LLFF_K)
+    (src / "images").rename(src / "images_4")
+    labels = src / "images_4" / "test_label"
+    labels.mkdir()
+    for k in range(2):
+        cv2.imwrite(str(labels / f"out_{k + 1:05d}.png"), _label(64, 49, slice(10, 20), slice(10 + k, 30)))
+    opts = {"downscale": 4, "holdout": {"first": 2}, "test_mask_folder": "images_4/test_label"}
+    rep = import_scene(src, tmp_path / "out", "t", opts)
+    assert (rep["frames"], rep["eval"], rep["test_masks"], rep["test_mask_resized"]) == (6, 2, 2, 2)
+    assert rep["test_mask_match"] == "position"
+    scene = Scene(tmp_path / "out")
+    assert [int(np.flatnonzero(scene.mask(i).any(axis=0))[0]) for i in scene.indices("eval")] == [10, 11]
+
+
+def test_test_masks_by_position_need_one_per_held_out_frame(tmp_path: Path) -> None:
+    src = write_rgbd(tmp_path / "cap", cameras(n=5), K)
+    (src / "test_label").mkdir()
+    for k in range(3):
+        cv2.imwrite(str(src / "test_label" / f"out_{k:05d}.png"), _label(64, 48, slice(0, 5), slice(0, 5)))
+    with pytest.raises(InputError, match=r"holds 3 mask file\(s\) for 2 held-out frame\(s\)"):
+        import_scene(src, tmp_path / "out", "t", {"holdout": {"first": 2}, "test_mask_folder": "test_label"})
+
+
+@pytest.mark.parametrize(("mask_size", "ok"), [((1008, 576), True), ((1008, 567), True), ((1020, 567), True),
+                                               ((1008, 580), False), ((980, 567), False), ((504, 288), True),
+                                               ((1008, 556), True), ((1008, 554), False)])
+def test_a_test_mask_may_be_two_percent_off_its_image_a_training_mask_not(tmp_path: Path, mask_size, ok) -> None:
+    """SPIn-NeRF's 1008x576 test masks for 1008x567 photos: within 2 % of its image's height at its
+    width (a scaled image too) a test mask is resized on import; beyond, or a training frame's
+    mask beyond 1 %, refused."""
+    from nerase.importers.writer import validate_files
+    from nerase.scene import RawFrame
+
+    img, mask = tmp_path / "photo.png", tmp_path / "mask.png"
+    Image.new("RGB", (1008, 567)).save(img)
+    Image.new("L", mask_size).save(mask)
+    f = RawFrame("f", img, 1008, 567, np.eye(3), np.eye(4), mask=mask)
+    if ok:
+        validate_files([f], {mask})
+    else:
+        with pytest.raises(InputError, match=rf"mask size {mask_size[0]}x{mask_size[1]} does not match its image"):
+            validate_files([f], {mask})
+    if mask_size in ((1008, 576), (1020, 567), (504, 288)):  # over 1 % off: only a test mask may be
+        with pytest.raises(InputError, match="does not match its image"):
+            validate_files([f])
+
+
+def test_the_colmap_fallback_poses_the_photos_the_import_reads(tmp_path: Path) -> None:
+    """An LLFF folder that ships only ``images_4/``: the fallback's photos are the import's, by
+    ``image_folder`` or by ``downscale: 4``; an image_folder without photos is an error naming it."""
+    src = write_llff(tmp_path / "cap", cameras(n=5), LLFF_K)
+    (src / "images").rename(src / "images_4")
+    assert sfm_image_dir(src, "llff", {"image_folder": "images_4"}) == src / "images_4"
+    assert sfm_image_dir(src, "llff", {"downscale": 4}) == src / "images_4"
+    assert sfm_image_dir(src, "images", {"image_folder": "images_4"}) == src / "images_4"
+    with pytest.raises(InputError, match=r"cap/images_2: image_folder holds no photos"):
+        sfm_image_dir(src, "llff", {"image_folder": "images_2"})
 
 
 def test_test_mask_folder_missing_mask_names_the_frame(tmp_path: Path) -> None:

@@ -61,7 +61,10 @@ properties:
       folder relative to the scene holding the object masks of the held-out (eval) frames of a
       removal benchmark laid out as SPIn-NeRF's (its test_label/): photos taken without the object,
       the masks saying where it stood, which removal scoring scores inside; a mask is NAME.ext or
-      NAME_mask.ext (NAME the frame or its image's stem), resized to its image (nearest); needs a holdout
+      NAME_mask.ext (NAME the frame or its image's stem), or, when no file is named after a held-out
+      frame and the folder holds one per held-out frame (out_00001.png, ...), matched by position in
+      natural sorted order (logged); resized to its image (nearest), also when up to 2 % taller or
+      shorter than it (SPIn-NeRF's 1008x576 masks for 1008x567 photos); needs a holdout
   background:
     type: string
     enum: [white, black]

@@ -53,7 +53,7 @@ def detect_format(path: str | Path) -> str:
 def read_raw(path: Path, fmt: str, options: dict, colmap_dir: Path | None = None, scratch: Path | None = None):
     """Read a capture's metadata (no pixel work). ``colmap_dir``: the fallback's model, if used."""
     if colmap_dir is not None:
-        src = sfm_image_dir(path, fmt)
+        src = sfm_image_dir(path, fmt, options)
         return colmap_model.read_colmap(path, options, model_dir=colmap_dir, image_dir=src)
     if fmt == "transforms":
         return transforms.read_transforms(path, options)
@@ -68,9 +68,21 @@ def read_raw(path: Path, fmt: str, options: dict, colmap_dir: Path | None = None
     raise InputError(f"{path}: unknown format {fmt!r}; known: {', '.join(FORMATS)}")
 
 
-def sfm_image_dir(path: Path, fmt: str) -> Path:
-    """The folder of photos the COLMAP fallback poses for a scene of format ``fmt``."""
-    return transforms_image_dir(path) if fmt == "transforms" else image_folder(path)
+def sfm_image_dir(path: Path, fmt: str, options: dict | None = None) -> Path:
+    """The folder of photos the COLMAP fallback poses for a scene of format ``fmt``: the one the
+    import reads (the scene's ``image_folder`` option where set; an LLFF capture's ``images_N``
+    for ``downscale: N``), so the model's image names are the import's."""
+    options = options or {}
+    if options.get("image_folder"):
+        folder = path / options["image_folder"]
+        if not list_images(folder):
+            raise InputError(f"{folder}: image_folder holds no photos")
+        return folder
+    if fmt == "transforms":
+        return transforms_image_dir(path)
+    if fmt == "llff":
+        return llff.image_dir(path, options)
+    return image_folder(path)
 
 
 def transforms_image_dir(path: Path) -> Path:

@@ -75,6 +75,15 @@ def median_point_depth(points: np.ndarray, K: np.ndarray, c2w: np.ndarray, width
     return float(np.median(z[ok])) if ok.any() else None
 
 
+def image_dir(folder: Path, options: dict) -> Path:
+    """The photos of an LLFF capture the import reads: the ``image_folder`` option, else
+    ``images_N`` for ``downscale: N`` where the capture ships it, else ``images/``."""
+    if options.get("image_folder"):
+        return folder / options["image_folder"]
+    down = int(round(float(options.get("downscale", 1))))
+    return folder / f"images_{down}" if down > 1 and (folder / f"images_{down}").is_dir() else folder / "images"
+
+
 def read_llff(folder: Path, options: dict) -> RawScene:
     pb_path = folder / "poses_bounds.npy"
     try:
@@ -87,9 +96,7 @@ def read_llff(folder: Path, options: dict) -> RawScene:
     bounds = pb[:, 15:].astype(np.float64)
 
     down = int(round(float(options.get("downscale", 1))))
-    img_dir = folder / f"images_{down}" if down > 1 and (folder / f"images_{down}").is_dir() else folder / "images"
-    if options.get("image_folder"):
-        img_dir = folder / options["image_folder"]
+    img_dir = image_dir(folder, options)
     images = list_images(img_dir)
     if not images:
         raise InputError(f"{img_dir}: no images found for the LLFF scene {folder}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import fnmatch
 import logging
+import re
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -25,6 +26,10 @@ log = logging.getLogger("nerase.import")
 
 #: Relative tolerance on aspect ratios when an image or depth map is a scaled version of another.
 ASPECT_TOL = 0.01
+#: How much taller or shorter than its image (or a scaled version of it) a ``test_mask_folder``
+#: mask may be (resized to it, nearest), relative, and at least one pixel: benchmark releases save
+#: their masks a few rows taller than the photos (SPIn-NeRF's 1008x576 for 1008x567).
+TEST_MASK_SIZE_TOL = 0.02
 
 
 def _matches(name: str, image: Path, names: list[str] | None, pattern: str | None) -> bool:
@@ -82,6 +87,11 @@ def _test_mask_index(folder: Path) -> dict[str, list[Path]]:
     return index
 
 
+def _natural(name: str) -> list:
+    """A sort key that orders ``out_2`` before ``out_10``."""
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
+
+
 def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], options: dict) -> list[RawFrame]:
     """Give every held-out (eval) frame its mask from the ``test_mask_folder`` option, if set.
 
@@ -89,10 +99,15 @@ def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], o
     held-out frames of a removal benchmark laid out like SPIn-NeRF's (its ``test_label/``): the
     held-out photos were taken without the object and the masks say where it stood. A frame's
     mask is the file (.png .jpg .jpeg .bmp .tif .tiff, any case) whose stem is the frame's name
-    or its image's stem, or is one of those followed by ``_mask``; a mask of another size than its
-    image is resized to it (nearest) like any mask. Training frames keep their own masks.
-    Errors: no eval frame, the folder missing, an eval frame without a mask (all listed), two
-    files answering to one frame; a file matching no eval frame is only a warning.
+    or its image's stem, or is one of those followed by ``_mask``. When no file's name answers to
+    any held-out frame and the folder holds one file per held-out frame (``out_00001.png``, ...),
+    the masks are matched by position: the files and the frames each in natural sorted order
+    (stated in the log). A mask of another size than its image is resized to it (nearest): a
+    scaled version of it, or one up to ``TEST_MASK_SIZE_TOL`` (or a pixel) taller or shorter than
+    that.
+    Training frames keep their own masks. Errors: no eval frame, the folder missing, an eval
+    frame without a mask (all listed), two files answering to one frame, a folder matched by
+    neither names nor count; a file matching no eval frame is only a warning.
     """
     rel = options.get("test_mask_folder")
     if not rel:
@@ -120,6 +135,20 @@ def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], o
         else:
             used.add(found[0])
             out[i] = replace(f, mask=found[0], mask_from_alpha=False)
+    files = sorted({p for ps in index.values() for p in ps}, key=lambda p: _natural(p.name))
+    if len(missing) == len(evals):
+        if len(files) != len(evals):
+            raise InputError(
+                f"{folder}: no test mask is named after a held-out frame (expected NAME.png or NAME_mask.png, "
+                f"NAME the frame or its image's stem), and the folder holds {len(files)} mask file(s) for "
+                f"{len(evals)} held-out frame(s), so they cannot be matched by position either"
+            )
+        order = sorted(evals, key=lambda i: _natural(frames[i].name))
+        for i, p in zip(order, files, strict=True):
+            out[i] = replace(frames[i], mask=p, mask_from_alpha=False)
+        log.info("%s: no mask file is named after a held-out frame; matched by position (natural sort): %s",
+                 folder, ", ".join(f"{p.name} -> {frames[i].name}" for i, p in zip(order, files, strict=True)))
+        return out
     if missing:
         raise InputError(
             f"{folder}: no test mask for {len(missing)} held-out frame(s) (expected NAME.png or NAME_mask.png, "
@@ -133,17 +162,31 @@ def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], o
     return out
 
 
-def _test_mask_stats(frames: list[RawFrame], splits: list[str], options: dict) -> dict:
-    """How many eval frames got a ``test_mask_folder`` mask, and how many of those differ in size
-    from their image (resized on import)."""
+def test_mask_paths(frames: list[RawFrame], splits: list[str], options: dict) -> set[Path]:
+    """The mask files ``apply_test_masks`` gave the held-out frames (none without the option)."""
     if not options.get("test_mask_folder"):
-        return {"test_masks": 0, "test_mask_resized": 0}
+        return set()
+    return {f.mask for f, s in zip(frames, splits, strict=True) if s == "eval" and f.mask is not None}
+
+
+def _test_mask_stats(frames: list[RawFrame], splits: list[str], options: dict) -> dict:
+    """How many eval frames got a ``test_mask_folder`` mask, how they were matched (``name`` or
+    ``position``), and how many of those differ in size from their image (resized on import,
+    each logged with its sizes)."""
+    if not options.get("test_mask_folder"):
+        return {"test_masks": 0, "test_mask_resized": 0, "test_mask_match": None}
     evals = [f for f, s in zip(frames, splits, strict=True) if s == "eval"]
-    resized = 0
+    resized, by_name = 0, 0
     for f in evals:
+        stem = f.mask.stem[: -len("_mask")] if f.mask.stem.endswith("_mask") else f.mask.stem
+        by_name += f.mask.stem in (f.name, f.image.stem) or stem in (f.name, f.image.stem)
         with Image.open(f.mask) as m, Image.open(f.image) as im:  # header reads only: validated already
-            resized += m.size != im.size
-    return {"test_masks": len(evals), "test_mask_resized": resized}
+            if m.size != im.size:
+                resized += 1
+                log.info("%s: test mask %dx%d resized to its image %s (%dx%d, nearest)", f.mask, *m.size,
+                         f.image.name, *im.size)
+    return {"test_masks": len(evals), "test_mask_resized": resized,
+            "test_mask_match": "name" if by_name == len(evals) else "position"}
 
 
 def _load_rgb(frame: RawFrame, background: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray | None, bool]:
@@ -182,8 +225,18 @@ def _image_size(path: Path) -> tuple[int, int]:
         raise InputError(f"{path}: unreadable or corrupt image ({exc})") from None
 
 
-def validate_files(frames: list[RawFrame]) -> None:
-    """Open every image, depth map and mask; raise one error listing every problem found."""
+def _near_size(w1: int, h1: int, w2: int, h2: int, tol: float) -> bool:
+    """Image 1 scaled to image 2's width is within ``tol`` (relative, or a pixel) of its height:
+    1008x576 against 1008x567, or 504x288 against it."""
+    s = w1 / w2
+    return abs(h1 - s * h2) <= max(s, tol * s * h2 + 1e-9)
+
+
+def validate_files(frames: list[RawFrame], test_masks: set[Path] | frozenset = frozenset()) -> None:
+    """Open every image, depth map and mask; raise one error listing every problem found. A mask
+    must be its image's size or a scaled version of it; one of ``test_masks`` (a benchmark's) may
+    also be up to ``TEST_MASK_SIZE_TOL`` (or a pixel) taller or shorter than its image or a
+    scaled version of it."""
     problems = []
     for f in tqdm(frames, desc="check files", mininterval=2.0):
         try:
@@ -204,7 +257,8 @@ def validate_files(frames: list[RawFrame]) -> None:
             if what == "depth map":
                 ok = (dw, dh) == (w, h) or (w % dw == 0 and h % dh == 0 and w // dw == h // dh)
             else:
-                ok = (dw, dh) == (w, h) or _same_aspect(dw, dh, w, h)
+                ok = (dw, dh) == (w, h) or _same_aspect(dw, dh, w, h) or (
+                    path in test_masks and _near_size(dw, dh, w, h, TEST_MASK_SIZE_TOL))
             if not ok:
                 problems.append(f"{path}: {what} size {dw}x{dh} does not match its image {f.image.name} ({w}x{h})")
     if problems:
@@ -361,7 +415,7 @@ def _checked_frames(raw: RawScene, options: dict) -> tuple[list[RawFrame], list[
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"{raw.source}: duplicate frame names: {', '.join(dup)}")
-    validate_files(frames)
+    validate_files(frames, test_mask_paths(frames, splits, options))
     return frames, splits, _test_mask_stats(frames, splits, options)
 
 
@@ -462,7 +516,8 @@ def write_scene(raw: RawScene, out_dir: Path, scene_name: str, options: dict) ->
             "skipped_missing": raw.missing,
             "has_depth": has_depth,
             "has_masks": has_masks,
-            # eval frames given a test_mask_folder mask, and how many of those were resized to their image
+            # eval frames given a test_mask_folder mask, how they were matched (name / position), and how
+            # many of those were resized to their image
             **test_masks,
             "image_size": [records[0]["width"], records[0]["height"]],
             "notes": raw.notes,

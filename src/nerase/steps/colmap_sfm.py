@@ -17,13 +17,14 @@ from nerase.io import write_json
 
 
 def colmap_fallback(source: str | Path, fmt: str, out_model: str | Path, timings_json: str | Path, options: dict,
-                    threads: int, seed: int, logger: logging.Logger) -> dict:
+                    threads: int, seed: int, logger: logging.Logger, scene_options: dict | None = None) -> dict:
     """Structure from motion on the images of ``source`` (a capture of format ``fmt``) with the
-    config's ``colmap`` ``options``; the model (text) goes to ``out_model``, the report to
-    ``timings_json``, which it also returns."""
+    config's ``colmap`` ``options``, on the photos the import reads (``scene_options``: the
+    scene's import options, e.g. ``image_folder``); the model (text) goes to ``out_model``, the
+    report to ``timings_json``, which it also returns."""
     out_model = Path(out_model)
     work = out_model.parent / "work"
-    image_dir = sfm_image_dir(Path(source), fmt)
+    image_dir = sfm_image_dir(Path(source), fmt, scene_options)
     logger.info("COLMAP fallback on %s with %s", image_dir, options)
     result = run_sfm(
         image_dir,
