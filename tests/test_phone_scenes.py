@@ -60,3 +60,28 @@ def test_removal_sims_entries():
         for p in prompts:  # the prompt frame is a training frame
             index = int(p["frame"].split("-")[1])
             assert (index - hold["offset"]) % hold["every"] != 0, name
+
+
+def test_forward_facing_removal_sims_click_the_object_and_hold_out_the_free_sweep():
+    """config/removal_sims_ff.yaml: each scene's click lands on its object in the prompt frame (the
+    truth rendered at that camera), and ``holdout: {first: N}`` holds out exactly the free sweep's
+    N object-free views (sorted before the capture's frames), with its test masks."""
+    from nerase.sim.camera import OrbitPath
+    from nerase.sim.render import look_at_center, render_views
+    from nerase.sim.scene import build_scene
+
+    cfg = yaml.safe_load((ROOT / "config" / "removal_sims_ff.yaml").read_text())
+    scenes = {k: v for k, v in cfg["scenes"].items() if v.get("enabled", True)}
+    assert len(scenes) == 4 and sum(v.get("depth_source") == "estimated" for v in scenes.values()) == 3
+    for name, entry in scenes.items():
+        spec = load_spec(ROOT / entry["simulate"])
+        assert spec["path"]["arc_deg"] <= 40 and spec["frames"] == 60, name
+        assert entry["holdout"] == {"first": spec["free_sweep"]["frames"]} and entry["test_mask_folder"] == "test_label"
+        p = entry["prompt"]
+        index = int(p["frame"].split("-")[1])
+        (x, y), = p["points"]
+        spec["effects"] = {}  # where the object is does not depend on them
+        scene = build_scene(spec)
+        pose = scene.frame.pose(OrbitPath(spec["path"], spec["frames"], look_at_center(spec, scene), spec["seed"]).pose(index))
+        mask = render_views(spec, [pose])[0]["masks"][p["object"]]
+        assert mask[y, x] and mask.mean() > 0.1, name

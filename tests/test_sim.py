@@ -165,8 +165,12 @@ def test_bad_specs_name_the_file(tmp_path, bad, words):
 def test_builtin_scenes_render(tmp_path, path):
     spec = load_spec(path)
     spec["frames"], spec["image"]["width"], spec["image"]["height"] = 3, 40, 30
+    if spec["free_sweep"]:
+        spec["free_sweep"]["frames"] = 2
     cap, gt, _ = run(spec, tmp_path)
-    assert len(list(cap.glob("*.color.png"))) == 3
+    assert len(list(cap.glob("frame-*.color.png"))) == 3
+    assert len(list(cap.glob("a-free-*.color.png"))) == len(list((cap / "test_label").glob("*.png"))) == (
+        2 if spec["free_sweep"] else 0)
     scene = json.loads((gt / "scene.json").read_text())
     assert len(scene["nsa"]) == len(spec["objects"])
 
@@ -623,3 +627,78 @@ def test_render_views_gives_the_truth_at_any_pose(tmp_path: Path) -> None:
         np.testing.assert_array_equal(out[i]["rgb"], photo)
         np.testing.assert_allclose(out[i]["depth"], np.load(tmp_path / "gt" / "depth" / f"frame-{i:06d}.npy"), atol=1e-6)
     assert np.abs(out[3]["rgb"].astype(int) - out[0]["rgb"]).mean() > 1.0  # another view
+
+
+# -- a benchmark's second sweep, without the objects (SPIn-NeRF's layout) -----------------------------
+
+
+def test_free_sweep_writes_object_free_views_their_test_masks_and_their_truth(tmp_path: Path) -> None:
+    """The free sweep's views are sorted first, show no object (their colour is the object-free
+    render at their pose, their depth the object-free scene's), bring no capture mask, and their
+    test masks (where the object stood, ``label_pad_px`` rows taller) and truth are written."""
+    spec = validate_spec(tiny(frames=3, free_sweep={"frames": 2, "path": {"height": 0.7}, "label_pad_px": 1}))
+    cap, gt, _ = run(spec, tmp_path)
+    free = ["a-free-000000", "a-free-000001"]
+    assert sorted(p.name.split(".")[0] for p in cap.glob("*.color.png")) == free + names(spec)
+    assert not list(cap.glob("a-free-*.mask.png")) and not list(cap.glob("a-free-*.segm.png"))
+    cams = json.loads((gt / "cameras.json").read_text())["frames"]
+    assert [c["name"] for c in cams] == free + names(spec)
+    truth = render.render_views(spec, [np.loadtxt(cap / f"{n}.pose.txt") for n in free])
+    for n, t in zip(free, truth, strict=True):
+        photo = rgb(cap / f"{n}.color.png")
+        label = gray(cap / "test_label" / f"{n}.png")
+        where = t["masks"]["box"]
+        assert label.shape == (49, 64) and where.any()
+        np.testing.assert_array_equal(cv2.resize(label, (64, 48), interpolation=cv2.INTER_NEAREST) > 0,
+                                      cv2.resize(cv2.resize(where.astype(np.uint8), (64, 49),
+                                                            interpolation=cv2.INTER_NEAREST), (64, 48),
+                                                 interpolation=cv2.INTER_NEAREST) > 0)
+        # outside the object the photo is the full render; inside it shows what is behind the object
+        np.testing.assert_array_equal(photo[~where], t["rgb"][~where])
+        assert np.abs(photo[where].astype(int) - t["rgb"][where]).mean() > 5.0
+        np.testing.assert_array_equal(rgb(gt / "removed_all" / f"{n}.png"), photo)
+        np.testing.assert_array_equal(gray(gt / "masks" / "box" / f"{n}.png") > 0, where)
+        depth = np.load(gt / "depth" / f"{n}.npy")
+        assert (depth[where] > t["depth"][where] + 1e-3).all()  # the floor behind, not the box
+        np.testing.assert_allclose(depth[~where], t["depth"][~where], atol=1e-5)
+    # the capture's own frames are what they are without a free sweep
+    plain = copy.deepcopy(spec)
+    plain["free_sweep"] = None
+    cap2, _, _ = run(plain, tmp_path / "plain")
+    for n in names(spec):
+        np.testing.assert_array_equal(rgb(cap / f"{n}.color.png"), rgb(cap2 / f"{n}.color.png"))
+
+
+def test_free_sweep_path_fields_are_checked(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"free_sweep.path: unknown path field\(s\) hieght"):
+        validate_spec(tiny(free_sweep={"frames": 2, "path": {"hieght": 0.7}}), "s.yaml")
+
+
+def test_foliage_and_paving_textures() -> None:
+    """Deterministic, in [0, 1]; foliage has dark gaps between lit leaves; paving has mortar joints
+    between bricks of their own tones, in a running bond."""
+    from nerase.sim.textures import ValueNoise, albedo
+
+    u = np.linspace(0.0, 1.0, 400)
+    xy = np.stack(np.meshgrid(u, u), -1).reshape(-1, 2)
+    leaves = albedo("foliage", [0.2, 0.4, 0.14], xy, 0.05, ValueNoise(1))
+    np.testing.assert_array_equal(leaves, albedo("foliage", [0.2, 0.4, 0.14], xy, 0.05, ValueNoise(1)))
+    lum = leaves.mean(axis=1)
+    assert 0.0 <= leaves.min() and leaves.max() <= 1.0
+    top = np.percentile(lum, 90)
+    assert np.mean(lum < 0.35 * top) > 0.3 and np.mean(lum > 0.6 * top) > 0.3  # two populations: gaps, leaves
+    scale = 0.1
+    bricks = albedo("paving", [0.6, 0.27, 0.18], xy, scale, ValueNoise(2))
+    assert 0.0 <= bricks.min() and bricks.max() <= 1.0
+    red = bricks[:, 0] - bricks[:, 2]
+    fy = (xy[:, 1] / scale) % 1.0
+    assert red[np.abs(fy - 0.5) < 0.2].mean() > 0.15 > red[np.minimum(fy, 1 - fy) < 0.02].mean()
+    # a row's joints sit half a brick from the next row's
+    row0 = (xy[:, 1] > 0.02) & (xy[:, 1] < 0.08)
+    row1 = (xy[:, 1] > 0.12) & (xy[:, 1] < 0.18)
+
+    def joints(sel):
+        x = xy[sel, 0]
+        return np.unique(np.round(x[red[sel] < 0.05] / (2 * scale) % 1.0, 1))
+    assert 0.0 in joints(row0) or 1.0 in joints(row0)
+    assert 0.5 in joints(row1)

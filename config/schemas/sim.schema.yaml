@@ -27,9 +27,12 @@ definitions:
   texture:
     description: >
       checker = two-tone checkerboard of period 2*texture_scale; noise = smooth multi-octave value
-      noise of feature size texture_scale; plain = flat colour
+      noise of feature size texture_scale; foliage = leaves about texture_scale across with dark
+      gaps (a hedge); paving = bricks 2*texture_scale by texture_scale in a running bond with
+      mortar joints, on the surface's first two coordinates (a pavement; on a wall, x and y);
+      plain = flat colour
     type: string
-    enum: [checker, noise, plain]
+    enum: [checker, noise, foliage, paving, plain]
   object:
     type: object
     additionalProperties: false
@@ -134,6 +137,27 @@ properties:
           - {$ref: "#/definitions/vec3"}
         default: null
 
+  free_sweep:
+    description: >
+      a second sweep of views WITHOUT the objects, as a removal benchmark laid out like SPIn-NeRF's
+      has: frames a-free-NNNNNN (sorted before the capture's frame-NNNNNN, so holdout {first:
+      frames} holds them out), no capture masks, their masks of where the objects stood in
+      capture/test_label/ (label_pad_px rows taller than the image); the capture's path with the
+      changes in path, its own jitter; null = none
+    oneOf:
+      - {type: "null"}
+      - type: object
+        additionalProperties: false
+        required: [frames]
+        properties:
+          frames: {type: integer, minimum: 1}
+          path:
+            description: the capture path's fields this sweep changes (e.g. start_deg, height, radius, arc_deg)
+            type: object
+            default: {}
+          label_pad_px: {type: integer, minimum: 0, default: 0}
+    default: null
+
   support:
     type: object
     additionalProperties: false
@@ -184,6 +208,8 @@ properties:
       texture_scale: {type: number, exclusiveMinimum: 0, default: 0.25}
       color: {$ref: "#/definitions/rgb", default: [0.7, 0.72, 0.75]}
       floor_color: {description: room floor under a table, $ref: "#/definitions/rgb", default: [0.35, 0.33, 0.3]}
+      floor_texture: {description: the room floor's texture, $ref: "#/definitions/texture", default: noise}
+      floor_texture_scale: {type: number, exclusiveMinimum: 0, default: 0.2}
 
   light:
     type: object

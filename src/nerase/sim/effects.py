@@ -14,7 +14,9 @@ import numpy as np
 from nerase.sim.camera import SmoothNoise
 
 #: One id per random purpose, so that each purpose has its own stream.
-PURPOSE = {"depth_noise": 1, "pose_noise": 2, "exposure": 3, "shadows": 4}
+PURPOSE = {"depth_noise": 1, "pose_noise": 2, "exposure": 3, "shadows": 4,
+           # the free sweep's object-free views (nerase.sim.render)
+           "depth_noise_free": 5, "pose_noise_free": 6, "exposure_free": 7, "shadows_free": 8}
 
 
 def purpose_rng(seed: int, purpose: str, *index: int) -> np.random.Generator:

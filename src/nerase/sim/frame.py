@@ -87,9 +87,10 @@ class FrameRenderer:
         z = z[np.isfinite(z)]
         return float(z.max()) if z.size else 0.0
 
-    def depth(self, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Z-depth (0 = no hit) and first-hit surface index of every pixel, as (H, W) arrays."""
-        _, _, t, _ = self._cast(c2w)
+    def depth(self, c2w: np.ndarray, surfaces: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Z-depth (0 = no hit) and first-hit surface index of every pixel, as (H, W) arrays (only
+        ``surfaces`` there, when given)."""
+        _, _, t, _ = self._cast(c2w, surfaces)
         hit = np.argmin(t, axis=0)
         z = t[hit, np.arange(t.shape[1])]
         shape = (self.intr.height, self.intr.width)

@@ -25,6 +25,15 @@ Layout written by :func:`simulate` (frame names are ``frame-%06d``):
 
 The removed images go through the same camera as the capture colour (blur, distortion, exposure), so
 outside the object's mask and shadow mask they equal the capture colour exactly.
+
+With ``free_sweep`` (a removal benchmark laid out as SPIn-NeRF's) a second camera path is rendered
+WITHOUT the objects: its frames ``a-free-%06d`` (sorted before the ``frame-`` ones, so ``holdout:
+{first: N}`` holds them out) go into ``capture/`` with colour, depth and pose but no mask, their
+masks of where the objects stood into ``capture/test_label/a-free-*.png`` (``label_pad_px`` rows
+taller than the image, as SPIn-NeRF's are), and into ``gt/`` like every frame: their colour is
+their own ``removed_all`` and ``removed/<obj>``, their depth the object-free scene's, their
+``masks/<obj>`` where each object stood; ``gt/cameras.json`` lists them first. The never-seen
+area is the capture frames' alone.
 """
 
 from __future__ import annotations
@@ -55,6 +64,11 @@ FINE_DEPTH_LIMIT = 6.5
 
 def frame_name(i: int) -> str:
     return f"frame-{i:06d}"
+
+
+def free_name(i: int) -> str:
+    """The name of the ``i``-th object-free view of a ``free_sweep`` (sorted before every frame)."""
+    return f"a-free-{i:06d}"
 
 
 def _png(path: Path, img: np.ndarray) -> None:
@@ -162,6 +176,10 @@ class _Capture:
     depth_scale: float  # metres per unit of the capture's depth PNGs
     gains: np.ndarray  # exposure factor per frame
     names: list[str]  # object names
+    free_path: OrbitPath | None = None  # the free sweep's cameras (object-free views), if any
+    free_local: list[np.ndarray] | None = None
+    free_world: list[np.ndarray] | None = None
+    free_gains: np.ndarray | None = None
 
 
 def _prepare(spec: dict) -> _Capture:
@@ -177,12 +195,22 @@ def _prepare(spec: dict) -> _Capture:
     offsets = shutter_offsets(effects)
     poses_local = [path.pose(float(i)) for i in range(n_frames)]
     poses_world = [scene.frame.pose(p) for p in poses_local]
+    free = spec.get("free_sweep")
+    free_path = free_local = free_world = free_gains = None
+    if free:
+        # the same look-at point as the capture's, its path with the sweep's own changes, its own jitter
+        free_path = OrbitPath({**spec["path"], **free.get("path", {})}, free["frames"], look_at_center(spec, scene),
+                              seed + 7919)
+        free_local = [free_path.pose(float(i)) for i in range(free["frames"])]
+        free_world = [scene.frame.pose(p) for p in free_local]
+        free_gains = exposure_factors(free["frames"], effects.get("exposure"), purpose_rng(seed, "exposure_free"))
     # the farthest depth of the object-free scene (objects only bring depths closer)
-    max_depth = max(renderer.max_depth(p, [BACKGROUND, SUPPORT]) for p in poses_local)
+    max_depth = max(renderer.max_depth(p, [BACKGROUND, SUPPORT]) for p in poses_local + (free_local or []))
     depth_scale = 1e-4 if max_depth < FINE_DEPTH_LIMIT else 1e-3
     gains = exposure_factors(n_frames, effects.get("exposure"), purpose_rng(seed, "exposure"))
     names = [o.name for o in scene.objects]
-    return _Capture(scene, intr, shader, renderer, path, offsets, poses_local, poses_world, depth_scale, gains, names)
+    return _Capture(scene, intr, shader, renderer, path, offsets, poses_local, poses_world, depth_scale, gains, names,
+                    free_path, free_local, free_world, free_gains)
 
 
 def _make_folders(cap: Path, gt: Path, c: _Capture) -> None:
@@ -192,6 +220,8 @@ def _make_folders(cap: Path, gt: Path, c: _Capture) -> None:
     if c.shader.shadows:
         for o in c.names:
             (gt / "shadow_masks" / o).mkdir(parents=True, exist_ok=True)
+    if c.free_path is not None:
+        (cap / "test_label").mkdir()
     write_json(cap / "intrinsics.json", {**c.intr.to_json(), "depth_scale": c.depth_scale, "depth_shift": 0})
     write_json(cap / "objects.json", [{"id": k + 1, "name": n} for k, n in enumerate(c.names)])
 
@@ -220,6 +250,44 @@ def _render_frames(spec: dict, c: _Capture, cap: Path, gt: Path, progress: bool)
         if (i + 1) % max(1, n_frames // 10) == 0 or i + 1 == n_frames:
             log.info("simulate %s: frame %d/%d", spec["name"], i + 1, n_frames)
     return t_render, t_write
+
+
+def _render_free(spec: dict, c: _Capture, cap: Path, gt: Path) -> float:
+    """Render and write the free sweep's object-free views (see the module's docstring); return
+    the seconds spent."""
+    t0 = time.perf_counter()
+    effects, seed, free = spec["effects"], spec["seed"], spec["free_sweep"]
+    pad = free.get("label_pad_px", 0)
+    n = free["frames"]
+    for i in range(n):
+        samples = [c.free_path.pose(i + float(o)) for o in c.offsets]
+        gens = [purpose_rng(seed, "shadows_free", i, j) for j in range(len(samples))] if c.shader.softness > 0 else None
+        fr = c.renderer.render(samples, c.free_local[i], gens)
+        depth, _ = c.renderer.depth(c.free_local[i], [BACKGROUND, SUPPORT])
+        depth_cap = depth
+        if "depth_noise" in effects:
+            depth_cap = noisy_depth(depth, effects["depth_noise"], purpose_rng(seed, "depth_noise_free", i))
+        pose_written = c.free_world[i]
+        if "pose_noise" in effects:
+            pose_written = perturb_pose(c.free_world[i], effects["pose_noise"], purpose_rng(seed, "pose_noise_free", i))
+        name = free_name(i)
+        rgb = to_srgb8(fr.removed_all * c.free_gains[i])
+        _png(cap / f"{name}.color.png", rgb)
+        q = np.round(depth_cap / c.depth_scale)
+        _png(cap / f"{name}.depth.png", np.where((q > 0) & (q <= 65535), q, 0).astype(np.uint16))
+        write_pose(cap / f"{name}.pose.txt", pose_written)
+        union = _mask(fr.masks.any(axis=0))
+        h, w = union.shape
+        _png(cap / "test_label" / f"{name}.png", cv2.resize(union, (w, h + pad), interpolation=cv2.INTER_NEAREST))
+        np.save(gt / "depth" / f"{name}.npy", depth.astype(np.float32))
+        for k, obj in enumerate(c.names):
+            _png(gt / "masks" / obj / f"{name}.png", _mask(fr.masks[k]))
+            _png(gt / "removed" / obj / f"{name}.png", rgb)
+            if c.shader.shadows:
+                _png(gt / "shadow_masks" / obj / f"{name}.png", _mask(np.zeros_like(fr.masks[k])))
+        _png(gt / "removed_all" / f"{name}.png", rgb)
+    log.info("simulate %s: %d object-free views of the free sweep", spec["name"], n)
+    return time.perf_counter() - t0
 
 
 def _write_nsa(spec: dict, c: _Capture, gt: Path) -> list[dict]:
@@ -264,10 +332,14 @@ def simulate(spec: dict, capture_dir: str | Path, gt_dir: str | Path, progress: 
     with atomic_dir(capture_dir) as cap, atomic_dir(gt_dir) as gt:
         _make_folders(cap, gt, c)
         timing["render_s"], timing["write_s"] = _render_frames(spec, c, cap, gt, progress)
+        if c.free_path is not None:
+            timing["free_sweep_s"] = _render_free(spec, c, cap, gt)
         t0 = time.perf_counter()
         nsa = _write_nsa(spec, c, gt)
         timing["nsa_s"] = time.perf_counter() - t0
         cams = [{"name": frame_name(i), "c2w": c.poses_world[i], **c.intr.to_json()} for i in range(spec["frames"])]
+        if c.free_path is not None:
+            cams = [{"name": free_name(i), "c2w": p, **c.intr.to_json()} for i, p in enumerate(c.free_world)] + cams
         write_json(gt / "cameras.json", {"frames": cams})
         timing["total_s"] = time.perf_counter() - t_start
         timing["counters"] = dict(c.renderer.counters)

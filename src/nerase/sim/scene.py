@@ -223,7 +223,8 @@ def _build_background(bg: dict, sup: dict, seed: int):
         out = albedo(bg["texture"], bg["color"], points, bg["texture_scale"], noise)
         floor = aux == floor_face
         if floor.any():
-            out[floor] = albedo("noise", bg["floor_color"], points[floor], 0.2, floor_noise)
+            out[floor] = albedo(bg["floor_texture"], bg["floor_color"], points[floor], bg["floor_texture_scale"],
+                                floor_noise)
         return out
 
     return Surface("background", "background", prim, fn)

@@ -33,6 +33,10 @@ def validate_spec(spec: Any, source: str | os.PathLike = "<spec>", base_dir: str
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"{source}: object names must be unique, repeated: {', '.join(dup)}")
+    free = spec.get("free_sweep") or {}
+    unknown = sorted(set(free.get("path", {})) - set(load_schema()["properties"]["path"]["properties"]))
+    if unknown:
+        raise InputError(f"{source}: free_sweep.path: unknown path field(s) {', '.join(unknown)}")
     base = Path(base_dir) if base_dir is not None else Path.cwd()
     for obj in spec["objects"]:
         if obj["shape"] == "mesh":

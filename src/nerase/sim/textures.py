@@ -1,4 +1,5 @@
-"""Procedural textures evaluated at hit-point coordinates: checkerboards and smooth value noise.
+"""Procedural textures evaluated at hit-point coordinates: checkerboards, smooth value noise,
+foliage (clumps of leaves with dark gaps) and paving (bricks in a running bond with mortar).
 
 All functions are pure numpy, element-wise per point, and deterministic (the noise lattice comes from
 a seeded generator), so a point gets the same colour in every render that hits it.
@@ -68,11 +69,56 @@ def pad3(coords: np.ndarray) -> np.ndarray:
     return np.concatenate([coords, np.zeros((coords.shape[0], 1))], axis=1)
 
 
+def _smoothstep(lo: float, hi: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _hash01(ix: np.ndarray, iy: np.ndarray, salt: int) -> np.ndarray:
+    """A deterministic value in [0, 1) per integer cell (ix, iy)."""
+    h = (ix.astype(np.int64) * 73856093) ^ (iy.astype(np.int64) * 19349663) ^ (salt * 83492791)
+    h = (h ^ (h >> 13)) * 1274126177
+    return ((h ^ (h >> 16)) & 0xFFFFFF).astype(float) / float(0x1000000)
+
+
+def foliage(color, coords: np.ndarray, scale: float, noise: ValueNoise) -> np.ndarray:
+    """Leaves of about ``scale`` across: fine noise thresholded into lit leaves and dark gaps between
+    them, each leaf's tone and hue varied by coarser noise (a hedge)."""
+    p = pad3(coords)
+    leaf = noise.fbm(p, scale, octaves=3)
+    lit = _smoothstep(0.42, 0.58, leaf)[:, None]
+    clump = noise.fbm(p + 53.0 * scale, 4.0 * scale, octaves=2)[:, None]
+    tone = np.asarray(color, float) * (0.55 + 0.9 * clump)
+    yellow = np.array([0.25, 0.1, -0.15]) * (leaf[:, None] - 0.5)
+    return np.clip(tone * (0.18 + 0.82 * lit) + yellow * lit, 0.0, 1.0)
+
+
+def paving(color, coords: np.ndarray, scale: float, noise: ValueNoise) -> np.ndarray:
+    """Bricks ``2 * scale`` long and ``scale`` wide in a running bond (every other row shifted half a
+    brick) on the first two columns of ``coords``, joints of mortar ``scale / 8`` wide, each brick's
+    tone its own, with fine grain (a brick pavement)."""
+    x, y = coords[:, 0] / scale, coords[:, 1] / scale
+    row = np.floor(y)
+    xs = x / 2.0 + 0.5 * (row % 2)
+    col = np.floor(xs)
+    fx, fy = (xs - col) * 2.0, y - row  # in brick units: [0, 2) x [0, 1)
+    joint = 0.125
+    edge = np.minimum(np.minimum(fx, 2.0 - fx), np.minimum(fy, 1.0 - fy))
+    brick = _smoothstep(0.5 * joint, joint, edge)[:, None]
+    tone = 0.7 + 0.6 * _hash01(col, row, 1)[:, None]
+    hue = 1.0 + 0.25 * (_hash01(col, row, 2)[:, None] - 0.5) * np.array([1.0, -0.3, -0.8])
+    grain = 0.85 + 0.3 * noise.fbm(pad3(coords), 0.3 * scale, octaves=2)[:, None]
+    mortar = np.array([0.55, 0.53, 0.5])
+    return np.clip(brick * np.asarray(color, float) * tone * hue * grain + (1.0 - brick) * mortar * grain, 0.0, 1.0)
+
+
 def albedo(kind: str, color, coords: np.ndarray, scale: float, noise: ValueNoise) -> np.ndarray:
-    """Linear RGB albedo (N, 3) of a texture of ``kind`` (checker / noise / plain) at ``coords``.
+    """Linear RGB albedo (N, 3) of a texture of ``kind`` at ``coords``.
 
     checker: ``color`` and a darker tone in squares of edge ``scale``; noise: ``color`` modulated in
-    brightness and slightly in hue by fractal noise of feature size ``scale``; plain: ``color``.
+    brightness and slightly in hue by fractal noise of feature size ``scale``; foliage: leaves of
+    about ``scale`` with dark gaps (:func:`foliage`); paving: bricks ``2 * scale`` by ``scale`` in a
+    running bond on the first two coordinates (:func:`paving`); plain: ``color``.
     """
     color = np.asarray(color, float)
     n = coords.shape[0]
@@ -87,4 +133,8 @@ def albedo(kind: str, color, coords: np.ndarray, scale: float, noise: ValueNoise
         hue = noise.fbm(p + 37.0 * scale, 2.0 * scale, octaves=2)
         tint = 1.0 + 0.35 * (hue[:, None] - 0.5) * np.array([1.0, -0.4, -1.0])
         return np.clip(color * (0.3 + 1.2 * lum[:, None]) * tint, 0.0, 1.0)
+    if kind == "foliage":
+        return foliage(color, coords, scale, noise)
+    if kind == "paving":
+        return paving(color, coords, scale, noise)
     raise ValueError(f"unknown texture {kind!r}")

@@ -1,0 +1,47 @@
+# Forward-facing removal sims, as users' captures are: a box on the end of a stone bench, brick
+# paving, a hedge behind; 60 photos on a 30-40 degree sweep plus (SPIn-NeRF's layout) 40 photos
+# of a second sweep without the box, held out, with test masks 3 rows taller than the photos:
+#   .venv/bin/snakemake --cores 2 --keep-going --configfile config/removal_sims_ff.yaml
+#   .venv/bin/python benchmarks/removal_tables.py results_ff      # the removal table
+# The simulator's truth scores the erased frames (its object-free render of every capture camera)
+# and every stage-two field at the 60 capture cameras and the 40 object-free ones (the held-out
+# split). ff_bench (sensor depth) and ff_bench_rgb (depth estimated from the photos) are the
+# layout the forward-facing geometry is tuned on; ff_bench_b_rgb (another layout) and
+# ff_bench_phone_rgb (phone effects) are reported, not tuned on. Budgets: config/removal_sims.yaml's.
+results: results_ff
+scenes:
+  demo:
+    enabled: false
+  ff_bench:
+    simulate: config/sim/ff_bench.yaml
+    prompt: {frame: frame-000000, points: [[129, 102]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+  ff_bench_rgb:
+    simulate: config/sim/ff_bench.yaml
+    depth_source: estimated
+    prompt: {frame: frame-000000, points: [[129, 102]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+  ff_bench_b_rgb:
+    simulate: config/sim/ff_bench_b.yaml
+    depth_source: estimated
+    prompt: {frame: frame-000000, points: [[128, 98]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+  ff_bench_phone_rgb:
+    simulate: config/sim/ff_bench_phone.yaml
+    depth_source: estimated
+    prompt: {frame: frame-000000, points: [[129, 100]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+field:
+  preset: balanced
+  max_time_s: 120
+removal:
+  stage2: {max_time_s: 90}
+  path: {frames: 24}

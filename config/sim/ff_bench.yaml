@@ -1,0 +1,48 @@
+# A forward-facing capture as users bring them: a box on the end of a stone bench, brick paving
+# below and beside it, a hedge behind; 60 photos on a 30 degree sweep in front of the box, at about
+# two box sizes' distance, then (SPIn-NeRF's layout) a second sweep of 40 photos without the box,
+# higher and offset, with masks of where the box stood a few rows taller than the photos.
+# The layout the forward-facing defaults are tuned on (ff_bench_b and ff_bench_phone are reported).
+name: ff_bench
+seed: 31
+frames: 60
+image: {width: 256, height: 192, fov_deg: 60}
+path:
+  radius: 0.5
+  height: 0.2
+  height_jitter: 0.03
+  jitter: 0.01
+  arc_deg: 30
+  start_deg: -105
+support:                      # the bench: a stone block 0.45 m high, its top the support plane
+  kind: table
+  size: [1.2, 0.4]
+  thickness: 0.45
+  table_height: 0.45
+  texture: noise
+  texture_scale: 0.03
+  color: [0.58, 0.57, 0.53]
+background:
+  kind: walls
+  size: 4.0
+  height: 2.2
+  texture: foliage
+  texture_scale: 0.06
+  color: [0.2, 0.4, 0.14]
+  floor_texture: paving
+  floor_texture_scale: 0.09
+  floor_color: [0.6, 0.27, 0.18]
+light: {direction: [0.3, -0.6, 1.0], ambient: 0.35, intensity: 0.75}
+objects:
+  - name: box
+    shape: box
+    size: [0.22, 0.18, 0.2]
+    position: [0.47, 0.02]
+    yaw_deg: 12
+    color: [0.72, 0.55, 0.32]
+    texture: noise
+    texture_scale: 0.025
+free_sweep:
+  frames: 40
+  path: {height: 0.26, start_deg: -102, arc_deg: 26}
+  label_pad_px: 3
