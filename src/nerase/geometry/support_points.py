@@ -163,3 +163,24 @@ def lift_clicks(scene: Scene, index: int, pixels, depth_source: DepthSource = "s
         pts = lift_depth(win[vv, uu], fr.K, fr.c2w, uu + u0, vv + v0)
         out.append(np.median(pts, axis=0))
     return np.asarray(out)
+
+
+def region_points(scene: Scene, index: int, pixels, masks: MaskSource | None = None,
+                  depth_source: DepthSource = "sensor") -> np.ndarray:
+    """The 3D points (N, 3, normalized) of the depth inside the triangle the clicked pixels
+    ``[[u, v]] * 3`` span in frame ``index`` (the frame's object mask left out, when ``masks``):
+    the surface a user means by three clicks on it."""
+    fr = scene.frames[index]
+    depth = depth_getter(scene, depth_source)
+    z = depth(index) if depth is not None else None
+    if z is None:
+        raise InputError(f"frame {fr.name}: no depth to lift the clicked region with")
+    region = np.zeros((fr.height, fr.width), np.uint8)
+    cv2.fillConvexPoly(region, np.round(np.asarray(pixels, np.float64)).astype(np.int32).reshape(-1, 1, 2), 1)
+    sel = (region > 0) & np.isfinite(z) & (z > 0)
+    if masks is not None:
+        m = mask_getter(scene, masks)(index)
+        if m is not None:
+            sel &= ~m
+    vv, uu = np.nonzero(sel)
+    return lift_depth(z[vv, uu], fr.K, fr.c2w, uu, vv)

@@ -6,6 +6,7 @@ The records it writes are :mod:`nerase.geometry.records` (which also reads them 
 from __future__ import annotations
 
 import functools
+import logging
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -28,10 +29,13 @@ from nerase.geometry.records import (
     objects_record,
     plane_record,
 )
-from nerase.geometry.support_points import SupportPoints, lift_clicks, sample_support_points
+from nerase.geometry.support_points import SupportPoints, lift_clicks, region_points, sample_support_points
+from nerase.geometry.support_search import contact, describe, object_points, object_radius, search_support_plane
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.morphology import erode
 from nerase.scene import Scene, load_masks, open_scene
+
+log = logging.getLogger("nerase.geometry")
 
 #: Masks over several objects: an occupied component counts as an object (its own box and NSA)
 #: when it has at least this fraction of the largest one's vertices; smaller ones are stray votes.
@@ -87,7 +91,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
-    support, plane = _support_plane(scene, masks, depth, source, clicks)
+    support, plane, found = _support_plane(scene, masks, depth, source, clicks)
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     voted = vote_occupancy(scene, silhouettes, tau=tau, depth=depth)
@@ -108,7 +112,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
-        record = plane_record(scene, plane, source)
+        record = {**plane_record(scene, plane, source), **found}
         if clicks is not None:
             record.update(mode="clicked", clicks={"frame": clicks["frame"], "points": clicks["points"]})
         write_json(tmp / "plane.json", record)
@@ -161,33 +165,73 @@ def _best_masked_frame(masks) -> int:
 
 
 def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None = None):
-    """The support points and the plane fitted to them (or, with ``clicks``, the plane through the
-    three clicked pixels lifted by the depth), its normal towards the mean camera centre; an
-    :class:`~nerase.io.InputError` saying why and what the user can do when no plane fits."""
+    """The support points, the plane and what ``plane.json`` says of how it was found.
+
+    With ``clicks``: the plane fitted to the depth of the region the three clicked pixels span
+    (:func:`_clicked_plane`). Else the side-region fit (:func:`sample_support_points`, NeRaser's
+    sampling) where it finds a plane that touches the object
+    (:func:`~nerase.geometry.support_search.contact`); where it finds none, or one the object does
+    not touch (the ground below a bench, the bench's front face), the plane found in 3D around the
+    object (:func:`~nerase.geometry.support_search.search_support_plane`). Every normal points
+    toward the mean camera centre. An :class:`~nerase.io.InputError` saying why and what the user
+    can do when neither finds a plane the object touches."""
     toward = np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0)
     if clicks is not None:
-        return _clicked_plane(scene, clicks, depth, toward)
+        return _clicked_plane(scene, clicks, masks, depth, toward)
     support = sample_support_points(scene, masks, depth)
+    regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
+    try:
+        obj = object_points(scene, masks, depth)
+    except InputError as exc:  # no depth on the object: nothing to check a plane against, nor to search around
+        obj, no_object = None, str(exc)
     try:
         plane = fit_plane(support.points).oriented_toward(toward)
     except InputError as exc:
-        regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
-        hint = ("; multi-view depth from the photos (scene option depth_source: estimated, the default for "
-                "captures without depth) often shows the support where the field's rendered depth does not"
-                if source == "stage-one field" else "")
-        raise InputError(
-            f"{scene.root}: no support plane under the object from the {source} depth ({len(support.points)} "
-            f"points sampled in the {'/'.join(regions) or 'side'} region(s) next to the masks): {exc}. "
-            "What to do: if the object stands on (or hangs from) a flat surface, give that plane by three "
-            "clicks on it in one view, geometry: {plane: {frame: NAME, points: [[u, v], [u, v], [u, v]]}}; "
-            "if it has no support plane the photos show (a statue on a plinth seen from the front), "
-            f"geometry: {{plane: none}} (no never-seen area is carried){hint}"
-        ) from None
-    return support, plane
+        refused = (f"the side-region fit ({len(support.points)} points sampled in the {'/'.join(regions) or 'side'} "
+                   f"region(s) next to the masks): {exc}")
+    else:
+        if obj is None:
+            log.warning("support plane: the side-region fit is not checked against the object: %s", no_object)
+            return support, plane, {"search": "side regions", "contact": None}
+        radius = object_radius(obj)
+        meets = contact(plane, obj, radius)
+        if meets.touches:
+            return support, plane, {"search": "side regions", "contact": meets.as_dict()}
+        refused = (f"the side-region fit's plane does not touch the object (its lowest point {meets.lowest:+.2f} object "
+                   f"radii off it, {meets.behind:.0%} of it behind the plane)")
+    if obj is not None:
+        log.info("support plane: %s; searching around the object in 3D", refused)
+        found = search_support_plane(scene, masks, depth, toward)
+        if found.plane is not None:
+            ring = SupportPoints(found.ring, found.ring_frame, np.zeros((len(found.ring), 2)), {})
+            info = {"search": "around the object in 3D", "side_regions": refused,
+                    "contact": contact(found.plane, found.object_points, found.radius).as_dict(), **found.as_dict()}
+            return ring, found.plane, info
+        around = f"around the object in 3D, {describe(found)}"
+    else:
+        around = f"no search around the object in 3D: {no_object}"
+    hint = ("; multi-view depth from the photos (scene option depth_source: estimated, the default for "
+            "captures without depth) often shows the support where the field's rendered depth does not"
+            if source == "stage-one field" else "")
+    raise InputError(
+        f"{scene.root}: no support plane under the object from the {source} depth: {refused}; and {around}. "
+        "What to do: if the object stands on (or hangs from) a flat surface, give that plane by three "
+        "clicks on it in one view, geometry: {plane: {frame: NAME, points: [[u, v], [u, v], [u, v]]}}; "
+        "if it has no support plane the photos show (a statue on a plinth seen from the front), "
+        f"geometry: {{plane: none}} (no never-seen area is carried){hint}"
+    )
 
 
-def _clicked_plane(scene: Scene, clicks: dict, depth, toward: np.ndarray):
-    """Support points and plane of the scene option ``geometry.plane: {frame, points}``."""
+#: A clicked plane that differs from the robust fit to the depth of the clicked region by more
+#: than this (degrees) is reported with a warning.
+CLICK_DISAGREEMENT_DEG = 5.0
+
+
+def _clicked_plane(scene: Scene, clicks: dict, masks, depth, toward: np.ndarray):
+    """Support points, plane and record of the scene option ``geometry.plane: {frame, points}``:
+    the plane fitted robustly to the depth inside the triangle the three clicks span (the
+    object's mask left out); the plane through the three lifted clicks where that region gives
+    no plane. The record gives both and the angle between them."""
     frame, pixels = clicks.get("frame"), clicks.get("points")
     if frame not in scene.names:
         raise InputError(f"{scene.root}: geometry.plane clicks frame {frame!r} is not a training frame of the scene")
@@ -196,9 +240,24 @@ def _clicked_plane(scene: Scene, clicks: dict, depth, toward: np.ndarray):
                          f"got {pixels}")
     i = scene.names.index(frame)
     pts = lift_clicks(scene, i, pixels, depth)
-    plane = plane_through_points(pts).oriented_toward(toward)
-    support = SupportPoints(pts, np.full(3, i), np.asarray(pixels, dtype=np.float64), {frame: "clicked"})
-    return support, plane
+    through = plane_through_points(pts).oriented_toward(toward)
+    region = region_points(scene, i, pixels, masks, depth)
+    info = {"search": "clicked", "through_clicks": {"normal": through.normal.tolist(), "offset": float(through.offset)},
+            "region_points": int(len(region))}
+    try:
+        plane = fit_plane(region).oriented_toward(toward)
+    except InputError as exc:
+        info["region_fit"] = f"no plane from the depth of the clicked region: {exc}; the plane through the clicks is used"
+        log.warning("geometry.plane clicks in %s: %s", frame, info["region_fit"])
+        support = SupportPoints(pts, np.full(3, i), np.asarray(pixels, dtype=np.float64), {frame: "clicked"})
+        return support, through, info
+    angle = float(np.degrees(np.arccos(np.clip(abs(plane.normal @ through.normal), 0.0, 1.0))))
+    info["disagreement_deg"] = angle
+    if angle > CLICK_DISAGREEMENT_DEG:
+        log.warning("geometry.plane clicks in %s: the plane through the three clicks is %.1f degrees off the depth of "
+                    "the region they span (%d points); the region's fit is used", frame, angle, len(region))
+    support = SupportPoints(region, np.full(len(region), i), np.zeros((len(region), 2)), {frame: "clicked region"})
+    return support, plane, info
 
 
 def object_silhouettes(masks: list[np.ndarray], dilation_px: int) -> list[np.ndarray]:
