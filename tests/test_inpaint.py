@@ -651,3 +651,22 @@ def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(
     assert loaded == ["lama.onnx"]
     assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin")}, "onnx",
                                    "the model")
+
+
+def test_the_skip_render_is_checked_against_the_depth_inside_the_masks(tmp_path: Path) -> None:
+    """A skip render whose depth inside the mask is the object's own (the box did not skip it)
+    counts as still on the object; one that ends a box's depth or more behind it does not; a
+    scene without depth is not checked."""
+    from nerase.steps.erase import still_on_object
+
+    scene = simulate_and_import(tmp_path, red_box_spec(frames=3, size=(64, 48)), "still")
+    z = scene.depth(0, normalized=True)
+    m = scene.mask(0)
+    n_still, n = still_on_object(scene, 0, m, {"depth": z})
+    assert n > 20 and n_still == n
+    n_still, n2 = still_on_object(scene, 0, m, {"depth": np.where(m, 1.3 * z, z)})
+    assert n2 == n and n_still == 0
+    half = np.where(m & (np.arange(64)[None, :] < 32), 1.3 * z, z)
+    n_still, _ = still_on_object(scene, 0, m, {"depth": half})
+    assert 0 < n_still < n
+    assert still_on_object(scene.with_depth("none"), 0, m, {"depth": z}) == (0, 0)

@@ -129,6 +129,7 @@ def test_the_geometry_step_searches_around_the_object_when_the_side_regions_give
     assert rec["search"] == "around the object in 3D" and "does not touch the object" in rec["side_regions"]
     assert rec["contact"]["touches"] and len(rec["candidates"]) >= 1
     assert _angle(rec["world"]["normal"], truth) < 1.0
+    assert json.loads((tmp_path / "geo" / "box.json").read_text())["object_depth_inside"] > 0.9
     monkeypatch.undo()
     step.removal_geometry(scene.root, masks, tmp_path / "geo2")
     rec = json.loads((tmp_path / "geo2" / "plane.json").read_text())
@@ -167,3 +168,30 @@ def test_a_clicked_plane_is_fitted_to_the_depth_of_the_region_the_clicks_span(tm
         assert rec["disagreement_deg"] < 2.0 and through < 2.0
     else:
         assert rec["disagreement_deg"] > 10.0 and through > 10.0
+
+
+def test_a_box_that_misses_the_object_is_reported(tmp_path: Path, caplog) -> None:
+    """The geometry step's box check: the share of the object's depth points inside the box; a box
+    moved off the object by its own width holds few of them, and the log says it misses."""
+    import cv2
+    from tiny_scene import red_box_spec, simulate_and_import
+
+    from nerase.geometry.records import load_boxes
+    from nerase.rays import Box
+    from nerase.scene import load_masks
+    from nerase.steps.geometry import box_holds_object, removal_geometry
+
+    scene = simulate_and_import(tmp_path, red_box_spec(frames=6, size=(64, 48)), "hold")
+    folder = tmp_path / "masks"
+    folder.mkdir()
+    for i, f in enumerate(scene.frames):
+        cv2.imwrite(str(folder / f"{f.name}.png"), scene.mask(i).astype(np.uint8) * 255)
+    removal_geometry(scene.root, folder, tmp_path / "geo")
+    box = load_boxes(tmp_path / "geo" / "box.json")[0]
+    masks = load_masks(scene, folder)
+    assert box_holds_object(scene, masks, "sensor", [box], 0.0) > 0.9
+    moved = Box(np.asarray(box.center) + 2.0 * np.asarray(box.half_extents)[0] * np.asarray(box.axes)[0], box.axes,
+                box.half_extents)
+    with caplog.at_level("WARNING", logger="nerase.geometry"):
+        assert box_holds_object(scene, masks, "sensor", [moved], 0.0) < 0.5
+    assert "misses the object" in caplog.text

@@ -195,6 +195,9 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
     assert erased["reference"] and erased["carried_frames"] >= 25 and erased["reprojected_share"] > 0.5, erased
     assert erased["held_out_frames_copied"] == 3
+    # the skip render no longer lands on the box: its depth inside the masks is off the box's surface
+    assert erased["skip_checked_px"] > 1000 and erased["skip_still_on_object_share"] < 0.05, erased
+    assert json.loads((res / "demo" / "geometry" / "box.json").read_text())["object_depth_inside"] > 0.9
     s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
     assert s2["steps"] > 0
     assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 30

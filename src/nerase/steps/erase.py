@@ -49,6 +49,7 @@ light module the workflow reads when it starts.
 
 from __future__ import annotations
 
+import logging
 import shutil
 from pathlib import Path
 
@@ -66,10 +67,13 @@ from nerase.inpaint.carry import carry_nsa
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_frame_inpaint
 from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
+from nerase.morphology import erode
 from nerase.rays import Box
 from nerase.scene import Scene, load_masks, open_scene
 from nerase.steps.render import to_u8
 from nerase.steps.variants import VARIANTS, EraseVariant
+
+log = logging.getLogger("nerase.erase")
 
 
 def erase_frames(
@@ -218,6 +222,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
     and, per frame, the pixels filled from photos.
     """
     out, filled, total, filled_masks = [], 0, 0, []
+    still, seen = 0, 0
     cache: dict[int, np.ndarray] = {}
     pl = (plane.normal, plane.offset) if plane else None
     for i in tqdm(range(len(scene)), desc="skip render", disable=not progress, mininterval=5.0):
@@ -226,6 +231,8 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
         if masks[i].any():
             r = render(i, list(boxes))
             rgb = r["rgb"]
+            n_still, n_seen = still_on_object(scene, i, masks[i], r)
+            still, seen = still + n_still, seen + n_seen
             if reproject:
                 rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
                 filled += int(ok.sum())
@@ -233,7 +240,30 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
             photo = np.where(masks[i][..., None], rgb, photo).astype(np.float32)
         out.append(photo)
         filled_masks.append(ok)
-    return out, {"reprojected_share": filled / max(total, 1) if reproject else 0.0}, filled_masks
+    report = {"reprojected_share": filled / max(total, 1) if reproject else 0.0,
+              "skip_still_on_object_share": still / seen if seen else None, "skip_checked_px": seen}
+    if seen and still / seen > STILL_ON_OBJECT_WARN:
+        log.warning("the skip render still lands on the object in %.0f %% of the masked pixels with depth: the box "
+                    "(geometry/box.json) does not contain the object; see geometry/geometry.png", 100 * still / seen)
+    return out, report, filled_masks
+
+
+#: The skip render "still lands on the object" where its depth is within STILL_REL of the scene's
+#: depth inside the mask (eroded by STILL_ERODE_PX, off its margin); a warning above STILL_ON_OBJECT_WARN.
+STILL_REL, STILL_ERODE_PX, STILL_ON_OBJECT_WARN = 0.02, 2, 0.05
+
+
+def still_on_object(scene: Scene, i: int, mask: np.ndarray, render: dict) -> tuple[int, int]:
+    """Of frame ``i``'s masked pixels (eroded) with a depth of the scene's own, how many the skip
+    render ``render`` (the field with the boxes skipped) still ends on the object at (its depth
+    within STILL_REL of the scene's), and how many were checked; (0, 0) without depth."""
+    z = scene.depth(i, normalized=True)
+    if z is None:
+        return 0, 0
+    m = erode(mask, STILL_ERODE_PX) & (z > 0) & np.isfinite(z)
+    zs = np.asarray(render["depth"], np.float64)
+    near = np.abs(zs[m] - z[m]) <= STILL_REL * z[m]
+    return int(near.sum()), int(m.sum())
 
 
 def write_erased_scene(scene: Scene, erased: dict[str, tuple[np.ndarray, np.ndarray]], out_dir: str | Path,

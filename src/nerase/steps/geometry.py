@@ -109,6 +109,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     pca_boxes = unrectified_boxes(grid.occupied_points, boxes, 0.0)
     pca_nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in pca_boxes]
     t["principal_axes_s"] = time.perf_counter() - t0
+    inside = box_holds_object(scene, masks, depth, boxes, grid.voxel)
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
@@ -118,7 +119,8 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         write_json(tmp / "plane.json", record)
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         for name, records in (
-            ("box", [box_record(scene, b, g) for b, g in zip(boxes, objects, strict=True)]),
+            ("box", [{**box_record(scene, b, g), "object_depth_inside": inside}
+                     for b, g in zip(boxes, objects, strict=True)]),
             ("nsa", [nsa_record(scene, a) for a in nsas]),
             ("box_pca", [{**box_record(scene, b, g), "rectified": False} for b, g in zip(pca_boxes, objects, strict=True)]),
             ("nsa_pca", [nsa_record(scene, a) for a in pca_nsas]),
@@ -128,9 +130,34 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         fr = scene.frames[i]
         draw_geometry(scene.image(i), fr.K, fr.c2w, plane, box, nsa, points=support.points[support.frame == i],
                       path=tmp / "geometry.png", more_boxes=boxes[1:], more_nsas=nsas[1:])
-    return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes),
+    return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes), "object_depth_inside": inside,
             "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}
+
+
+#: The boxes should hold at least this share of the depth inside the masks (the object's visible
+#: surface); a warning below.
+MIN_INSIDE = 0.8
+
+
+def box_holds_object(scene: Scene, masks, depth, boxes, voxel: float) -> float | None:
+    """The share of the object's surface points (the depth inside its masks, eroded:
+    :func:`~nerase.geometry.support_search.object_points`) that lie inside one of ``boxes`` grown
+    by a voxel; a warning below ``MIN_INSIDE`` (the box misses the object), None without such depth."""
+    try:
+        pts = object_points(scene, masks, depth)
+    except InputError as exc:
+        log.info("box check skipped: %s", exc)
+        return None
+    hit = np.zeros(len(pts), bool)
+    for b in boxes:
+        local = (pts - np.asarray(b.center)) @ np.asarray(b.axes).T
+        hit |= np.all(np.abs(local) <= np.asarray(b.half_extents) + voxel, axis=1)
+    share = float(hit.mean())
+    if share < MIN_INSIDE:
+        log.warning("the box holds only %.0f %% of the object's depth points (the depth inside its masks): it misses the "
+                    "object; see geometry.png", 100 * share)
+    return share
 
 
 def _map_depth(scene: Scene):
