@@ -118,10 +118,11 @@ def _frames(scene: Scene, get_mask, frames) -> list[int]:
     return idx
 
 
-def _lift(scene: Scene, i: int, d: np.ndarray, sel: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def _lift(scene: Scene, i: int, d: np.ndarray, sel: np.ndarray, rng: np.random.Generator,
+          at_most: int | None = PER_FRAME) -> np.ndarray:
     vv, uu = np.nonzero(sel & (d > 0) & np.isfinite(d))
-    if vv.size > PER_FRAME:
-        pick = rng.choice(vv.size, PER_FRAME, replace=False)
+    if at_most is not None and vv.size > at_most:
+        pick = rng.choice(vv.size, at_most, replace=False)
         vv, uu = vv[pick], uu[pick]
     fr = scene.frames[i]
     z = d[vv, uu].astype(np.float64)
@@ -188,11 +189,16 @@ def ring_points(scene: Scene, masks: MaskSource, depth: DepthSource, obj: np.nda
         width = max(RING_GAP_PX + 4, int(round(RING_WIDTH * np.sqrt(m.sum()))))
         outer = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1, 2 * width + 1))) > 0
         inner = cv2.dilate(m, np.ones((2 * RING_GAP_PX + 1, 2 * RING_GAP_PX + 1), np.uint8)) > 0
-        pts = _lift(scene, i, np.asarray(d, np.float64), outer & ~inner, rng)
+        # every pixel of the band first, then those next to the object, then at most PER_FRAME of them:
+        # most of a band may be far background (a hedge behind, the ground below a bench)
+        pts = _lift(scene, i, np.asarray(d, np.float64), outer & ~inner, rng, at_most=None)
         if len(pts):
             near, _ = tree.query(pts, distance_upper_bound=RING_RADII * radius)
-            out.append(pts[np.isfinite(near)])
-            idx.append(np.full(len(out[-1]), i))
+            pts = pts[np.isfinite(near)]
+            if len(pts) > PER_FRAME:
+                pts = pts[rng.choice(len(pts), PER_FRAME, replace=False)]
+            out.append(pts)
+            idx.append(np.full(len(pts), i))
     if not out:
         return np.zeros((0, 3)), np.zeros(0, int)
     return np.concatenate(out), np.concatenate(idx)
