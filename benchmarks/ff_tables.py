@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from depth_tables import box_ious, plane_error  # noqa: E402
 
-from nerase.publish import make_record, table, write_record  # noqa: E402
+from nerase.publish import code_state, machine, make_record, table, write_record  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
 
 SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb")
@@ -89,8 +89,8 @@ def scene_rows(results: Path, label: str, name: str) -> tuple[list, list[list]]:
     tuned = "tuned on" if name in TUNED else "reported"
     if not plane_path.is_file():
         log = results / "logs" / "removal_geometry" / f"{name}.log"
-        why = next((ln.strip()[:160] for ln in (log.read_text().splitlines() if log.is_file() else [])
-                    if "InputError" in ln or "no support plane" in ln), "no geometry")
+        why = next((ln.split("bad input: ", 1)[-1].split(": ", 1)[-1][:120] for ln in
+                    (log.read_text().splitlines() if log.is_file() else []) if "bad input: " in ln), "no geometry")
         return [name, label, tuned, None, f"failed: {why}", None, None, None, None], []
     metrics_path = base / "removal" / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
@@ -116,9 +116,15 @@ def _round(x, digits: int):
 
 
 def provenance(results: Path) -> tuple[dict, str, dict]:
+    """The commit, date and machine of the run that made ``results``: its summary's provenance, or
+    where a failed scene kept the summary from running (``--keep-going``), the repository the
+    results folder lies in (the checkout that ran) and this machine, today."""
     prov = results / "summary" / "provenance.json"
     if not prov.is_file():
-        raise SystemExit(f"{prov}: missing; run the workflow's summary before publishing")
+        repo = results.resolve().parent
+        if not (repo / ".git").exists():
+            raise SystemExit(f"{prov}: missing, and {repo} is not the checkout that ran it")
+        return code_state(repo), dt.date.today().isoformat(), machine()
     data = json.loads(prov.read_text())
     return data["git"], dt.date.fromtimestamp(prov.stat().st_mtime).isoformat(), {**data["machine"],
                                                                                   "python": data.get("python")}
@@ -129,6 +135,7 @@ def main() -> int:
     ap.add_argument("results", nargs="+", help="RESULTS[:LABEL]")
     ap.add_argument("--publish", metavar="ID")
     ap.add_argument("--made-by", default="snakemake --cores 2 --keep-going --configfile config/removal_sims_ff.yaml")
+    ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
     args = ap.parse_args()
     runs = [(Path(r.split(":")[0]), r.split(":")[1] if ":" in r else Path(r).name) for r in args.results]
     geo, rem, commits = [], [], {}
@@ -139,8 +146,7 @@ def main() -> int:
                 geo.append(g)
             rem += r
     for results, label in runs:
-        p = results / "summary" / "provenance.json"
-        commits[label] = json.loads(p.read_text())["git"]["commit"][:7] if p.is_file() else None
+        commits[label] = (provenance(results)[0].get("commit") or "?")[:7]
     geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU",
                 "skip render on the object", "reprojected share (method)", "reprojected share (d)"]
     rem_cols = ["scene", "run", "method", "masked PSNR", "train", "held out (free sweep)"]
@@ -174,7 +180,7 @@ def main() -> int:
                               "poses (ff_bench_phone_rgb: simulated tracking noise)"],
                 "note": "ff_bench has the simulator's exact sensor depth; the _rgb scenes estimate depth from "
                         "the photos; ff_bench_phone_rgb has phone effects (pose noise, exposure, blur, shadows)."},
-        order=15, base=ROOT, code=code, date=date, host=host)
+        notes=args.note, order=15, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
     return 0
 
