@@ -456,3 +456,17 @@ def test_test_mask_folder_needs_a_holdout(tmp_path: Path) -> None:
     (src / "test_label").mkdir()
     with pytest.raises(InputError, match=r"test_mask_folder 'test_label' is set but no frame is held out"):
         import_scene(src, tmp_path / "out", "t", {"test_mask_folder": "test_label"})
+
+
+def test_the_colmap_fallback_on_an_llffs_images_n_is_not_shrunk_twice(tmp_path: Path) -> None:
+    """The fallback poses ``images_4/`` for ``downscale: 4`` (the photos the import reads); the
+    import then takes them as already that small, as the LLFF reader does, not a further quarter."""
+    from nerase.importers import read_raw
+
+    src = write_colmap(tmp_path / "cap", cameras(n=4), K)
+    model = src / "sparse" / "0"
+    assert read_raw(src, "llff", {"downscale": 4}, colmap_dir=model).downscale_done == 1.0  # images/ full size
+    (src / "images").rename(src / "images_4")
+    raw = read_raw(src, "llff", {"downscale": 4}, colmap_dir=model)
+    assert raw.downscale_done == 4.0 and raw.frames[0].image.parent.name == "images_4"
+    assert read_raw(src, "colmap", {"downscale": 4, "image_folder": "images_4"}, colmap_dir=model).downscale_done == 1.0

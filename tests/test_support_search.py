@@ -13,14 +13,14 @@ import pytest
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.support_search import candidate_planes, contact, object_radius
 
-RNG = np.random.default_rng(0)
-
 
 def _sheet(n: int, origin, u, v, lo, hi, noise: float = 0.002) -> np.ndarray:
-    a = RNG.uniform(lo[0], hi[0], n)
-    b = RNG.uniform(lo[1], hi[1], n)
+    # each sheet seeded by its own arguments: the same points whatever the tests run, in any order
+    rng = np.random.default_rng([n, *np.round(np.asarray([*origin, *u, *v, *lo, *hi]) * 1000).astype(int) % 9973])
+    a = rng.uniform(lo[0], hi[0], n)
+    b = rng.uniform(lo[1], hi[1], n)
     normal = np.cross(u, v)
-    return np.asarray(origin) + a[:, None] * np.asarray(u) + b[:, None] * np.asarray(v) + RNG.normal(0, noise, (n, 1)) * normal
+    return np.asarray(origin) + a[:, None] * np.asarray(u) + b[:, None] * np.asarray(v) + rng.normal(0, noise, (n, 1)) * normal
 
 
 def _box_surface(center, half, n: int = 1500, faces=("top", "front", "right")) -> np.ndarray:
@@ -79,16 +79,17 @@ def test_the_box_on_the_end_of_a_bench_stands_on_the_bench_top_not_the_ground_or
 
 def test_a_plaque_hangs_from_its_wall_and_a_ball_touches_its_floor() -> None:
     # a plaque 4 cm thick on a wall x = 0, seen from +x; a shelf below it that does not meet it
-    plaque = _box_surface([0.02, 0.0, 1.2], [0.02, 0.12, 0.09], faces=("front",))
-    plaque = np.concatenate([plaque[:, [1, 0, 2]] * [1, -1, 1] + [0.0, 0, 0],
-                             _sheet(300, [0.04, 0, 1.2], [0, 1, 0], [0, 0, 1], [-0.12, -0.09], [0.12, 0.09])])
+    plaque = np.concatenate([  # its front face 4 cm off the wall and its top edge
+        _sheet(300, [0.04, 0, 1.2], [0, 1, 0], [0, 0, 1], [-0.12, -0.09], [0.12, 0.09]),
+        _sheet(100, [0.0, 0, 1.29], [1, 0, 0], [0, 1, 0], [0.005, -0.12], [0.04, 0.12])])
     wall = _sheet(1500, [0, 0, 1.2], [0, 1, 0], [0, 0, 1], [-0.3, -0.25], [0.3, 0.25])
-    cands, best = _choose(wall, plaque[plaque[:, 0] > 0.01], toward=[1.5, 0.0, 1.3])
+    cands, best = _choose(wall, plaque, toward=[1.5, 0.0, 1.3])
     assert best is not None and _angle(best.plane.normal, [1, 0, 0]) < 1.0 and best.plane.normal[0] > 0
     # a ball of radius 0.1 on the floor, seen from above: its lowest visible points are well above
     # the contact point, yet the floor is its support
-    a = RNG.uniform(0, 2 * np.pi, 3000)
-    el = RNG.uniform(np.radians(-20), np.radians(90), 3000)
+    rng = np.random.default_rng(5)
+    a = rng.uniform(0, 2 * np.pi, 3000)
+    el = rng.uniform(np.radians(-20), np.radians(90), 3000)
     ball = np.stack([0.1 * np.cos(el) * np.cos(a), 0.1 * np.cos(el) * np.sin(a), 0.1 + 0.1 * np.sin(el)], 1)
     floor = _sheet(2000, [0, 0, 0], [1, 0, 0], [0, 1, 0], [-0.2, -0.2], [0.2, 0.2])
     floor = floor[np.hypot(floor[:, 0], floor[:, 1]) > 0.05]
@@ -190,8 +191,8 @@ def test_a_box_that_misses_the_object_is_reported(tmp_path: Path, caplog) -> Non
     box = load_boxes(tmp_path / "geo" / "box.json")[0]
     masks = load_masks(scene, folder)
     assert box_holds_object(scene, masks, "sensor", [box], 0.0) > 0.9
-    moved = Box(np.asarray(box.center) + 2.0 * np.asarray(box.half_extents)[0] * np.asarray(box.axes)[0], box.axes,
-                box.half_extents)
+    moved = Box(np.asarray(box.center) + 2.0 * np.asarray(box.half_extents)[1] * np.asarray(box.axes)[1], box.axes,
+                box.half_extents)  # by its own width along its shorter side
     with caplog.at_level("WARNING", logger="nerase.geometry"):
         assert box_holds_object(scene, masks, "sensor", [moved], 0.0) < 0.5
     assert "misses the object" in caplog.text

@@ -14,10 +14,11 @@ fits. Here instead:
 3. **candidate planes**: sequential RANSAC fits on the ring with an inlier distance of
    ``INLIER_RADII`` object radii, each removing its inliers (:func:`candidate_planes`), each
    normal turned toward the cameras;
-4. **the support**: among the candidates, the plane the object touches (:func:`touches`): its
-   lowest points lie on it and hardly any lie behind it (a box on a bench top, a plaque on a wall:
-   it stands on or hangs from the plane; the bench's front face has the object behind it, the
-   ground below a bench does not meet it). Of those, the one with most ring points.
+4. **the support**: among the candidates, the planes the object touches (:func:`contact`): its
+   lowest visible points lie on or a little above it and hardly any lie behind it (a box on a
+   bench top, a plaque on a wall: it stands on or hangs from the plane; the bench's front face has
+   the object behind it, the ground below a bench is far below it). Of those, the nearest to the
+   object's lowest points.
 
 :func:`contact` measures how a plane meets the object; the geometry step also uses it to check
 the side-region fit before it keeps it.
@@ -222,8 +223,12 @@ def _ransac(x: np.ndarray, tol: float, rng: np.random.Generator, iterations: int
 def contact(plane: PlaneFit, obj: np.ndarray, radius: float) -> Contact:
     """How ``plane`` (its normal toward the object's side) meets the object's surface points."""
     sd = plane.signed_distance(obj) / radius
-    lowest = float(np.quantile(sd, CONTACT_QUANTILE))
-    behind = float(np.mean(sd < -BEHIND_RADII))
+    behind_mask = sd < -BEHIND_RADII
+    behind = float(np.mean(behind_mask))
+    # the lowest of the points not behind the plane: a few outliers behind it (noisy depth at the
+    # contact) are the behind share's to judge, not the contact's
+    front = sd[~behind_mask]
+    lowest = float(np.quantile(front, CONTACT_QUANTILE)) if front.size else float(np.quantile(sd, CONTACT_QUANTILE))
     return Contact(lowest, behind, -BEHIND_RADII <= lowest <= GAP_RADII and behind <= BEHIND_SHARE)
 
 
@@ -251,11 +256,13 @@ def candidate_planes(ring: np.ndarray, obj: np.ndarray, radius: float, toward: n
 
 
 def search_support_plane(scene: Scene, masks: MaskSource, depth: DepthSource, toward: np.ndarray,
-                         seed: int = 0) -> SupportSearch:
+                         seed: int = 0, object_masks: MaskSource | None = None) -> SupportSearch:
     """The support plane found in 3D around the object (see the module's docstring): the
     touching candidate nearest the object's lowest points; ``plane`` is None when no candidate
-    touches the object (the caller says why, from ``candidates``)."""
-    obj = object_points(scene, masks, depth, seed=seed)
+    touches the object (the caller says why, from ``candidates``). ``object_masks``: the object's
+    own silhouettes where ``masks`` were grown by a margin (the object's surface is read from them;
+    the ring lies outside ``masks``)."""
+    obj = object_points(scene, masks if object_masks is None else object_masks, depth, seed=seed)
     radius = object_radius(obj)
     ring, ring_frame = ring_points(scene, masks, depth, obj, radius, seed=seed)
     cands = candidate_planes(ring, obj, radius, toward, seed=seed) if len(ring) >= 10 else []

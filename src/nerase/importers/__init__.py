@@ -7,6 +7,7 @@ Formats, in detection order: ``transforms`` (nerfstudio / instant-ngp / Blender)
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from nerase.importers import colmap_model, llff, polycam, rgbd, transforms
@@ -54,7 +55,11 @@ def read_raw(path: Path, fmt: str, options: dict, colmap_dir: Path | None = None
     """Read a capture's metadata (no pixel work). ``colmap_dir``: the fallback's model, if used."""
     if colmap_dir is not None:
         src = sfm_image_dir(path, fmt, options)
-        return colmap_model.read_colmap(path, options, model_dir=colmap_dir, image_dir=src)
+        raw = colmap_model.read_colmap(path, options, model_dir=colmap_dir, image_dir=src)
+        down = int(round(float(options.get("downscale", 1))))
+        if fmt == "llff" and down > 1 and src.name == f"images_{down}":  # as the LLFF reader: already that small
+            raw = dataclasses.replace(raw, downscale_done=float(down))
+        return raw
     if fmt == "transforms":
         return transforms.read_transforms(path, options)
     if fmt == "llff":

@@ -146,7 +146,7 @@ def apply_test_masks(raw: RawScene, frames: list[RawFrame], splits: list[str], o
         order = sorted(evals, key=lambda i: _natural(frames[i].name))
         for i, p in zip(order, files, strict=True):
             out[i] = replace(frames[i], mask=p, mask_from_alpha=False)
-        log.info("%s: no mask file is named after a held-out frame; matched by position (natural sort): %s",
+        log.warning("%s: no mask file is named after a held-out frame; matched by position (natural sort): %s",
                  folder, ", ".join(f"{p.name} -> {frames[i].name}" for i, p in zip(order, files, strict=True)))
         return out
     if missing:

@@ -91,7 +91,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
-    support, plane, found = _support_plane(scene, masks, depth, source, clicks)
+    support, plane, found = _support_plane(scene, masks, depth, source, clicks, silhouettes)
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     voted = vote_occupancy(scene, silhouettes, tau=tau, depth=depth)
@@ -109,7 +109,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     pca_boxes = unrectified_boxes(grid.occupied_points, boxes, 0.0)
     pca_nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in pca_boxes]
     t["principal_axes_s"] = time.perf_counter() - t0
-    inside = box_holds_object(scene, masks, depth, boxes, grid.voxel)
+    inside = box_holds_object(scene, silhouettes, depth, boxes, grid.voxel)
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
@@ -136,14 +136,15 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
 
 
 #: The boxes should hold at least this share of the depth inside the masks (the object's visible
-#: surface); a warning below.
-MIN_INSIDE = 0.8
+#: surface), within INSIDE_TOL of the box's largest half extent (noisy depth); a warning below.
+MIN_INSIDE, INSIDE_TOL = 0.8, 0.1
 
 
 def box_holds_object(scene: Scene, masks, depth, boxes, voxel: float) -> float | None:
-    """The share of the object's surface points (the depth inside its masks, eroded:
-    :func:`~nerase.geometry.support_search.object_points`) that lie inside one of ``boxes`` grown
-    by a voxel; a warning below ``MIN_INSIDE`` (the box misses the object), None without such depth."""
+    """The share of the object's surface points (the depth inside ``masks``, eroded: the object's
+    silhouettes, :func:`~nerase.geometry.support_search.object_points`) that lie inside one of
+    ``boxes`` grown by a voxel or ``INSIDE_TOL`` of its size; a warning below ``MIN_INSIDE`` (the
+    box misses the object), None without such depth."""
     try:
         pts = object_points(scene, masks, depth)
     except InputError as exc:
@@ -152,7 +153,8 @@ def box_holds_object(scene: Scene, masks, depth, boxes, voxel: float) -> float |
     hit = np.zeros(len(pts), bool)
     for b in boxes:
         local = (pts - np.asarray(b.center)) @ np.asarray(b.axes).T
-        hit |= np.all(np.abs(local) <= np.asarray(b.half_extents) + voxel, axis=1)
+        half = np.asarray(b.half_extents)
+        hit |= np.all(np.abs(local) <= half + max(voxel, INSIDE_TOL * float(half.max())), axis=1)
     share = float(hit.mean())
     if share < MIN_INSIDE:
         log.warning("the box holds only %.0f %% of the object's depth points (the depth inside its masks): it misses the "
@@ -191,7 +193,7 @@ def _best_masked_frame(masks) -> int:
     return int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
 
 
-def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None = None):
+def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None = None, silhouettes=None):
     """The support points, the plane and what ``plane.json`` says of how it was found.
 
     With ``clicks``: the plane fitted to the depth of the region the three clicked pixels span
@@ -200,17 +202,19 @@ def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None 
     (:func:`~nerase.geometry.support_search.contact`); where it finds none, or one the object does
     not touch (the ground below a bench, the bench's front face), the plane found in 3D around the
     object (:func:`~nerase.geometry.support_search.search_support_plane`). Every normal points
-    toward the mean camera centre. An :class:`~nerase.io.InputError` saying why and what the user
-    can do when neither finds a plane the object touches."""
+    toward the mean camera centre. Where the search finds none either, a side-region plane the
+    object does not touch is kept with a warning (``contact.touches`` false in ``plane.json``); an
+    :class:`~nerase.io.InputError` saying why and what the user can do when there is no plane at all."""
     toward = np.mean([f.c2w[:3, 3] for f in scene.frames], axis=0)
     if clicks is not None:
         return _clicked_plane(scene, clicks, masks, depth, toward)
     support = sample_support_points(scene, masks, depth)
     regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
     try:
-        obj = object_points(scene, masks, depth)
+        obj = object_points(scene, masks if silhouettes is None else silhouettes, depth)
     except InputError as exc:  # no depth on the object: nothing to check a plane against, nor to search around
         obj, no_object = None, str(exc)
+    kept = None  # a side-region plane the object does not touch: kept, with a warning, when the search finds none
     try:
         plane = fit_plane(support.points).oriented_toward(toward)
     except InputError as exc:
@@ -226,15 +230,20 @@ def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None 
             return support, plane, {"search": "side regions", "contact": meets.as_dict()}
         refused = (f"the side-region fit's plane does not touch the object (its lowest point {meets.lowest:+.2f} object "
                    f"radii off it, {meets.behind:.0%} of it behind the plane)")
+        kept = (plane, meets)
     if obj is not None:
         log.info("support plane: %s; searching around the object in 3D", refused)
-        found = search_support_plane(scene, masks, depth, toward)
+        found = search_support_plane(scene, masks, depth, toward, object_masks=silhouettes)
         if found.plane is not None:
             ring = SupportPoints(found.ring, found.ring_frame, np.zeros((len(found.ring), 2)), {})
             info = {"search": "around the object in 3D", "side_regions": refused,
                     "contact": contact(found.plane, found.object_points, found.radius).as_dict(), **found.as_dict()}
             return ring, found.plane, info
         around = f"around the object in 3D, {describe(found)}"
+        if kept is not None:
+            log.warning("support plane: %s, and %s; the side-region plane is kept: check geometry.png", refused, around)
+            return support, kept[0], {"search": "side regions", "contact": kept[1].as_dict(), "side_regions": refused,
+                                      "around": around, **found.as_dict()}
     else:
         around = f"no search around the object in 3D: {no_object}"
     hint = ("; multi-view depth from the photos (scene option depth_source: estimated, the default for "
