@@ -232,16 +232,22 @@ def contact(plane: PlaneFit, obj: np.ndarray, radius: float) -> Contact:
     return Contact(lowest, behind, -BEHIND_RADII <= lowest <= GAP_RADII and behind <= BEHIND_SHARE)
 
 
+#: Two candidates are one surface split by the inlier distance (noisy depth is thicker than it)
+#: when their normals are within MERGE_DEG and their offsets within MERGE_RADII object radii.
+MERGE_DEG, MERGE_RADII = 3.0, 0.2
+
+
 def candidate_planes(ring: np.ndarray, obj: np.ndarray, radius: float, toward: np.ndarray,
                      seed: int = 0) -> list[Candidate]:
     """Planes of the ring by sequential RANSAC (``MAX_PLANES`` at most, each holding at least
-    ``MIN_PLANE_SHARE`` of the ring), each refitted robustly to its inliers and turned toward
-    ``toward`` (the cameras), with its :func:`contact` with the object."""
+    ``MIN_PLANE_SHARE`` of the ring), candidates of one surface merged (``MERGE_DEG``,
+    ``MERGE_RADII``), each refitted robustly to its inliers and turned toward ``toward`` (the
+    cameras), with its :func:`contact` with the object."""
     rng = np.random.default_rng((seed, 3))
     tol = INLIER_RADII * radius
     left = np.asarray(ring, np.float64)
-    out: list[Candidate] = []
-    while len(out) < MAX_PLANES and len(left) >= max(10, MIN_PLANE_SHARE * len(ring)):
+    found: list[tuple[PlaneFit, np.ndarray]] = []
+    while len(found) < MAX_PLANES and len(left) >= max(10, MIN_PLANE_SHARE * len(ring)):
         inl = _ransac(left, tol, rng)
         if inl.sum() < max(10, MIN_PLANE_SHARE * len(ring)):
             break
@@ -250,9 +256,21 @@ def candidate_planes(ring: np.ndarray, obj: np.ndarray, radius: float, toward: n
         except InputError:  # a thick or degenerate set: not a plane; drop it and go on
             left = left[~inl]
             continue
-        out.append(Candidate(plane, int(inl.sum()), contact(plane, obj, radius)))
+        pts = left[inl]
+        for k, (other, other_pts) in enumerate(found):
+            angle = np.degrees(np.arccos(np.clip(abs(float(other.normal @ plane.normal)), 0.0, 1.0)))
+            gap = abs(float(np.median(other.signed_distance(pts))))
+            if angle <= MERGE_DEG and gap <= MERGE_RADII * radius:
+                both = np.concatenate([other_pts, pts])
+                try:
+                    found[k] = (fit_plane(both).oriented_toward(toward), both)
+                except InputError:
+                    pass
+                break
+        else:
+            found.append((plane, pts))
         left = left[~inl]
-    return out
+    return [Candidate(plane, len(pts), contact(plane, obj, radius)) for plane, pts in found]
 
 
 def search_support_plane(scene: Scene, masks: MaskSource, depth: DepthSource, toward: np.ndarray,
@@ -267,7 +285,8 @@ def search_support_plane(scene: Scene, masks: MaskSource, depth: DepthSource, to
     ring, ring_frame = ring_points(scene, masks, depth, obj, radius, seed=seed)
     cands = candidate_planes(ring, obj, radius, toward, seed=seed) if len(ring) >= 10 else []
     touching = [c for c in cands if c.contact.touches]
-    plane = min(touching, key=lambda c: abs(c.contact.lowest)).plane if touching else None
+    # the nearest to the object's lowest points, a plane with part of the object behind it last
+    plane = min(touching, key=lambda c: abs(c.contact.lowest) + c.contact.behind).plane if touching else None
     for c in cands:
         log.info("support candidate: normal %s, %d ring points, lowest object point %.3f radii, %.0f %% behind%s",
                  np.round(c.plane.normal, 3).tolist(), c.points, c.contact.lowest, 100 * c.contact.behind,
