@@ -97,27 +97,34 @@ def test_a_plaque_hangs_from_its_wall_and_a_ball_touches_its_floor() -> None:
     assert best is not None and _angle(best.plane.normal, [0, 0, 1]) < 1.0 and best.contact.lowest > 0.1
 
 
+def _bench(tmp_path: Path, frames: int, width: int, height: int):
+    """config/sim/ff_bench.yaml small, imported, its true masks in ``tmp_path/masks``: the scene,
+    the masks folder and the true support normal."""
+    from tiny_scene import simulate_and_import
+
+    from nerase.sim.spec import load_spec
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "config" / "sim" / "ff_bench.yaml")
+    spec.update(frames=frames, free_sweep=None)
+    spec["image"].update(width=width, height=height)
+    scene = simulate_and_import(tmp_path, spec, "bench")
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    for f in scene.frames:
+        (masks / f"{f.name}.png").write_bytes((tmp_path / "gt" / "masks" / "box" / f"{f.name}.png").read_bytes())
+    return scene, masks, json.loads((tmp_path / "gt" / "scene.json").read_text())["plane"]["normal"]
+
+
 def test_the_geometry_step_searches_around_the_object_when_the_side_regions_give_a_plane_it_does_not_touch(
         tmp_path: Path, monkeypatch) -> None:
     """A forward-facing capture of a box on the end of a bench (config/sim/ff_bench.yaml, small):
     where the side-region fit gives the ground below the bench (as it may where the side region
     shows the bench's front and the ground), the step says so and takes the bench top found around
     the object in 3D, within a degree of the truth; plane.json records how."""
-    from tiny_scene import simulate_and_import
-
     import nerase.steps.geometry as step
     from nerase.geometry.plane import fit_plane
-    from nerase.sim.spec import load_spec
 
-    spec = load_spec(Path(__file__).resolve().parents[1] / "config" / "sim" / "ff_bench.yaml")
-    spec.update(frames=10, free_sweep=None)
-    spec["image"].update(width=96, height=72)
-    scene = simulate_and_import(tmp_path, spec, "bench")
-    masks = tmp_path / "masks"
-    masks.mkdir()
-    for f in scene.frames:
-        (masks / f"{f.name}.png").write_bytes((tmp_path / "gt" / "masks" / "box" / f"{f.name}.png").read_bytes())
-    truth = json.loads((tmp_path / "gt" / "scene.json").read_text())["plane"]["normal"]
+    scene, masks, truth = _bench(tmp_path, frames=10, width=96, height=72)
 
     def ground(points):  # the side regions' fit, moved down to the ground 0.45 m below
         p = fit_plane(points)
@@ -144,24 +151,13 @@ def test_a_clicked_plane_is_fitted_to_the_depth_of_the_region_the_clicks_span(tm
     clicks; one of them on the box's front instead tilts the plane through the clicks, but the
     region they span is mostly bench (the box's mask is left out): the fit is the bench top again
     and the disagreement is reported."""
-    from tiny_scene import simulate_and_import
-
-    from nerase.sim.spec import load_spec
     from nerase.steps.geometry import removal_geometry
 
-    spec = load_spec(Path(__file__).resolve().parents[1] / "config" / "sim" / "ff_bench.yaml")
-    spec.update(frames=6, free_sweep=None)
-    spec["image"].update(width=128, height=96)
-    scene = simulate_and_import(tmp_path, spec, "bench")
-    masks = tmp_path / "masks"
-    masks.mkdir()
-    for f in scene.frames:
-        (masks / f"{f.name}.png").write_bytes((tmp_path / "gt" / "masks" / "box" / f"{f.name}.png").read_bytes())
+    scene, masks, truth = _bench(tmp_path, frames=6, width=128, height=96)
     bench = [[4, 92], [80, 92], [10, 66]]  # the bench top in frame 0 (the box spans x 36-95, y 26-82)
     points = bench if where == "bench top" else [bench[0], bench[1], [60, 50]]
     removal_geometry(scene.root, masks, tmp_path / "geo", plane_mode={"frame": scene.names[0], "points": points})
     rec = json.loads((tmp_path / "geo" / "plane.json").read_text())
-    truth = json.loads((tmp_path / "gt" / "scene.json").read_text())["plane"]["normal"]
     assert rec["mode"] == "clicked" and rec["search"] == "clicked" and rec["region_points"] > 100
     assert _angle(rec["world"]["normal"], truth) < 1.5
     through = _angle(rec["through_clicks"]["normal"], truth)
@@ -178,6 +174,7 @@ def test_a_box_that_misses_the_object_is_reported(tmp_path: Path, caplog) -> Non
     from tiny_scene import red_box_spec, simulate_and_import
 
     from nerase.geometry.records import load_boxes
+    from nerase.geometry.support_search import object_points
     from nerase.rays import Box
     from nerase.scene import load_masks
     from nerase.steps.geometry import box_holds_object, removal_geometry
@@ -190,9 +187,10 @@ def test_a_box_that_misses_the_object_is_reported(tmp_path: Path, caplog) -> Non
     removal_geometry(scene.root, folder, tmp_path / "geo")
     box = load_boxes(tmp_path / "geo" / "box.json")[0]
     masks = load_masks(scene, folder)
-    assert box_holds_object(scene, masks, "sensor", [box], 0.0) > 0.9
+    obj = object_points(scene, masks, "sensor")
+    assert box_holds_object(obj, [box], 0.0) > 0.9
     moved = Box(np.asarray(box.center) + 2.0 * np.asarray(box.half_extents)[1] * np.asarray(box.axes)[1], box.axes,
                 box.half_extents)  # by its own width along its shorter side
     with caplog.at_level("WARNING", logger="nerase.geometry"):
-        assert box_holds_object(scene, masks, "sensor", [moved], 0.0) < 0.5
+        assert box_holds_object(obj, [moved], 0.0) < 0.5
     assert "misses the object" in caplog.text

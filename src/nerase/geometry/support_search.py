@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from nerase.camera import lift_depth
 from nerase.geometry.plane import PlaneFit, fit_plane
 from nerase.geometry.sources import DepthSource, MaskSource, depth_getter, mask_getter
 from nerase.io import InputError
@@ -126,9 +127,7 @@ def _lift(scene: Scene, i: int, d: np.ndarray, sel: np.ndarray, rng: np.random.G
         pick = rng.choice(vv.size, at_most, replace=False)
         vv, uu = vv[pick], uu[pick]
     fr = scene.frames[i]
-    z = d[vv, uu].astype(np.float64)
-    cam = np.linalg.solve(fr.K, np.stack([uu, vv, np.ones_like(uu)]).astype(np.float64)).T * z[:, None]
-    return cam @ fr.c2w[:3, :3].T + fr.c2w[:3, 3]
+    return lift_depth(d[vv, uu], fr.K, fr.c2w, uu, vv)
 
 
 #: The object's surface points are scattered, not a surface, when their radius exceeds this many
@@ -274,13 +273,13 @@ def candidate_planes(ring: np.ndarray, obj: np.ndarray, radius: float, toward: n
 
 
 def search_support_plane(scene: Scene, masks: MaskSource, depth: DepthSource, toward: np.ndarray,
-                         seed: int = 0, object_masks: MaskSource | None = None) -> SupportSearch:
+                         seed: int = 0, obj: np.ndarray | None = None) -> SupportSearch:
     """The support plane found in 3D around the object (see the module's docstring): the
     touching candidate nearest the object's lowest points; ``plane`` is None when no candidate
-    touches the object (the caller says why, from ``candidates``). ``object_masks``: the object's
-    own silhouettes where ``masks`` were grown by a margin (the object's surface is read from them;
-    the ring lies outside ``masks``)."""
-    obj = object_points(scene, masks if object_masks is None else object_masks, depth, seed=seed)
+    touches the object (the caller says why, from ``candidates``). ``obj``: the object's surface
+    points where the caller has them (:func:`object_points` of its own silhouettes, where ``masks``
+    were grown by a margin; the ring lies outside ``masks``), else read from ``masks``."""
+    obj = object_points(scene, masks, depth, seed=seed) if obj is None else obj
     radius = object_radius(obj)
     ring, ring_frame = ring_points(scene, masks, depth, obj, radius, seed=seed)
     cands = candidate_planes(ring, obj, radius, toward, seed=seed) if len(ring) >= 10 else []

@@ -91,7 +91,8 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         return _geometry_without_plane(scene, masks, silhouettes, out_dir, depth, source, tau, margin)
     t: dict[str, float] = {}
     t0 = time.perf_counter()
-    support, plane, found = _support_plane(scene, masks, depth, source, clicks, silhouettes)
+    obj = _object_surface(scene, silhouettes, depth)
+    support, plane, found = _support_plane(scene, masks, depth, source, obj, clicks)
     t["plane_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     voted = vote_occupancy(scene, silhouettes, tau=tau, depth=depth)
@@ -109,7 +110,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     pca_boxes = unrectified_boxes(grid.occupied_points, boxes, 0.0)
     pca_nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in pca_boxes]
     t["principal_axes_s"] = time.perf_counter() - t0
-    inside = box_holds_object(scene, silhouettes, depth, boxes, grid.voxel)
+    inside = box_holds_object(obj, boxes, grid.voxel)
     s = scene.scale
     box, nsa = boxes[0], nsas[0]
     with atomic_dir(out_dir) as tmp:
@@ -140,16 +141,24 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
 MIN_INSIDE, INSIDE_TOL = 0.8, 0.1
 
 
-def box_holds_object(scene: Scene, masks, depth, boxes, voxel: float) -> float | None:
-    """The share of the object's surface points (the depth inside ``masks``, eroded: the object's
-    silhouettes, :func:`~nerase.geometry.support_search.object_points`) that lie inside one of
-    ``boxes`` grown by a voxel or ``INSIDE_TOL`` of its size; a warning below ``MIN_INSIDE`` (the
-    box misses the object), None without such depth."""
+def _object_surface(scene: Scene, silhouettes, depth) -> np.ndarray | str:
+    """The object's surface points (:func:`~nerase.geometry.support_search.object_points` of its
+    silhouettes), read once for the plane's contact check, the search around the object and the box
+    check; or why there are none (the message)."""
     try:
-        pts = object_points(scene, masks, depth)
-    except InputError as exc:
-        log.info("box check skipped: %s", exc)
+        return object_points(scene, silhouettes, depth)
+    except InputError as exc:  # no depth on the object: nothing to check a plane or a box against
+        return str(exc)
+
+
+def box_holds_object(obj: np.ndarray | str, boxes, voxel: float) -> float | None:
+    """The share of the object's surface points ``obj`` (:func:`_object_surface`) that lie inside
+    one of ``boxes`` grown by a voxel or ``INSIDE_TOL`` of its size; a warning below ``MIN_INSIDE``
+    (the box misses the object), None without such points (``obj`` says why)."""
+    if isinstance(obj, str):
+        log.info("box check skipped: %s", obj)
         return None
+    pts = obj
     hit = np.zeros(len(pts), bool)
     for b in boxes:
         local = (pts - np.asarray(b.center)) @ np.asarray(b.axes).T
@@ -193,7 +202,7 @@ def _best_masked_frame(masks) -> int:
     return int(np.argmax([m.sum() if m is not None else -1 for m in masks]))
 
 
-def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None = None, silhouettes=None):
+def _support_plane(scene: Scene, masks, depth, source: str, obj: np.ndarray | str, clicks: dict | None = None):
     """The support points, the plane and what ``plane.json`` says of how it was found.
 
     With ``clicks``: the plane fitted to the depth of the region the three clicked pixels span
@@ -210,10 +219,7 @@ def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None 
         return _clicked_plane(scene, clicks, masks, depth, toward)
     support = sample_support_points(scene, masks, depth)
     regions = sorted(set(support.regions.values())) if getattr(support, "regions", None) else []
-    try:
-        obj = object_points(scene, masks if silhouettes is None else silhouettes, depth)
-    except InputError as exc:  # no depth on the object: nothing to check a plane against, nor to search around
-        obj, no_object = None, str(exc)
+    obj, no_object = (None, obj) if isinstance(obj, str) else (obj, None)  # no depth on the object: no check, no search
     kept = None  # a side-region plane the object does not touch: kept, with a warning, when the search finds none
     try:
         plane = fit_plane(support.points).oriented_toward(toward)
@@ -233,7 +239,7 @@ def _support_plane(scene: Scene, masks, depth, source: str, clicks: dict | None 
         kept = (plane, meets)
     if obj is not None:
         log.info("support plane: %s; searching around the object in 3D", refused)
-        found = search_support_plane(scene, masks, depth, toward, object_masks=silhouettes)
+        found = search_support_plane(scene, masks, depth, toward, obj=obj)
         if found.plane is not None:
             ring = SupportPoints(found.ring, found.ring_frame, np.zeros((len(found.ring), 2)), {})
             info = {"search": "around the object in 3D", "side_regions": refused,
