@@ -143,12 +143,16 @@ def _nsa_json(scene: SimScene, k: int, res) -> dict:
     }
 
 
+def _depth_units(depth: np.ndarray, depth_scale: float) -> np.ndarray:
+    """A capture depth map (m) as the uint16 PNG units of ``depth_scale`` (0: none, or out of range)."""
+    q = np.round(depth / depth_scale)
+    return np.where((q > 0) & (q <= 65535), q, 0).astype(np.uint16)
+
+
 def _write_frame(i, fr: FrameRender, cap: Path, gt: Path, names, gain, depth_cap, depth_scale, pose_written, shadows):
     name = frame_name(i)
     _png(cap / f"{name}.color.png", to_srgb8(fr.color * gain))
-    q = np.round(depth_cap / depth_scale)
-    q = np.where((q > 0) & (q <= 65535), q, 0).astype(np.uint16)
-    _png(cap / f"{name}.depth.png", q)
+    _png(cap / f"{name}.depth.png", _depth_units(depth_cap, depth_scale))
     write_pose(cap / f"{name}.pose.txt", pose_written)
     _png(cap / f"{name}.mask.png", _mask(fr.masks.any(axis=0)))
     _png(cap / f"{name}.segm.png", fr.segm)
@@ -273,8 +277,7 @@ def _render_free(spec: dict, c: _Capture, cap: Path, gt: Path) -> float:
         name = free_name(i)
         rgb = to_srgb8(fr.removed_all * c.free_gains[i])
         _png(cap / f"{name}.color.png", rgb)
-        q = np.round(depth_cap / c.depth_scale)
-        _png(cap / f"{name}.depth.png", np.where((q > 0) & (q <= 65535), q, 0).astype(np.uint16))
+        _png(cap / f"{name}.depth.png", _depth_units(depth_cap, c.depth_scale))
         write_pose(cap / f"{name}.pose.txt", pose_written)
         union = _mask(fr.masks.any(axis=0))
         h, w = union.shape
