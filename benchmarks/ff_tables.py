@@ -9,7 +9,7 @@ Per scene of ``config/removal_sims_ff.yaml`` (``RESULTS/NAME`` with its truth ``
 * **plane**: the angle between ``geometry/plane.json``'s world normal and the true one (degrees),
   and how the plane was found (``search``); a scene whose geometry step failed says so;
 * **box**: 3D IoU of ``box.json``'s box (the geometry step's, before the skip margin) with the
-  removed object's true oriented box;
+  removed object's true oriented box, and what it was fitted to (``box.json``'s ``fit``);
 * **skip render on the object**: the share of the object's true pixels (the truth's masks at the
   training frames) where the skip render's depth (``erased/skip/field/NAME.npz``, the field with
   the boxes skipped) is within 2 % of the truth's depth of the object there: where the skip render
@@ -26,7 +26,6 @@ results folder's run's (its ``summary/provenance.json``), each folder's own comm
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
 import sys
 from pathlib import Path
@@ -39,10 +38,10 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from depth_tables import box_ious, plane_error  # noqa: E402
 
-from nerase.publish import code_state, machine, make_record, table, write_record  # noqa: E402
+from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
 
-SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb")
+SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb", "ff_bench_b_own", "ff_bench_phone_own")
 #: Which scenes the forward-facing geometry is tuned on (the rest are reported only).
 TUNED = {"ff_bench", "ff_bench_rgb"}
 METHODS = ("nerase (erased frames)", "nerase (stage two)", "per-frame 2D inpainting (a)",
@@ -91,43 +90,25 @@ def scene_rows(results: Path, label: str, name: str) -> tuple[list, list[list]]:
         log = results / "logs" / "removal_geometry" / f"{name}.log"
         why = next((ln.split("bad input: ", 1)[-1].split(": ", 1)[-1][:120] for ln in
                     (log.read_text().splitlines() if log.is_file() else []) if "bad input: " in ln), "no geometry")
-        return [name, label, tuned, None, f"failed: {why}", None, None, None, None], []
+        return [name, label, tuned, None, f"failed: {why}", None, None, None, None, None], []
     metrics_path = base / "removal" / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
     removed = metrics.get("removed") or [o["name"] for o in truth["objects"]]
     plane = json.loads(plane_path.read_text())
     iou = box_ious(base / "geometry", truth, removed)
-    geo = [name, label, tuned, _round(plane_error(base / "geometry", truth), 2), plane.get("search", "side regions"),
-           _round(min(iou) if iou else None, 3), _round(skip_on_object(base, gt, removed), 4),
-           _round(_report(base, "nsa", "reprojected_share"), 4), _round(_report(base, "pca_box", "reprojected_share"), 4)]
+    fit = json.loads((base / "geometry" / "box.json").read_text()).get("fit", {}).get("fit", "occupancy")
+    geo = [name, label, tuned, rounded(plane_error(base / "geometry", truth), 2), plane.get("search", "side regions"),
+           rounded(min(iou) if iou else None, 3), fit, rounded(skip_on_object(base, gt, removed), 4),
+           rounded(_report(base, "nsa", "reprojected_share"), 4), rounded(_report(base, "pca_box", "reprojected_share"), 4)]
     rows = []
     for m in METHODS:
         v = metrics.get("methods", {}).get(m)
         if v is None:
             continue
         sp = v.get("splits", {})
-        rows.append([name, label, m, _round(v["masked_psnr"], 2), _round(sp.get("train", {}).get("masked_psnr"), 2),
-                     _round(sp.get("eval", {}).get("masked_psnr"), 2)])
+        rows.append([name, label, m, rounded(v["masked_psnr"], 2), rounded(sp.get("train", {}).get("masked_psnr"), 2),
+                     rounded(sp.get("eval", {}).get("masked_psnr"), 2)])
     return geo, rows
-
-
-def _round(x, digits: int):
-    return None if x is None or not np.isfinite(x) else round(float(x), digits)
-
-
-def provenance(results: Path) -> tuple[dict, str, dict]:
-    """The commit, date and machine of the run that made ``results``: its summary's provenance, or
-    where a failed scene kept the summary from running (``--keep-going``), the repository the
-    results folder lies in (the checkout that ran) and this machine, today."""
-    prov = results / "summary" / "provenance.json"
-    if not prov.is_file():
-        repo = results.resolve().parent
-        if not (repo / ".git").exists():
-            raise SystemExit(f"{prov}: missing, and {repo} is not the checkout that ran it")
-        return code_state(repo), dt.date.today().isoformat(), machine()
-    data = json.loads(prov.read_text())
-    return data["git"], dt.date.fromtimestamp(prov.stat().st_mtime).isoformat(), {**data["machine"],
-                                                                                  "python": data.get("python")}
 
 
 def main() -> int:
@@ -146,8 +127,8 @@ def main() -> int:
                 geo.append(g)
             rem += r
     for results, label in runs:
-        commits[label] = (provenance(results)[0].get("commit") or "?")[:7]
-    geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU",
+        commits[label] = (run_provenance(results, checkout=True)[0].get("commit") or "?")[:7]
+    geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU", "box fitted to",
                 "skip render on the object", "reprojected share (method)", "reprojected share (d)"]
     rem_cols = ["scene", "run", "method", "masked PSNR", "train", "held out (free sweep)"]
     for cols, rows in ((geo_cols, geo), (rem_cols, rem)):
@@ -157,7 +138,7 @@ def main() -> int:
         print()
     if not args.publish:
         return 0
-    code, date, host = provenance(runs[-1][0])
+    code, date, host = run_provenance(runs[-1][0], checkout=True)
     rec = make_record(
         args.publish, "Forward-facing removal: a box on the end of a bench",
         "The forward-facing sims (`config/removal_sims_ff.yaml`): 60 photos on a 30-40 degree sweep, a "
@@ -167,19 +148,22 @@ def main() -> int:
         "margin, against the true box; the skip render on the object is the share of the object's true "
         "pixels where the field with the box skipped still ends on the object. Masked PSNR is inside the "
         "truth's masks: the erased frames at the training frames, stage two at both sweeps. ff_bench and "
-        "ff_bench_rgb are the layout the geometry was tuned on; ff_bench_b_rgb and ff_bench_phone_rgb are "
-        "reported, not tuned on.",
+        "ff_bench_rgb are the layout the geometry was tuned on; ff_bench_b_* and ff_bench_phone_* are "
+        "reported, not tuned on. The *_own scenes take the capture's own masks (the simulator's, exact), "
+        "as the issue's capture did; the others one click.",
         [args.made_by, " ".join(["benchmarks/ff_tables.py", *sys.argv[1:]])],
         [table("Geometry", geo_cols, geo, digits={"plane normal error (deg)": 2, "box IoU": 3,
                                                  "skip render on the object": 4, "reprojected share (method)": 4,
                                                  "reprojected share (d)": 4}),
          table("Removal: masked PSNR (dB)", rem_cols, rem, digits={"masked PSNR": 2, "train": 2,
                                                                    "held out (free sweep)": 2})],
-        inputs={"perfect": ["poses (not ff_bench_phone_rgb's)", "depth (ff_bench only)"],
-                "estimated": ["depth (ff_*_rgb: from the photos)", "masks (from one click)",
+        inputs={"perfect": ["poses (not ff_bench_phone_*'s)", "depth (ff_bench only)", "masks (*_own only)"],
+                "estimated": ["depth (all but ff_bench: from the photos)",
+                              "masks (from one click; the *_own scenes: the capture's own, exact)",
                               "poses (ff_bench_phone_rgb: simulated tracking noise)"],
-                "note": "ff_bench has the simulator's exact sensor depth; the _rgb scenes estimate depth from "
-                        "the photos; ff_bench_phone_rgb has phone effects (pose noise, exposure, blur, shadows)."},
+                "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the "
+                        "photos; ff_bench_phone_* have phone effects (pose noise, exposure, blur, shadows); the "
+                        "*_own scenes have the capture's own (exact) masks."},
         notes=args.note, order=15, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
     return 0

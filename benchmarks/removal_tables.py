@@ -15,9 +15,7 @@ commit and date of the run from the results' ``summary/provenance.json`` where t
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -25,15 +23,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from nerase.publish import make_record, table, write_record  # noqa: E402
+from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
 from nerase.steps.summary import removal_budget_table  # noqa: E402
 
 COLUMNS = ["scene", "method", "frames", "PSNR", "SSIM", "masked PSNR", "masked PSNR train / held out",
            "flicker", "flicker of the truth", "training s"]
-
-
-def _r(x, digits: int):
-    return None if x is None or (isinstance(x, float) and math.isnan(x)) else round(float(x), digits)
 
 
 def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dict[str, dict]]:
@@ -49,11 +43,11 @@ def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dic
         first = True
         for name, v in data["methods"].items():
             sp = v.get("splits", {})
-            split = " / ".join("-" if _r(sp[s].get("masked_psnr"), 2) is None else f"{sp[s]['masked_psnr']:.2f}"
+            split = " / ".join("-" if rounded(sp[s].get("masked_psnr"), 2) is None else f"{sp[s]['masked_psnr']:.2f}"
                                for s in ("train", "eval") if s in sp) or None
-            out.append([scene if first else "", name, v["frames"], _r(v["psnr"], 2), _r(v["ssim"], 3),
-                        _r(v["masked_psnr"], 2), split, _r(v.get("flicker"), 4), _r(v.get("flicker_truth"), 4),
-                        _r(budget.get(name), 0)])
+            out.append([scene if first else "", name, v["frames"], rounded(v["psnr"], 2), rounded(v["ssim"], 3),
+                        rounded(v["masked_psnr"], 2), split, rounded(v.get("flicker"), 4), rounded(v.get("flicker_truth"), 4),
+                        rounded(budget.get(name), 0)])
             first = False
     return out, heads
 
@@ -61,20 +55,6 @@ def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dic
 def markdown(rows: list[list]) -> list[str]:
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     return lines + ["| " + " | ".join("-" if c is None else str(c) for c in r) + " |" for r in rows]
-
-
-def run_code(results: Path) -> tuple[dict, str, dict]:
-    """The commit, date and machine of the run that made ``results`` (its summary's provenance):
-    numbers published without them could not say what made them, so a folder without one is refused."""
-    prov = results / "summary" / "provenance.json"
-    if not prov.is_file():
-        raise SystemExit(f"{prov}: missing; run the workflow's summary (`snakemake --cores 2`) before publishing")
-    data = json.loads(prov.read_text())
-    git, host = data.get("git"), data.get("machine")
-    if not isinstance(git, dict) or not isinstance(host, dict):
-        raise SystemExit(f"{prov}: has no git or machine record; rerun the summary")
-    host = {**host, "python": data.get("python")}
-    return git, dt.date.fromtimestamp(prov.stat().st_mtime).isoformat(), host
 
 
 def main() -> int:
@@ -97,7 +77,7 @@ def main() -> int:
     if not rows:
         print("no removal/metrics.json found", file=sys.stderr)
         return 2
-    code, date, host = run_code(args.results[0])
+    code, date, host = run_provenance(args.results[0])
     perfect = sorted({k for h in heads.values() for k in (h.get("inputs") or {}).get("perfect", [])})
     estimated = sorted({k for h in heads.values() for k in ("masks", "depth", "poses") if k not in
                         (h.get("inputs") or {}).get("perfect", [])})

@@ -7,7 +7,10 @@
 # and every stage-two field at the 60 capture cameras and the 40 object-free ones (the held-out
 # split). ff_bench (sensor depth) and ff_bench_rgb (depth estimated from the photos) are the
 # layout the forward-facing geometry is tuned on; ff_bench_b_rgb (another layout) and
-# ff_bench_phone_rgb (phone effects) are reported, not tuned on. Budgets: config/removal_sims.yaml's.
+# ff_bench_phone_rgb (phone effects) are reported, not tuned on. Those four take their masks from one
+# click; ff_bench_b_own and ff_bench_phone_own are the reported layouts with the capture's own masks
+# (the simulator's, exact; no prompt), as a benchmark capture brings them, so that their geometry is
+# measured apart from the mask step. Budgets: config/removal_sims.yaml's.
 results: results_ff
 scenes:
   demo:
@@ -36,6 +39,18 @@ scenes:
     simulate: config/sim/ff_bench_phone.yaml
     depth_source: estimated
     prompt: {frame: frame-000000, points: [[129, 100]], object: box}
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+  ff_bench_b_own:
+    simulate: config/sim/ff_bench_b.yaml
+    depth_source: estimated
+    masks: {dilation_px: 2}
+    holdout: {first: 40}
+    test_mask_folder: test_label
+  ff_bench_phone_own:
+    simulate: config/sim/ff_bench_phone.yaml
+    depth_source: estimated
     masks: {dilation_px: 2}
     holdout: {first: 40}
     test_mask_folder: test_label

@@ -20,6 +20,8 @@ from nerase.publish import (
     quoted_files,
     read_records,
     render_table,
+    rounded,
+    run_provenance,
     table,
     write_record,
 )
@@ -186,3 +188,31 @@ def test_digits_format_a_columns_numbers_and_bad_ones_are_refused(tmp_path: Path
     rec["tables"][0]["digits"] = {"masked PSNR": -1}
     with pytest.raises(InputError, match="count of decimals"):
         write_record(tmp_path, rec)
+
+
+def test_a_run_s_provenance_is_its_summary_s_or_refused(tmp_path: Path) -> None:
+    """run_provenance: the commit, date and machine a results folder's summary recorded; a folder
+    without one is refused, unless it lies in the checkout that ran it (checkout=True)."""
+    import os
+    import subprocess
+
+    results = tmp_path / "repo" / "results_x"
+    (results / "summary").mkdir(parents=True)
+    with pytest.raises(SystemExit, match="has no git or machine"):
+        (results / "summary" / "provenance.json").write_text(json.dumps({"git": None}))
+        run_provenance(results)
+    (results / "summary" / "provenance.json").write_text(json.dumps(
+        {"git": {"commit": "abc", "tree_changed": False}, "machine": {"cpu": "x", "cores": 2}, "python": "3.11"}))
+    os.utime(results / "summary" / "provenance.json", (0, 86400 * 365 + 43200))  # noon: any time zone
+    git_state, date, host = run_provenance(results)
+    assert git_state["commit"] == "abc" and date == "1971-01-01" and host == {"cpu": "x", "cores": 2, "python": "3.11"}
+    (results / "summary" / "provenance.json").unlink()
+    with pytest.raises(SystemExit, match="missing"):
+        run_provenance(results)
+    with pytest.raises(SystemExit, match="not the checkout"):
+        run_provenance(results, checkout=True)
+    subprocess.run(["git", "init", "-q", str(tmp_path / "repo")], check=True)
+    git_state, _, host = run_provenance(results, checkout=True)
+    assert "commit" in git_state and host["cores"] >= 1
+    assert rounded(1.23456, 2) == 1.23 and rounded(None, 2) is None
+    assert rounded(float("nan"), 2) is None and rounded(float("inf"), 2) is None

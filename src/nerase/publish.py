@@ -83,6 +83,32 @@ def machine() -> dict:
             "memory_gib": memory_gib(), "gpus": gpus(), "system": platform.platform(), "python": base["python"]}
 
 
+def run_provenance(results: str | os.PathLike, checkout: bool = False) -> tuple[dict, str, dict]:
+    """The commit, date and machine of the run that made the results folder ``results``: its
+    summary's ``provenance.json`` (numbers published without them could not say what made them).
+    Where a failed scene kept the summary from running (``--keep-going``) and ``checkout``: the
+    repository the folder lies in (the checkout that ran it), today and this machine; else a
+    folder without one is refused (SystemExit)."""
+    results = Path(results)
+    prov = results / "summary" / "provenance.json"
+    if not prov.is_file():
+        repo = results.resolve().parent
+        if checkout and (repo / ".git").exists():
+            return code_state(repo), _dt.date.today().isoformat(), machine()
+        raise SystemExit(f"{prov}: missing; run the workflow's summary (`snakemake --cores 2`) before publishing"
+                         + (f" ({repo} is not the checkout that ran it)" if checkout else ""))
+    data = read_json(prov)
+    git_state, host = data.get("git"), data.get("machine")
+    if not isinstance(git_state, dict) or not isinstance(host, dict):
+        raise SystemExit(f"{prov}: has no git or machine record; rerun the summary")
+    return git_state, _dt.date.fromtimestamp(prov.stat().st_mtime).isoformat(), {**host, "python": data.get("python")}
+
+
+def rounded(x: Any, digits: int) -> float | None:
+    """``x`` rounded for a table: None for None, NaN and infinities."""
+    return None if x is None or not math.isfinite(float(x)) else round(float(x), digits)
+
+
 def make_record(rid: str, title: str, summary: str, commands: list[str], tables: list[dict], *,
                 inputs: dict | None = None, figures: list[dict] | None = None, files: list[str] | None = None,
                 notes: list[str] | None = None, order: int = 100, base: str | os.PathLike = ".",

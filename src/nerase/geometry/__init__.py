@@ -13,6 +13,8 @@ internally everything is float64. Modules, one idea each:
 - :mod:`~nerase.geometry.plane`         a robust orthogonal plane fit (``fit_plane``, ``PlaneFit``)
 - :mod:`~nerase.geometry.box`           the oriented object box standing on the plane, exact box IoU
   (``fit_box``, ``box_iou``)
+- :mod:`~nerase.geometry.seen_box`      the box where the cameras see the object from one side
+  (``fit_seen_box``)
 - :mod:`~nerase.geometry.nsa`           the never-seen area of the footprint (``never_seen_area``, ``NSA``)
 - :mod:`~nerase.geometry.plot`          one picture of it all over a frame (``draw_geometry``)
 - :mod:`~nerase.geometry.records`       the step's ``plane.json``, ``box.json``, ``nsa.json``: written

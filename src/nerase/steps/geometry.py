@@ -15,7 +15,7 @@ import numpy as np
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
-from nerase.geometry.box import fit_box, principal_axes_box, unrectified_boxes
+from nerase.geometry.box import fit_box, points_in_box, principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
 from nerase.geometry.plane import fit_plane, plane_through_points
@@ -29,10 +29,12 @@ from nerase.geometry.records import (
     objects_record,
     plane_record,
 )
+from nerase.geometry.seen_box import fit_seen_box
 from nerase.geometry.support_points import SupportPoints, lift_clicks, region_points, sample_support_points
 from nerase.geometry.support_search import contact, describe, object_points, object_radius, search_support_plane
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.morphology import erode
+from nerase.rays import Box
 from nerase.scene import Scene, load_masks, open_scene
 
 log = logging.getLogger("nerase.geometry")
@@ -100,7 +102,9 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     grid = replace(voted, occupied=np.logical_or.reduce([g.occupied for g in objects]))
     t["occupancy_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    boxes = [fit_box(g.occupied_points, plane, margin=margin, oriented=True) for g in objects]  # on the cameras' side
+    cameras = np.array([f.c2w[:3, 3] for f in scene.frames])
+    fitted = [object_box(g.occupied_points, obj, plane, cameras, margin) for g in objects]  # on the cameras' side
+    boxes = [b for b, _ in fitted]
     t["box_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     nsas = [never_seen_area(scene, b, plane, masks=masks, depth=depth) for b in boxes]
@@ -120,8 +124,8 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
         write_json(tmp / "plane.json", record)
         write_ply(tmp / "occupancy.ply", scene.to_world(grid.occupied_points))
         for name, records in (
-            ("box", [{**box_record(scene, b, g), "object_depth_inside": inside}
-                     for b, g in zip(boxes, objects, strict=True)]),
+            ("box", [{**box_record(scene, b, g), "object_depth_inside": inside, "fit": how}
+                     for (b, how), g in zip(fitted, objects, strict=True)]),
             ("nsa", [nsa_record(scene, a) for a in nsas]),
             ("box_pca", [{**box_record(scene, b, g), "rectified": False} for b, g in zip(pca_boxes, objects, strict=True)]),
             ("nsa_pca", [nsa_record(scene, a) for a in pca_nsas]),
@@ -134,6 +138,23 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     return {"timing_s": t, "plane_confidence": plane.confidence, "objects": len(boxes), "object_depth_inside": inside,
             "nsa_area_world_m2": nsa.area / s**2, "nsa_areas_world_m2": [a.area / s**2 for a in nsas],
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}
+
+
+def object_box(hull: np.ndarray, obj: np.ndarray | str, plane, cameras: np.ndarray, margin: float):
+    """One object's box and how it was fitted (``box.json``'s ``fit``): :func:`fit_seen_box` of its
+    occupied vertices ``hull`` and the object's surface points ``obj`` (:func:`_object_surface`)
+    inside the hull's box grown by half its size (the surface of this object, not of another one),
+    grown by ``margin`` on its sides and top."""
+    surface = None
+    if not isinstance(obj, str):
+        near = fit_box(hull, plane, oriented=True)
+        grown = Box(near.center, near.axes, 1.5 * np.asarray(near.half_extents))
+        surface = obj[points_in_box(obj, grown)]
+    box, how = fit_seen_box(hull, surface, plane, cameras, margin)
+    if how["unseen_sides"]:
+        log.info("box: no camera sees its %s side(s); fitted to the %s (%s)", "/".join(how["unseen_sides"]), how["fit"],
+                 how.get("orientation", "occupancy orientation"))
+    return box, how
 
 
 #: The boxes should hold at least this share of the depth inside the masks (the object's visible
