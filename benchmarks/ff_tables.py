@@ -107,7 +107,8 @@ def scene_rows(results: Path, label: str, name: str) -> tuple[list, list[list]]:
             continue
         sp = v.get("splits", {})
         rows.append([name, label, m, rounded(v["masked_psnr"], 2), rounded(sp.get("train", {}).get("masked_psnr"), 2),
-                     rounded(sp.get("eval", {}).get("masked_psnr"), 2)])
+                     rounded(sp.get("eval", {}).get("masked_psnr"), 2), rounded(v.get("box_ssim"), 3),
+                     rounded(v.get("texture_distance"), 3), rounded(v.get("flicker"), 4)])
     return geo, rows
 
 
@@ -130,7 +131,8 @@ def main() -> int:
         commits[label] = (run_provenance(results, checkout=True)[0].get("commit") or "?")[:7]
     geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU", "box fitted to",
                 "skip render on the object", "reprojected share (method)", "reprojected share (d)"]
-    rem_cols = ["scene", "run", "method", "masked PSNR", "train", "held out (free sweep)"]
+    rem_cols = ["scene", "run", "method", "masked PSNR", "train", "held out (free sweep)", "box SSIM",
+                "texture distance", "flicker"]
     for cols, rows in ((geo_cols, geo), (rem_cols, rem)):
         print("| " + " | ".join(cols) + " |")
         for r in rows:
@@ -155,8 +157,9 @@ def main() -> int:
         [table("Geometry", geo_cols, geo, digits={"plane normal error (deg)": 2, "box IoU": 3,
                                                  "skip render on the object": 4, "reprojected share (method)": 4,
                                                  "reprojected share (d)": 4}),
-         table("Removal: masked PSNR (dB)", rem_cols, rem, digits={"masked PSNR": 2, "train": 2,
-                                                                   "held out (free sweep)": 2})],
+         table("Removal: masked PSNR (dB), box SSIM, texture distance, flicker", rem_cols, rem,
+               digits={"masked PSNR": 2, "train": 2, "held out (free sweep)": 2, "box SSIM": 3,
+                       "texture distance": 3, "flicker": 4})],
         inputs={"perfect": ["poses (not ff_bench_phone_*'s)", "depth (ff_bench only)", "masks (*_own only)"],
                 "estimated": ["depth (all but ff_bench: from the photos)",
                               "masks (from one click; the *_own scenes: the capture's own, exact)",

@@ -27,7 +27,7 @@ from nerase.publish import make_record, rounded, run_provenance, table, write_re
 from nerase.steps.summary import removal_budget_table  # noqa: E402
 
 COLUMNS = ["scene", "method", "frames", "PSNR", "SSIM", "masked PSNR", "masked PSNR train / held out",
-           "flicker", "flicker of the truth", "training s"]
+           "box SSIM", "texture distance", "flicker", "flicker of the truth", "training s"]
 
 
 def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dict[str, dict]]:
@@ -46,7 +46,8 @@ def scene_rows(results: Path, scenes: list[str] | None) -> tuple[list[list], dic
             split = " / ".join("-" if rounded(sp[s].get("masked_psnr"), 2) is None else f"{sp[s]['masked_psnr']:.2f}"
                                for s in ("train", "eval") if s in sp) or None
             out.append([scene if first else "", name, v["frames"], rounded(v["psnr"], 2), rounded(v["ssim"], 3),
-                        rounded(v["masked_psnr"], 2), split, rounded(v.get("flicker"), 4), rounded(v.get("flicker_truth"), 4),
+                        rounded(v["masked_psnr"], 2), split, rounded(v.get("box_ssim"), 3),
+                        rounded(v.get("texture_distance"), 3), rounded(v.get("flicker"), 4), rounded(v.get("flicker_truth"), 4),
                         rounded(budget.get(name), 0)])
             first = False
     return out, heads

@@ -273,3 +273,70 @@ def test_ssim_matches_skimage_for_uint8_masks_and_float32():
         skimage_ssim(np.zeros((10, 20, 3)), np.zeros((10, 20, 3)))
     with pytest.raises(ValueError, match="at least 11x11"):
         ssim(np.zeros((10, 20, 3)), np.zeros((10, 20, 3)))
+
+
+# ---------------------------------------------------------------------------------------------
+# box SSIM and texture: the scores of a fill
+# ---------------------------------------------------------------------------------------------
+
+
+def _textured(h: int = 64, w: int = 80, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    from scipy.ndimage import gaussian_filter as gf
+
+    return np.clip(0.5 + 2.5 * gf(rng.normal(0, 0.1, (h, w, 3)), (1.0, 1.0, 0)), 0, 1)
+
+
+def test_box_ssim_sees_a_smear_the_whole_image_ssim_dilutes() -> None:
+    from scipy.ndimage import gaussian_filter as gf
+
+    from nerase.metrics import box_ssim
+
+    truth = _textured()
+    mask = np.zeros(truth.shape[:2], bool)
+    mask[28:40, 30:46] = True
+    smear = truth.copy()
+    smear[mask] = gf(truth, (4, 4, 0))[mask]
+    assert box_ssim(truth, truth, mask) == pytest.approx(1.0)
+    whole, boxed = ssim(smear, truth), box_ssim(smear, truth, mask)
+    assert boxed < whole - 0.2 and boxed < 0.75
+    assert np.isnan(box_ssim(smear, truth, np.zeros_like(mask)))
+
+
+@pytest.mark.parametrize("where", [(0, 0), (63, 79), (30, 0)])
+def test_the_mask_box_is_at_least_a_window_and_inside_the_image(where) -> None:
+    from nerase.metrics import SSIM_WIN, mask_box
+
+    mask = np.zeros((64, 80), bool)
+    mask[where] = True
+    rows, cols = mask_box(mask, mask.shape)
+    assert rows.stop - rows.start >= SSIM_WIN and cols.stop - cols.start >= SSIM_WIN
+    assert 0 <= rows.start and rows.stop <= 64 and 0 <= cols.start and cols.stop <= 80
+    assert mask[rows, cols].any()
+    assert mask_box(np.zeros((64, 80), bool), (64, 80)) is None
+    tiny = np.ones((8, 9), bool)  # an image smaller than the window: the whole image
+    assert mask_box(tiny, tiny.shape) == (slice(0, 8), slice(0, 9))
+
+
+def test_the_texture_ratio_scores_a_smear_and_as_much_noise_alike_and_a_shifted_texture_well() -> None:
+    from scipy.ndimage import gaussian_filter as gf
+
+    from nerase.metrics import texture_ratio
+
+    truth = _textured(seed=1)
+    mask = np.zeros(truth.shape[:2], bool)
+    mask[16:48, 20:60] = True
+    assert texture_ratio(truth, truth, mask) == pytest.approx(1.0)
+    smear = gf(truth, (4, 4, 0))
+    r_smear = texture_ratio(smear, truth, mask)
+    assert r_smear < 0.15  # distance from 1 above 0.85
+    rng = np.random.default_rng(2)
+    noisy = np.clip(truth + rng.normal(0, 0.06, truth.shape), 0, 1)
+    assert texture_ratio(noisy, truth, mask) > 1.85  # noise added: a distance from 1 like the smear's
+    other = _textured(seed=3)  # the same kind of texture, not aligned: PSNR is poor, texture right
+    assert abs(texture_ratio(other, truth, mask) - 1.0) < 0.25 and psnr(other, truth, mask) < 25
+    flat = np.full_like(truth, 0.4)  # a smooth truth says nothing of texture
+    assert np.isnan(texture_ratio(smear, flat, mask))
+    assert np.isnan(texture_ratio(truth, truth, np.zeros_like(mask)))
+    u8 = (truth * 255).round().astype(np.uint8)
+    assert texture_ratio(u8, u8, mask) == pytest.approx(1.0)

@@ -139,3 +139,75 @@ def ssim(a, b, data_range: float = 1.0) -> float:
     if x.shape[0] < SSIM_WIN or x.shape[1] < SSIM_WIN:
         raise ValueError(f"ssim needs images of at least {SSIM_WIN}x{SSIM_WIN} pixels, got {x.shape[:2]}")
     return float(np.mean([_ssim_channel(x[..., c], y[..., c], data_range) for c in range(x.shape[-1])]))
+
+
+# --------------------------------------------------------------------------------------------
+# scores of a fill: structure over the mask's box, texture inside the mask
+# --------------------------------------------------------------------------------------------
+
+#: Box SSIM: the mask's bounding box grown by the SSIM window's reach on every side, at least
+#: SSIM_WIN pixels each way, within the image.
+BOX_PAD = SSIM_WIN // 2
+#: Texture: the luminance's gradient energy (squared central differences, per pixel) is compared
+#: where the truth is textured: its local energy (Gaussian-weighted, sigma TEXTURE_SIGMA pixels) at
+#: least TEXTURE_MIN_ENERGY (a gradient of 4/255 per pixel); a smooth truth says nothing of texture.
+TEXTURE_SIGMA, TEXTURE_MIN_ENERGY = 2.0, (4.0 / 255.0) ** 2
+#: Rec. 601 luma weights of R, G, B.
+LUMA = np.array([0.299, 0.587, 0.114])
+
+
+def mask_box(mask, shape: tuple[int, int], pad: int = BOX_PAD) -> tuple[slice, slice] | None:
+    """The rows and columns of ``mask``'s bounding box grown by ``pad`` and to at least
+    ``SSIM_WIN`` pixels each way (shifted to stay inside ``shape``); None for an empty mask."""
+    m = np.asarray(mask) > 0
+    if not m.any():
+        return None
+    out = []
+    for axis, size in enumerate(shape[:2]):
+        idx = np.nonzero(m.any(axis=1 - axis))[0]
+        lo, hi = int(idx[0]) - pad, int(idx[-1]) + 1 + pad
+        short = SSIM_WIN - (hi - lo)
+        if short > 0:
+            lo, hi = lo - short // 2, hi + short - short // 2
+        lo, hi = max(lo, 0), min(hi, size)
+        if hi - lo < SSIM_WIN:  # at an image edge: grow inward
+            lo, hi = (0, min(SSIM_WIN, size)) if lo == 0 else (max(size - SSIM_WIN, 0), size)
+        out.append(slice(lo, hi))
+    return out[0], out[1]
+
+
+def box_ssim(a, b, mask, data_range: float = 1.0) -> float:
+    """SSIM (:func:`ssim`) over ``mask``'s bounding box (:func:`mask_box`): the structure of the
+    filled region and its seam, not diluted by the rest of the image; NaN for an empty mask."""
+    x, y = _pair(a, b, data_range)
+    box = mask_box(mask, x.shape)
+    if box is None:
+        return float("nan")
+    return ssim(x[box], y[box], data_range=data_range)
+
+
+def gradient_energy(img) -> np.ndarray:
+    """Per-pixel squared gradient magnitude of the luminance (central differences), float64 HxW."""
+    x = _as_float_image(img, "image")
+    lum = x @ LUMA if x.ndim == 3 and x.shape[-1] == 3 else (x.mean(axis=-1) if x.ndim == 3 else x)
+    gy, gx = np.gradient(lum)
+    return gx * gx + gy * gy
+
+
+def texture_sums(pred, truth, mask) -> tuple[float, float, int]:
+    """The gradient energy of ``pred`` and of ``truth`` summed over the pixels of ``mask`` where the
+    truth is textured (local energy >= ``TEXTURE_MIN_ENERGY``), and those pixels counted: pooled
+    over frames, the two sums give :func:`texture_ratio`'s ratio."""
+    p, t = _pair(pred, truth)
+    ep, et = gradient_energy(p), gradient_energy(t)
+    region = (np.asarray(mask) > 0) & (gaussian_filter(et, TEXTURE_SIGMA, mode="reflect") >= TEXTURE_MIN_ENERGY)
+    return float(ep[region].sum()), float(et[region].sum()), int(region.sum())
+
+
+def texture_ratio(pred, truth, mask) -> float:
+    """The fill's texture against the truth's inside ``mask``: the gradient energy of ``pred`` over
+    that of ``truth`` where the truth is textured (:func:`texture_sums`). 1 is the truth's amount of
+    texture, 0 a smear, above 1 noise or seams; NaN where the truth has no textured pixel there.
+    Its distance from 1 (``abs(r - 1)``) scores a smear and as much noise alike."""
+    sp, st, n = texture_sums(pred, truth, mask)
+    return sp / st if n and st > 0 else float("nan")

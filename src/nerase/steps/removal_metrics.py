@@ -16,9 +16,16 @@ Two protocols (``SceneSpec.truth_kind``), each scoring only what the pipeline ne
     frames' masks); without them inside the projection of the geometry step's occupancy (voted
     from the training frames' masks alone), and the summary says which (``mask_source``).
 
-Per frame: PSNR and SSIM of the whole image, and PSNR inside the mask (the filled region, where
-the methods differ). The summary pools the squared error of all masked pixels of all frames for
-``masked_psnr`` (frames where the object is small do not weigh as much as the rest).
+Per frame: PSNR and SSIM of the whole image, PSNR inside the mask (the filled region, where the
+methods differ), SSIM over the mask's bounding box (``box_ssim``: the fill's structure and seam,
+not diluted by the rest of the image) and the texture ratio inside the mask (``texture_ratio``: the
+fill's luminance gradient energy over the truth's, where the truth is textured,
+:func:`~nerase.metrics.texture_sums`; masked PSNR rewards a smear, this does not: 0 is a smear, 1
+the truth's texture, above 1 noise or seams). The summary pools the squared error of all masked
+pixels of all frames for ``masked_psnr`` (frames where the object is small do not weigh as much as
+the rest) and the gradient energies for ``texture_ratio``, with ``texture_distance`` = |ratio - 1|
+(a smear and as much noise score alike) and ``texture_px`` (the textured pixels it was taken on);
+``box_ssim`` is the mean over the frames.
 
 Temporal consistency (``flicker``, simulator only): for consecutive scored frames a, b the method's
 frame a is warped into frame b by the homography of the TRUE support plane between the TRUE
@@ -50,7 +57,7 @@ from nerase.geometry.ply import read_ply_points
 from nerase.inpaint.carry import warp_patch
 from nerase.io import InputError, read_json, write_json
 from nerase.masks.reanchor import hull_masks
-from nerase.metrics import psnr, ssim
+from nerase.metrics import box_ssim, psnr, ssim, texture_sums
 from nerase.scene import Scene, load_masks
 
 log = logging.getLogger("nerase.removal")
@@ -67,14 +74,28 @@ def load_images(folder: str | Path, names: list[str]) -> list[np.ndarray]:
 
 
 def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
+    """One frame's scores: PSNR and SSIM of the whole image, PSNR and SSIM over the mask's bounding
+    box (``box_ssim``), the texture ratio inside the mask (``texture_ratio``, fill over truth where
+    the truth is textured) and the sums the summary pools (``masked_se``, ``masked_n``,
+    ``texture_fill``, ``texture_truth``, ``texture_px``)."""
     err = (pred.astype(np.float64) - truth.astype(np.float64)) ** 2
+    fill, true, px = texture_sums(pred, truth, mask)
     return {
         "psnr": psnr(pred, truth),
         "ssim": ssim(pred, truth),
         "masked_psnr": psnr(pred, truth, mask) if mask.any() else float("nan"),
+        "box_ssim": box_ssim(pred, truth, mask),
+        "texture_ratio": fill / true if px and true > 0 else float("nan"),
         "masked_se": float(err[mask].sum()),
         "masked_n": int(mask.sum()) * pred.shape[2],
+        "texture_fill": fill,
+        "texture_truth": true,
+        "texture_px": px,
     }
+
+
+#: Per-frame sums the summary pools; not written as rows.
+POOLED = ("masked_se", "masked_n", "texture_fill", "texture_truth", "texture_px")
 
 
 @dataclass
@@ -254,10 +275,17 @@ def flicker_unavailable(truth: Truth, names: list[str]) -> str | None:
 def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[str, np.ndarray], pairs: dict) -> dict:
     se = sum(s["masked_se"] for s in scores)
     n = sum(s["masked_n"] for s in scores)
+    boxed = [s["box_ssim"] for s in scores if np.isfinite(s["box_ssim"])]
+    fill, true, px = (sum(s[k] for s in scores) for k in ("texture_fill", "texture_truth", "texture_px"))
+    ratio = fill / true if px and true > 0 else float("nan")
     out = {
         "psnr": float(np.mean([s["psnr"] for s in scores])),
         "ssim": float(np.mean([s["ssim"] for s in scores])),
         "masked_psnr": float(10 * np.log10(1.0 / max(se / n, 1e-12))) if n else float("nan"),
+        "box_ssim": float(np.mean(boxed)) if boxed else float("nan"),
+        "texture_ratio": ratio,
+        "texture_distance": abs(ratio - 1.0),
+        "texture_px": int(px),
         "frames": len(scores),
     }
     why = flicker_unavailable(truth, names)
@@ -282,7 +310,7 @@ def removal_table(truth: Truth, methods: dict[str, tuple[list[str], list[np.ndar
             s = frame_scores(by_name[n], truth.images[n], truth.masks[n])
             scores[n] = s
             rows.append({"method": name, "frame": n, "split": truth.split.get(n, ""),
-                         **{k: v for k, v in s.items() if k not in ("masked_se", "masked_n")}})
+                         **{k: v for k, v in s.items() if k not in POOLED}})
         summary[name] = _summary(truth, names, [scores[n] for n in names], by_name, pairs)
         splits = {}
         for split in ("train", "eval"):
@@ -333,6 +361,7 @@ def score_removal(scene_dir: str | Path, geometry_dir: str | Path, truth_dir: st
                           "mask_source": truth.mask_source, "inputs": inputs, "frames": truth.names,
                           **({"removed": list(removed)} if protocol == "simulator" else {})})
     for k, v in summary.items():
-        log.info("%-40s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  flicker %.4f (%d frames)", k, v["psnr"], v["ssim"],
-                 v["masked_psnr"], v.get("flicker", float("nan")), v["frames"])
+        log.info("%-40s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  box SSIM %.3f  texture %.2f  flicker %.4f (%d frames)",
+                 k, v["psnr"], v["ssim"], v["masked_psnr"], v["box_ssim"], v["texture_ratio"],
+                 v.get("flicker", float("nan")), v["frames"])
     return summary
