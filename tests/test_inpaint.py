@@ -525,11 +525,13 @@ def dilate_mask(m):
 
 def test_erase_variants_say_what_each_needs() -> None:
     """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
-    (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing."""
-    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified", "pca_box"} and next(iter(VARIANTS)) == METHOD == "nsa"
+    (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing,
+    baseline (e) is the method with what no photo saw painted per frame."""
+    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified", "pca_box", "rest_per_frame"}
+    assert next(iter(VARIANTS)) == METHOD == "nsa"
     assert all(name == v.name for name, v in VARIANTS.items())
     assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
-    assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"nsa": "skip"}
+    assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"nsa": "skip", "rest_per_frame": "skip"}
     for v in VARIANTS.values():
         if v.renders_from:  # the renders reused are of the same field and boxes
             assert VARIANTS[v.renders_from].field and VARIANTS[v.renders_from].plane == v.plane
@@ -539,25 +541,31 @@ def test_erase_variants_say_what_each_needs() -> None:
     # (d) changes only the box: everything else as the method
     d, m = VARIANTS["pca_box"], VARIANTS["nsa"]
     assert d.box == VARIANTS["unrectified"].box == "principal" and m.box == "plane"
-    assert (d.field, d.reproject, d.plane, d.carry) == (m.field, m.reproject, m.plane, m.carry)
+    assert (d.field, d.reproject, d.plane, d.carry, d.rest) == (m.field, m.reproject, m.plane, m.carry, m.rest)
+    # (e) changes only what no photo saw outside the never-seen areas: painted per frame
+    e = VARIANTS["rest_per_frame"]
+    assert (e.field, e.reproject, e.plane, e.carry, e.box) == (m.field, m.reproject, m.plane, m.carry, m.box)
+    assert e.rest_mode({"rest": "carry"}) == "inpaint" and m.rest_mode({}) == "carry" == m.rest_mode({"rest": "carry"})
     assert all(v.field for v in VARIANTS.values() if v.renders_from or v.reproject or v.carry or v.keeps_renders)
 
 
 def test_erase_variants_read_only_their_inpaint_options() -> None:
     """What each variant's rule params hold (and its code reads) of ``removal.inpaint``: the skip
-    render only the box margin, baseline (a) only the 2D painter, baseline (c) both, the method
-    everything; an option the config does not set is not made up."""
-    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "inpaint"}
+    render only the box margin, baseline (a) only the 2D painter, baseline (e) both (its rest is
+    forced), the method and (c), (d) everything; an option the config does not set is not made up."""
+    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry"}
     assert set(full) == set(INPAINT_KEYS)
     assert {n: v.options(full) for n, v in VARIANTS.items()} == {
         "nsa": full,
         "per_frame": {"method": "telea", "model": None, "radius": 5},
         "skip": {"box_margin": "auto"},
-        "unrectified": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto"},
+        "unrectified": full,
         "pca_box": full,
+        "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto"},
     }
     assert VARIANTS["nsa"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
-    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified", "pca_box"]
+    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified", "pca_box",
+                                                              "rest_per_frame"]
 
 
 def test_removal_table_labels_are_the_metrics_keys() -> None:
@@ -568,6 +576,7 @@ def test_removal_table_labels_are_the_metrics_keys() -> None:
         "skip": ("skip render, no inpainting (b)", "skip render, no inpainting (b), stage two"),
         "unrectified": ("no plane estimation (c)", "no plane estimation (c), stage two"),
         "pca_box": ("box on principal axes (d)", "box on principal axes (d), stage two"),
+        "rest_per_frame": ("rest painted per frame (e)", "rest painted per frame (e), stage two"),
     }
 
 

@@ -67,19 +67,21 @@ properties:
               - {type: string, enum: [auto]}
           rest:
             type: string
-            enum: [inpaint, field]
-            default: inpaint
+            enum: [carry, inpaint, field]
+            default: carry
             description: >
               masked pixels no photo confirms (neither reprojected nor in a never-seen area):
-              painted per frame, or left to the stage-one field's skip-rendered colours (ablation)
+              painted once in a few reference frames and carried to the others by depth (carry),
+              painted in each frame (inpaint, baseline e), or left to the stage-one field's
+              skip-rendered colours (field, an ablation)
       stage2:
         $ref: "field.schema.yaml"
         default: {}
         description: stage-two field options (over the field section)
       baselines:
         type: array
-        default: [per_frame, skip, unrectified, pca_box]
-        items: {type: string, enum: [per_frame, skip, unrectified, pca_box]}
+        default: [per_frame, skip, unrectified, pca_box, rest_per_frame]
+        items: {type: string, enum: [per_frame, skip, unrectified, pca_box, rest_per_frame]}
         description: baselines whose erased frames are scored next to the full method
       path:
         type: object

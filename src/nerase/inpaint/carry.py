@@ -4,12 +4,9 @@ NeRaser section 3.7: the NSA lies on the support plane, so a patch painted in on
 maps into any other frame by the homography that plane induces between the two cameras
 (:func:`nerase.camera.plane_homography`, derived there).
 
-The warped patch is blended into the target frame by Poisson image editing (Perez et al. 2003):
-inside the region the result keeps the patch's gradients (its texture) while its boundary values
-come from the target frame, so a patch painted under the reference frame's lighting meets each
-frame's own colours without a seam. :func:`poisson_blend` solves that sparse system directly (one
-factorisation for the three channels), which, unlike ``cv2.seamlessClone``, works for regions that
-touch the image border (the border pixels get a zero-gradient condition).
+The warped patch is blended into the target frame by Poisson image editing
+(:func:`~nerase.inpaint.poisson.poisson_blend`), so a patch painted under the reference frame's
+lighting meets each frame's own colours without a seam.
 
 :func:`carry_nsa` runs it all for every object of a scene, in three phases: per NSA a reference
 frame (:func:`choose_reference`, then the candidates judged on the hole's rim, :func:`_rim_error`)
@@ -29,8 +26,6 @@ from typing import NamedTuple
 
 import cv2
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from tqdm import tqdm
 
 from nerase.camera import camera_rays, plane_homography
@@ -38,6 +33,7 @@ from nerase.geometry.nsa import points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
+from nerase.inpaint.poisson import poisson_blend
 from nerase.morphology import dilate
 from nerase.scene import Scene
 
@@ -49,65 +45,6 @@ def warp_patch(image: np.ndarray, H: np.ndarray, size: tuple[int, int], border: 
     outside the source: its edge replicated, or the constant ``border``."""
     mode = {"borderMode": cv2.BORDER_REPLICATE} if border is None else {"borderMode": cv2.BORDER_CONSTANT, "borderValue": border}
     return cv2.warpPerspective(np.asarray(image, np.float32), np.asarray(H, np.float64), size, flags=cv2.INTER_LINEAR, **mode)
-
-
-def poisson_blend(target: np.ndarray, source: np.ndarray, region: np.ndarray) -> np.ndarray:
-    """``target`` with ``region`` replaced by ``source``'s gradients, matched to ``target`` at the edge.
-
-    Solves ``laplacian(f) = laplacian(source)`` inside ``region`` with ``f = target`` on the pixels
-    around it; at the image border a missing neighbour is dropped (Neumann condition). Float images
-    in [0, 1]; the result is clipped to [0, 1].
-    """
-    tgt = np.asarray(target, np.float64)
-    src = np.asarray(source, np.float64)
-    reg = np.asarray(region, bool)
-    if tgt.shape != src.shape or reg.shape != tgt.shape[:2]:
-        raise ValueError(f"poisson_blend: shapes differ: target {tgt.shape}, source {src.shape}, region {reg.shape}")
-    out = tgt.copy()
-    if not reg.any():
-        return out.astype(np.float32)
-    h, w = reg.shape
-    vs, us = np.nonzero(reg)
-    idx = -np.ones((h, w), np.int64)
-    idx[vs, us] = np.arange(len(vs))
-    n = len(vs)
-    chans = tgt.shape[2] if tgt.ndim == 3 else 1
-    tgt3 = tgt.reshape(h, w, chans)
-    src3 = src.reshape(h, w, chans)
-    rows, cols, vals = [], [], []
-    b = np.zeros((n, chans))
-    diag = np.zeros(n)
-    for dv, du in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-        nv, nu = vs + dv, us + du
-        inside = (nv >= 0) & (nv < h) & (nu >= 0) & (nu < w)
-        k = np.flatnonzero(inside)
-        diag[k] += 1.0
-        b[k] += src3[vs[k], us[k]] - src3[nv[k], nu[k]]  # the guidance field
-        j = idx[nv[k], nu[k]]
-        unknown = j >= 0
-        rows.append(k[unknown])
-        cols.append(j[unknown])
-        vals.append(-np.ones(int(unknown.sum())))
-        known = k[~unknown]
-        b[known] += tgt3[nv[known], nu[known]]
-    if not np.any(diag > 0):
-        return out.astype(np.float32)
-    a = sp.csc_matrix(
-        (np.concatenate([diag, *vals]), (np.concatenate([np.arange(n), *rows]), np.concatenate([np.arange(n), *cols]))),
-        shape=(n, n),
-    )
-    # a region that touches no known pixel (the whole image) has no boundary values: anchor its mean
-    if not _has_boundary(reg):
-        return src.astype(np.float32)
-    solve = spla.factorized(a)
-    x = np.stack([solve(b[:, c]) for c in range(chans)], axis=1)
-    res = out.reshape(h, w, chans)
-    res[vs, us] = x
-    return np.clip(res.reshape(tgt.shape), 0.0, 1.0).astype(np.float32)
-
-
-def _has_boundary(region: np.ndarray) -> bool:
-    return bool((cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0).sum() > region.sum())
 
 
 def polygon_mask(polygon: Sequence[Sequence[float]], width: int, height: int) -> np.ndarray:
@@ -227,6 +164,7 @@ def carry_nsa(
     filled: list[np.ndarray] | None = None,
     validate: int = 8,
     progress: bool = True,
+    paint_rest: Callable | None = None,
 ) -> tuple[list[np.ndarray], dict]:
     """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
     matching box centres) painted once in its reference frame, carried to all frames by the plane
@@ -238,8 +176,10 @@ def carry_nsa(
     coloured from photos): the other masked pixels outside the carried NSAs are not trusted to the
     field's colours and are painted in their frame first
     (:func:`~nerase.inpaint.per_frame.inpaint_rest`), so that the NSA is painted, and blended,
-    against the scene around it rather than the object's blurred ghost. Without ``filled`` the skip
-    render keeps them.
+    against the scene around it rather than the object's blurred ghost; ``paint_rest(images, masks,
+    filled) -> (images, report)`` paints them instead where given (the carry by depth,
+    :func:`~nerase.inpaint.depth_carry.carry_by_depth`: painted once, carried to the other frames).
+    Without ``filled`` the skip render keeps them.
 
     The reference frame: among the ``validate`` most frontal, largest views of the NSA
     (:func:`choose_reference`), the one whose painting, carried into the other frames, best matches
@@ -273,9 +213,13 @@ def carry_nsa(
         # hold the field's skip-rendered colours, and painted around them the rest would take those
         # in and hand them to the Poisson blend as its boundary (the carried patch then shows the
         # field's colours at its rim); phase three overwrites the regions
-        out, _, whole = inpaint_rest(out, masks, filled, method, model, radius, names=names)
-        report.update(inpainted_rest_px=_unknown_px(masks, _known(filled, plans), whole),
-                      **fully_masked_report(whole, names))
+        if paint_rest is None:
+            out, _, whole = inpaint_rest(out, masks, filled, method, model, radius, names=names)
+            report.update(inpainted_rest_px=_unknown_px(masks, _known(filled, plans), whole),
+                          **fully_masked_report(whole, names))
+        else:
+            out, rest = paint_rest(out, masks, filled)
+            report["rest"] = rest
     for plan in plans:
         report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})

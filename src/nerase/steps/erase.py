@@ -1,6 +1,6 @@
 """The erase step: every frame with the object erased, written as a scene stage two trains on.
 
-Five ways to fill the object's pixels (:data:`~nerase.steps.variants.VARIANTS`: the full method
+Six ways to fill the object's pixels (:data:`~nerase.steps.variants.VARIANTS`: the full method
 and the removal table's baselines), each written to ``erased/<name>``:
 
 ``nsa`` (NeRaser, the method)
@@ -14,8 +14,9 @@ and the removal table's baselines), each written to ``erased/<name>``:
     :func:`~nerase.inpaint.carry.choose_reference`, the one whose painting best matches the other
     photos on the hole's rim) and carried into every other frame by the plane's homography,
     Poisson-blended there (:func:`~nerase.inpaint.carry.carry_nsa`). What neither a photo nor a
-    carried NSA fills is painted in its own frame (``rest``), not left to the field's blurred
-    colours.
+    carried NSA fills is painted once in a few reference frames and carried to the others by the
+    skip render's depth (:func:`~nerase.inpaint.depth_carry.carry_by_depth`, ``rest: carry``), not
+    left to the field's blurred colours; ``rest: inpaint`` paints it in each frame.
 ``skip`` (baseline b)
     The skip render alone (:func:`skip_render_frames`), no inpainting: the NSA keeps whatever the
     field guesses there.
@@ -26,12 +27,15 @@ and the removal table's baselines), each written to ``erased/<name>``:
 ``unrectified`` (baseline c), NeRaser's ablation without plane estimation
     The full method without the plane: the occupancy's principal-axes box (``box_pca.json``,
     :func:`~nerase.geometry.box.unrectified_boxes`) grown on every side, the reprojection not
-    bounded by a plane, and, with no plane to carry it by, what no photo saw painted in each frame
-    (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
+    bounded by a plane, and, with no plane, no never-seen area carried; what no photo saw carried
+    by depth as the method's (``rest``).
 ``pca_box`` (baseline d), the box alone changed
     The full method (plane-bounded reprojection, never-seen areas carried by the plane) with the
     principal-axes box of (c) instead of the box standing on the plane, and the never-seen areas
     of that box (``nsa_pca.json``): what the box's rectification buys.
+``rest_per_frame`` (baseline e), the carry by depth alone changed
+    The full method with what neither a photo nor a carried NSA fills painted in each frame on its
+    own (:func:`~nerase.inpaint.per_frame.inpaint_rest`): what painting it once buys.
 
 The skip box is the geometry step's box grown by a margin on its sides and top
 (:func:`~nerase.geometry.box.skip_box_for`; default two voxels of the stage-one grid: the field's
@@ -64,6 +68,7 @@ from nerase.geometry.plane import PlaneFit
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint.backends import OnnxInpainter
 from nerase.inpaint.carry import carry_nsa
+from nerase.inpaint.depth_carry import carry_by_depth
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_frame_inpaint
 from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
@@ -156,19 +161,34 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
         plane = None
     report.update(skip_boxes=[{**b.as_dict(), "margin": margin} for b in boxes])
     render, renders = _field_renderer(v, scene, masks, fld, extra, renders_dir)
-    skipped, rep, filled = skip_render_frames(scene, masks, render, boxes, reproject=v.reproject, plane=plane)
+    skipped, rep, filled, behind = skip_render_frames(scene, masks, render, boxes, reproject=v.reproject, plane=plane)
     report.update(rep)
+    rest = v.rest_mode(opts)
+    pl = (plane.normal, plane.offset) if plane is not None else None
+
+    def by_depth(images, ms, known):
+        """What no photo saw, painted once and carried to the other frames by depth."""
+        return carry_by_depth(scene, images, ms, known, behind, pl, method, model, opts["radius"], names=scene.names)
+
     if not v.reproject:
         images = skipped
-    elif not v.carry or plane is None:  # no plane, no never-seen area to carry: inpaint what no photo saw
-        images, n, whole = inpaint_rest(skipped, masks, filled, method, model, opts["radius"], names=scene.names)
-        report.update(inpainted_rest_px=n, **fully_masked_report(whole, scene.names))
+    elif not v.carry or plane is None:  # no plane, no never-seen area to carry
+        if rest == "carry":
+            images, rep = by_depth(skipped, masks, filled)
+            report.update(rest=rep, inpainted_rest_px=rep["inpainted_rest_px"])
+        elif rest == "inpaint":  # what no photo saw painted in each frame
+            images, n, whole = inpaint_rest(skipped, masks, filled, method, model, opts["radius"], names=scene.names)
+            report.update(inpainted_rest_px=n, **fully_masked_report(whole, scene.names))
+        else:  # the field's colours (an ablation)
+            images = skipped
     else:
         images, rep = carry_nsa(
             scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
-            opts["radius"], grow=margin, filled=filled if opts.get("rest", "inpaint") == "inpaint" else None,
+            opts["radius"], grow=margin, filled=filled if rest != "field" else None,
+            paint_rest=by_depth if rest == "carry" else None,
         )
         report.update(rep)
+    report["rest_mode"] = rest
     return images, renders
 
 
@@ -218,10 +238,11 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
     surface behind the object another photo saw takes that photo's colour
     (:func:`~nerase.inpaint.reproject.reproject_fill`): the field's geometry is good where its
     colours are blurred; ``plane`` (``plane.json``) bounds that geometry. Without it (baseline b),
-    the field's colours. Returns the images, a report (share of masked pixels filled from photos)
-    and, per frame, the pixels filled from photos.
+    the field's colours. Returns the images, a report (share of masked pixels filled from photos),
+    per frame the pixels filled from photos, and per masked frame (index) the skip render's depth
+    and opacity (``{"depth", "acc"}``: what lies behind the object, for the carry by depth).
     """
-    out, filled, total, filled_masks = [], 0, 0, []
+    out, filled, total, filled_masks, behind = [], 0, 0, [], {}
     still, seen = 0, 0
     cache: dict[int, np.ndarray] = {}
     pl = (plane.normal, plane.offset) if plane else None
@@ -231,6 +252,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
         if masks[i].any():
             r = render(i, list(boxes))
             rgb = r["rgb"]
+            behind[i] = {"depth": r["depth"], "acc": r["acc"]}
             n_still, n_seen = still_on_object(scene, i, masks[i], r)
             still, seen = still + n_still, seen + n_seen
             if reproject:
@@ -245,7 +267,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
     if seen and still / seen > STILL_ON_OBJECT_WARN:
         log.warning("the skip render still lands on the object in %.0f %% of the masked pixels with depth: the box "
                     "(geometry/box.json) does not contain the object; see geometry/geometry.png", 100 * still / seen)
-    return out, report, filled_masks
+    return out, report, filled_masks, behind
 
 
 #: The skip render "still lands on the object" where its depth is within STILL_REL of the scene's

@@ -48,6 +48,14 @@ class EraseVariant:
     #: each never-seen area is painted once and carried to every frame by the plane's homography;
     #: False (or a scene without a plane): what no photo saw is painted in each frame
     carry: bool = False
+    #: what no photo saw outside the never-seen areas, forced (``inpaint``: painted in each frame);
+    #: None: the config's ``removal.inpaint.rest`` (default ``carry``: painted once and carried by depth)
+    rest: str | None = None
+
+    def rest_mode(self, opts: dict) -> str:
+        """How it fills what no photo saw: ``carry`` (painted once, carried to the other frames by
+        depth), ``inpaint`` (painted in each frame) or ``field`` (the skip render's colours)."""
+        return self.rest or opts.get("rest", "carry")
 
     @property
     def keeps_renders(self) -> bool:
@@ -64,9 +72,10 @@ class EraseVariant:
     def inpaint_keys(self) -> tuple[str, ...]:
         """The ``removal.inpaint`` options it reads: ``box_margin`` when it renders the field
         (the skip boxes grow by it), ``method``, ``model`` and ``radius`` when it paints, ``rest``
-        when it carries the never-seen areas (what neither a photo nor a carry fills)."""
+        when it reprojects and does not force it (what no photo saw: carried, painted per frame or
+        the field's)."""
         used = {"box_margin": self.field, "method": self.paints, "model": self.paints, "radius": self.paints,
-                "rest": self.carry}
+                "rest": self.reproject and self.rest is None}
         return tuple(k for k in INPAINT_KEYS if used[k])
 
     def options(self, inpaint: dict) -> dict:
@@ -82,7 +91,9 @@ class EraseVariant:
 #: change from the method or from another baseline: (a) no field, 2D inpainting of each photo;
 #: (b) the skip render alone (no reprojection, no painting); (c) NeRaser's ablation without plane
 #: estimation (principal-axes box, reprojection unbounded, what no photo saw painted per frame);
-#: (d) the method with only its box changed (principal axes instead of standing on the plane).
+#: (d) the method with only its box changed (principal axes instead of standing on the plane);
+#: (e) the method with what no photo saw outside the never-seen areas painted in each frame
+#: instead of painted once and carried by depth.
 VARIANTS: dict[str, EraseVariant] = {
     v.name: v
     for v in (
@@ -95,5 +106,7 @@ VARIANTS: dict[str, EraseVariant] = {
                      reproject=True, plane=False, box="principal"),
         EraseVariant("pca_box", "box on principal axes (d)", "box on principal axes (d), stage two", field=True,
                      reproject=True, carry=True, box="principal"),
+        EraseVariant("rest_per_frame", "rest painted per frame (e)", "rest painted per frame (e), stage two",
+                     field=True, renders_from="skip", reproject=True, carry=True, rest="inpaint"),
     )
 }

@@ -1,0 +1,166 @@
+"""What no photo saw behind the object, painted once and carried to the other frames by depth.
+
+The reprojection (:mod:`nerase.inpaint.reproject`) fills a masked pixel from another photo where
+one saw the surface behind the object; the never-seen footprint is painted once and carried by the
+plane's homography (:mod:`nerase.inpaint.carry`). On a forward-facing capture most of the hole is
+neither: the hedge and bench behind the box are seen by no photo, and painting them in each frame
+on its own gives each frame its own guess, which stage two averages into a ghost.
+
+:func:`carry_by_depth` paints that rest once and carries it, as reference-guided NeRF inpainting
+does (Mirzaei et al. 2023):
+
+1. **depth inside the hole** (:func:`complete_depth`): the skip render's depth (the stage-one
+   field with the object skipped: what lies behind it) where the field is opaque there, else
+   where the pixel's ray meets the support plane in front of the camera, else the nearest depth
+   the hole has;
+2. **references**: the frame with the most unfilled pixels is painted (its whole unfilled part,
+   with the chosen 2D inpainter); every other frame takes, for each of its unfilled pixels, the
+   reference's painting at the point its depth lifts it to, where the reference sees that point
+   (inside the reference's painted region, its depth there within ``DEPTH_TOL_REL``: not
+   occluded; :func:`pull_from_reference`); then the frame with the most pixels still uncovered is
+   the next reference, up to ``max_refs``;
+3. each frame's carried pixels are Poisson-blended into it (:func:`~nerase.inpaint.carry.poisson_blend`:
+   the reference's texture, this frame's exposure at the edge); what no reference reaches is
+   painted in its own frame (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
+
+The painter is whatever the scene's ``removal.inpaint`` says (OpenCV, a user's ONNX model): the
+carry is the method's, not the painter's.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from nerase.camera import camera_rays, in_image, lift_depth, project_points, sample_bilinear
+from nerase.inpaint.backends import inpaint
+from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
+from nerase.inpaint.poisson import poisson_blend
+from nerase.scene import Scene
+
+log = logging.getLogger("nerase.inpaint")
+
+#: A carried point is seen by the reference when its depth there is within this share of the
+#: reference's own depth at that pixel (else something nearer occludes it there).
+DEPTH_TOL_REL = 0.03
+#: The skip render's depth is trusted where its opacity is at least this.
+MIN_ACC = 0.5
+#: References at most, and the fewest unfilled pixels (share of all) a further one must cover.
+MAX_REFS, MIN_REF_SHARE = 3, 0.05
+
+
+def complete_depth(K: np.ndarray, c2w: np.ndarray, depth: np.ndarray, acc: np.ndarray, hole: np.ndarray,
+                   plane: tuple[np.ndarray, float] | None = None) -> np.ndarray:
+    """The z-depth at ``hole``'s pixels (0 elsewhere): ``depth`` where ``acc >= MIN_ACC`` and the
+    depth is positive, else the support ``plane`` (``(normal, offset)``, ``normal . x + offset =
+    0``) along the pixel's ray where it meets it in front of the camera, else the nearest such
+    depth in the hole; all zeros when the hole has none."""
+    h, w = hole.shape
+    z = np.where(hole & (acc >= MIN_ACC) & (depth > 0) & np.isfinite(depth), depth, 0.0).astype(np.float64)
+    need = hole & (z <= 0)
+    if need.any() and plane is not None:
+        vs, us = np.nonzero(need)
+        o, d, zscale = camera_rays(K, c2w, w, h, pixels=np.stack([us, vs], axis=1), dtype=np.float64)
+        n, off = np.asarray(plane[0], np.float64), float(plane[1])
+        denom = d @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -(o @ n + off) / denom
+        ok = np.isfinite(t) & (t > 0)
+        z[vs[ok], us[ok]] = t[ok] * zscale[ok]  # ray distance to z-depth
+        need = hole & (z <= 0)
+    if need.any() and (z > 0).any():
+        _, (iv, iu) = distance_transform_edt(z <= 0, return_indices=True)
+        z[need] = z[iv[need], iu[need]]
+    return np.where(hole, z, 0.0)
+
+
+def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r, c2w_r, depth_r: np.ndarray,
+                        painted_r: np.ndarray, region_r: np.ndarray,
+                        tol_rel: float = DEPTH_TOL_REL) -> tuple[np.ndarray, np.ndarray]:
+    """For the target frame's pixels ``where`` (lifted by its z-depth ``depth_t``), the reference's
+    painting ``painted_r`` at the point they lift to, and whether the reference sees it there: in
+    front of it, on its image, inside its painted ``region_r`` and within ``tol_rel`` of its depth
+    ``depth_r`` (not occluded). Returns the colours (N, 3) and the mask (N,), N = ``where.sum()``."""
+    vs, us = np.nonzero(where)
+    z = depth_t[vs, us].astype(np.float64)
+    pts = lift_depth(z, K_t, c2w_t, us.astype(np.float64), vs.astype(np.float64))
+    uv, zr = project_points(pts, K_r, c2w_r)
+    h, w = region_r.shape
+    ok = (z > 0) & (zr > 0) & in_image(uv, w, h)
+    ui = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
+    vi = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
+    ok &= region_r[vi, ui]
+    dr = depth_r[vi, ui].astype(np.float64)
+    ok &= (dr > 0) & (np.abs(zr - dr) <= tol_rel * dr)
+    colours = np.stack([sample_bilinear(painted_r[..., c], uv) for c in range(painted_r.shape[2])], axis=1)
+    return colours, ok
+
+
+def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray],
+                   renders: dict[int, dict], plane: tuple[np.ndarray, float] | None, method: str = "telea",
+                   model=None, radius: int = 5, max_refs: int = MAX_REFS,
+                   names: list[str] | None = None) -> tuple[list[np.ndarray], dict]:
+    """The masked pixels outside ``filled`` painted once in up to ``max_refs`` reference frames and
+    carried to the others by depth (module docstring); what none reaches painted in its own frame.
+
+    ``renders``: per frame index with a mask, the skip render (``depth``, ``acc``); ``plane``
+    ``(normal, offset)`` or None. Returns the images (float HxWx3 in [0, 1]) and the report:
+    ``references`` (the frames painted, in order), ``depth_carried_px`` (per target frame),
+    ``depth_carried_share`` (of the unfilled pixels), ``inpainted_rest_px`` and ``seconds``."""
+    t0 = time.perf_counter()
+    names = names or [f.name for f in scene.frames]
+    out = [np.asarray(im, np.float32).copy() for im in images]
+    rest = [m & ~f for m, f in zip(masks, filled, strict=True)]
+    total = sum(int(r.sum()) for r in rest)
+    depth = {}
+    for i, r in enumerate(rest):
+        if r.any() and i in renders:
+            fr = scene.frames[i]
+            depth[i] = complete_depth(fr.K, fr.c2w, np.asarray(renders[i]["depth"]), np.asarray(renders[i]["acc"]),
+                                      masks[i], plane)
+    covered = [np.zeros_like(r) for r in rest]
+    colour = [np.zeros(im.shape, np.float32) for im in out]
+    refs: list[int] = []
+    while len(refs) < max_refs and total:
+        left = [int((r & ~c).sum()) if i not in refs and i in depth else 0 for i, (r, c) in enumerate(zip(rest, covered, strict=True))]
+        ref = int(np.argmax(left))
+        if left[ref] == 0 or (refs and left[ref] < MIN_REF_SHARE * total) or (rest[ref] & ~covered[ref]).all():
+            break
+        hole = rest[ref] & ~covered[ref]
+        painted = inpaint(out[ref], hole, method, radius, model)
+        # the reference keeps its own painting (what another reference carried there stays too)
+        out[ref] = np.where(hole[..., None], painted, out[ref]).astype(np.float32)
+        covered[ref] |= hole
+        refs.append(ref)
+        fr = scene.frames[ref]
+        for i in depth:
+            if i in refs:
+                continue
+            want = rest[i] & ~covered[i]
+            if not want.any():
+                continue
+            f = scene.frames[i]
+            cols, ok = pull_from_reference(f.K, f.c2w, depth[i], want, fr.K, fr.c2w, depth[ref], out[ref], hole)
+            vs, us = np.nonzero(want)
+            colour[i][vs[ok], us[ok]] = cols[ok]
+            covered[i][vs[ok], us[ok]] = True
+    carried = {}
+    for i in range(len(out)):
+        if i in refs or not covered[i].any():
+            continue
+        carried[names[i]] = int(covered[i].sum())
+        src = np.where(covered[i][..., None], colour[i], out[i])
+        out[i] = poisson_blend(out[i], src, covered[i])
+    known = [f | c for f, c in zip(filled, covered, strict=True)]
+    out, n, whole = inpaint_rest(out, masks, known, method, model, radius, names=names)
+    n_carried = sum(carried.values())
+    report = {"references": [names[r] for r in refs], "depth_carried_px": carried,
+              "depth_carried_share": (n_carried + sum(int(rest[r].sum()) for r in refs)) / total if total else 0.0,
+              "inpainted_rest_px": n, "seconds": time.perf_counter() - t0, **fully_masked_report(whole, names)}
+    log.info("what no photo saw: painted in %s and carried by depth to %d frame(s); %.0f %% of it painted once, "
+             "%d pixel(s) left to each frame's own painting", ", ".join(report["references"]) or "no frame", len(carried),
+             100 * report["depth_carried_share"], n)
+    return out, report
