@@ -11,6 +11,7 @@ import pytest
 
 from nerase.camera import lift_depth, project_points
 from nerase.inpaint.depth_carry import carry_by_depth, complete_depth, pull_from_reference
+from nerase.morphology import dilate
 
 W, H = 96, 72
 K = np.array([[80.0, 0.0, (W - 1) / 2], [0.0, 80.0, (H - 1) / 2], [0.0, 0.0, 1.0]])
@@ -145,3 +146,26 @@ def test_nothing_to_carry_or_no_depth() -> None:
     masks = [_hole(f.c2w) for f in scene.frames]
     out, rep = carry_by_depth(scene, images, masks, none, {}, None)  # no skip render: painted in each frame
     assert rep["references"] == [] and rep["inpainted_rest_px"] == sum(int(m.sum()) for m in masks)
+
+
+def test_the_carried_painting_takes_each_frame_s_exposure() -> None:
+    """A frame 0.06 brighter than the reference (exposure drift): what it takes from the
+    reference is made as bright, measured on the photos around the hole at the same points."""
+    from nerase.inpaint.depth_carry import exposure_shift
+
+    scene = _scene([-0.3, 0.0, 0.3], [-1.8, -2.0, -2.2])
+    views = [_view(f.c2w) for f in scene.frames]
+    masks = [_hole(f.c2w) for f in scene.frames]
+    images = [np.clip(v[0] + (0.06 if i == 2 else 0.0), 0, 1).astype(np.float32) for i, v in enumerate(views)]
+    f2, f0 = scene.frames[2], scene.frames[0]
+    shift = exposure_shift(K, f2.c2w, images[2], masks[2], np.where(masks[2], views[2][1], 0), K, f0.c2w, images[0],
+                           masks[0])
+    np.testing.assert_allclose(shift, 0.06, atol=0.01)
+    none = [np.zeros_like(m) for m in masks]
+    renders = {i: {"depth": v[1], "acc": np.ones((H, W))} for i, v in enumerate(views)}
+    out, rep = carry_by_depth(scene, images, masks, none, renders, None)
+    k = [i for i in range(3) if scene.frames[i].name not in rep["references"]]
+    assert 2 in k  # frame 2 took the painting of a reference of the other exposure
+    truth2 = np.clip(views[2][0] + 0.06, 0, 1)
+    inner = masks[2] & ~dilate(~masks[2], 3)  # off the hole's edge, where painting is smooth
+    assert abs(float(np.median((out[2] - truth2)[inner]))) < 0.02

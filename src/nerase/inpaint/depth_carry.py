@@ -19,9 +19,10 @@ does (Mirzaei et al. 2023):
    (inside the reference's painted region, its depth there within ``DEPTH_TOL_REL``: not
    occluded; :func:`pull_from_reference`); then the frame with the most pixels still uncovered is
    the next reference, up to ``max_refs``;
-3. each frame's carried pixels are Poisson-blended into it (:func:`~nerase.inpaint.carry.poisson_blend`:
-   the reference's texture, this frame's exposure at the edge); what no reference reaches is
-   painted in its own frame (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
+3. each frame's carried pixels take the reference's colours shifted by the two photos'
+   exposure difference (:func:`exposure_shift`: at the same points of a ring around the hole);
+   what no reference reaches is then painted in its own frame, around the carried pixels
+   (:func:`~nerase.inpaint.per_frame.inpaint_rest`).
 
 The painter is whatever the scene's ``removal.inpaint`` says (OpenCV, a user's ONNX model): the
 carry is the method's, not the painter's.
@@ -38,7 +39,7 @@ from scipy.ndimage import distance_transform_edt
 from nerase.camera import camera_rays, in_image, lift_depth, project_points, sample_bilinear
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
-from nerase.inpaint.poisson import poisson_blend
+from nerase.morphology import dilate
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.inpaint")
@@ -48,6 +49,8 @@ log = logging.getLogger("nerase.inpaint")
 DEPTH_TOL_REL = 0.03
 #: The skip render's depth is trusted where its opacity is at least this.
 MIN_ACC = 0.5
+#: The ring around the hole whose photo pixels measure two photos' exposure difference (pixels).
+RING_PX = 4
 #: References at most, and the fewest unfilled pixels (share of all) a further one must cover.
 MAX_REFS, MIN_REF_SHARE = 3, 0.05
 
@@ -77,13 +80,14 @@ def complete_depth(K: np.ndarray, c2w: np.ndarray, depth: np.ndarray, acc: np.nd
     return np.where(hole, z, 0.0)
 
 
-def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r, c2w_r, depth_r: np.ndarray,
+def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r, c2w_r, depth_r: np.ndarray | None,
                         painted_r: np.ndarray, region_r: np.ndarray,
                         tol_rel: float = DEPTH_TOL_REL) -> tuple[np.ndarray, np.ndarray]:
     """For the target frame's pixels ``where`` (lifted by its z-depth ``depth_t``), the reference's
     painting ``painted_r`` at the point they lift to, and whether the reference sees it there: in
     front of it, on its image, inside its painted ``region_r`` and within ``tol_rel`` of its depth
-    ``depth_r`` (not occluded). Returns the colours (N, 3) and the mask (N,), N = ``where.sum()``."""
+    ``depth_r`` (not occluded; None: not checked). Returns the colours (N, 3) and the mask (N,),
+    N = ``where.sum()``."""
     vs, us = np.nonzero(where)
     z = depth_t[vs, us].astype(np.float64)
     pts = lift_depth(z, K_t, c2w_t, us.astype(np.float64), vs.astype(np.float64))
@@ -93,10 +97,29 @@ def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r,
     ui = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
     vi = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
     ok &= region_r[vi, ui]
-    dr = depth_r[vi, ui].astype(np.float64)
-    ok &= (dr > 0) & (np.abs(zr - dr) <= tol_rel * dr)
+    if depth_r is not None:
+        dr = depth_r[vi, ui].astype(np.float64)
+        ok &= (dr > 0) & (np.abs(zr - dr) <= tol_rel * dr)
     colours = np.stack([sample_bilinear(painted_r[..., c], uv) for c in range(painted_r.shape[2])], axis=1)
     return colours, ok
+
+
+def exposure_shift(K_t, c2w_t, image_t: np.ndarray, mask_t: np.ndarray, depth_t: np.ndarray, K_r, c2w_r,
+                   image_r: np.ndarray, mask_r: np.ndarray, ring_px: int = RING_PX) -> np.ndarray:
+    """The per-channel median of ``image_t - image_r`` at the same points, over a ring of
+    ``ring_px`` pixels around the target's mask ``mask_t`` (photo pixels), lifted by the depth of
+    the hole next to them (``depth_t``, the nearest) and seen by the reference outside its own mask
+    ``mask_r``: the two photos' exposure difference; zero where no ring pixel lands there."""
+    ring = dilate(mask_t, ring_px) & ~mask_t
+    if not ring.any() or not (depth_t > 0).any():
+        return np.zeros(3, np.float32)
+    _, (iv, iu) = distance_transform_edt(depth_t <= 0, return_indices=True)
+    near = depth_t[iv, iu]
+    cols, ok = pull_from_reference(K_t, c2w_t, near, ring, K_r, c2w_r, None, image_r, ~mask_r)
+    if not ok.any():
+        return np.zeros(3, np.float32)
+    vs, us = np.nonzero(ring)
+    return np.median(image_t[vs[ok], us[ok]] - cols[ok], axis=0).astype(np.float32)
 
 
 def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray],
@@ -144,17 +167,20 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
                 continue
             f = scene.frames[i]
             cols, ok = pull_from_reference(f.K, f.c2w, depth[i], want, fr.K, fr.c2w, depth[ref], out[ref], hole)
+            if not ok.any():
+                continue
+            # the reference's exposure made this frame's (the photos' difference around the hole)
+            shift = exposure_shift(f.K, f.c2w, out[i], masks[i], depth[i], fr.K, fr.c2w, out[ref], masks[ref])
             vs, us = np.nonzero(want)
-            colour[i][vs[ok], us[ok]] = cols[ok]
+            colour[i][vs[ok], us[ok]] = cols[ok] + shift
             covered[i][vs[ok], us[ok]] = True
     carried = {}
+    known = [f | c for f, c in zip(filled, covered, strict=True)]
     for i in range(len(out)):
         if i in refs or not covered[i].any():
             continue
         carried[names[i]] = int(covered[i].sum())
-        src = np.where(covered[i][..., None], colour[i], out[i])
-        out[i] = poisson_blend(out[i], src, covered[i])
-    known = [f | c for f, c in zip(filled, covered, strict=True)]
+        out[i] = np.where(covered[i][..., None], np.clip(colour[i], 0.0, 1.0), out[i]).astype(np.float32)
     out, n, whole = inpaint_rest(out, masks, known, method, model, radius, names=names)
     n_carried = sum(carried.values())
     report = {"references": [names[r] for r in refs], "depth_carried_px": carried,
