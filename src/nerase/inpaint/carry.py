@@ -219,13 +219,20 @@ def carry_nsa(
                           **fully_masked_report(whole, names))
         else:
             out, rest = paint_rest(out, masks, filled)
-            report["rest"] = rest
+            report.update(rest=rest, **rest_summary(rest))
     for plan in plans:
         report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
     report.update({k: v for k, v in first.items() if k != "carried_px"})
     report.update(seconds=time.perf_counter() - t0)
     return out, report
+
+
+def rest_summary(rest: dict) -> dict:
+    """The top-level report entries of a rest painter's report (:func:`~nerase.inpaint.depth_carry.carry_by_depth`):
+    the pixels left to each frame's own painting and the frames masked all over, as the per-frame
+    painting reports them."""
+    return {k: rest[k] for k in ("inpainted_rest_px", "frames_fully_masked", "fully_masked_frames") if k in rest}
 
 
 def _plan_nsa(scene: Scene, names: list[str], nsa: dict, center, plane: PlaneFit, grow: float, masks, filled,

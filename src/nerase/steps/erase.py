@@ -67,7 +67,7 @@ from nerase.geometry.box import skip_box_for
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint.backends import OnnxInpainter
-from nerase.inpaint.carry import carry_nsa
+from nerase.inpaint.carry import carry_nsa, rest_summary
 from nerase.inpaint.depth_carry import carry_by_depth
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_frame_inpaint
 from nerase.inpaint.reproject import reproject_fill
@@ -175,7 +175,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     elif not v.carry or plane is None:  # no plane, no never-seen area to carry
         if rest == "carry":
             images, rep = by_depth(skipped, masks, filled)
-            report.update(rest=rep, inpainted_rest_px=rep["inpainted_rest_px"])
+            report.update(rest=rep, **rest_summary(rep))
         elif rest == "inpaint":  # what no photo saw painted in each frame
             images, n, whole = inpaint_rest(skipped, masks, filled, method, model, opts["radius"], names=scene.names)
             report.update(inpainted_rest_px=n, **fully_masked_report(whole, scene.names))
