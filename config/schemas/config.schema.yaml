@@ -55,7 +55,7 @@ properties:
         properties:
           method:
             type: string
-            enum: [telea, ns, fsr_fast, fsr_best, shiftmap]
+            enum: [telea, ns, fsr_fast, fsr_best, shiftmap, patch]
             default: telea
           radius: {type: integer, minimum: 1, default: 5}
           model: {type: [string, "null"], default: null, description: "user-supplied ONNX inpainting model (e.g. a LaMa export)"}

@@ -12,6 +12,10 @@ and returns a float32 image in [0, 1] equal to the input outside the hole.
     and it needs a preallocated ``dst``.
 ``shiftmap``
     ``cv2.xphoto.inpaint`` shift-map: copies patches from elsewhere in the image.
+``patch``
+    :func:`~nerase.inpaint.patch.patch_inpaint`: multi-scale PatchMatch completion with Wexler's
+    coherence voting; given ``depth`` (the hole's and the photo's), patches are also matched by
+    depth, so a hole pixel takes texture from the surface at its depth.
 ``onnx``
     :class:`OnnxInpainter`: a model with inputs ``image [1, 3, H, W]`` (RGB, [0, 1]) and
     ``mask [1, 1, H, W]`` (1 = hole), output ``[1, 3, H, W]`` in [0, 1] (LaMa's export contract;
@@ -37,10 +41,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from nerase.inpaint.patch import patch_inpaint
 from nerase.io import InputError
 from nerase.onnxrt import open_session
 
-METHODS = ("telea", "ns", "fsr_fast", "fsr_best", "shiftmap", "onnx")
+METHODS = ("telea", "ns", "fsr_fast", "fsr_best", "shiftmap", "patch", "onnx")
 
 log = logging.getLogger("nerase.inpaint")
 
@@ -68,8 +73,10 @@ def _check(image: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return img, h
 
 
-def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: int = 5, model=None) -> np.ndarray:
-    """Fill ``hole`` in ``image`` with ``method`` (see the module docstring); ``model`` for ``onnx``."""
+def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: int = 5, model=None,
+            depth: np.ndarray | None = None) -> np.ndarray:
+    """Fill ``hole`` in ``image`` with ``method`` (see the module docstring); ``model`` for ``onnx``;
+    ``depth`` (HxW z-depth, 0 unknown) guides ``patch`` and is ignored by the others."""
     if method not in METHODS:
         raise ValueError(f"inpaint method must be one of {', '.join(METHODS)}, got {method!r}")
     img, h = _check(image, hole)
@@ -81,6 +88,8 @@ def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: 
         if model is None:
             raise ValueError("inpaint method 'onnx' needs a model (OnnxInpainter)")
         out = model(img, h)
+    elif method == "patch":
+        out = patch_inpaint(img, h, depth=depth)
     elif method in ("telea", "ns"):
         flag = cv2.INPAINT_TELEA if method == "telea" else cv2.INPAINT_NS
         u8 = np.round(img * 255).astype(np.uint8)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
@@ -122,15 +123,24 @@ def exposure_shift(K_t, c2w_t, image_t: np.ndarray, mask_t: np.ndarray, depth_t:
     return np.median(image_t[vs[ok], us[ok]] - cols[ok], axis=0).astype(np.float32)
 
 
+def _guide(hole_depth: np.ndarray, mask: np.ndarray, photo_depth, i: int) -> np.ndarray:
+    """A frame's depth for a depth-aware painter: the completed depth inside its mask, its own
+    outside (0 where it has none)."""
+    own = photo_depth(i) if photo_depth is not None else None
+    outside = np.zeros(mask.shape) if own is None else np.asarray(own, np.float64)
+    return np.where(mask, hole_depth, outside)
+
+
 def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray],
                    renders: dict[int, dict], plane: tuple[np.ndarray, float] | None, method: str = "telea",
-                   model=None, radius: int = 5, max_refs: int = MAX_REFS,
-                   names: list[str] | None = None) -> tuple[list[np.ndarray], dict]:
+                   model=None, radius: int = 5, max_refs: int = MAX_REFS, names: list[str] | None = None,
+                   photo_depth: Callable[[int], np.ndarray | None] | None = None) -> tuple[list[np.ndarray], dict]:
     """The masked pixels outside ``filled`` painted once in up to ``max_refs`` reference frames and
     carried to the others by depth (module docstring); what none reaches painted in its own frame.
 
     ``renders``: per frame index with a mask, the skip render (``depth``, ``acc``); ``plane``
-    ``(normal, offset)`` or None. Returns the images (float HxWx3 in [0, 1]) and the report:
+    ``(normal, offset)`` or None; ``photo_depth(i)``: frame ``i``'s own z-depth (None: none), with the
+    hole's completed depth the guide of a depth-aware painter (``patch``). Returns the images (float HxWx3 in [0, 1]) and the report:
     ``references`` (the frames painted, in order), ``depth_carried_px`` (per target frame),
     ``depth_carried_share`` (of the unfilled pixels), ``inpainted_rest_px`` and ``seconds``."""
     t0 = time.perf_counter()
@@ -153,7 +163,7 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
         if left[ref] == 0 or (refs and left[ref] < MIN_REF_SHARE * total) or (rest[ref] & ~covered[ref]).all():
             break
         hole = rest[ref] & ~covered[ref]
-        painted = inpaint(out[ref], hole, method, radius, model)
+        painted = inpaint(out[ref], hole, method, radius, model, depth=_guide(depth[ref], masks[ref], photo_depth, ref))
         # the reference keeps its own painting (what another reference carried there stays too)
         out[ref] = np.where(hole[..., None], painted, out[ref]).astype(np.float32)
         covered[ref] |= hole

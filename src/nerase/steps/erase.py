@@ -168,7 +168,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
 
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
-        return carry_by_depth(scene, images, ms, known, behind, pl, method, model, opts["radius"], names=scene.names)
+        return carry_by_depth(scene, images, ms, known, behind, pl, method, model, opts["radius"], names=scene.names,
+                              photo_depth=lambda i: scene.depth(i, normalized=True))
 
     if not v.reproject:
         images = skipped
