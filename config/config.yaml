@@ -37,7 +37,7 @@ field:
 removal:
   inpaint: {method: telea, radius: 5, box_margin: auto}
   stage2: {max_time_s: 180}
-  baselines: [per_frame, skip, unrectified, pca_box, rest_per_frame]  # (a) to (e) of the removal table
+  baselines: [per_frame, skip, unrectified, pca_box]  # (a) to (d) of the removal table; (e) rest_per_frame with rest: carry
 
 # The accumulation maps of every render set (stage one, stage two, the novel paths): the share of
 # pixels with opacity >= threshold per view, and the mean opacity (results/{scene}/accumulation/).

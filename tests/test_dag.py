@@ -139,9 +139,9 @@ def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
 @pytest.mark.parametrize(
     "where, value, rerun",
     [
-        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified", "pca_box", "rest_per_frame"}),
-        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified", "pca_box", "rest_per_frame"}),
-        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified", "pca_box", "rest_per_frame"}),
+        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified", "pca_box"}),
         (("removal", "inpaint", "rest"), "field", {"nsa", "unrectified", "pca_box"}),
     ],
     ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest"],
@@ -149,8 +149,9 @@ def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
 def test_an_inpaint_option_reruns_only_the_erase_variants_that_read_it(erased, where, value, rerun) -> None:
     """The skip render paints nothing (a painting option leaves it, and so the nsa variant's input,
     alone); baseline (a) renders no field (the box margin leaves it alone); ``rest`` (what no photo
-    saw: carried by depth, painted per frame, the field's) is read by the variants that reproject,
-    except baseline (e), which paints it per frame whatever the option says. Nothing else is
+    saw: painted per frame, carried by depth, the field's) is read by the variants that reproject
+    (baseline (e), which paints it per frame whatever the option says, is not in the default
+    baselines). Nothing else is
     planned that was not planned before: stage two, the removal table and the novel paths have not
     run in this workdir, so they are planned either way."""
     work, cfg = erased

@@ -545,7 +545,7 @@ def test_erase_variants_say_what_each_needs() -> None:
     # (e) changes only what no photo saw outside the never-seen areas: painted per frame
     e = VARIANTS["rest_per_frame"]
     assert (e.field, e.reproject, e.plane, e.carry, e.box) == (m.field, m.reproject, m.plane, m.carry, m.box)
-    assert e.rest_mode({"rest": "carry"}) == "inpaint" and m.rest_mode({}) == "carry" == m.rest_mode({"rest": "carry"})
+    assert e.rest_mode({"rest": "carry"}) == "inpaint" == m.rest_mode({}) and m.rest_mode({"rest": "carry"}) == "carry"
     assert all(v.field for v in VARIANTS.values() if v.renders_from or v.reproject or v.carry or v.keeps_renders)
 
 

@@ -68,19 +68,19 @@ properties:
           rest:
             type: string
             enum: [carry, inpaint, field]
-            default: carry
+            default: inpaint
             description: >
               masked pixels no photo confirms (neither reprojected nor in a never-seen area):
-              painted once in a few reference frames and carried to the others by depth (carry),
-              painted in each frame (inpaint, baseline e), or left to the stage-one field's
-              skip-rendered colours (field, an ablation)
+              painted in each frame (inpaint), painted once in a few reference frames and carried
+              to the others by depth (carry; baseline rest_per_frame then isolates it), or left to
+              the stage-one field's skip-rendered colours (field, an ablation)
       stage2:
         $ref: "field.schema.yaml"
         default: {}
         description: stage-two field options (over the field section)
       baselines:
         type: array
-        default: [per_frame, skip, unrectified, pca_box, rest_per_frame]
+        default: [per_frame, skip, unrectified, pca_box]
         items: {type: string, enum: [per_frame, skip, unrectified, pca_box, rest_per_frame]}
         description: baselines whose erased frames are scored next to the full method
       path:

@@ -14,9 +14,10 @@ and the removal table's baselines), each written to ``erased/<name>``:
     :func:`~nerase.inpaint.carry.choose_reference`, the one whose painting best matches the other
     photos on the hole's rim) and carried into every other frame by the plane's homography,
     Poisson-blended there (:func:`~nerase.inpaint.carry.carry_nsa`). What neither a photo nor a
-    carried NSA fills is painted once in a few reference frames and carried to the others by the
-    skip render's depth (:func:`~nerase.inpaint.depth_carry.carry_by_depth`, ``rest: carry``), not
-    left to the field's blurred colours; ``rest: inpaint`` paints it in each frame.
+    carried NSA fills is painted in its own frame (``rest: inpaint``, the default) or painted once
+    in a few reference frames and carried to the others by the skip render's depth
+    (:func:`~nerase.inpaint.depth_carry.carry_by_depth`, ``rest: carry``), not left to the
+    field's blurred colours.
 ``skip`` (baseline b)
     The skip render alone (:func:`skip_render_frames`), no inpainting: the NSA keeps whatever the
     field guesses there.

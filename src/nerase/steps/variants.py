@@ -49,13 +49,14 @@ class EraseVariant:
     #: False (or a scene without a plane): what no photo saw is painted in each frame
     carry: bool = False
     #: what no photo saw outside the never-seen areas, forced (``inpaint``: painted in each frame);
-    #: None: the config's ``removal.inpaint.rest`` (default ``carry``: painted once and carried by depth)
+    #: None: the config's ``removal.inpaint.rest`` (``inpaint``, the default; ``carry``: painted once
+    #: and carried by depth)
     rest: str | None = None
 
     def rest_mode(self, opts: dict) -> str:
         """How it fills what no photo saw: ``carry`` (painted once, carried to the other frames by
         depth), ``inpaint`` (painted in each frame) or ``field`` (the skip render's colours)."""
-        return self.rest or opts.get("rest", "carry")
+        return self.rest or opts.get("rest", "inpaint")
 
     @property
     def keeps_renders(self) -> bool:
