@@ -9,7 +9,8 @@ Per scene of ``config/removal_sims_ff.yaml`` (``RESULTS/NAME`` with its truth ``
 * **plane**: the angle between ``geometry/plane.json``'s world normal and the true one (degrees),
   and how the plane was found (``search``); a scene whose geometry step failed says so;
 * **box**: 3D IoU of ``box.json``'s box (the geometry step's, before the skip margin) with the
-  removed object's true oriented box, and what it was fitted to (``box.json``'s ``fit``);
+  removed object's true oriented box, the share of the true box inside it, and what it was
+  fitted to (``box.json``'s ``fit``);
 * **skip render on the object**: the share of the object's true pixels (the truth's masks at the
   training frames) where the skip render's depth (``erased/skip/field/NAME.npz``, the field with
   the boxes skipped) is within 2 % of the truth's depth of the object there: where the skip render
@@ -37,8 +38,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "src"))
 
 from depth_tables import box_ious, plane_error  # noqa: E402
+from geometry_bench import true_box  # noqa: E402
 
+from nerase.geometry.box import box_volume, intersection_volume  # noqa: E402
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
+from nerase.rays import Box  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
 
 SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb", "ff_bench_b_own", "ff_bench_phone_own")
@@ -48,6 +52,19 @@ METHODS = ("nerase (erased frames)", "nerase (stage two)", "per-frame 2D inpaint
            "skip render, no inpainting (b)", "no plane estimation (c)", "box on principal axes (d)")
 #: A skip-render depth within this share of the truth's object depth still lands on the object.
 ON_OBJECT_REL = 0.02
+
+
+def true_box_inside(geometry: Path, truth: dict, removed: list[str]) -> list[float]:
+    """Per removed object, the share of its true box's volume inside the geometry step's box (the
+    best of its boxes): 1 where the box contains the object, whatever it holds besides."""
+    rec = json.loads((geometry / "box.json").read_text())
+    out = []
+    for obj in (o for o in truth["objects"] if o["name"] in removed):
+        tb = true_box(obj)
+        boxes = [Box(*(np.asarray(b["world"][k]) for k in ("center", "axes", "half_extents")))
+                 for b in rec.get("objects", [rec])]
+        out.append(max(intersection_volume(b, tb) for b in boxes) / box_volume(tb))
+    return out
 
 
 def skip_on_object(base: Path, gt: Path, removed: list[str]) -> float | None:
@@ -90,15 +107,16 @@ def scene_rows(results: Path, label: str, name: str) -> tuple[list, list[list]]:
         log = results / "logs" / "removal_geometry" / f"{name}.log"
         why = next((ln.split("bad input: ", 1)[-1].split(": ", 1)[-1][:120] for ln in
                     (log.read_text().splitlines() if log.is_file() else []) if "bad input: " in ln), "no geometry")
-        return [name, label, tuned, None, f"failed: {why}", None, None, None, None, None], []
+        return [name, label, tuned, None, f"failed: {why}", None, None, None, None, None, None], []
     metrics_path = base / "removal" / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
     removed = metrics.get("removed") or [o["name"] for o in truth["objects"]]
     plane = json.loads(plane_path.read_text())
     iou = box_ious(base / "geometry", truth, removed)
+    held = true_box_inside(base / "geometry", truth, removed)
     fit = json.loads((base / "geometry" / "box.json").read_text()).get("fit", {}).get("fit", "occupancy")
     geo = [name, label, tuned, rounded(plane_error(base / "geometry", truth), 2), plane.get("search", "side regions"),
-           rounded(min(iou) if iou else None, 3), fit, rounded(skip_on_object(base, gt, removed), 4),
+           rounded(min(iou) if iou else None, 3), rounded(min(held) if held else None, 3), fit, rounded(skip_on_object(base, gt, removed), 4),
            rounded(_report(base, "nsa", "reprojected_share"), 4), rounded(_report(base, "pca_box", "reprojected_share"), 4)]
     rows = []
     for m in METHODS:
@@ -129,7 +147,8 @@ def main() -> int:
             rem += r
     for results, label in runs:
         commits[label] = (run_provenance(results, checkout=True)[0].get("commit") or "?")[:7]
-    geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU", "box fitted to",
+    geo_cols = ["scene", "run", "layout", "plane normal error (deg)", "plane found by", "box IoU",
+                "true box inside", "box fitted to",
                 "skip render on the object", "reprojected share (method)", "reprojected share (d)"]
     rem_cols = ["scene", "run", "method", "masked PSNR", "train", "held out (free sweep)", "box SSIM",
                 "texture distance", "flicker"]
@@ -154,7 +173,7 @@ def main() -> int:
         "reported, not tuned on. The *_own scenes take the capture's own masks (the simulator's, exact), "
         "as the issue's capture did; the others one click.",
         [args.made_by, " ".join(["benchmarks/ff_tables.py", *sys.argv[1:]])],
-        [table("Geometry", geo_cols, geo, digits={"plane normal error (deg)": 2, "box IoU": 3,
+        [table("Geometry", geo_cols, geo, digits={"plane normal error (deg)": 2, "box IoU": 3, "true box inside": 3,
                                                  "skip render on the object": 4, "reprojected share (method)": 4,
                                                  "reprojected share (d)": 4}),
          table("Removal: masked PSNR (dB), box SSIM, texture distance, flicker", rem_cols, rem,
