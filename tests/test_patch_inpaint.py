@@ -40,25 +40,25 @@ def test_texture_is_continued_where_telea_smears() -> None:
     assert np.abs(np.diff(g, axis=1)).mean() > 4 * np.abs(np.diff(g, axis=0)).mean()
 
 
-def test_with_depth_the_hole_takes_each_surface_s_texture() -> None:
-    """A hedge far behind (depth 3) above a bench top near (depth 1); the hole straddles the edge
-    between them and its depth says which pixel is which: the fill takes stripes where the hedge
-    is and bricks where the bench is."""
+def test_with_depth_the_hole_takes_the_texture_of_the_surface_at_its_depth() -> None:
+    """A hedge (stripes, depth 3) above a bench top (bricks, depth 1); behind the object the bench
+    ends, so inside the hole the hedge reaches down to row 45 while beside it the bench starts at
+    row 20. From colour alone the hole's hidden hedge band takes bricks from the bench beside it;
+    with the depth it takes the hedge's stripes, and the bench part below keeps bricks."""
     hedge, bench = _stripes(H, W), _bricks(H, W)
-    edge = 36
-    truth = np.concatenate([hedge[:edge], bench[edge:]])
-    depth = np.where(np.arange(H)[:, None] < edge, 3.0, 1.0) * np.ones((1, W))
-    hole = np.zeros((H, W), bool)
-    hole[20:56, 34:62] = True
-    guided = patch_inpaint(truth, hole, depth=depth)
-    top, low = hole.copy(), hole.copy()
-    top[edge:], low[:edge] = False, False
-    hedge_mean, bench_mean = hedge[:edge].reshape(-1, 3).mean(0), bench[edge:].reshape(-1, 3).mean(0)
-    assert np.abs(guided[top].mean(0) - hedge_mean).max() < 0.05
-    assert np.abs(guided[low].mean(0) - bench_mean).max() < 0.05
-    # the brick red never reaches the hedge's part, nor the hedge green the bench's
-    red = (guided[..., 0] > 0.55) & (guided[..., 1] < 0.35)
-    assert red[top].mean() < 0.02 and red[low].mean() > 0.3
+    rows, cols = np.mgrid[0:H, 0:W]
+    hole = (rows >= 14) & (rows < 56) & (cols >= 34) & (cols < 62)
+    is_hedge = (rows < 20) | (hole & (rows < 45))
+    truth = np.where(is_hedge[..., None], hedge, bench)
+    depth = np.where(is_hedge, 3.0, 1.0)
+    band, low = hole & (rows >= 20) & (rows < 45), hole & (rows >= 45)
+
+    def brick_red(img):
+        return (img[..., 0] > 0.55) & (img[..., 1] < 0.35)
+
+    blind, guided = brick_red(patch_inpaint(truth, hole)), brick_red(patch_inpaint(truth, hole, depth=depth))
+    assert blind[band].mean() > 0.4  # colour alone continues the bench beside it
+    assert guided[band].mean() < 0.05 and guided[low].mean() > 0.4
 
 
 def test_the_same_inputs_give_the_same_fill_and_edges_are_safe() -> None:
