@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from nerase.geometry.box import box_corners, box_iou, fit_box, min_area_rect, points_in_box
+from nerase.geometry.occupancy import OccupancyGrid
 from nerase.geometry.plane import PlaneFit
-from nerase.geometry.seen_box import face_direction, fit_seen_box, unseen_sides
+from nerase.geometry.seen_box import face_direction, fit_seen_box, hull_open, unseen_sides
 from nerase.rays import Box
 
 FLOOR = PlaneFit(np.array([0.0, 0.0, 1.0]), 0.0, 0.0, 1.0, 1.0, 3)
@@ -128,7 +129,7 @@ def test_an_orbit_s_box_is_fit_box_s_and_the_margin_is_the_same() -> None:
     cams = _arc(360.0, n=36)
     box, info = fit_seen_box(hull, _faces(truth, ["-second", "top"]), FLOOR, cams, margin=0.01)
     ref = fit_box(hull, FLOOR, margin=0.01, oriented=True)
-    assert info == {"unseen_sides": [], "fit": "occupancy"}
+    assert info == {"unseen_sides": [], "hull_open": True, "fit": "occupancy"}
     for a, b in zip(box, ref, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     plain, _ = fit_seen_box(_open_hull(truth), _faces(truth, ["-second"]), FLOOR, _arc(30.0))
@@ -170,3 +171,36 @@ def test_the_geometry_step_s_box_on_the_bench_sim_holds_the_object(tmp_path: Pat
     world_plane = PlaneFit(np.asarray(plane["normal"]), float(plane["offset"]), 0.0, 1.0, 1.0, 3)
     hull = fit_box(read_ply_points(tmp_path / "geo" / "occupancy.ply"), world_plane, oriented=True)
     assert box_iou(hull, truth) < 0.75
+
+
+def _grid(occupied_box: tuple[slice, slice, slice], n: int = 12, voxel: float = 0.1) -> OccupancyGrid:
+    """An n^3 grid of vertices from (-0.55, -0.55, -0.55), occupied inside ``occupied_box`` (index slices)."""
+    lo = np.full(3, -0.55)
+    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    occ = np.zeros((n, n, n), bool)
+    occ[occupied_box] = True
+    zeros = np.zeros(n**3, np.int32)
+    return OccupancyGrid(lo + idx * voxel, occ.reshape(-1), zeros, zeros, np.stack([lo, lo + (n - 1) * voxel]),
+                         (n, n, n), voxel, 0.9, 1)
+
+
+def test_a_hull_is_open_where_it_reaches_the_grid_s_border_above_the_plane() -> None:
+    """A column running to the grid's far side above the floor is open; the same reaching the
+    border only below the floor (behind a wall, under a support: never seen) is not; nor is a hull
+    inside the grid."""
+    assert hull_open(_grid((slice(4, 8), slice(4, 12), slice(6, 9))), FLOOR)  # y up to the border, above z = 0
+    assert not hull_open(_grid((slice(4, 8), slice(4, 8), slice(0, 9))), FLOOR)  # the border only at z < 0
+    assert not hull_open(_grid((slice(4, 8), slice(4, 8), slice(6, 9))), FLOOR)
+    assert not hull_open(_grid((slice(0, 0), slice(0, 0), slice(0, 0))), FLOOR)
+
+
+def test_a_closed_hull_keeps_its_box_though_a_side_faces_no_camera() -> None:
+    """A plaque on a wall seen from the front: the sides in the wall's plane face no camera, but
+    the silhouettes bound them (the hull is closed): the box is fit_box's."""
+    truth = _truth(12.0)
+    hull = _open_hull(truth, behind=0.0, wedge=0.0)
+    box, info = fit_seen_box(hull, _faces(truth, ["-second"]), FLOOR, _arc(30.0), open_hull=False)
+    assert info["unseen_sides"] and not info["hull_open"] and info["fit"] == "occupancy"
+    ref = fit_box(hull, FLOOR, oriented=True)
+    for a, b in zip(box, ref, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -10,7 +10,10 @@ object's, reaching 3-9 cm past its unseen side and back, IoU 0.51-0.66).
 
 :func:`fit_seen_box` keeps :func:`~nerase.geometry.box.fit_box`'s box wherever the cameras see
 every side of it (the sides' outward normals each face some camera by at least
-``SEEN_DEG``): an orbit's box is unchanged. Where some side faces no camera:
+``SEEN_DEG``: an orbit's box is unchanged) or the hull is closed (:func:`hull_open`: no occupied
+vertex on the grid's border above the plane; a plaque on a wall, the fox's head, whose sides in
+the wall's plane the silhouettes bound, keep their box). Where some side faces no camera and the
+hull is open:
 
 1. **orientation** from the object's visible faces: its surface points (the depth inside its
    masks) projected onto the plane lie on lines where a vertical face was seen; the footprint's
@@ -35,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from nerase.geometry.box import HEIGHT_EPS, fit_box, grow_box
+from nerase.geometry.occupancy import OccupancyGrid
 from nerase.geometry.plane import PlaneFit
 from nerase.rays import Box
 
@@ -51,6 +55,9 @@ EXTENT_Q = 0.01
 FACE_RADIUS, FACE_MIN_NEIGHBOURS, FACE_LINEARITY = 0.12, 8, 0.9
 #: Points on lines, at least, for a face direction (else the hull's rectangle is kept).
 FACE_MIN_POINTS = 30
+#: The hull is open where occupied vertices lie on the grid's border more than this many voxels
+#: above the plane.
+OPEN_ABOVE_VOXELS = 2.0
 
 
 def unseen_sides(box: Box, cameras: np.ndarray, seen_deg: float = SEEN_DEG) -> list[bool]:
@@ -107,17 +114,32 @@ def face_direction(xy: np.ndarray) -> tuple[np.ndarray | None, int]:
     return np.array([np.cos(theta), np.sin(theta)]), len(angles)
 
 
+def hull_open(grid: OccupancyGrid, plane: PlaneFit, above_voxels: float = OPEN_ABOVE_VOXELS) -> bool:
+    """Whether the occupied vertices of ``grid`` reach its border more than ``above_voxels`` voxels
+    above ``plane`` (its normal toward the object): there the views do not bound the hull (a
+    forward-facing sweep's column behind the object), and only the grid's bounds end it. The space
+    behind a support (a wall a plaque hangs on) is never seen either; below the plane it does not
+    count."""
+    vol = grid.volume()
+    border = np.zeros(vol.shape, bool)
+    border[[0, -1]], border[:, [0, -1]], border[:, :, [0, -1]] = True, True, True
+    pts = grid.points.reshape(*vol.shape, 3)[vol & border]
+    return bool(len(pts)) and bool(np.any(plane.signed_distance(pts) > above_voxels * grid.voxel))
+
+
 def fit_seen_box(hull_points: np.ndarray, surface_points: np.ndarray | None, plane: PlaneFit,
-                 cameras: np.ndarray, margin: float = 0.0) -> tuple[Box, dict]:
+                 cameras: np.ndarray, margin: float = 0.0, open_hull: bool = True) -> tuple[Box, dict]:
     """The object's box on ``plane`` (normal toward the object) from its occupied hull vertices
     and its visible surface points (both (N, 3), normalized; ``surface_points`` None or empty: the
     hull's box), seen from ``cameras`` (centres, (N, 3)), grown by ``margin`` on its sides and top
-    (:func:`~nerase.geometry.box.fit_box`'s margin). Returns the box and what was done."""
+    (:func:`~nerase.geometry.box.fit_box`'s margin). ``open_hull`` (:func:`hull_open`): whether the
+    views leave the hull open above the plane; a closed hull (a plaque on a wall, whose in-plane
+    sides the silhouettes bound) keeps its own box. Returns the box and what was done."""
     hull_box = fit_box(hull_points, plane, oriented=True)
     unseen = unseen_sides(hull_box, cameras)
-    info = {"unseen_sides": [n for n, u in zip(SIDE_NAMES, unseen, strict=True) if u]}
+    info = {"unseen_sides": [n for n, u in zip(SIDE_NAMES, unseen, strict=True) if u], "hull_open": bool(open_hull)}
     surf = None if surface_points is None else np.asarray(surface_points, np.float64).reshape(-1, 3)
-    if not any(unseen) or surf is None or len(surf) < FACE_MIN_POINTS:
+    if not any(unseen) or not open_hull or surf is None or len(surf) < FACE_MIN_POINTS:
         return fit_box(hull_points, plane, margin=margin, oriented=True), {**info, "fit": "occupancy"}
     n = np.asarray(plane.normal, np.float64)
     u, v, _ = plane.basis()

@@ -29,7 +29,7 @@ from nerase.geometry.records import (
     objects_record,
     plane_record,
 )
-from nerase.geometry.seen_box import fit_seen_box
+from nerase.geometry.seen_box import fit_seen_box, hull_open
 from nerase.geometry.support_points import SupportPoints, lift_clicks, region_points, sample_support_points
 from nerase.geometry.support_search import contact, describe, object_points, object_radius, search_support_plane
 from nerase.io import InputError, atomic_dir, write_json
@@ -103,7 +103,7 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
     t["occupancy_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     cameras = np.array([f.c2w[:3, 3] for f in scene.frames])
-    fitted = [object_box(g.occupied_points, obj, plane, cameras, margin) for g in objects]  # on the cameras' side
+    fitted = [object_box(g, obj, plane, cameras, margin) for g in objects]  # on the cameras' side
     boxes = [b for b, _ in fitted]
     t["box_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -140,17 +140,18 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
             "box_half_extents_world": (np.asarray(box.half_extents) / s).tolist(), "depth": source}
 
 
-def object_box(hull: np.ndarray, obj: np.ndarray | str, plane, cameras: np.ndarray, margin: float):
+def object_box(grid, obj: np.ndarray | str, plane, cameras: np.ndarray, margin: float):
     """One object's box and how it was fitted (``box.json``'s ``fit``): :func:`fit_seen_box` of its
-    occupied vertices ``hull`` and the object's surface points ``obj`` (:func:`_object_surface`)
-    inside the hull's box grown by half its size (the surface of this object, not of another one),
-    grown by ``margin`` on its sides and top."""
+    occupancy ``grid`` (one component; whether it is open, :func:`hull_open`) and the object's surface
+    points ``obj`` (:func:`_object_surface`) inside the hull's box grown by half its size (the surface
+    of this object, not of another one), grown by ``margin`` on its sides and top."""
+    hull = grid.occupied_points
     surface = None
     if not isinstance(obj, str):
         near = fit_box(hull, plane, oriented=True)
         grown = Box(near.center, near.axes, 1.5 * np.asarray(near.half_extents))
         surface = obj[points_in_box(obj, grown)]
-    box, how = fit_seen_box(hull, surface, plane, cameras, margin)
+    box, how = fit_seen_box(hull, surface, plane, cameras, margin, open_hull=hull_open(grid, plane))
     if how["unseen_sides"]:
         log.info("box: no camera sees its %s side(s); fitted to the %s (%s)", "/".join(how["unseen_sides"]), how["fit"],
                  how.get("orientation", "occupancy orientation"))
