@@ -658,7 +658,7 @@ def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(
     assert loaded == [] and seen["skip"] == ({"box_margin": "auto"}, None, None)
     erase_frames("unrectified", scene.root, tmp_path / "masks", tmp_path / "unrect", opts, **inputs)
     assert loaded == ["lama.onnx"]
-    assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin")}, "onnx",
+    assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin", "rest")}, "onnx",
                                    "the model")
 
 

@@ -64,19 +64,24 @@ def test_removal_sims_entries():
 
 def test_forward_facing_removal_sims_click_the_object_and_hold_out_the_free_sweep():
     """config/removal_sims_ff.yaml: each scene's click lands on its object in the prompt frame (the
-    truth rendered at that camera), and ``holdout: {first: N}`` holds out exactly the free sweep's
-    N object-free views (sorted before the capture's frames), with its test masks."""
+    truth rendered at that camera; the *_own scenes have no click: the capture's own masks), and
+    ``holdout: {first: N}`` holds out exactly the free sweep's N object-free views (sorted before
+    the capture's frames), with its test masks."""
     from nerase.sim.camera import OrbitPath
     from nerase.sim.render import look_at_center, render_views
     from nerase.sim.scene import build_scene
 
     cfg = yaml.safe_load((ROOT / "config" / "removal_sims_ff.yaml").read_text())
     scenes = {k: v for k, v in cfg["scenes"].items() if v.get("enabled", True)}
-    assert len(scenes) == 4 and sum(v.get("depth_source") == "estimated" for v in scenes.values()) == 3
+    assert len(scenes) == 6 and sum(v.get("depth_source") == "estimated" for v in scenes.values()) == 5
+    own = {k for k, v in scenes.items() if "prompt" not in v}
+    assert own == {"ff_bench_b_own", "ff_bench_phone_own"}
     for name, entry in scenes.items():
         spec = load_spec(ROOT / entry["simulate"])
         assert spec["path"]["arc_deg"] <= 40 and spec["frames"] == 60, name
         assert entry["holdout"] == {"first": spec["free_sweep"]["frames"]} and entry["test_mask_folder"] == "test_label"
+        if name in own:
+            continue
         p = entry["prompt"]
         index = int(p["frame"].split("-")[1])
         (x, y), = p["points"]
