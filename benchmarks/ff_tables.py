@@ -136,6 +136,8 @@ def main() -> int:
     ap.add_argument("--publish", metavar="ID")
     ap.add_argument("--made-by", default="snakemake --cores 2 --keep-going --configfile config/removal_sims_ff.yaml")
     ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
+    ap.add_argument("--title", default="Forward-facing removal: a box on the end of a bench")
+    ap.add_argument("--order", type=int, default=15, help="the record's place on the results page")
     args = ap.parse_args()
     runs = [(Path(r.split(":")[0]), r.split(":")[1] if ":" in r else Path(r).name) for r in args.results]
     geo, rem, commits = [], [], {}
@@ -161,7 +163,7 @@ def main() -> int:
         return 0
     code, date, host = run_provenance(runs[-1][0], checkout=True)
     rec = make_record(
-        args.publish, "Forward-facing removal: a box on the end of a bench",
+        args.publish, args.title,
         "The forward-facing sims (`config/removal_sims_ff.yaml`): 60 photos on a 30-40 degree sweep, a "
         "free sweep of 40 object-free photos held out, scored against the simulator's truth. Runs: "
         + ", ".join(f"{label} (commit {c})" for label, c in commits.items()) + ". The plane normal error is "
@@ -186,7 +188,7 @@ def main() -> int:
                 "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the "
                         "photos; ff_bench_phone_* have phone effects (pose noise, exposure, blur, shadows); the "
                         "*_own scenes have the capture's own (exact) masks."},
-        notes=args.note, order=15, base=ROOT, code=code, date=date, host=host)
+        notes=args.note, order=args.order, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
     return 0
 
