@@ -169,3 +169,22 @@ def test_the_carried_painting_takes_each_frame_s_exposure() -> None:
     truth2 = np.clip(views[2][0] + 0.06, 0, 1)
     inner = masks[2] & ~dilate(~masks[2], 3)  # off the hole's edge, where painting is smooth
     assert abs(float(np.median((out[2] - truth2)[inner]))) < 0.02
+
+
+def test_a_wide_sweep_takes_further_references_for_what_the_first_does_not_see() -> None:
+    """An object 1 in front of the wall hides another part of it from each of 24 cameras along a
+    1.6 wide line: no one frame's painting covers every frame's hole, so further references are
+    painted (each with enough of its hole still uncovered), and most of the hole is painted once."""
+    xs = list(np.linspace(-0.8, 0.8, 24))
+    scene = _scene(xs)
+    vs, us = np.mgrid[0:H, 0:W].astype(np.float64)
+    masks = []
+    for f in scene.frames:  # the pixels whose ray meets the object, a square of half-size 0.15 at z = -1
+        p = lift_depth(np.ones((H, W)), K, f.c2w, us, vs)  # z-depth 1: the plane z = -1
+        masks.append((np.abs(p[..., 0]) < 0.15) & (np.abs(p[..., 1]) < 0.15))
+    views = [_view(f.c2w) for f in scene.frames]
+    images = [v[0] for v in views]
+    none = [np.zeros_like(m) for m in masks]
+    renders = {i: {"depth": v[1], "acc": np.ones((H, W))} for i, v in enumerate(views)}
+    _, rep = carry_by_depth(scene, images, masks, none, renders, (np.array([0.0, 0.0, 1.0]), 0.0))
+    assert len(rep["references"]) >= 2 and rep["depth_carried_share"] > 0.9, rep["references"]

@@ -18,7 +18,8 @@ does (Mirzaei et al. 2023):
    reference's painting at the point its depth lifts it to, where the reference sees that point
    (inside the reference's painted region, its depth there within ``DEPTH_TOL_REL``: not
    occluded; :func:`pull_from_reference`); then the frame with the most pixels still uncovered is
-   the next reference, up to ``max_refs``;
+   the next reference, up to ``max_refs`` (while it has at least ``MIN_REF_SHARE`` of the first
+   reference's hole left);
 3. each frame's carried pixels take the reference's colours shifted by the two photos'
    exposure difference (:func:`exposure_shift`: at the same points of a ring around the hole);
    what no reference reaches is then painted in its own frame, around the carried pixels
@@ -52,7 +53,8 @@ DEPTH_TOL_REL = 0.03
 MIN_ACC = 0.5
 #: The ring around the hole whose photo pixels measure two photos' exposure difference (pixels).
 RING_PX = 4
-#: References at most, and the fewest unfilled pixels (share of all) a further one must cover.
+#: References at most, and the fewest pixels still uncovered a further one must have (a share of
+#: the first reference's hole).
 MAX_REFS, MIN_REF_SHARE = 3, 0.05
 
 
@@ -123,6 +125,11 @@ def exposure_shift(K_t, c2w_t, image_t: np.ndarray, mask_t: np.ndarray, depth_t:
     return np.median(image_t[vs[ok], us[ok]] - cols[ok], axis=0).astype(np.float32)
 
 
+def _paste(image: np.ndarray, colour: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """``image`` with ``colour`` (clipped to [0, 1]) at ``where``."""
+    return np.where(where[..., None], np.clip(colour, 0.0, 1.0), image).astype(np.float32)
+
+
 def _guide(hole_depth: np.ndarray, mask: np.ndarray, photo_depth, i: int) -> np.ndarray:
     """A frame's depth for a depth-aware painter: the completed depth inside its mask, its own
     outside (0 where it has none)."""
@@ -157,15 +164,22 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
     covered = [np.zeros_like(r) for r in rest]
     colour = [np.zeros(im.shape, np.float32) for im in out]
     refs: list[int] = []
+    carried_to: dict[int, int] = {}  # per frame, the pixels other references' paintings cover
+    first = 0  # the first reference's hole
     while len(refs) < max_refs and total:
         left = [int((r & ~c).sum()) if i not in refs and i in depth else 0 for i, (r, c) in enumerate(zip(rest, covered, strict=True))]
         ref = int(np.argmax(left))
-        if left[ref] == 0 or (refs and left[ref] < MIN_REF_SHARE * total) or (rest[ref] & ~covered[ref]).all():
+        if left[ref] == 0 or (refs and left[ref] < MIN_REF_SHARE * first) or (rest[ref] & ~covered[ref]).all():
             break
+        first = first or left[ref]
+        # what the earlier references carried here first: it stays, and the painting continues it
+        out[ref] = _paste(out[ref], colour[ref], covered[ref])
         hole = rest[ref] & ~covered[ref]
         painted = inpaint(out[ref], hole, method, radius, model, depth=_guide(depth[ref], masks[ref], photo_depth, ref))
-        # the reference keeps its own painting (what another reference carried there stays too)
         out[ref] = np.where(hole[..., None], painted, out[ref]).astype(np.float32)
+        carried_into_ref = int(covered[ref].sum())
+        if carried_into_ref:
+            carried_to[ref] = carried_into_ref
         covered[ref] |= hole
         refs.append(ref)
         fr = scene.frames[ref]
@@ -184,17 +198,16 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
             vs, us = np.nonzero(want)
             colour[i][vs[ok], us[ok]] = cols[ok] + shift
             covered[i][vs[ok], us[ok]] = True
-    carried = {}
     known = [f | c for f, c in zip(filled, covered, strict=True)]
     for i in range(len(out)):
         if i in refs or not covered[i].any():
             continue
-        carried[names[i]] = int(covered[i].sum())
-        out[i] = np.where(covered[i][..., None], np.clip(colour[i], 0.0, 1.0), out[i]).astype(np.float32)
+        carried_to[i] = int(covered[i].sum())
+        out[i] = _paste(out[i], colour[i], covered[i])
+    carried = {names[i]: n for i, n in sorted(carried_to.items())}
     out, n, whole = inpaint_rest(out, masks, known, method, model, radius, names=names)
-    n_carried = sum(carried.values())
     report = {"references": [names[r] for r in refs], "depth_carried_px": carried,
-              "depth_carried_share": (n_carried + sum(int(rest[r].sum()) for r in refs)) / total if total else 0.0,
+              "depth_carried_share": sum(int(c.sum()) for c in covered) / total if total else 0.0,
               "inpainted_rest_px": n, "seconds": time.perf_counter() - t0, **fully_masked_report(whole, names)}
     log.info("what no photo saw: painted in %s and carried by depth to %d frame(s); %.0f %% of it painted once, "
              "%d pixel(s) left to each frame's own painting", ", ".join(report["references"]) or "no frame", len(carried),
