@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from nerase.geometry.box import HEIGHT_EPS, fit_box, grow_box
+from nerase.geometry.box import HEIGHT_EPS, fit_box, grow_box, points_in_box
 from nerase.geometry.occupancy import OccupancyGrid
 from nerase.geometry.plane import PlaneFit
 from nerase.rays import Box
@@ -130,8 +130,8 @@ def hull_open(grid: OccupancyGrid, plane: PlaneFit, above_voxels: float = OPEN_A
 def fit_seen_box(hull_points: np.ndarray, surface_points: np.ndarray | None, plane: PlaneFit,
                  cameras: np.ndarray, margin: float = 0.0, open_hull: bool = True) -> tuple[Box, dict]:
     """The object's box on ``plane`` (normal toward the object) from its occupied hull vertices
-    and its visible surface points (both (N, 3), normalized; ``surface_points`` None or empty: the
-    hull's box), seen from ``cameras`` (centres, (N, 3)), grown by ``margin`` on its sides and top
+    and its visible surface points (both (N, 3), normalized; those outside the hull's box grown by
+    half its size are another object's; ``surface_points`` None or empty: the hull's box), seen from ``cameras`` (centres, (N, 3)), grown by ``margin`` on its sides and top
     (:func:`~nerase.geometry.box.fit_box`'s margin). ``open_hull`` (:func:`hull_open`): whether the
     views leave the hull open above the plane; a closed hull (a plaque on a wall, whose in-plane
     sides the silhouettes bound) keeps its own box. Returns the box and what was done."""
@@ -139,8 +139,11 @@ def fit_seen_box(hull_points: np.ndarray, surface_points: np.ndarray | None, pla
     unseen = unseen_sides(hull_box, cameras)
     info = {"unseen_sides": [n for n, u in zip(SIDE_NAMES, unseen, strict=True) if u], "hull_open": bool(open_hull)}
     surf = None if surface_points is None else np.asarray(surface_points, np.float64).reshape(-1, 3)
+    if surf is not None:  # this object's surface: inside its hull's box grown by half its size
+        surf = surf[points_in_box(surf, Box(hull_box.center, hull_box.axes, 1.5 * np.asarray(hull_box.half_extents)))]
+    kept = hull_box if margin == 0 else fit_box(hull_points, plane, margin=margin, oriented=True)
     if not any(unseen) or not open_hull or surf is None or len(surf) < FACE_MIN_POINTS:
-        return fit_box(hull_points, plane, margin=margin, oriented=True), {**info, "fit": "occupancy"}
+        return kept, {**info, "fit": "occupancy"}
     n = np.asarray(plane.normal, np.float64)
     u, v, _ = plane.basis()
     hull = np.asarray(hull_points, np.float64).reshape(-1, 3)
@@ -149,8 +152,7 @@ def fit_seen_box(hull_points: np.ndarray, surface_points: np.ndarray | None, pla
     hull = hull[sd > HEIGHT_EPS * max(spread, 1e-300)]
     surf = surf[plane.signed_distance(surf) > 0]
     if len(surf) < FACE_MIN_POINTS:
-        return (fit_box(hull_points, plane, margin=margin, oriented=True),
-                {**info, "fit": "occupancy", "why": "too few visible surface points above the plane"})
+        return kept, {**info, "fit": "occupancy", "why": "too few visible surface points above the plane"}
     origin = plane.point
     d, on_lines = face_direction(np.stack([(surf - origin) @ u, (surf - origin) @ v], axis=1))
     if d is None:

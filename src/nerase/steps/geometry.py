@@ -15,7 +15,7 @@ import numpy as np
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
-from nerase.geometry.box import fit_box, points_in_box, principal_axes_box, unrectified_boxes
+from nerase.geometry.box import principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
 from nerase.geometry.plane import fit_plane, plane_through_points
@@ -34,7 +34,6 @@ from nerase.geometry.support_points import SupportPoints, lift_clicks, region_po
 from nerase.geometry.support_search import contact, describe, object_points, object_radius, search_support_plane
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.morphology import erode
-from nerase.rays import Box
 from nerase.scene import Scene, load_masks, open_scene
 
 log = logging.getLogger("nerase.geometry")
@@ -143,15 +142,10 @@ def removal_geometry(scene_dir, masks_dir, out_dir, checkpoint=None, tau: float 
 def object_box(grid, obj: np.ndarray | str, plane, cameras: np.ndarray, margin: float):
     """One object's box and how it was fitted (``box.json``'s ``fit``): :func:`fit_seen_box` of its
     occupancy ``grid`` (one component; whether it is open, :func:`hull_open`) and the object's surface
-    points ``obj`` (:func:`_object_surface`) inside the hull's box grown by half its size (the surface
-    of this object, not of another one), grown by ``margin`` on its sides and top."""
-    hull = grid.occupied_points
-    surface = None
-    if not isinstance(obj, str):
-        near = fit_box(hull, plane, oriented=True)
-        grown = Box(near.center, near.axes, 1.5 * np.asarray(near.half_extents))
-        surface = obj[points_in_box(obj, grown)]
-    box, how = fit_seen_box(hull, surface, plane, cameras, margin, open_hull=hull_open(grid, plane))
+    points ``obj`` (:func:`_object_surface`; none where it is a reason), grown by ``margin`` on its
+    sides and top."""
+    surface = None if isinstance(obj, str) else obj
+    box, how = fit_seen_box(grid.occupied_points, surface, plane, cameras, margin, open_hull=hull_open(grid, plane))
     if how["unseen_sides"]:
         log.info("box: no camera sees its %s side(s); fitted to the %s (%s)", "/".join(how["unseen_sides"]), how["fit"],
                  how.get("orientation", "occupancy orientation"))
