@@ -76,17 +76,18 @@ def plane_error(geometry: Path, truth: dict) -> float | None:
     return float(np.degrees(np.arccos(min(c, 1.0))))
 
 
-def box_ious(geometry: Path, truth: dict, removed: list[str]) -> list[float]:
+def world_boxes(geometry: Path) -> list[Box]:
+    """Every object's box of the geometry step's ``box.json``, in source-world coordinates."""
     rec = json.loads((geometry / "box.json").read_text())
+    return [Box(*(np.asarray(b["world"][k]) for k in ("center", "axes", "half_extents"))) for b in rec.get("objects", [rec])]
+
+
+def box_ious(geometry: Path, truth: dict, removed: list[str]) -> list[float]:
+    boxes = world_boxes(geometry)
     out = []
     for obj in (o for o in truth["objects"] if o["name"] in removed):
         tb = true_box(obj)
-        best = 0.0
-        for b in rec.get("objects", [rec]):
-            w = b["world"]
-            wb = Box(np.asarray(w["center"]), np.asarray(w["axes"]), np.asarray(w["half_extents"]))
-            best = max(best, iou_about_normal(wb, tb) if obj["shape"] in ROUND else box_iou(wb, tb))
-        out.append(best)
+        out.append(max(iou_about_normal(b, tb) if obj["shape"] in ROUND else box_iou(b, tb) for b in boxes))
     return out
 
 

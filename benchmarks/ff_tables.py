@@ -37,12 +37,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "src"))
 
-from depth_tables import box_ious, plane_error  # noqa: E402
+from depth_tables import box_ious, plane_error, world_boxes  # noqa: E402
 from geometry_bench import true_box  # noqa: E402
 
 from nerase.geometry.box import box_volume, intersection_volume  # noqa: E402
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
-from nerase.rays import Box  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
 
 SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb", "ff_bench_b_own", "ff_bench_phone_own")
@@ -57,12 +56,10 @@ ON_OBJECT_REL = 0.02
 def true_box_inside(geometry: Path, truth: dict, removed: list[str]) -> list[float]:
     """Per removed object, the share of its true box's volume inside the geometry step's box (the
     best of its boxes): 1 where the box contains the object, whatever it holds besides."""
-    rec = json.loads((geometry / "box.json").read_text())
+    boxes = world_boxes(geometry)
     out = []
     for obj in (o for o in truth["objects"] if o["name"] in removed):
         tb = true_box(obj)
-        boxes = [Box(*(np.asarray(b["world"][k]) for k in ("center", "axes", "half_extents")))
-                 for b in rec.get("objects", [rec])]
         out.append(max(intersection_volume(b, tb) for b in boxes) / box_volume(tb))
     return out
 

@@ -209,5 +209,10 @@ def texture_ratio(pred, truth, mask) -> float:
     that of ``truth`` where the truth is textured (:func:`texture_sums`). 1 is the truth's amount of
     texture, 0 a smear, above 1 noise or seams; NaN where the truth has no textured pixel there.
     Its distance from 1 (``abs(r - 1)``) scores a smear and as much noise alike."""
-    sp, st, n = texture_sums(pred, truth, mask)
-    return sp / st if n and st > 0 else float("nan")
+    return pooled_texture_ratio(*texture_sums(pred, truth, mask))
+
+
+def pooled_texture_ratio(fill: float, truth: float, px: int) -> float:
+    """The texture ratio of :func:`texture_sums`' sums (added over frames): ``fill / truth``, NaN
+    without a textured pixel."""
+    return fill / truth if px and truth > 0 else float("nan")

@@ -57,7 +57,7 @@ from nerase.geometry.ply import read_ply_points
 from nerase.inpaint.carry import warp_patch
 from nerase.io import InputError, read_json, write_json
 from nerase.masks.reanchor import hull_masks
-from nerase.metrics import box_ssim, psnr, ssim, texture_sums
+from nerase.metrics import box_ssim, pooled_texture_ratio, psnr, ssim, texture_sums
 from nerase.scene import Scene, load_masks
 
 log = logging.getLogger("nerase.removal")
@@ -85,7 +85,7 @@ def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
         "ssim": ssim(pred, truth),
         "masked_psnr": psnr(pred, truth, mask) if mask.any() else float("nan"),
         "box_ssim": box_ssim(pred, truth, mask),
-        "texture_ratio": fill / true if px and true > 0 else float("nan"),
+        "texture_ratio": pooled_texture_ratio(fill, true, px),
         "masked_se": float(err[mask].sum()),
         "masked_n": int(mask.sum()) * pred.shape[2],
         "texture_fill": fill,
@@ -277,7 +277,7 @@ def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[st
     n = sum(s["masked_n"] for s in scores)
     boxed = [s["box_ssim"] for s in scores if np.isfinite(s["box_ssim"])]
     fill, true, px = (sum(s[k] for s in scores) for k in ("texture_fill", "texture_truth", "texture_px"))
-    ratio = fill / true if px and true > 0 else float("nan")
+    ratio = pooled_texture_ratio(fill, true, px)
     out = {
         "psnr": float(np.mean([s["psnr"] for s in scores])),
         "ssim": float(np.mean([s["ssim"] for s in scores])),
