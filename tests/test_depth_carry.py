@@ -151,14 +151,15 @@ def test_nothing_to_carry_or_no_depth() -> None:
 def test_the_carried_painting_takes_each_frame_s_exposure() -> None:
     """A frame 0.06 brighter than the reference (exposure drift): what it takes from the
     reference is made as bright, measured on the photos around the hole at the same points."""
-    from nerase.inpaint.depth_carry import exposure_shift
+    from nerase.inpaint.depth_carry import exposure_shift, nearest_depth
 
     scene = _scene([-0.3, 0.0, 0.3], [-1.8, -2.0, -2.2])
     views = [_view(f.c2w) for f in scene.frames]
     masks = [_hole(f.c2w) for f in scene.frames]
     images = [np.clip(v[0] + (0.06 if i == 2 else 0.0), 0, 1).astype(np.float32) for i, v in enumerate(views)]
     f2, f0 = scene.frames[2], scene.frames[0]
-    shift = exposure_shift(K, f2.c2w, images[2], masks[2], np.where(masks[2], views[2][1], 0), K, f0.c2w, images[0],
+    shift = exposure_shift(K, f2.c2w, images[2], masks[2], nearest_depth(np.where(masks[2], views[2][1], 0)), K,
+                           f0.c2w, images[0],
                            masks[0])
     np.testing.assert_allclose(shift, 0.06, atol=0.01)
     none = [np.zeros_like(m) for m in masks]

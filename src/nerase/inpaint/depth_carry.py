@@ -78,9 +78,16 @@ def complete_depth(K: np.ndarray, c2w: np.ndarray, depth: np.ndarray, acc: np.nd
         z[vs[ok], us[ok]] = t[ok] * zscale[ok]  # ray distance to z-depth
         need = hole & (z <= 0)
     if need.any() and (z > 0).any():
-        _, (iv, iu) = distance_transform_edt(z <= 0, return_indices=True)
-        z[need] = z[iv[need], iu[need]]
+        z[need] = nearest_depth(z)[need]
     return np.where(hole, z, 0.0)
+
+
+def nearest_depth(depth: np.ndarray) -> np.ndarray:
+    """``depth`` with every pixel its nearest positive depth (all zeros where it has none)."""
+    if not (depth > 0).any():
+        return np.zeros_like(depth)
+    _, (iv, iu) = distance_transform_edt(depth <= 0, return_indices=True)
+    return depth[iv, iu]
 
 
 def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r, c2w_r, depth_r: np.ndarray | None,
@@ -107,18 +114,17 @@ def pull_from_reference(K_t, c2w_t, depth_t: np.ndarray, where: np.ndarray, K_r,
     return colours, ok
 
 
-def exposure_shift(K_t, c2w_t, image_t: np.ndarray, mask_t: np.ndarray, depth_t: np.ndarray, K_r, c2w_r,
+def exposure_shift(K_t, c2w_t, image_t: np.ndarray, mask_t: np.ndarray, near_t: np.ndarray, K_r, c2w_r,
                    image_r: np.ndarray, mask_r: np.ndarray, ring_px: int = RING_PX) -> np.ndarray:
     """The per-channel median of ``image_t - image_r`` at the same points, over a ring of
     ``ring_px`` pixels around the target's mask ``mask_t`` (photo pixels), lifted by the depth of
-    the hole next to them (``depth_t``, the nearest) and seen by the reference outside its own mask
-    ``mask_r``: the two photos' exposure difference; zero where no ring pixel lands there."""
+    the hole next to them (``near_t``: :func:`nearest_depth` of the hole's) and seen by the
+    reference outside its own mask ``mask_r``: the two photos' exposure difference; zero where no
+    ring pixel lands there."""
     ring = dilate(mask_t, ring_px) & ~mask_t
-    if not ring.any() or not (depth_t > 0).any():
+    if not ring.any() or not (near_t > 0).any():
         return np.zeros(3, np.float32)
-    _, (iv, iu) = distance_transform_edt(depth_t <= 0, return_indices=True)
-    near = depth_t[iv, iu]
-    cols, ok = pull_from_reference(K_t, c2w_t, near, ring, K_r, c2w_r, None, image_r, ~mask_r)
+    cols, ok = pull_from_reference(K_t, c2w_t, near_t, ring, K_r, c2w_r, None, image_r, ~mask_r)
     if not ok.any():
         return np.zeros(3, np.float32)
     vs, us = np.nonzero(ring)
@@ -165,6 +171,7 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
     colour = [np.zeros(im.shape, np.float32) for im in out]
     refs: list[int] = []
     carried_to: dict[int, int] = {}  # per frame, the pixels other references' paintings cover
+    near: dict[int, np.ndarray] = {}  # per frame, its hole's depth spread to every pixel (once)
     first = 0  # the first reference's hole
     while len(refs) < max_refs and total:
         left = [int((r & ~c).sum()) if i not in refs and i in depth else 0 for i, (r, c) in enumerate(zip(rest, covered, strict=True))]
@@ -194,7 +201,9 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
             if not ok.any():
                 continue
             # the reference's exposure made this frame's (the photos' difference around the hole)
-            shift = exposure_shift(f.K, f.c2w, out[i], masks[i], depth[i], fr.K, fr.c2w, out[ref], masks[ref])
+            if i not in near:
+                near[i] = nearest_depth(depth[i])
+            shift = exposure_shift(f.K, f.c2w, out[i], masks[i], near[i], fr.K, fr.c2w, out[ref], masks[ref])
             vs, us = np.nonzero(want)
             colour[i][vs[ok], us[ok]] = cols[ok] + shift
             covered[i][vs[ok], us[ok]] = True
