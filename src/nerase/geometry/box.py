@@ -81,6 +81,13 @@ def min_area_rect(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return d, lo, hi
 
 
+def strictly_above(points: np.ndarray, signed_distance: np.ndarray) -> np.ndarray:
+    """Which of ``points`` lie above their plane (their ``signed_distance`` to it) beyond rounding:
+    by more than HEIGHT_EPS of the points' spread."""
+    spread = float(np.abs(points - np.median(points, axis=0)).max())
+    return signed_distance > HEIGHT_EPS * max(spread, 1e-300)
+
+
 def fit_box(occupied_points: np.ndarray, plane: PlaneFit, margin: float = 0.0, oriented: bool = False) -> Box:
     """An oriented box standing on ``plane`` around the occupied points above it.
 
@@ -112,8 +119,7 @@ def fit_box(occupied_points: np.ndarray, plane: PlaneFit, margin: float = 0.0, o
     sd = plane.signed_distance(p)
     if not oriented and np.median(sd) < 0:  # the normal must point to the object
         plane, sd = plane.flipped(), -sd
-    spread = float(np.abs(p - np.median(p, axis=0)).max())
-    above = sd > HEIGHT_EPS * max(spread, 1e-300)  # strictly above, beyond rounding
+    above = strictly_above(p, sd)
     if not above.any():
         raise InputError("fit_box: no occupied point above the plane (the points have no height)")
     p, sd = p[above], sd[above]

@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from nerase.geometry.box import HEIGHT_EPS, fit_box, grow_box, points_in_box
+from nerase.geometry.box import fit_box, grow_box, points_in_box, strictly_above
 from nerase.geometry.occupancy import OccupancyGrid
 from nerase.geometry.plane import PlaneFit
 from nerase.rays import Box
@@ -147,9 +147,7 @@ def fit_seen_box(hull_points: np.ndarray, surface_points: np.ndarray | None, pla
     n = np.asarray(plane.normal, np.float64)
     u, v, _ = plane.basis()
     hull = np.asarray(hull_points, np.float64).reshape(-1, 3)
-    sd = plane.signed_distance(hull)
-    spread = float(np.abs(hull - np.median(hull, axis=0)).max())
-    hull = hull[sd > HEIGHT_EPS * max(spread, 1e-300)]
+    hull = hull[strictly_above(hull, plane.signed_distance(hull))]
     surf = surf[plane.signed_distance(surf) > 0]
     if len(surf) < FACE_MIN_POINTS:
         return kept, {**info, "fit": "occupancy", "why": "too few visible surface points above the plane"}
