@@ -143,8 +143,9 @@ def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
         (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified", "pca_box"}),
         (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified", "pca_box"}),
         (("removal", "inpaint", "rest"), "field", {"nsa", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "depth_weight"), 3.0, {"nsa", "unrectified", "pca_box"}),
     ],
-    ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest"],
+    ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest", "inpaint.depth_weight"],
 )
 def test_an_inpaint_option_reruns_only_the_erase_variants_that_read_it(erased, where, value, rerun) -> None:
     """The skip render paints nothing (a painting option leaves it, and so the nsa variant's input,

@@ -136,6 +136,56 @@ def test_painted_once_the_frames_agree_where_painted_each_their_own_they_do_not(
         np.testing.assert_array_equal(o[~m], img[~m])  # outside the hole the photo stays
 
 
+def test_the_reference_painting_gets_the_hole_s_depth_and_the_configured_depth_weight(monkeypatch) -> None:
+    """The painter of a reference frame is given the hole's completed depth as its guide (the wall's,
+    not zeros) and ``depth_weight`` as configured; the per-frame rest painting none (it has no depth)."""
+    import nerase.inpaint.depth_carry as dc
+
+    scene = _scene([-0.2, 0.0, 0.2])
+    views = [_view(f.c2w) for f in scene.frames]
+    masks = [_hole(f.c2w) for f in scene.frames]
+    calls = []
+
+    def painter(image, hole, method, radius, model, depth=None, depth_weight=None):
+        calls.append((depth, depth_weight, hole))
+        return np.where(hole[..., None], 0.5, image).astype(np.float32)
+
+    monkeypatch.setattr(dc, "inpaint", painter)
+    renders = {i: {"depth": v[1], "acc": np.ones((H, W))} for i, v in enumerate(views)}
+    none = [np.zeros((H, W), bool)] * 3
+    _, rep = carry_by_depth(scene, [v[0] for v in views], masks, none, renders, (np.array([0.0, 0.0, 1.0]), 0.0),
+                            method="patch", depth_weight=3.5)
+    assert len(calls) == len(rep["references"]) >= 1
+    for (depth, weight, hole), ref in zip(calls, rep["references"], strict=True):
+        i = int(ref.removeprefix("f"))
+        assert weight == 3.5
+        np.testing.assert_allclose(depth[hole], views[i][1][hole], rtol=1e-5)  # the wall's depth in the hole
+
+
+def test_a_never_seen_area_is_painted_from_the_support_around_it() -> None:
+    """What the patch painter of a never-seen area gets (nerase.inpaint.carry.plane_guide): inside
+    the mask the support plane's z-depth along each ray (a wall at z = 0 seen face-on from 2 m: 2
+    everywhere), outside the photo's own depth; its patches only from pixels the photo's depth puts
+    on the plane (not the nearer thing beside the hole, nor where the photo has no depth); without
+    depth, no restriction."""
+    from nerase.geometry.plane import PlaneFit
+    from nerase.inpaint.carry import plane_guide
+
+    c2w = _cam(0.0)
+    region = _hole(c2w)
+    wall = PlaneFit(np.array([0.0, 0.0, 1.0]), 0.0, 0.0, 1.0, 1.0, 100)
+    own = _view(c2w)[1].copy()
+    own[:, :20] = 1.5  # something nearer on the left
+    own[:5] = 0.0  # no depth along the top
+    guide, source = plane_guide(K, c2w, region, wall, own)
+    np.testing.assert_allclose(guide[region], 2.0, rtol=1e-6)
+    assert (guide[~region] == own[~region]).all()
+    assert not source[region].any() and not source[:, :20].any() and not source[:5].any()
+    assert source[5:, 20:][~region[5:, 20:]].all()
+    guide, source = plane_guide(K, c2w, region, wall, None)
+    assert source is None and (guide[~region] == 0).all()
+
+
 def test_nothing_to_carry_or_no_depth() -> None:
     scene = _scene([-0.2, 0.2])
     views = [_view(f.c2w) for f in scene.frames]

@@ -237,3 +237,7 @@ def test_input_quality_says_which_inputs_are_perfect() -> None:
 def test_stage2_variants() -> None:
     assert stage2_variants({"baselines": ["skip"], "stage2_baselines": False}) == ["nsa"]
     assert stage2_variants({"baselines": ["skip", "per_frame"], "stage2_baselines": True}) == ["nsa", "skip", "per_frame"]
+    # a list: those baselines (of removal.baselines, in its order), not one that is not scored
+    assert stage2_variants({"baselines": ["skip", "per_frame", "unrectified"],
+                            "stage2_baselines": ["unrectified", "per_frame", "pca_box"]}) == ["nsa", "per_frame",
+                                                                                              "unrectified"]

@@ -342,6 +342,44 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     assert np.array_equal(rgb[m & ~filled], render["rgb"][m & ~filled])
 
 
+def test_where_the_support_ends_the_reprojection_is_tried_at_the_field_s_depth(sim_capture, monkeypatch) -> None:
+    """A support plane that runs on in mid-air where the surface behind lies lower (a bench's end
+    over the ground: here the true ground with a plane raised above it): the clip puts every point
+    on the raised plane, where the other photos' depth refuses it; tried again at the field's own
+    depth (the ground's), the sources' depth confirms it and the pixels are coloured as with the
+    true plane, close to the object-free view. The other photos' splatted depth is withheld, so
+    that the field's depth is what the pixels are lifted with."""
+    import nerase.inpaint.reproject as rp
+
+    scene, root = sim_capture
+    masks, removed, n, p0 = true_views(scene, root)
+    monkeypatch.setattr(rp, "splat_depth", lambda scene, i, mask, masks, cache: np.zeros(mask.shape))
+    i = 6
+    f = scene.frames[i]
+    vv, uu = np.mgrid[0 : f.height, 0 : f.width]
+    rays = np.stack([(uu - f.K[0, 2]) / f.K[0, 0], (vv - f.K[1, 2]) / f.K[1, 1], np.ones(uu.shape)], axis=2)
+    t = ((p0 - f.c2w[:3, 3]) @ n) / ((rays @ f.c2w[:3, :3].T) @ n)
+    render = {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": t.astype(np.float32),
+              "acc": np.ones((f.height, f.width), np.float32)}
+    true_plane = (n, -float(n @ p0))
+    raised = n @ (f.c2w[:3, 3] - p0) * 0.2  # a fifth of the way up to the camera
+    mid_air = (n, -float(n @ (p0 + raised * n)))
+    rgb_t, filled_t = reproject_fill(scene, i, render, masks, {}, plane=true_plane)
+    rgb, filled = reproject_fill(scene, i, render, masks, {}, plane=mid_air)
+    m = masks[i]
+    assert filled_t[m].mean() > 0.3
+    assert filled[m].mean() > 0.9 * filled_t[m].mean(), (filled[m].mean(), filled_t[m].mean())
+    assert np.abs(rgb - removed[i]).mean(axis=2)[filled].mean() < 0.06
+    # without depth in the capture nothing can confirm the field's depth: no second try
+    monkeypatch.setattr(rp, "_source", lambda scene, j, masks, cache: (scene.image(j).astype(np.float32) / 255.0,
+                                                                       masks[j].astype(np.float32), None))
+    calls = []
+    real = rp.sample_sources
+    monkeypatch.setattr(rp, "sample_sources", lambda *a: calls.append(len(a[2])) or real(*a))
+    reproject_fill(scene, i, render, masks, {}, plane=mid_air)
+    assert len(calls) == 2  # the splatted depth's pixels, then the clipped depth's: no retry
+
+
 def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     pts = rng.uniform(-1, 1, (4000, 3)) * [0.3, 0.2, 0.1]
@@ -552,8 +590,9 @@ def test_erase_variants_say_what_each_needs() -> None:
 def test_erase_variants_read_only_their_inpaint_options() -> None:
     """What each variant's rule params hold (and its code reads) of ``removal.inpaint``: the skip
     render only the box margin, baseline (a) only the 2D painter, baseline (e) both (its rest is
-    forced), the method and (c), (d) everything; an option the config does not set is not made up."""
-    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry"}
+    forced; its never-seen area's carried painting reads the depth weight), the method and (c), (d)
+    everything; an option the config does not set is not made up."""
+    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry", "depth_weight": 0.0}
     assert set(full) == set(INPAINT_KEYS)
     assert {n: v.options(full) for n, v in VARIANTS.items()} == {
         "nsa": full,
@@ -561,7 +600,7 @@ def test_erase_variants_read_only_their_inpaint_options() -> None:
         "skip": {"box_margin": "auto"},
         "unrectified": full,
         "pca_box": full,
-        "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto"},
+        "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto", "depth_weight": 0.0},
     }
     assert VARIANTS["nsa"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
     assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified", "pca_box",
@@ -652,13 +691,15 @@ def test_erase_frames_loads_the_inpainting_model_only_for_a_variant_that_paints(
         return [scene.image(i).astype(np.float32) / 255.0 for i in range(len(scene))], None
 
     monkeypatch.setattr(erase, "_erase_with_field", field_part)
-    opts = {"method": "telea", "radius": 5, "model": "lama.onnx", "box_margin": "auto", "rest": "inpaint"}
+    opts = {"method": "telea", "radius": 5, "model": "lama.onnx", "box_margin": "auto", "rest": "inpaint",
+            "depth_weight": 0.0}
     inputs = {"geometry_dir": tmp_path, "checkpoint": tmp_path / "field.pt"}
     erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts, **inputs)
     assert loaded == [] and seen["skip"] == ({"box_margin": "auto"}, None, None)
     erase_frames("unrectified", scene.root, tmp_path / "masks", tmp_path / "unrect", opts, **inputs)
     assert loaded == ["lama.onnx"]
-    assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin", "rest")}, "onnx",
+    assert seen["unrectified"] == ({k: opts[k] for k in ("method", "model", "radius", "box_margin", "rest",
+                                                          "depth_weight")}, "onnx",
                                    "the model")
 
 

@@ -56,9 +56,30 @@ def test_with_depth_the_hole_takes_the_texture_of_the_surface_at_its_depth() -> 
     def brick_red(img):
         return (img[..., 0] > 0.55) & (img[..., 1] < 0.35)
 
-    blind, guided = brick_red(patch_inpaint(truth, hole)), brick_red(patch_inpaint(truth, hole, depth=depth))
+    blind, guided = brick_red(patch_inpaint(truth, hole)), brick_red(patch_inpaint(truth, hole, depth=depth, depth_weight=10.0))
     assert blind[band].mean() > 0.4  # colour alone continues the bench beside it
     assert guided[band].mean() < 0.05 and guided[low].mean() > 0.4
+
+
+def test_patches_come_only_from_the_sources_given() -> None:
+    """Bricks on the left half, the hedge's stripes on the right, a hole across both: restricted to
+    the right half, every hole pixel takes the stripes (no brick red); unrestricted, the left half
+    of the hole takes bricks; a restriction to fewer than MIN_SOURCES centres is dropped."""
+    from nerase.inpaint.patch import MIN_SOURCES
+
+    rows, cols = np.mgrid[0:H, 0:W]
+    truth = np.where((cols < W // 2)[..., None], _bricks(H, W), _stripes(H, W))
+    hole = (rows >= 20) & (rows < 50) & (cols >= 30) & (cols < 66)
+
+    def brick_red(img):
+        return (img[..., 0] > 0.55) & (img[..., 1] < 0.35)
+
+    right = cols >= W // 2 + 4
+    assert brick_red(patch_inpaint(truth, hole, source=right))[hole].mean() < 0.02
+    assert brick_red(patch_inpaint(truth, hole))[hole & (cols < 40)].mean() > 0.3
+    few = np.zeros((H, W), bool)
+    few[60:62, 70:70 + MIN_SOURCES // 4] = True  # too few centres: as if unrestricted
+    np.testing.assert_array_equal(patch_inpaint(truth, hole, source=few), patch_inpaint(truth, hole))
 
 
 def test_the_same_inputs_give_the_same_fill_and_edges_are_safe() -> None:

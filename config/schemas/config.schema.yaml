@@ -65,6 +65,14 @@ properties:
             oneOf:
               - {type: number, minimum: 0}
               - {type: string, enum: [auto]}
+          depth_weight:
+            type: number
+            minimum: 0
+            default: 0.0
+            description: >
+              the patch painter's depth term where what no photo saw is painted once and carried
+              by depth (rest: carry): the weight of the squared log-depth difference against the
+              squared colour difference (0: colour alone; nerase.inpaint.patch)
           rest:
             type: string
             enum: [carry, inpaint, field]
@@ -93,9 +101,14 @@ properties:
           smooth: {type: number, minimum: 0, default: 3.0, description: "Gaussian smoothing of the capture path (frames)"}
           fps: {type: integer, minimum: 1, default: 24}
       stage2_baselines:
-        type: boolean
         default: false
-        description: also train stage two on each baseline's frames and score its renders
+        description: >
+          also train stage two on the baselines' frames and score its renders: true (every baseline
+          of removal.baselines), false, or a list of baselines
+        oneOf:
+          - {type: boolean}
+          - type: array
+            items: {type: string, enum: [per_frame, skip, unrectified, pca_box, rest_per_frame]}
   summary:
     type: object
     default: {}

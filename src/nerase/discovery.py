@@ -280,20 +280,29 @@ class SceneSpec:
         return merge(field_config, self.options.get("field") or {})
 
 
-def removal_methods(spec: SceneSpec, baselines: list[str], stage2_baselines: bool = False) -> list[tuple[str, str, str]]:
+def trained_baselines(baselines: list[str], stage2_baselines: bool | list[str]) -> list[str]:
+    """The baselines (of ``baselines``, in its order) whose frames train a stage-two field:
+    ``stage2_baselines`` true (all), false (none) or a list of them (those also in ``baselines``)."""
+    if isinstance(stage2_baselines, bool):
+        return list(baselines) if stage2_baselines else []
+    return [b for b in baselines if b in stage2_baselines]
+
+
+def removal_methods(spec: SceneSpec, baselines: list[str],
+                    stage2_baselines: bool | list[str] = False) -> list[tuple[str, str, str]]:
     """``(label, variant, output)`` per scored method, in the removal table's order; ``output``
     is ``stage2`` (the variant's stage-two field rendered at the truth's cameras) or ``erased``
     (its erased frames), ``label`` the variant's row for it (``EraseVariant.label``, a key of
     metrics.json). Against the simulator's truth (the same cameras): stage two of the full method
-    (``METHOD``), its erased frames, and the baselines' erased frames (and their stage-two fields
-    with ``stage2_baselines``). Against held-out
+    (``METHOD``), its erased frames, and the baselines' erased frames (and the stage-two
+    fields of those ``stage2_baselines`` names, :func:`trained_baselines`). Against held-out
     object-free photos (other cameras): every method's stage-two field (the SPIn-NeRF protocol)."""
     if spec.truth_kind == "held_out":
         rows = [(METHOD, "stage2")] + [(b, "stage2") for b in baselines]
     else:
         rows = [(METHOD, "stage2"), (METHOD, "erased")] + [(b, "erased") for b in baselines]
-        if stage2_baselines:  # their stage-two fields are trained: score them too
-            rows += [(b, "stage2") for b in baselines]
+        # the baselines whose stage-two fields are trained: score them too
+        rows += [(b, "stage2") for b in trained_baselines(baselines, stage2_baselines)]
     return [(VARIANTS[v].label(output), v, output) for v, output in rows]
 
 
@@ -367,8 +376,8 @@ def scene_targets(spec: SceneSpec, removal: dict, results: str = "results") -> l
 
 def stage2_variants(removal: dict) -> list[str]:
     """Erase methods whose frames train a stage-two field: the full method (``METHOD``), and the
-    baselines too with ``removal.stage2_baselines``."""
-    return [METHOD] + (removal["baselines"] if removal["stage2_baselines"] else [])
+    baselines ``removal.stage2_baselines`` names (:func:`trained_baselines`)."""
+    return [METHOD] + trained_baselines(removal["baselines"], removal["stage2_baselines"])
 
 
 def scene_name(path: Path) -> str:

@@ -41,7 +41,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from nerase.inpaint.patch import patch_inpaint
+from nerase.inpaint.patch import DEPTH_WEIGHT, patch_inpaint
 from nerase.io import InputError
 from nerase.onnxrt import open_session
 
@@ -74,9 +74,11 @@ def _check(image: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: int = 5, model=None,
-            depth: np.ndarray | None = None) -> np.ndarray:
+            depth: np.ndarray | None = None, depth_weight: float = DEPTH_WEIGHT,
+            source: np.ndarray | None = None) -> np.ndarray:
     """Fill ``hole`` in ``image`` with ``method`` (see the module docstring); ``model`` for ``onnx``;
-    ``depth`` (HxW z-depth, 0 unknown) guides ``patch`` and is ignored by the others."""
+    ``depth`` (HxW z-depth, 0 unknown) guides ``patch`` (its log-depth term weighs ``depth_weight``)
+    and ``source`` (HxW bool) restricts where its patches come from; the others ignore both."""
     if method not in METHODS:
         raise ValueError(f"inpaint method must be one of {', '.join(METHODS)}, got {method!r}")
     img, h = _check(image, hole)
@@ -89,7 +91,7 @@ def inpaint(image: np.ndarray, hole: np.ndarray, method: str = "telea", radius: 
             raise ValueError("inpaint method 'onnx' needs a model (OnnxInpainter)")
         out = model(img, h)
     elif method == "patch":
-        out = patch_inpaint(img, h, depth=depth)
+        out = patch_inpaint(img, h, depth=depth, depth_weight=depth_weight, source=source)
     elif method in ("telea", "ns"):
         flag = cv2.INPAINT_TELEA if method == "telea" else cv2.INPAINT_NS
         u8 = np.round(img * 255).astype(np.uint8)

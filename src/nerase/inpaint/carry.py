@@ -32,6 +32,8 @@ from nerase.camera import camera_rays, plane_homography
 from nerase.geometry.nsa import points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
+from nerase.inpaint.depth_carry import complete_depth
+from nerase.inpaint.patch import DEPTH_WEIGHT
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
 from nerase.inpaint.poisson import poisson_blend
 from nerase.morphology import dilate
@@ -150,6 +152,30 @@ class _CarryPlan(NamedTuple):
     checked: dict[str, float]
 
 
+#: A pixel whose own depth is within this share of the plane's along its ray lies on the plane.
+ON_PLANE_REL = 0.05
+
+
+def plane_guide(K: np.ndarray, c2w: np.ndarray, region: np.ndarray, plane: PlaneFit,
+                own: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """What a patch painter of a never-seen area is given: its depth guide, and where its patches
+    may come from. The guide: inside ``region`` (the frame's mask with the hole) the support
+    plane's z-depth along each pixel's ray (the area lies on it; where a ray misses the plane, the
+    nearest such depth), outside the photo's own depth ``own`` (0, unknown, where None). The
+    sources: the pixels outside ``region`` whose own depth puts them on the plane (within
+    :data:`ON_PLANE_REL`), so that the footprint is painted from the support around it, never from
+    what lies beside the support in the image (paving below a bench's edge); None (anywhere)
+    without depth."""
+    everywhere = np.ones(region.shape, bool)
+    on_plane = complete_depth(K, c2w, np.zeros(region.shape), np.zeros(region.shape), everywhere,
+                              (plane.normal, plane.offset))
+    if own is None:
+        return np.where(region, on_plane, 0.0), None
+    own = np.asarray(own, np.float64)
+    source = ~region & (own > 0) & (np.abs(own - on_plane) <= ON_PLANE_REL * on_plane)
+    return np.where(region, on_plane, own), source
+
+
 def carry_nsa(
     scene: Scene,
     skipped: list[np.ndarray],
@@ -165,6 +191,8 @@ def carry_nsa(
     validate: int = 8,
     progress: bool = True,
     paint_rest: Callable | None = None,
+    photo_depth: Callable[[int], np.ndarray | None] | None = None,
+    depth_weight: float = DEPTH_WEIGHT,
 ) -> tuple[list[np.ndarray], dict]:
     """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
     matching box centres) painted once in its reference frame, carried to all frames by the plane
@@ -185,14 +213,25 @@ def carry_nsa(
     (:func:`choose_reference`), the one whose painting, carried into the other frames, best matches
     what their photos show on the hole's rim (:func:`_rim_error`: the hole is the NSA grown by
     ``grow``, and that margin is seen from some views); ``validate`` 1 (or no ``filled``) takes the
-    most frontal one."""
+    most frontal one.
+
+    The patch painter (``patch``) paints a never-seen area from patches of the support around it
+    (where the photo's own depth, ``photo_depth(i)``, puts a pixel on the plane) and is guided by
+    depth (its log-depth term weighing ``depth_weight``): :func:`plane_guide`."""
     t0 = time.perf_counter()
     report: dict = {"method": method, "areas": []}
     names = [f.name for f in scene.frames]
 
-    def paint(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
-        """``hole`` painted in one frame (2D); a frame without a hole as it is."""
-        return inpaint(image, hole, method, radius, model) if hole.any() else image
+    def paint(image: np.ndarray, hole: np.ndarray, i: int) -> np.ndarray:
+        """``hole`` painted in frame ``i`` (2D); a frame without a hole as it is."""
+        if not hole.any():
+            return image
+        guide = None
+        if method == "patch":
+            fr = scene.frames[i]
+            guide, source = plane_guide(fr.K, fr.c2w, masks[i] | hole, plane, photo_depth(i) if photo_depth else None)
+            return inpaint(image, hole, method, radius, model, depth=guide, depth_weight=depth_weight, source=source)
+        return inpaint(image, hole, method, radius, model)
 
     @functools.cache
     def context() -> list[np.ndarray]:
@@ -257,7 +296,7 @@ def _plan_nsa(scene: Scene, names: list[str], nsa: dict, center, plane: PlaneFit
         ctx = context()
         for cand in [int(k) for k in np.argsort(-scores)[:validate] if scores[k] > 0]:
             hole, carry = planned[cand] = _plan_carry(scene, cand, poly3d, normal, offset, grow, masks, filled)
-            checked[names[cand]] = _rim_error(scene, paint(ctx[cand], hole), hole, cand, carry, ctx, masks, filled)
+            checked[names[cand]] = _rim_error(scene, paint(ctx[cand], hole, cand), hole, cand, carry, ctx, masks, filled)
         ref = names.index(min(checked, key=checked.get)) if checked else ref
     hole, carry = planned.get(ref) or _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
     return _CarryPlan(ref, hole, carry, float(scores[ref]), checked)
@@ -286,7 +325,7 @@ def _paint_and_carry(scene: Scene, names: list[str], out: list[np.ndarray], plan
     Returns the NSA's report."""
     ref, hole, carry, score, checked = plan
     t1 = time.perf_counter()
-    painted = paint(out[ref], hole)
+    painted = paint(out[ref], hole, ref)
     area = {"reference": names[ref], "reference_score": score, "reference_hole_px": int(hole.sum()),
             "hole_grow": grow, "inpaint_seconds": time.perf_counter() - t1, "rim_error": checked}
     out[ref] = painted

@@ -40,6 +40,7 @@ from scipy.ndimage import distance_transform_edt
 
 from nerase.camera import camera_rays, in_image, lift_depth, project_points, sample_bilinear
 from nerase.inpaint.backends import inpaint
+from nerase.inpaint.patch import DEPTH_WEIGHT
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
 from nerase.morphology import dilate
 from nerase.scene import Scene
@@ -147,13 +148,15 @@ def _guide(hole_depth: np.ndarray, mask: np.ndarray, photo_depth, i: int) -> np.
 def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarray], filled: list[np.ndarray],
                    renders: dict[int, dict], plane: tuple[np.ndarray, float] | None, method: str = "telea",
                    model=None, radius: int = 5, max_refs: int = MAX_REFS, names: list[str] | None = None,
-                   photo_depth: Callable[[int], np.ndarray | None] | None = None) -> tuple[list[np.ndarray], dict]:
+                   photo_depth: Callable[[int], np.ndarray | None] | None = None,
+                   depth_weight: float = DEPTH_WEIGHT) -> tuple[list[np.ndarray], dict]:
     """The masked pixels outside ``filled`` painted once in up to ``max_refs`` reference frames and
     carried to the others by depth (module docstring); what none reaches painted in its own frame.
 
     ``renders``: per frame index with a mask, the skip render (``depth``, ``acc``); ``plane``
     ``(normal, offset)`` or None; ``photo_depth(i)``: frame ``i``'s own z-depth (None: none), with the
-    hole's completed depth the guide of a depth-aware painter (``patch``). Returns the images (float HxWx3 in [0, 1]) and the report:
+    hole's completed depth the guide of a depth-aware painter (``patch``, its log-depth term weighing
+    ``depth_weight``). Returns the images (float HxWx3 in [0, 1]) and the report:
     ``references`` (the frames painted, in order), ``depth_carried_px`` (per target frame),
     ``depth_carried_share`` (of the unfilled pixels), ``inpainted_rest_px`` and ``seconds``."""
     t0 = time.perf_counter()
@@ -182,7 +185,8 @@ def carry_by_depth(scene: Scene, images: list[np.ndarray], masks: list[np.ndarra
         # what the earlier references carried here first: it stays, and the painting continues it
         out[ref] = _paste(out[ref], colour[ref], covered[ref])
         hole = rest[ref] & ~covered[ref]
-        painted = inpaint(out[ref], hole, method, radius, model, depth=_guide(depth[ref], masks[ref], photo_depth, ref))
+        painted = inpaint(out[ref], hole, method, radius, model, depth=_guide(depth[ref], masks[ref], photo_depth, ref),
+                          depth_weight=depth_weight)
         out[ref] = np.where(hole[..., None], painted, out[ref]).astype(np.float32)
         carried_into_ref = int(covered[ref].sum())
         if carried_into_ref:

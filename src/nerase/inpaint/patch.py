@@ -34,9 +34,14 @@ PATCH = 7
 COARSE_PATCHES = 4
 #: PatchMatch sweeps and completion iterations per level.
 PASSES, ITERATIONS = 4, 4
+#: The fewest source patch centres a ``source`` restriction may leave at a level.
+MIN_SOURCES = 64
 #: Weight of the squared log-depth difference against the squared colour difference (colours in
-#: [0, 1]): 10 makes a 10 % depth difference cost like a colour difference of 0.03 per channel.
-DEPTH_WEIGHT = 10.0
+#: [0, 1]; 10 makes a 10 % depth difference cost like a colour difference of 0.03 per channel).
+#: 0 (colour alone) by default: weights 1, 3, 10 and 40 filled the tuned forward-facing sims'
+#: erased frames 0.5-1.5 dB worse in masked PSNR (docs/method.md#fill); the config's
+#: ``removal.inpaint.depth_weight`` sets it.
+DEPTH_WEIGHT = 0.0
 
 
 @nb.njit(cache=True)
@@ -146,7 +151,7 @@ def _vote(img, hole, targets, nnf, cost, half, sigma2):
 
 def _level(img: np.ndarray, hole: np.ndarray, dep: np.ndarray | None, nnf_prev: np.ndarray | None,
            prev_targets: np.ndarray | None, depth_weight: float, passes: int, iterations: int,
-           seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+           seed: int, source: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     half = PATCH // 2
     h, w = hole.shape
     kernel = np.ones((PATCH, PATCH), np.uint8)
@@ -155,6 +160,8 @@ def _level(img: np.ndarray, hole: np.ndarray, dep: np.ndarray | None, nnf_prev: 
     ok[:half], ok[h - half:], ok[:, :half], ok[:, w - half:] = False, False, False, False
     if not ok.any():  # a tiny image: any pixel outside the hole
         ok = ~hole
+    if source is not None and int((ok & source).sum()) >= MIN_SOURCES:  # else: too few to copy from
+        ok = ok & source
     targets = np.argwhere(near_hole).astype(np.int64)
     src = np.argwhere(ok).astype(np.int64)
     rng = np.random.default_rng(seed)
@@ -181,16 +188,18 @@ def _level(img: np.ndarray, hole: np.ndarray, dep: np.ndarray | None, nnf_prev: 
 
 def patch_inpaint(image: np.ndarray, hole: np.ndarray, depth: np.ndarray | None = None,
                   depth_weight: float = DEPTH_WEIGHT, passes: int = PASSES, iterations: int = ITERATIONS,
-                  seed: int = 0) -> np.ndarray:
+                  seed: int = 0, source: np.ndarray | None = None) -> np.ndarray:
     """``image`` (HxWx3 float in [0, 1]) with ``hole`` (HxW bool) completed from patches of the
     rest of the image (module docstring); ``depth`` (HxW, > 0 where known, the hole's included) adds
-    the log-depth term. Returns float32, equal to ``image`` outside the hole."""
+    the log-depth term; ``source`` (HxW bool) restricts the patches to those centred on it (at a
+    level where fewer than :data:`MIN_SOURCES` centres are left, the restriction is dropped there).
+    Returns float32, equal to ``image`` outside the hole."""
     img = np.asarray(image, np.float32)
     hole = np.asarray(hole, bool)
     if not hole.any():
         return img.copy()
     dep = None
-    if depth is not None:
+    if depth is not None and depth_weight > 0:  # weight 0: colour alone, the depth unread
         z = np.asarray(depth, np.float64)
         good = z > 0
         dep = np.where(good, np.log(np.where(good, z, 1.0)), 0.0)
@@ -202,25 +211,27 @@ def patch_inpaint(image: np.ndarray, hole: np.ndarray, depth: np.ndarray | None 
     levels = 0
     while extent >> levels > COARSE_PATCHES * PATCH and min(img.shape[:2]) >> (levels + 1) >= 3 * PATCH:
         levels += 1
-    pyr = [(img, hole, dep)]
+    src = None if source is None else np.asarray(source, bool)
+    pyr = [(img, hole, dep, src)]
     for _ in range(levels):
-        im, ho, de = pyr[-1]
+        im, ho, de, so = pyr[-1]
         h2, w2 = im.shape[0] // 2, im.shape[1] // 2
         im2 = cv2.resize(im, (w2, h2), interpolation=cv2.INTER_AREA)
         ho2 = cv2.resize(ho.astype(np.float32), (w2, h2), interpolation=cv2.INTER_AREA) > 0
         de2 = cv2.resize(de.astype(np.float32), (w2, h2), interpolation=cv2.INTER_AREA) if de is not None else None
-        pyr.append((im2, ho2, de2))
-    im, ho, de = pyr[-1]
+        so2 = cv2.resize(so.astype(np.float32), (w2, h2), interpolation=cv2.INTER_AREA) > 0.5 if so is not None else None
+        pyr.append((im2, ho2, de2, so2))
+    im, ho, de, _ = pyr[-1]
     u8 = (np.clip(im, 0, 1) * 255).round().astype(np.uint8)
     cur = cv2.inpaint(u8, ho.astype(np.uint8), 3, cv2.INPAINT_TELEA).astype(np.float64) / 255.0
     nnf = targets = None
     for lvl in range(levels, -1, -1):
-        im, ho, de = pyr[lvl]
+        im, ho, de, so = pyr[lvl]
         if lvl != levels:  # the coarser result, upsampled, starts the hole
             up = cv2.resize(cur.astype(np.float32), (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
             cur = np.where(ho[..., None], up, im).astype(np.float64)
         else:
             cur = np.where(ho[..., None], cur, im).astype(np.float64)
         cur, nnf, targets = _level(cur, ho, de, nnf, targets, depth_weight, passes, ITERATIONS if lvl else iterations,
-                                   seed + lvl)
+                                   seed + lvl, so)
     return np.where(hole[..., None], np.clip(cur, 0.0, 1.0), img).astype(np.float32)

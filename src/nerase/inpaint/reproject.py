@@ -58,7 +58,9 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     pixels this leaves, with opacity > 0.5, are lifted with the skip render's depth (normalized by
     the opacity). With ``plane`` (normal, offset) that depth is clipped to the support plane: the
     support is solid, and under the object the field has learned nothing (a ray leaving the box
-    through its bottom face runs on into the void). Returns ``(rgb, filled)``; ``rgb`` keeps the
+    through its bottom face runs on into the void). Where the capture has depth, a pixel the
+    clipped depth did not colour is tried again at the field's own depth (the support may end
+    before the clip point: the sources' depth then confirms or refuses the field's). Returns ``(rgb, filled)``; ``rgb`` keeps the
     skip render where nothing was filled.
     """
     cache = {} if cache is None else cache
@@ -66,7 +68,7 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     acc = render["acc"]
     filled = np.zeros_like(masks[i])
     vs, us = np.nonzero(masks[i] & (acc > 0.5))
-    z = render["depth"][vs, us] / acc[vs, us]
+    z = z_field = render["depth"][vs, us] / acc[vs, us]
     if plane is not None:
         f = scene.frames[i]
         n, off = np.asarray(plane[0], float), float(plane[1])
@@ -81,10 +83,19 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     rgb[sv[good], su[good]] = col[good]
     filled[sv[good], su[good]] = True
     keep = ~filled[vs, us]
-    vs, us, z = vs[keep], us[keep], z[keep]
+    vs, us, z, z_field = vs[keep], us[keep], z[keep], z_field[keep]
     col, good = sample_sources(scene, i, vs, us, z, masks, cache)
     rgb[vs[good], us[good]] = col[good]
     filled[vs[good], us[good]] = True
+    if plane is not None and _source(scene, i, masks, cache)[2] is not None:
+        # where the support ends (a bench's end, a table's edge) its plane runs on in mid-air and
+        # the clip puts what lies beyond it (the ground, a hedge) there: a pixel the clipped depth
+        # did not colour is tried at the field's own depth, which the sources' depth must confirm
+        retry = ~good & (z_field > z * (1.0 + REPROJECT_DEPTH_REL))
+        vs, us, z_field = vs[retry], us[retry], z_field[retry]
+        col, good = sample_sources(scene, i, vs, us, z_field, masks, cache)
+        rgb[vs[good], us[good]] = col[good]
+        filled[vs[good], us[good]] = True
     return rgb, filled
 
 

@@ -70,6 +70,7 @@ from nerase.geometry.records import load_boxes, load_nsas, load_plane
 from nerase.inpaint.backends import OnnxInpainter
 from nerase.inpaint.carry import carry_nsa, rest_summary
 from nerase.inpaint.depth_carry import carry_by_depth
+from nerase.inpaint.patch import DEPTH_WEIGHT
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest, per_frame_inpaint
 from nerase.inpaint.reproject import reproject_fill
 from nerase.io import atomic_dir, read_json, write_json
@@ -170,7 +171,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
         return carry_by_depth(scene, images, ms, known, behind, pl, method, model, opts["radius"], names=scene.names,
-                              photo_depth=lambda i: scene.depth(i, normalized=True))
+                              photo_depth=lambda i: scene.depth(i, normalized=True),
+                              depth_weight=opts.get("depth_weight", DEPTH_WEIGHT))
 
     if not v.reproject:
         images = skipped
@@ -188,6 +190,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
             scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
             opts["radius"], grow=margin, filled=filled if rest != "field" else None,
             paint_rest=by_depth if rest == "carry" else None,
+            photo_depth=lambda i: scene.depth(i, normalized=True), depth_weight=opts.get("depth_weight", DEPTH_WEIGHT),
         )
         report.update(rep)
     report["rest_mode"] = rest

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 METHOD = "nsa"
 
 #: The keys of the config's ``removal.inpaint`` section, in the order a variant's options list them.
-INPAINT_KEYS = ("method", "model", "radius", "box_margin", "rest")
+INPAINT_KEYS = ("method", "model", "radius", "box_margin", "rest", "depth_weight")
 
 
 @dataclass(frozen=True)
@@ -74,9 +74,12 @@ class EraseVariant:
         """The ``removal.inpaint`` options it reads: ``box_margin`` when it renders the field
         (the skip boxes grow by it), ``method``, ``model`` and ``radius`` when it paints, ``rest``
         when it reprojects and does not force it (what no photo saw: carried, painted per frame or
-        the field's)."""
+        the field's), ``depth_weight`` (the patch painter's depth term, in the paintings that are
+        carried: the never-seen areas, and what no photo saw with ``rest: carry``) when it
+        reprojects."""
         used = {"box_margin": self.field, "method": self.paints, "model": self.paints, "radius": self.paints,
-                "rest": self.reproject and self.rest is None}
+                "rest": self.reproject and self.rest is None,
+                "depth_weight": self.reproject}
         return tuple(k for k in INPAINT_KEYS if used[k])
 
     def options(self, inpaint: dict) -> dict:

@@ -1,0 +1,141 @@
+"""The fill's tables: each 2D painter and each way of filling what no photo saw, for the method and
+its baselines, on the erased frames and on stage two at the held-out cameras; and publication.
+
+    .venv/bin/python benchmarks/fill_tables.py results_ff:telea results_ff_fill:"patch, carried" \\
+        [--sweep results_ff/fill_sweep/all.json] [--publish ff_fill --title ... --note ... --figure FILE=CAPTION]
+
+Per scene and run (``RESULTS:LABEL``, the label naming the run's fill) every method of its
+``removal/metrics.json``: the erased frames scored at the training frames, each stage-two field at
+the held-out cameras (the free sweep's object-free views; its masked PSNR at the training views
+beside it): masked PSNR, SSIM over the mask's box, the texture ratio (fill over truth, where the
+truth is textured; 1 is the truth's texture, 0 a smear) and its distance from 1, flicker through
+the true plane. ``--sweep`` adds the table of ``benchmarks/fill_sweep.py``'s record (erased frames
+only, every fill, with the erase step's seconds per frame). Which scenes the fill's weights were
+tuned on: :data:`TUNED` (the rest are reported only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
+
+SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_own", "ff_bench_phone_own", "ff_bench_phone_rgb", "ff_bench_b_rgb")
+#: The scenes the fill's choices (painter, depth weight, carry) were made on; the rest are reported.
+TUNED = {"ff_bench", "ff_bench_rgb"}
+COLUMNS = ["scene", "scenes' role", "fill", "method", "scored on", "masked PSNR", "masked PSNR train", "box SSIM",
+           "texture ratio", "texture distance", "flicker"]
+SWEEP_COLUMNS = ["scene", "scenes' role", "variant", "painter", "rest", "depth weight", "masked PSNR", "box SSIM",
+                 "texture ratio", "texture distance", "flicker", "s per frame"]
+DIGITS = {"masked PSNR": 2, "masked PSNR train": 2, "box SSIM": 3, "texture ratio": 3, "texture distance": 3,
+          "flicker": 4, "s per frame": 2}
+
+
+def role(scene: str) -> str:
+    return "tuned on" if scene in TUNED else "reported"
+
+
+def scene_rows(results: Path, label: str, scene: str) -> list[list]:
+    """One row per method of ``RESULTS/SCENE/removal/metrics.json``: erased frames at the training
+    frames, stage two at the held-out ones."""
+    p = results / scene / "removal" / "metrics.json"
+    if not p.is_file():
+        return []
+    rows = []
+    for name, v in json.loads(p.read_text())["methods"].items():
+        sp = v.get("splits", {})
+        stage2 = v.get("output") == "stage2"
+        s = sp.get("eval", {}) if stage2 else v
+        rows.append([scene, role(scene), label, name, "held-out views" if stage2 else "training frames",
+                     rounded(s.get("masked_psnr"), 2),
+                     rounded(sp.get("train", {}).get("masked_psnr"), 2) if stage2 else None,
+                     rounded(s.get("box_ssim"), 3), rounded(s.get("texture_ratio"), 3),
+                     rounded(s.get("texture_distance"), 3), rounded(s.get("flicker"), 4)])
+    return rows
+
+
+def sweep_rows(path: Path) -> list[list]:
+    rec = json.loads(path.read_text())
+    rows = []
+    for scene, s in rec["scenes"].items():
+        for f in s["fills"].values():
+            o = f["options"]
+            variant = "method" if f["report"].get("kind") == "nsa" else f["report"].get("kind")
+            rows.append([scene, role(scene), variant, o["method"], o.get("rest") if variant != "per_frame" else "-",
+                         o.get("depth_weight", 0.0) if o["method"] == "patch" and variant != "per_frame" else "-",
+                         rounded(f["masked_psnr"], 2), rounded(f["box_ssim"], 3), rounded(f["texture_ratio"], 3),
+                         rounded(f["texture_distance"], 3), rounded(f.get("flicker"), 4),
+                         rounded(f["seconds_per_frame"], 2)])
+    return rows
+
+
+def markdown(cols: list[str], rows: list[list]) -> str:
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    return "\n".join(out + ["| " + " | ".join("-" if c is None else str(c) for c in r) + " |" for r in rows])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", nargs="*", help="RESULTS:LABEL (the label names the run's fill)")
+    ap.add_argument("--sweep", type=Path, action="append", default=[], help="a benchmarks/fill_sweep.py record")
+    ap.add_argument("--scenes", nargs="*", default=list(SCENES))
+    ap.add_argument("--publish", metavar="ID")
+    ap.add_argument("--made-by", action="append", default=[], help="a command that made the results (repeatable)")
+    ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
+    ap.add_argument("--title", default="The fill: painters, the carry by depth, stage two")
+    ap.add_argument("--order", type=int, default=16, help="the record's place on the results page")
+    ap.add_argument("--figure", action="append", default=[], metavar="FILE=CAPTION",
+                    help="a picture in docs/results/ (benchmarks/fill_sheet.py) shown with the record (repeatable)")
+    args = ap.parse_args()
+    runs = [(Path(r.split(":", 1)[0]), r.split(":", 1)[1] if ":" in r else Path(r).name) for r in args.results]
+    rows = [r for scene in args.scenes for results, label in runs for r in scene_rows(results, label, scene)]
+    sweep = [r for p in args.sweep for r in sweep_rows(p) if r[0] in args.scenes]
+    tables = []
+    if sweep:
+        print(markdown(SWEEP_COLUMNS, sweep) + "\n")
+        tables.append(table("Erased frames, every fill (benchmarks/fill_sweep.py: the erase step alone on the "
+                            "run's inputs)", SWEEP_COLUMNS, sweep, group="scene", digits=DIGITS,
+                            best={"masked PSNR": "max", "box SSIM": "max", "texture distance": "min"}))
+    if rows:
+        print(markdown(COLUMNS, rows))
+        tables.append(table("The method and its baselines per fill: erased frames (training frames) and stage "
+                            "two (held-out views)", COLUMNS, rows, digits=DIGITS))
+    if not args.publish:
+        return 0
+    if not tables:
+        print("nothing to publish", file=sys.stderr)
+        return 2
+    first = runs[0][0] if runs else args.sweep[0].parent.parent
+    code, date, host = run_provenance(first, checkout=True)
+    here = " ".join(["benchmarks/fill_tables.py", *sys.argv[1:]])
+    rec = make_record(
+        args.publish, args.title,
+        "The forward-facing sims (config/removal_sims_ff.yaml): 60 photos on a 30-40 degree sweep, 40 "
+        "object-free photos of a second sweep held out, scored against the simulator's truth inside its "
+        "object masks. The fill of what no photo saw: a 2D painter (OpenCV Telea or shiftmap, or the patch "
+        "painter, nerase.inpaint.patch) and where its painting goes (painted in each frame, or painted once "
+        "in a few reference frames and carried to the others by depth). Texture ratio: the fill's gradient "
+        "energy over the truth's where the truth is textured (0 a smear, 1 the truth's texture); its "
+        "distance from 1 scores a smear and as much noise alike. Flicker: the change between consecutive "
+        "frames through the true plane, against the truth's own. ff_bench and ff_bench_rgb are the scenes "
+        "the fill's choices were made on; the others are reported.",
+        [*args.made_by, here], tables,
+        inputs={"perfect": ["poses (not ff_bench_phone_*'s)", "depth (ff_bench only)", "masks (*_own only)"],
+                "estimated": ["depth (all but ff_bench: from the photos)",
+                              "masks (one click; *_own: the capture's own, exact)",
+                              "poses (ff_bench_phone_*: simulated tracking noise)"],
+                "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the photos."},
+        figures=[{"file": f.split("=", 1)[0], "caption": f.split("=", 1)[1] if "=" in f else ""} for f in args.figure],
+        notes=args.note, order=args.order, base=ROOT, code=code, date=date, host=host)
+    print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
