@@ -307,6 +307,16 @@ def true_views(scene, root) -> tuple[list[np.ndarray], list[np.ndarray], np.ndar
     return masks, removed, n, p0
 
 
+def plane_render(f, n: np.ndarray, p0: np.ndarray) -> dict:
+    """What a skip render of frame ``f`` would give if it ended on the support plane (normal ``n``
+    through ``p0``): blank colours, the plane's z-depth, full opacity."""
+    vv, uu = np.mgrid[0 : f.height, 0 : f.width]
+    rays = np.stack([(uu - f.K[0, 2]) / f.K[0, 0], (vv - f.K[1, 2]) / f.K[1, 1], np.ones(uu.shape)], axis=2)
+    t = ((p0 - f.c2w[:3, 3]) @ n) / ((rays @ f.c2w[:3, :3].T) @ n)
+    return {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": t.astype(np.float32),
+            "acc": np.ones((f.height, f.width), np.float32)}
+
+
 def test_grow_box_keeps_its_bottom_face_on_the_plane() -> None:
     c = 0.3
     yaw = np.array([[c, np.sqrt(1 - c * c), 0], [-np.sqrt(1 - c * c), c, 0], [0, 0, 1.0]])
@@ -328,11 +338,7 @@ def test_reprojection_fills_the_surface_behind_the_object_from_other_photos(sim_
     masks, removed, n, p0 = true_views(scene, root)
     i = 6
     f = scene.frames[i]
-    vv, uu = np.mgrid[0 : f.height, 0 : f.width]
-    rays = np.stack([(uu - f.K[0, 2]) / f.K[0, 0], (vv - f.K[1, 2]) / f.K[1, 1], np.ones(uu.shape)], axis=2)
-    t = ((p0 - f.c2w[:3, 3]) @ n) / ((rays @ f.c2w[:3, :3].T) @ n)
-    render = {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": t.astype(np.float32),
-              "acc": np.ones((f.height, f.width), np.float32)}
+    render = plane_render(f, n, p0)
     rgb, filled = reproject_fill(scene, i, render, masks, plane=(n, -float(n @ p0)))
     m = masks[i]
     assert filled[m].mean() > 0.3 and not filled[~m].any()
@@ -356,11 +362,7 @@ def test_where_the_support_ends_the_reprojection_is_tried_at_the_field_s_depth(s
     monkeypatch.setattr(rp, "splat_depth", lambda scene, i, mask, masks, cache: np.zeros(mask.shape))
     i = 6
     f = scene.frames[i]
-    vv, uu = np.mgrid[0 : f.height, 0 : f.width]
-    rays = np.stack([(uu - f.K[0, 2]) / f.K[0, 0], (vv - f.K[1, 2]) / f.K[1, 1], np.ones(uu.shape)], axis=2)
-    t = ((p0 - f.c2w[:3, 3]) @ n) / ((rays @ f.c2w[:3, :3].T) @ n)
-    render = {"rgb": np.zeros((f.height, f.width, 3), np.float32), "depth": t.astype(np.float32),
-              "acc": np.ones((f.height, f.width), np.float32)}
+    render = plane_render(f, n, p0)
     true_plane = (n, -float(n @ p0))
     raised = n @ (f.c2w[:3, 3] - p0) * 0.2  # a fifth of the way up to the camera
     mid_air = (n, -float(n @ (p0 + raised * n)))
