@@ -132,6 +132,7 @@ def main() -> int:
                               "poses (ff_bench_phone_*: simulated tracking noise)"],
                 "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the photos."},
         figures=[{"file": f.split("=", 1)[0], "caption": f.split("=", 1)[1] if "=" in f else ""} for f in args.figure],
+        files=[p.name for p in args.sweep if p.resolve().parent == (ROOT / "docs" / "results").resolve()],
         notes=args.note, order=args.order, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
     return 0

@@ -353,8 +353,9 @@ def test_where_the_support_ends_the_reprojection_is_tried_at_the_field_s_depth(s
     over the ground: here the true ground with a plane raised above it): the clip puts every point
     on the raised plane, where the other photos' depth refuses it; tried again at the field's own
     depth (the ground's), the sources' depth confirms it and the pixels are coloured as with the
-    true plane, close to the object-free view. The other photos' splatted depth is withheld, so
-    that the field's depth is what the pixels are lifted with."""
+    true plane, close to the object-free view; not where the clip point lies under an object's box
+    on the plane. The other photos' splatted depth is withheld, so that the field's depth is what
+    the pixels are lifted with."""
     import nerase.inpaint.reproject as rp
 
     scene, root = sim_capture
@@ -372,6 +373,13 @@ def test_where_the_support_ends_the_reprojection_is_tried_at_the_field_s_depth(s
     assert filled_t[m].mean() > 0.3
     assert filled[m].mean() > 0.9 * filled_t[m].mean(), (filled[m].mean(), filled_t[m].mean())
     assert np.abs(rgb - removed[i]).mean(axis=2)[filled].mean() < 0.06
+    # under the object the support is there: where the clip point lies under a box standing on the
+    # plane, the field's depth (running on through the support) is not tried
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    on = Box(p0 + raised * n + 0.05 * n, np.stack([u, np.cross(n, u), n]), np.array([10.0, 10.0, 0.05]))
+    _, filled_under = reproject_fill(scene, i, render, masks, {}, plane=mid_air, boxes=[on])
+    assert filled_under[m].mean() < 0.02, filled_under[m].mean()
     # without depth in the capture nothing can confirm the field's depth: no second try
     monkeypatch.setattr(rp, "_source", lambda scene, j, masks, cache: (scene.image(j).astype(np.float32) / 255.0,
                                                                        masks[j].astype(np.float32), None))

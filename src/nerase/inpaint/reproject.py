@@ -11,10 +11,13 @@ support plane when there is one.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
 from nerase.morphology import dilate
+from nerase.rays import Box
 from nerase.scene import Scene
 
 #: Reprojection: the most source frames tried (nearest cameras first; the surface behind an object is
@@ -23,6 +26,14 @@ from nerase.scene import Scene
 REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
 #: ... and how far (px) the source's own surface point may land from the pixel it fills.
 REPROJECT_ROUND_TRIP_PX = 1.5
+#: A point on the plane counts as under a box within this share of the box's largest half-extent.
+PLANE_TOLERANCE = 0.02
+
+
+def in_box(points: np.ndarray, box: Box, tol: float = 0.0) -> np.ndarray:
+    """Which of ``points`` [N, 3] lie inside ``box`` grown by ``tol`` on every side."""
+    local = (np.asarray(points, np.float64) - box.center) @ np.asarray(box.axes, np.float64).T
+    return np.all(np.abs(local) <= np.asarray(box.half_extents) + tol, axis=1)
 
 
 def _z_rays(fr, us, vs) -> np.ndarray:
@@ -49,7 +60,7 @@ def _source(scene: Scene, j: int, masks: list[np.ndarray], cache: dict):
 
 
 def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], cache: dict | None = None,
-                   plane: tuple[np.ndarray, float] | None = None):
+                   plane: tuple[np.ndarray, float] | None = None, boxes: Sequence[Box] = ()):
     """Frame ``i``'s masked pixels coloured from the other photos where they saw the surface behind.
 
     First, when the capture has depth, each masked pixel is lifted to 3D at the depth the other
@@ -60,7 +71,10 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     support is solid, and under the object the field has learned nothing (a ray leaving the box
     through its bottom face runs on into the void). Where the capture has depth, a pixel the
     clipped depth did not colour is tried again at the field's own depth (the support may end
-    before the clip point: the sources' depth then confirms or refuses the field's). Returns ``(rgb, filled)``; ``rgb`` keeps the
+    before the clip point: the sources' depth then confirms or refuses the field's), unless the
+    clip point lies under one of the object ``boxes`` (standing on the plane): the support is
+    there, under the object, and the field's depth runs on through it to what the other photos see
+    below (the ground beside a bench), which they would confirm. Returns ``(rgb, filled)``; ``rgb`` keeps the
     skip render where nothing was filled.
     """
     cache = {} if cache is None else cache
@@ -92,6 +106,10 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
         # the clip puts what lies beyond it (the ground, a hedge) there: a pixel the clipped depth
         # did not colour is tried at the field's own depth, which the sources' depth must confirm
         retry = ~good & (z_field > z * (1.0 + REPROJECT_DEPTH_REL))
+        f = scene.frames[i]
+        clipped = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
+        for b in boxes:
+            retry &= ~in_box(clipped, b, PLANE_TOLERANCE * float(np.max(b.half_extents)))
         vs, us, z_field = vs[retry], us[retry], z_field[retry]
         col, good = sample_sources(scene, i, vs, us, z_field, masks, cache)
         rgb[vs[good], us[good]] = col[good]

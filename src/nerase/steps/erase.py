@@ -261,7 +261,7 @@ def skip_render_frames(scene: Scene, masks: list[np.ndarray], render, boxes: lis
             n_still, n_seen = still_on_object(scene, i, masks[i], r)
             still, seen = still + n_still, seen + n_seen
             if reproject:
-                rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl)
+                rgb, ok = reproject_fill(scene, i, r, masks, cache, plane=pl, boxes=boxes)
                 filled += int(ok.sum())
             total += int(masks[i].sum())
             photo = np.where(masks[i][..., None], rgb, photo).astype(np.float32)
