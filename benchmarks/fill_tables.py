@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -100,12 +101,14 @@ def main() -> int:
     if sweep:
         print(markdown(SWEEP_COLUMNS, sweep) + "\n")
         tables.append(table("Erased frames, every fill (benchmarks/fill_sweep.py: the erase step alone on the "
-                            "run's inputs)", SWEEP_COLUMNS, sweep, group="scene", digits=DIGITS,
+                            "run's inputs)", SWEEP_COLUMNS, sweep, group="scene",
+                            digits={k: v for k, v in DIGITS.items() if k in SWEEP_COLUMNS},
                             best={"masked PSNR": "max", "box SSIM": "max", "texture distance": "min"}))
     if rows:
         print(markdown(COLUMNS, rows))
         tables.append(table("The method and its baselines per fill: erased frames (training frames) and stage "
-                            "two (held-out views)", COLUMNS, rows, digits=DIGITS))
+                            "two (held-out views)", COLUMNS, rows,
+                            digits={k: v for k, v in DIGITS.items() if k in COLUMNS}))
     if not args.publish:
         return 0
     if not tables:
@@ -113,7 +116,7 @@ def main() -> int:
         return 2
     first = runs[0][0] if runs else args.sweep[0].parent.parent
     code, date, host = run_provenance(first, checkout=True)
-    here = " ".join(["benchmarks/fill_tables.py", *sys.argv[1:]])
+    here = shlex.join(["benchmarks/fill_tables.py", *sys.argv[1:]])
     rec = make_record(
         args.publish, args.title,
         "The forward-facing sims (config/removal_sims_ff.yaml): 60 photos on a 30-40 degree sweep, 40 "
