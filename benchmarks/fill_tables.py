@@ -10,7 +10,8 @@ the held-out cameras (the free sweep's object-free views; its masked PSNR at the
 beside it): masked PSNR, SSIM over the mask's box, the texture ratio (fill over truth, where the
 truth is textured; 1 is the truth's texture, 0 a smear) and its distance from 1, flicker through
 the true plane. ``--sweep`` adds the table of ``benchmarks/fill_sweep.py``'s record (erased frames
-only, every fill, with the erase step's seconds per frame). Which scenes the fill's weights were
+only, every fill; its seconds are left out: a sweep may share the machine, the runs' benchmark
+files are the timings). Which scenes the fill's weights were
 tuned on: :data:`TUNED` (the rest are reported only).
 """
 
@@ -33,9 +34,9 @@ TUNED = {"ff_bench", "ff_bench_rgb"}
 COLUMNS = ["scene", "scenes' role", "fill", "method", "scored on", "masked PSNR", "masked PSNR train", "box SSIM",
            "texture ratio", "texture distance", "flicker"]
 SWEEP_COLUMNS = ["scene", "scenes' role", "variant", "painter", "rest", "depth weight", "masked PSNR", "box SSIM",
-                 "texture ratio", "texture distance", "flicker", "s per frame"]
+                 "texture ratio", "texture distance", "flicker"]
 DIGITS = {"masked PSNR": 2, "masked PSNR train": 2, "box SSIM": 3, "texture ratio": 3, "texture distance": 3,
-          "flicker": 4, "s per frame": 2}
+          "flicker": 4}
 
 
 def role(scene: str) -> str:
@@ -71,8 +72,7 @@ def sweep_rows(path: Path) -> list[list]:
             rows.append([scene, role(scene), variant, o["method"], o.get("rest") if variant != "per_frame" else "-",
                          o.get("depth_weight", 0.0) if o["method"] == "patch" and variant != "per_frame" else "-",
                          rounded(f["masked_psnr"], 2), rounded(f["box_ssim"], 3), rounded(f["texture_ratio"], 3),
-                         rounded(f["texture_distance"], 3), rounded(f.get("flicker"), 4),
-                         rounded(f["seconds_per_frame"], 2)])
+                         rounded(f["texture_distance"], 3), rounded(f.get("flicker"), 4)])
     return rows
 
 
@@ -96,7 +96,7 @@ def main() -> int:
     args = ap.parse_args()
     runs = [(Path(r.split(":", 1)[0]), r.split(":", 1)[1] if ":" in r else Path(r).name) for r in args.results]
     rows = [r for scene in args.scenes for results, label in runs for r in scene_rows(results, label, scene)]
-    sweep = [r for p in args.sweep for r in sweep_rows(p) if r[0] in args.scenes]
+    sweep = [r for p in args.sweep for r in sweep_rows(p)]  # the tuned scenes: not filtered by --scenes
     tables = []
     if sweep:
         print(markdown(SWEEP_COLUMNS, sweep) + "\n")
@@ -135,7 +135,8 @@ def main() -> int:
                               "poses (ff_bench_phone_*: simulated tracking noise)"],
                 "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the photos."},
         figures=[{"file": f.split("=", 1)[0], "caption": f.split("=", 1)[1] if "=" in f else ""} for f in args.figure],
-        files=[p.name for p in args.sweep if p.resolve().parent == (ROOT / "docs" / "results").resolve()],
+        files=[str(p.resolve().relative_to((ROOT / "docs" / "results").resolve())) for p in args.sweep
+               if p.resolve().is_relative_to((ROOT / "docs" / "results").resolve())],
         notes=args.note, order=args.order, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
     return 0

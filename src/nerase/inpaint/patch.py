@@ -38,9 +38,9 @@ PASSES, ITERATIONS = 4, 4
 MIN_SOURCES = 64
 #: Weight of the squared log-depth difference against the squared colour difference (colours in
 #: [0, 1]; 10 makes a 10 % depth difference cost like a colour difference of 0.03 per channel).
-#: 0 (colour alone) by default: weights 1, 3, 10 and 40 filled the tuned forward-facing sims'
-#: erased frames 0.5-1.5 dB worse in masked PSNR (docs/method.md#fill); the config's
-#: ``removal.inpaint.depth_weight`` sets it.
+#: 0 (colour alone) by default: weights 1 and 10 filled the tuned forward-facing sims' erased
+#: frames 0.6-2.6 dB worse in masked PSNR (docs/results/fill/ff_fill_sweep.json, docs/method.md#fill);
+#: the config's ``removal.inpaint.depth_weight`` sets it.
 DEPTH_WEIGHT = 0.0
 
 
