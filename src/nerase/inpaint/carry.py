@@ -226,7 +226,6 @@ def carry_nsa(
         """``hole`` painted in frame ``i`` (2D); a frame without a hole as it is."""
         if not hole.any():
             return image
-        guide = None
         if method == "patch":
             fr = scene.frames[i]
             guide, source = plane_guide(fr.K, fr.c2w, masks[i] | hole, plane, photo_depth(i) if photo_depth else None)

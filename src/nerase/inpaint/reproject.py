@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
+from nerase.geometry.box import points_in_box
 from nerase.morphology import dilate
 from nerase.rays import Box
 from nerase.scene import Scene
@@ -28,12 +29,6 @@ REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
 REPROJECT_ROUND_TRIP_PX = 1.5
 #: A point on the plane counts as under a box within this share of the box's largest half-extent.
 PLANE_TOLERANCE = 0.02
-
-
-def in_box(points: np.ndarray, box: Box, tol: float = 0.0) -> np.ndarray:
-    """Which of ``points`` [N, 3] lie inside ``box`` grown by ``tol`` on every side."""
-    local = (np.asarray(points, np.float64) - box.center) @ np.asarray(box.axes, np.float64).T
-    return np.all(np.abs(local) <= np.asarray(box.half_extents) + tol, axis=1)
 
 
 def _z_rays(fr, us, vs) -> np.ndarray:
@@ -106,10 +101,9 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
         # the clip puts what lies beyond it (the ground, a hedge) there: a pixel the clipped depth
         # did not colour is tried at the field's own depth, which the sources' depth must confirm
         retry = ~good & (z_field > z * (1.0 + REPROJECT_DEPTH_REL))
-        f = scene.frames[i]
         clipped = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
         for b in boxes:
-            retry &= ~in_box(clipped, b, PLANE_TOLERANCE * float(np.max(b.half_extents)))
+            retry &= ~points_in_box(clipped, b, PLANE_TOLERANCE * float(np.max(b.half_extents)))
         vs, us, z_field = vs[retry], us[retry], z_field[retry]
         col, good = sample_sources(scene, i, vs, us, z_field, masks, cache)
         rgb[vs[good], us[good]] = col[good]

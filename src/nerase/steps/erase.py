@@ -167,12 +167,15 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     report.update(rep)
     rest = v.rest_mode(opts)
     pl = (plane.normal, plane.offset) if plane is not None else None
+    depth_weight = opts.get("depth_weight", DEPTH_WEIGHT)
+
+    def photo_depth(i):
+        return scene.depth(i, normalized=True)
 
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
         return carry_by_depth(scene, images, ms, known, behind, pl, method, model, opts["radius"], names=scene.names,
-                              photo_depth=lambda i: scene.depth(i, normalized=True),
-                              depth_weight=opts.get("depth_weight", DEPTH_WEIGHT))
+                              photo_depth=photo_depth, depth_weight=depth_weight)
 
     if not v.reproject:
         images = skipped
@@ -190,7 +193,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
             scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
             opts["radius"], grow=margin, filled=filled if rest != "field" else None,
             paint_rest=by_depth if rest == "carry" else None,
-            photo_depth=lambda i: scene.depth(i, normalized=True), depth_weight=opts.get("depth_weight", DEPTH_WEIGHT),
+            photo_depth=photo_depth, depth_weight=depth_weight,
         )
         report.update(rep)
     report["rest_mode"] = rest
