@@ -490,6 +490,48 @@ def test_nsa_depth_hides_what_a_short_mask_shows(analytic) -> None:
         never_seen_area(scene, BOX, UP, masks=masks, depth=lambda i: np.zeros((24, 32)))
 
 
+def test_nsa_ends_where_the_support_ends(tmp_path) -> None:
+    """A forward-facing sweep at a box on a bench whose top (the plane z = 0) ends 3 cm behind the
+    box, the floor 0.45 below: no photo sees the plane behind the box, where it runs on in mid-air.
+    The masks alone make that mid-air part of the never-seen area; with depth, the views that look
+    past the plane beside the box (the floor far below it) say the support ends there, and the
+    area stops at the bench's edge, the footprint kept whole."""
+    edge, floor = 0.1, -0.45
+    poses = [look_at((np.sin(a), -np.cos(a), 0.5)) for a in np.radians(np.linspace(-20, 20, 9))]
+    scene = write_scene(tmp_path, poses)
+    masks, depths = [], []
+    for fr in scene.frames:
+        o, d, zs = camera_rays(fr.K, fr.c2w, fr.width, fr.height, dtype=np.float64)
+        t_box, _, hit = ray_box_intersect(o, d, *BOX, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_top = np.where(d[:, 2] < -1e-12, -o[:, 2] / d[:, 2], np.inf)
+            t_floor = np.where(d[:, 2] < -1e-12, (floor - o[:, 2]) / d[:, 2], np.inf)
+        on_top = o[:, 1] + np.where(np.isfinite(t_top), t_top, 0.0) * d[:, 1] < edge
+        t_surf = np.where(on_top, t_top, t_floor)
+        mask = hit & (t_box >= 0) & (t_box <= t_surf)
+        t = np.where(mask, t_box, t_surf)
+        masks.append(mask.reshape(fr.height, fr.width))
+        depths.append(np.where(np.isfinite(t), t * zs, 0.0).reshape(fr.height, fr.width).astype(np.float32))
+
+    def cell_y(nsa):
+        g = nsa.grid
+        rows, cols = np.nonzero(nsa.raster)
+        return (g["origin"] + (cols[:, None] * g["u_axis"] + rows[:, None] * g["v_axis"]) * g["cell_size"])[:, 1]
+
+    footprint = 4 * BOX.half_extents[0] * BOX.half_extents[1]
+    masks_only = never_seen_area(scene, BOX, UP, masks=masks, margin=0.15)  # one grid for both
+    assert cell_y(masks_only).max() > edge + 0.1 and masks_only.off_support_area == 0.0
+    nsa = never_seen_area(scene, BOX, UP, masks=masks, depth=lambda i: depths[i], margin=0.15)
+    cell = nsa.grid["cell_size"]
+    assert cell_y(nsa).max() <= edge + 2 * cell, cell_y(nsa).max()
+    assert nsa.area >= 0.95 * footprint
+    # what was left out is the mid-air part: with it the area is the masks' alone again
+    assert nsa.off_support_area > 0.7 * (masks_only.area - footprint)
+    assert abs(nsa.area + nsa.off_support_area - masks_only.area) < 0.05 * masks_only.area
+    # the automatic grid stops growing once the area no longer runs on behind the box
+    assert not never_seen_area(scene, BOX, UP, masks=masks, depth=lambda i: depths[i]).truncated
+
+
 def test_nsa_camera_inside_the_box_and_grazing_camera(tmp_path) -> None:
     box = Box(np.array([0.0, 0.0, 0.1]), np.eye(3), np.array([0.1, 0.1, 0.1]))
     inside = overhead(0.15)  # inside the box

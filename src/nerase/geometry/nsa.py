@@ -27,6 +27,17 @@ the views that look past it at its footprint: with the box's mask alone those vi
 footprint and the never-seen area shrank to nothing). Where the depth has no value the box and the
 masks decide, as without depth.
 
+The support ends somewhere (a bench's end, a table's edge), and its plane runs on beyond it in
+mid-air: a forward-facing sweep sees none of the plane behind an object at a bench's end, where no
+support is, and the area grew into that mid-air (ff_bench_b's never-seen area reached 0.33 m past
+the bench's back edge, four times the box's footprint, and was painted as stone over the paving and
+the hedge behind). With depth, each view that sees a cell also says whether a surface is there: its
+depth at the cell's pixel within :data:`ON_PLANE_REL` of the cell's (the support) or beyond it
+(the view looks past the plane there: no support). The support is the convex hull of the cells more
+views put on it than past it, and of the footprint (the object stands on it); never-seen cells
+outside it are left out (``off_support_area``; the removal fills them as the rest of what no photo
+saw). Without depth, or where no view looks past the plane, nothing is left out.
+
 The NSA is the set of never-seen cells whose 8-connected region touches the footprint, returned as
 a raster, an area, 3D polygons on the plane (tracing the cells' outer edges, so the polygon covers
 every NSA cell) and the main polygon projected into every frame (clipped to the near plane and the
@@ -67,6 +78,10 @@ MASK_COVER = 0.05
 #: so a view whose mask falls short still sees a band there (3 % left a 3.6 cm band at 1.2 m; on
 #: the test's analytic box 1 % brings the area back to 85 % of what exact masks give).
 HIDDEN_REL = 0.01
+#: A pixel whose depth is within this share of the plane's along its ray lies on the plane (the
+#: support is there); beyond it, the view looks past the plane. Estimated depth's median error is a
+#: few percent; a support's end drops by far more (a bench's 0.45 m to the paving).
+ON_PLANE_REL = 0.05
 #: A ray entering the box less than this (relative to its length) before the cell is not blocked.
 BLOCK_EPS = 1e-9
 
@@ -79,7 +94,8 @@ class NSA:
     ``area`` counts NSA cells (cell_size^2 each). ``polygon_3d`` is the largest outer polygon,
     ``polygons_3d`` all of them; ``frame_polygons`` maps frame names to ``[[u, v], ...]`` pixels.
     ``seen_count`` is the number of frames seeing each cell; ``truncated`` says that the NSA reaches
-    the grid's edge (it may extend beyond).
+    the grid's edge (it may extend beyond); ``off_support_area`` is the never-seen area left out as
+    lying off the support (module docstring).
     """
 
     polygon_3d: np.ndarray
@@ -90,6 +106,7 @@ class NSA:
     frame_polygons: dict[str, list[list[float]]] = field(default_factory=dict)
     seen_count: np.ndarray | None = None
     truncated: bool = False
+    off_support_area: float = 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,6 +290,8 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
     pts = origin + local[:, :1] * u + local[:, 1:] * v
 
     seen = np.zeros(len(pts), np.int32)
+    on_support = np.zeros(len(pts), np.int32)  # views whose depth puts a surface at the cell
+    past = np.zeros(len(pts), np.int32)  # views whose depth lies beyond it
     for i, mask, depth in views:
         fr = scene.frames[i]
         cam = fr.c2w[:3, 3]
@@ -293,15 +312,24 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
             px = np.clip(np.round(uv[idx]).astype(np.int64), 0, [fr.width - 1, fr.height - 1])
             d = depth[px[:, 1], px[:, 0]]
             blocked |= (d > 0) & (d < z[idx] * (1.0 - HIDDEN_REL))
+            on_support[idx] += ~blocked & (d > 0) & (np.abs(d - z[idx]) <= ON_PLANE_REL * z[idx])
+            past[idx] += ~blocked & (d > z[idx] * (1.0 + ON_PLANE_REL))
         seen[idx[~blocked]] += 1
 
     seen_r = seen.reshape(rows, cols)
     inside_fp = np.all((local >= lo - 1e-12) & (local <= hi + 1e-12), axis=1).reshape(rows, cols)
     unseen = seen_r == 0
+    off_support = unseen & ~_support_hull((on_support > past).reshape(rows, cols), inside_fp) \
+        if past.any() else np.zeros_like(unseen)
+    unseen &= ~off_support
     _, labels = cv2.connectedComponents(unseen.astype(np.uint8), connectivity=8)
     touching = np.unique(labels[unseen & inside_fp])
     raster = np.isin(labels, touching[touching > 0]) & unseen
     truncated = bool(raster[0].any() or raster[-1].any() or raster[:, 0].any() or raster[:, -1].any())
+    # the mid-air cells left out, as far as they join the area (its unseen region with them kept)
+    _, joined = cv2.connectedComponents((unseen | off_support).astype(np.uint8), connectivity=8)
+    near = np.unique(joined[raster])
+    off_area = float((off_support & np.isin(joined, near[near > 0])).sum()) * cell * cell
 
     polys = [g0 + (p[:, :1] * u + p[:, 1:] * v) * cell for p in raster_polygons(raster)]
     main = polys[0] if polys else np.zeros((0, 3))
@@ -321,4 +349,14 @@ def _nsa_on_grid(scene, box, plane, origin, u, v, lo, hi, cell, margin, views) -
         "shape": [rows, cols],
         "note": "cell (row r, col c) centre = origin + (c * u_axis + r * v_axis) * cell_size",
     }
-    return NSA(main, polys, float(raster.sum()) * cell * cell, raster, grid, frame_polys, seen_r, truncated)
+    return NSA(main, polys, float(raster.sum()) * cell * cell, raster, grid, frame_polys, seen_r, truncated, off_area)
+
+
+def _support_hull(support: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """The cells inside the convex hull of the ``support`` cells and the ``footprint`` (grid rasters)."""
+    rr, cc = np.nonzero(support | footprint)
+    hull = np.zeros(support.shape, np.uint8)
+    if len(rr):
+        pts = cv2.convexHull(np.stack([cc, rr], axis=1).astype(np.int32))
+        cv2.fillConvexPoly(hull, pts, 1)
+    return hull.astype(bool)

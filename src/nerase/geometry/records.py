@@ -60,6 +60,7 @@ def nsa_record(scene: Scene, nsa: NSA) -> dict:
         "area": nsa.area, "area_world_m2": nsa.area / s**2, "polygon_3d": nsa.polygon_3d,
         "polygon_world": scene.to_world(nsa.polygon_3d) if len(nsa.polygon_3d) else [],
         "frame_polygons": nsa.frame_polygons, "truncated": nsa.truncated,
+        "off_support_area_world_m2": nsa.off_support_area / s**2,
     }
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from tqdm import tqdm
 
 from nerase.camera import camera_rays, plane_homography
-from nerase.geometry.nsa import points_in_polygon, project_polygon
+from nerase.geometry.nsa import ON_PLANE_REL, points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.depth_carry import complete_depth
@@ -152,8 +152,6 @@ class _CarryPlan(NamedTuple):
     checked: dict[str, float]
 
 
-#: A pixel whose own depth is within this share of the plane's along its ray lies on the plane.
-ON_PLANE_REL = 0.05
 
 
 def plane_guide(K: np.ndarray, c2w: np.ndarray, region: np.ndarray, plane: PlaneFit,
