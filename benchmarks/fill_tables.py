@@ -11,7 +11,9 @@ beside it): masked PSNR, SSIM over the mask's box, the texture ratio (fill over 
 truth is textured; 1 is the truth's texture, 0 a smear) and its distance from 1, flicker through
 the true plane. ``--sweep`` adds the table of ``benchmarks/fill_sweep.py``'s record (erased frames
 only, every fill; its seconds are left out: a sweep may share the machine, the runs' benchmark
-files are the timings). Which scenes the fill's weights were
+files are the timings). ``--spread RESULTS...`` (runs of one fill whose stage two was trained
+with other seeds, ``--config seed=N --rerun-triggers mtime --forcerun train_stage2`` on a copy of
+a finished run) adds each stage two's run-to-run spread. Which scenes the fill's weights were
 tuned on: :data:`TUNED` (the rest are reported only).
 """
 
@@ -76,6 +78,31 @@ def sweep_rows(path: Path) -> list[list]:
     return rows
 
 
+SPREAD_COLUMNS = ["scene", "scenes' role", "method", "runs", "masked PSNR per run", "masked PSNR mean",
+                  "masked PSNR spread", "box SSIM per run", "box SSIM spread"]
+
+
+def spread_rows(runs: list[Path], scenes: list[str]) -> list[list]:
+    """Per scene and stage-two method present in every run of ``runs`` (one fill, stage two trained
+    with another seed in each): its held-out masked PSNR and box SSIM per run, their mean and
+    spread (largest minus smallest)."""
+    rows = []
+    for scene in scenes:
+        found = [json.loads(p.read_text())["methods"] for r in runs
+                 if (p := r / scene / "removal" / "metrics.json").is_file()]
+        if len(found) < 2 or len(found) < len(runs):
+            continue
+        for name, v in found[0].items():
+            if v.get("output") != "stage2" or not all(name in f for f in found):
+                continue
+            psnr = [f[name]["splits"]["eval"]["masked_psnr"] for f in found]
+            ssim = [f[name]["splits"]["eval"]["box_ssim"] for f in found]
+            rows.append([scene, role(scene), name, len(found), " / ".join(f"{x:.2f}" for x in psnr),
+                         rounded(sum(psnr) / len(psnr), 2), rounded(max(psnr) - min(psnr), 2),
+                         " / ".join(f"{x:.3f}" for x in ssim), rounded(max(ssim) - min(ssim), 3)])
+    return rows
+
+
 def markdown(cols: list[str], rows: list[list]) -> str:
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     return "\n".join(out + ["| " + " | ".join("-" if c is None else str(c) for c in r) + " |" for r in rows])
@@ -85,6 +112,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", nargs="*", help="RESULTS:LABEL (the label names the run's fill)")
     ap.add_argument("--sweep", type=Path, action="append", default=[], help="a benchmarks/fill_sweep.py record")
+    ap.add_argument("--spread", nargs="+", type=Path, metavar="RESULTS",
+                    help="runs of one fill whose stage two differs only in its seed: each stage two's spread")
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--publish", metavar="ID")
     ap.add_argument("--made-by", action="append", default=[], help="a command that made the results (repeatable)")
@@ -109,6 +138,12 @@ def main() -> int:
         tables.append(table("The method and its baselines per fill: erased frames (training frames) and stage "
                             "two (held-out views)", COLUMNS, rows,
                             digits={k: v for k, v in DIGITS.items() if k in COLUMNS}))
+    spread = spread_rows(args.spread, args.scenes) if args.spread else []
+    if spread:
+        print("\n" + markdown(SPREAD_COLUMNS, spread))
+        tables.append(table("Run-to-run spread of stage two (the same erased frames, stage two trained with "
+                            "another seed in each run; held-out views)", SPREAD_COLUMNS, spread,
+                            digits={"masked PSNR mean": 2, "masked PSNR spread": 2, "box SSIM spread": 3}))
     if not args.publish:
         return 0
     if not tables:

@@ -58,5 +58,8 @@ field:
   preset: balanced
   max_time_s: 120
 removal:
-  stage2: {max_time_s: 90}
+  # stage two by steps, not seconds: a time budget trains as many steps as the machine's load allows
+  # (525 to 942 steps in 90 s within one run of the tables), so the methods compared would each get
+  # another field; 900 steps take about 90 s on 2 idle cores
+  stage2: {max_steps: 900, max_time_s: 3600}
   path: {frames: 24}

@@ -37,7 +37,7 @@ from nerase.morphology import dilate
 from nerase.rays import Box
 from nerase.scene import Scene
 from nerase.steps import erase
-from nerase.steps.erase import erase_frames
+from nerase.steps.erase import depth_or_field, erase_frames
 from nerase.steps.geometry import removal_geometry
 from nerase.steps.masks import scene_masks
 from nerase.steps.removal_metrics import load_images
@@ -730,3 +730,32 @@ def test_the_skip_render_is_checked_against_the_depth_inside_the_masks(tmp_path:
     n_still, _ = still_on_object(scene, 0, m, {"depth": half})
     assert 0 < n_still < n
     assert still_on_object(scene.with_depth("none"), 0, m, {"depth": z}) == (0, 0)
+
+
+def test_the_painters_depth_is_the_photo_s_and_the_field_s_where_the_photo_has_none(sim_capture, tmp_path) -> None:
+    """An estimate leaves out what it is unsure of: the painters' guides (where the support is, for
+    the patch painter of a never-seen area) take the stage-one field's depth there, the photo's own
+    elsewhere; a frame whose depth is whole renders nothing, each frame at most once."""
+    scene, _ = sim_capture
+    root = tmp_path / "holes"
+    shutil.copytree(scene.root, root)
+    holed = Scene(root)
+    f = holed.frames[0]
+    own = np.load(root / f.depth)
+    gap = np.zeros(own.shape, bool)
+    gap[: own.shape[0] // 2] = True
+    np.save(root / f.depth, np.where(gap, 0.0, own).astype(own.dtype))
+    holed = Scene(root)
+    rendered = []
+
+    def field(i):
+        rendered.append(i)
+        return np.full(own.shape, 7.0, np.float32)
+
+    depth = depth_or_field(holed, field)
+    d0 = depth(0)
+    np.testing.assert_array_equal(d0[gap], 7.0)
+    np.testing.assert_allclose(d0[~gap], holed.depth(0, normalized=True)[~gap])
+    np.testing.assert_array_equal(depth(1), holed.depth(1, normalized=True))
+    depth(0)
+    assert rendered == [0]

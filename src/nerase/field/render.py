@@ -56,6 +56,19 @@ def render_camera(
     return full
 
 
+#: A rendered pixel's depth is taken as a surface's where its opacity reaches this.
+OPAQUE = 0.5
+
+
+def opaque_depth(fld: VoxelField, scene: Scene, i: int, near: float, far: float,
+                 corrections: dict | None = None) -> np.ndarray:
+    """Frame ``i``'s normalized z-depth rendered by ``fld`` between ``near`` and ``far`` (a
+    checkpoint's ray bounds), 0 where the opacity is below :data:`OPAQUE`: the field's depth of
+    every pixel, for steps that need depth where the capture has none."""
+    out = render_view(fld, scene, i, near, far, corrections=corrections)
+    return np.where(out["acc"] >= OPAQUE, out["depth"], 0.0).astype(np.float32)
+
+
 def render_view(fld: VoxelField, scene: Scene, i: int, near: float = NEAR_T, far: float = FAR_T, boxes=None,
                 pixels=None, corrections: dict | None = None) -> dict:
     """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given).

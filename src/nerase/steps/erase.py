@@ -54,8 +54,10 @@ light module the workflow reads when it starts.
 
 from __future__ import annotations
 
+import functools
 import logging
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +65,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import render_view
+from nerase.field.render import opaque_depth, render_view
 from nerase.geometry.box import skip_box_for
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
@@ -169,8 +171,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     pl = (plane.normal, plane.offset) if plane is not None else None
     depth_weight = opts.get("depth_weight", DEPTH_WEIGHT)
 
-    def photo_depth(i):
-        return scene.depth(i, normalized=True)
+    near, far = checkpoint_bounds(extra)
+    photo_depth = depth_or_field(scene, lambda i: opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections")))
 
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
@@ -198,6 +200,24 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
         report.update(rep)
     report["rest_mode"] = rest
     return images, renders
+
+
+def depth_or_field(scene: Scene, field_depth: Callable[[int], np.ndarray]) -> Callable[[int], np.ndarray]:
+    """``depth(i)``: frame ``i``'s own normalized depth, and where it has none (an estimate leaves
+    out what it is unsure of: 60-80 % of a phone-like capture's pixels in some frames; a capture
+    without depth) ``field_depth(i)`` (the stage-one field's, rendered only for the frames asked
+    for and where needed), so that the painters' guides know where the support is: with too few
+    pixels known on it, the patch painter of a never-seen area copied the hedge beside it. Cached."""
+
+    @functools.cache
+    def depth(i: int) -> np.ndarray:
+        own = scene.depth(i, normalized=True)
+        if own is not None and (own > 0).all():
+            return own
+        field = field_depth(i)
+        return field if own is None else np.where(own > 0, own, field).astype(np.float32)
+
+    return depth
 
 
 def _skip_boxes(v: EraseVariant, geometry_dir, plane: PlaneFit | None, voxel: float,

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import render_view
+from nerase.field.render import opaque_depth
 from nerase.geometry.box import principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
@@ -201,8 +201,7 @@ def field_depth(scene: Scene, checkpoint: str | Path):
 
     @functools.cache
     def depth_fn(i: int) -> np.ndarray:
-        out = render_view(fld, scene, i, near, far, corrections=extra.get("pose_corrections"))
-        return np.where(out["acc"] >= 0.5, out["depth"], 0.0).astype(np.float32)
+        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"))
 
     return depth_fn
 
