@@ -171,8 +171,9 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     and size): simulate, import, masks, geometry, stage one, removal, stage two, renders, the path,
     the metrics, the mesh, isolation, the edit, boosting, the render sheet, the summary, the report."""
     boost = {"views": 2, "eval_views": 2, "steps": 10, "every": 5, "checkpoint_every": 5}
-    # 200 steps: at 80 the half-size capture's 32^3 field is too soft for the isolation's surface level
-    field = {**FAST_FIELD, "max_steps": 200}
+    # 200 steps: at 80 the half-size capture's 32^3 field is too soft for the isolation's surface level;
+    # by steps alone (a time budget trains fewer on a loaded machine: 84 steps in 20 s beside a benchmark)
+    field = {**FAST_FIELD, "max_steps": 200, "max_time_s": 600}
     cfg = {"field": field, "removal": {"path": {"frames": 8}}, "scenes": {"demo": {"boost": True, **half_size_demo(tmp_path)}},
            "boost": boost, "mesh": {"resolution": 96, "opacity": 0.05}, "isolate": {"opacity": 0.05}}
     snakemake(tmp_path, cfg)

@@ -67,7 +67,7 @@ def nsa_record(scene: Scene, nsa: NSA) -> dict:
 def no_nsa_record(reason: str) -> dict:
     """``nsa.json`` when there is no plane, hence no never-seen area to carry."""
     return {"area": 0.0, "area_world_m2": 0.0, "polygon_3d": [], "polygon_world": [],
-            "frame_polygons": {}, "truncated": False, "mode": "none", "reason": reason}
+            "frame_polygons": {}, "truncated": False, "off_support_area_world_m2": 0.0, "mode": "none", "reason": reason}
 
 
 def load_plane(path) -> PlaneFit | None:
