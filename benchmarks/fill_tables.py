@@ -97,8 +97,8 @@ def spread_rows(runs: list[Path], scenes: list[str]) -> list[list]:
                 continue
             psnr = [f[name]["splits"]["eval"]["masked_psnr"] for f in found]
             ssim = [f[name]["splits"]["eval"]["box_ssim"] for f in found]
-            rows.append([scene, role(scene), name, len(found), " / ".join(f"{x:.2f}" for x in psnr),
-                         rounded(sum(psnr) / len(psnr), 2), rounded(max(psnr) - min(psnr), 2),
+            rows.append([scene, role(scene), name, len(found), " / ".join(f"{x:.3f}" for x in psnr),
+                         rounded(sum(psnr) / len(psnr), 3), rounded(max(psnr) - min(psnr), 3),
                          " / ".join(f"{x:.3f}" for x in ssim), rounded(max(ssim) - min(ssim), 3)])
     return rows
 
@@ -143,7 +143,7 @@ def main() -> int:
         print("\n" + markdown(SPREAD_COLUMNS, spread))
         tables.append(table("Run-to-run spread of stage two (the same erased frames, stage two trained with "
                             "another seed in each run; held-out views)", SPREAD_COLUMNS, spread,
-                            digits={"masked PSNR mean": 2, "masked PSNR spread": 2, "box SSIM spread": 3}))
+                            digits={"masked PSNR mean": 3, "masked PSNR spread": 3, "box SSIM spread": 3}))
     if not args.publish:
         return 0
     if not tables:
