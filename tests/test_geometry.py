@@ -82,14 +82,20 @@ def write_scene(root: Path, poses: list[np.ndarray]) -> Scene:
     return Scene(root)
 
 
-def render(scene: Scene, box: Box = BOX) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Exact masks (box in front of the plane) and z-depth (box or plane z = 0) per frame."""
+def plane_t(o: np.ndarray, d: np.ndarray, height: float = 0.0) -> np.ndarray:
+    """Ray parameter where the rays ``o + t d`` meet the plane z = ``height`` going down (inf otherwise)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(d[:, 2] < -1e-12, (height - o[:, 2]) / d[:, 2], np.inf)
+
+
+def render(scene: Scene, box: Box = BOX, surface=plane_t) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Exact masks (box in front of the surface) and z-depth (box or surface) per frame; ``surface(o,
+    d)`` gives each ray's parameter at the scene behind the box (default the plane z = 0)."""
     masks, depths = [], []
     for fr in scene.frames:
         o, d, zs = camera_rays(fr.K, fr.c2w, fr.width, fr.height, dtype=np.float64)
         t_box, _, hit = ray_box_intersect(o, d, *box, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_plane = np.where(d[:, 2] < -1e-12, -o[:, 2] / d[:, 2], np.inf)
+        t_plane = surface(o, d)
         mask = hit & (t_box >= 0) & (t_box <= t_plane)
         t = np.where(mask, t_box, t_plane)
         masks.append(mask.reshape(fr.height, fr.width))
@@ -499,19 +505,13 @@ def test_nsa_ends_where_the_support_ends(tmp_path) -> None:
     edge, floor = 0.1, -0.45
     poses = [look_at((np.sin(a), -np.cos(a), 0.5)) for a in np.radians(np.linspace(-20, 20, 9))]
     scene = write_scene(tmp_path, poses)
-    masks, depths = [], []
-    for fr in scene.frames:
-        o, d, zs = camera_rays(fr.K, fr.c2w, fr.width, fr.height, dtype=np.float64)
-        t_box, _, hit = ray_box_intersect(o, d, *BOX, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_top = np.where(d[:, 2] < -1e-12, -o[:, 2] / d[:, 2], np.inf)
-            t_floor = np.where(d[:, 2] < -1e-12, (floor - o[:, 2]) / d[:, 2], np.inf)
+
+    def bench(o, d):  # the bench top where y < edge, else the floor below
+        t_top = plane_t(o, d)
         on_top = o[:, 1] + np.where(np.isfinite(t_top), t_top, 0.0) * d[:, 1] < edge
-        t_surf = np.where(on_top, t_top, t_floor)
-        mask = hit & (t_box >= 0) & (t_box <= t_surf)
-        t = np.where(mask, t_box, t_surf)
-        masks.append(mask.reshape(fr.height, fr.width))
-        depths.append(np.where(np.isfinite(t), t * zs, 0.0).reshape(fr.height, fr.width).astype(np.float32))
+        return np.where(on_top, t_top, plane_t(o, d, floor))
+
+    masks, depths = render(scene, BOX, bench)
 
     def cell_y(nsa):
         g = nsa.grid

@@ -152,8 +152,6 @@ class _CarryPlan(NamedTuple):
     checked: dict[str, float]
 
 
-
-
 def plane_guide(K: np.ndarray, c2w: np.ndarray, region: np.ndarray, plane: PlaneFit,
                 own: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
     """What a patch painter of a never-seen area is given: its depth guide, and where its patches
