@@ -11,7 +11,9 @@ beside it): masked PSNR, SSIM over the mask's box, the texture ratio (fill over 
 truth is textured; 1 is the truth's texture, 0 a smear) and its distance from 1, flicker through
 the true plane. ``--sweep`` adds the table of ``benchmarks/fill_sweep.py``'s record (erased frames
 only, every fill; its seconds are left out: a sweep may share the machine, the runs' benchmark
-files are the timings). ``--spread RESULTS...`` (runs of one fill whose stage two was trained
+files are the timings). ``--sims 360`` reads the 360-degree sims of ``config/removal_sims.yaml``
+(``config/sims_fill.yaml``, ``config/sims_telea.yaml``) rather than the forward-facing ones.
+``--spread RESULTS...`` (runs of one fill whose stage two was trained
 with other seeds, ``--config seed=N --rerun-triggers mtime --forcerun train_stage2`` on a copy of
 a finished run) adds each stage two's run-to-run spread. Which scenes the fill's weights were
 tuned on: :data:`TUNED` (the rest are reported only).
@@ -30,9 +32,35 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
 
-SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_own", "ff_bench_phone_own", "ff_bench_phone_rgb", "ff_bench_b_rgb")
 #: The scenes the fill's choices (painter, depth weight, carry) were made on; the rest are reported.
 TUNED = {"ff_bench", "ff_bench_rgb"}
+#: What each family of sims is (``--sims``): its scenes, the record's summary and its inputs.
+SIMS = {
+    "ff": {
+        "scenes": ("ff_bench", "ff_bench_rgb", "ff_bench_b_own", "ff_bench_phone_own", "ff_bench_phone_rgb",
+                   "ff_bench_b_rgb"),
+        "summary": "The forward-facing sims (config/removal_sims_ff.yaml): 60 photos on a 30-40 degree sweep, 40 "
+                   "object-free photos of a second sweep held out, scored against the simulator's truth inside its "
+                   "object masks.",
+        "inputs": {"perfect": ["poses (not ff_bench_phone_*'s)", "depth (ff_bench only)", "masks (*_own only)"],
+                   "estimated": ["depth (all but ff_bench: from the photos)",
+                                 "masks (one click; *_own: the capture's own, exact)",
+                                 "poses (ff_bench_phone_*: simulated tracking noise)"],
+                   "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the "
+                           "photos."},
+    },
+    "360": {
+        "scenes": ("multi_box", "multi_all", "grazing", "tilted_far", "phone_box", "phone_shadow"),
+        "summary": "The 360-degree sims (config/removal_sims.yaml): 60 views orbiting the object, every 10th "
+                   "(5, 15, ..., 55) held out, scored against the simulator's object-free truth inside its "
+                   "object masks; none of them is a scene the fill was tuned on.",
+        "inputs": {"perfect": ["poses (not phone_*'s)", "depth (multi_*, grazing, tilted_far: exact sensor depth)"],
+                   "estimated": ["masks (one click per object)",
+                                 "depth (phone_*: LiDAR-like noise, holes and dropouts)",
+                                 "poses (phone_*: simulated tracking noise)"],
+                   "note": "phone_* also bring exposure and white-balance drift, mild blur and cast shadows."},
+    },
+}
 COLUMNS = ["scene", "scenes' role", "fill", "method", "scored on", "masked PSNR", "masked PSNR train", "box SSIM",
            "texture ratio", "texture distance", "flicker"]
 SWEEP_COLUMNS = ["scene", "scenes' role", "variant", "painter", "rest", "depth weight", "masked PSNR", "box SSIM",
@@ -114,7 +142,8 @@ def main() -> int:
     ap.add_argument("--sweep", type=Path, action="append", default=[], help="a benchmarks/fill_sweep.py record")
     ap.add_argument("--spread", nargs="+", type=Path, metavar="RESULTS",
                     help="runs of one fill whose stage two differs only in its seed: each stage two's spread")
-    ap.add_argument("--scenes", nargs="*", default=list(SCENES))
+    ap.add_argument("--sims", choices=sorted(SIMS), default="ff", help="which family of sims the runs are")
+    ap.add_argument("--scenes", nargs="*", help="the scenes shown (all of --sims' scenes by default)")
     ap.add_argument("--publish", metavar="ID")
     ap.add_argument("--made-by", action="append", default=[], help="a command that made the results (repeatable)")
     ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
@@ -123,6 +152,8 @@ def main() -> int:
     ap.add_argument("--figure", action="append", default=[], metavar="FILE=CAPTION",
                     help="a picture in docs/results/ (benchmarks/fill_sheet.py) shown with the record (repeatable)")
     args = ap.parse_args()
+    sims = SIMS[args.sims]
+    args.scenes = args.scenes or list(sims["scenes"])
     runs = [(Path(r.split(":", 1)[0]), r.split(":", 1)[1] if ":" in r else Path(r).name) for r in args.results]
     rows = [r for scene in args.scenes for results, label in runs for r in scene_rows(results, label, scene)]
     sweep = [r for p in args.sweep for r in sweep_rows(p)]  # the tuned scenes: not filtered by --scenes
@@ -154,9 +185,7 @@ def main() -> int:
     here = shlex.join(["benchmarks/fill_tables.py", *sys.argv[1:]])
     rec = make_record(
         args.publish, args.title,
-        "The forward-facing sims (config/removal_sims_ff.yaml): 60 photos on a 30-40 degree sweep, 40 "
-        "object-free photos of a second sweep held out, scored against the simulator's truth inside its "
-        "object masks. The fill of what no photo saw: a 2D painter (OpenCV Telea or shiftmap, or the patch "
+        sims["summary"] + " The fill of what no photo saw: a 2D painter (OpenCV Telea or shiftmap, or the patch "
         "painter, nerase.inpaint.patch) and where its painting goes (painted in each frame, or painted once "
         "in a few reference frames and carried to the others by depth). Texture ratio: the fill's gradient "
         "energy over the truth's where the truth is textured (0 a smear, 1 the truth's texture); its "
@@ -164,11 +193,7 @@ def main() -> int:
         "frames through the true plane, against the truth's own. ff_bench and ff_bench_rgb are the scenes "
         "the fill's choices were made on; the others are reported.",
         [*args.made_by, here], tables,
-        inputs={"perfect": ["poses (not ff_bench_phone_*'s)", "depth (ff_bench only)", "masks (*_own only)"],
-                "estimated": ["depth (all but ff_bench: from the photos)",
-                              "masks (one click; *_own: the capture's own, exact)",
-                              "poses (ff_bench_phone_*: simulated tracking noise)"],
-                "note": "ff_bench has the simulator's exact sensor depth; the others estimate depth from the photos."},
+        inputs=sims["inputs"],
         figures=[{"file": f.split("=", 1)[0], "caption": f.split("=", 1)[1] if "=" in f else ""} for f in args.figure],
         files=[str(p.resolve().relative_to((ROOT / "docs" / "results").resolve())) for p in args.sweep
                if p.resolve().is_relative_to((ROOT / "docs" / "results").resolve())],

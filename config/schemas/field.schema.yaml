@@ -39,7 +39,10 @@ properties:
   density_shift: {type: number}
   step_ratio: {type: number, exclusiveMinimum: 0}
   occupancy_tau: {type: number, minimum: 0}
+  occupancy_every: {type: integer, minimum: 1, description: "steps between two updates of the occupancy grid that skips empty space"}
+  occupancy_warmup: {type: integer, minimum: 0, description: "steps before the occupancy grid first skips space"}
   near: {type: number, minimum: 0}
+  far: {type: number, exclusiveMinimum: 0, description: "where each ray's march ends (normalized units)"}
   jitter: {type: boolean, description: "random start per training ray within one march step"}
   depth_weight: {type: number, minimum: 0, description: "0 turns depth supervision off"}
   depth_supervision:
@@ -48,6 +51,14 @@ properties:
   depth_sigma: {type: number, exclusiveMinimum: 0, description: "depth loss scale, normalized units"}
   exclude_mask: {type: boolean, description: "leave the object's pixels out of the loss"}
   appearance: {type: boolean, description: "per-image colour (exposure / white balance) codes"}
+  appearance_lr: {type: number, exclusiveMinimum: 0, description: "Adam's rate on the appearance codes"}
+  backend:
+    enum: [auto, numba, torch]
+    description: "auto: numba kernels on the CPU, torch on CUDA; numba (CPU only); torch (any device)"
   background: {type: string, enum: [auto, white, black]}
   eval_every_s: {type: number, exclusiveMinimum: 0}
+  eval_at_s:
+    type: [array, "null"]
+    items: {type: number, minimum: 0}
+    description: "explicit evaluation times (training seconds), else one every eval_every_s"
   eval_max_views: {type: integer, minimum: 0}

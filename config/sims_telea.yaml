@@ -1,0 +1,10 @@
+# The 360-degree sims of config/removal_sims.yaml with Telea painting what no photo saw in each frame
+# (the default), for the method and baseline (a), stage two of both trained by steps and scored at the
+# held-out cameras, beside config/sims_fill.yaml's new fill:
+#   .venv/bin/snakemake --cores 2 --keep-going --configfile config/removal_sims.yaml config/sims_telea.yaml
+results: results_sims_telea
+removal:
+  stage2: {max_steps: 900, max_time_s: 3600}
+  inpaint: {method: telea, rest: inpaint}
+  baselines: [per_frame]
+  stage2_baselines: [per_frame]
