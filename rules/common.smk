@@ -22,11 +22,20 @@ from nerase.steps.variants import VARIANTS as ERASE_VARIANTS  # noqa: E402
 
 validate(config, schema="../config/schemas/config.schema.yaml", set_default=True)
 
+
+def decided(decision, prefix=""):
+    """``decision()``, a decision of nerase's; its InputError as a WorkflowError (one line, no
+    traceback), after ``prefix``."""
+    try:
+        return decision()
+    except InputError as exc:
+        raise WorkflowError(f"{prefix}{exc}") from None
+
+
 RESULTS = config["results"]
-try:
-    SCENES = discover(config, base=Path(workflow.basedir))
-except InputError as exc:
-    raise WorkflowError(f"scene discovery failed: {exc}") from None
+SCENES = decided(
+    lambda: discover(config, base=Path(workflow.basedir)), "scene discovery failed: "
+)
 
 
 wildcard_constraints:
@@ -71,10 +80,7 @@ def stage2_field_options(wildcards):
 
 def depth_source(wildcards):
     """Where the scene's depth comes from: sensor, estimated or none (SceneSpec.depth_source)."""
-    try:
-        return scene(wildcards).depth_source
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    return decided(lambda: scene(wildcards).depth_source)
 
 
 def depth_inputs(wildcards):
@@ -128,26 +134,22 @@ def erase_options(wildcards):
 
 def truth_kind(s):
     """What a scene's removal is scored against: simulator, held_out or none."""
-    try:
-        return s.truth_kind
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    return decided(lambda: s.truth_kind)
 
 
 METHOD_FOLDERS = {"stage2": "stage2/{}/renders/rgb", "erased": "erased/{}/images"}
 
 
-def removal_methods(wildcards):
+def scored_method_folders(wildcards):
     """(label, folder of object-free images, output) per scored method (nerase.discovery.removal_methods)."""
     base = f"{RESULTS}/{wildcards.scene}"
-    try:
-        methods = discovery.removal_methods(
+    methods = decided(
+        lambda: discovery.removal_methods(
             scene(wildcards),
             config["removal"]["baselines"],
             config["removal"]["stage2_baselines"],
         )
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    )
     return [
         (label, f"{base}/{METHOD_FOLDERS[output].format(variant)}", output)
         for label, variant, output in methods
@@ -168,19 +170,18 @@ def removal_truth(wildcards):
     protocol = truth_kind(s)
     if protocol == "held_out":
         return {"protocol": protocol, "folder": "", "removed": []}
-    try:
-        return {
+    return decided(
+        lambda: {
             "protocol": protocol,
             "folder": s.truth_folder(),
             "removed": s.removed_objects(),
         }
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    )
 
 
 def removal_metric_inputs(wildcards):
     base = f"{RESULTS}/{wildcards.scene}"
-    methods = removal_methods(wildcards)
+    methods = scored_method_folders(wildcards)
     inputs = {
         "scene": f"{base}/scene",
         "geometry": f"{base}/geometry",
@@ -217,10 +218,7 @@ def boost_inputs(wildcards):
 
 def scene_edits(wildcards):
     """The scene's edits (SceneSpec.edits)."""
-    try:
-        return scene(wildcards).edits
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    return decided(lambda: scene(wildcards).edits)
 
 
 def edit_metric_inputs(wildcards):
@@ -244,14 +242,13 @@ def accumulation_set(wildcards):
 
 def all_targets():
     """Every scene's outputs of the default job (nerase.discovery.scene_targets)."""
-    try:
-        return [
+    return decided(
+        lambda: [
             t
             for s in SCENES.values()
             for t in discovery.scene_targets(s, config["removal"], RESULTS)
         ]
-    except InputError as exc:
-        raise WorkflowError(str(exc)) from None
+    )
 
 
 def render_sheet_inputs(wildcards):

@@ -97,9 +97,9 @@ rule removal_metrics:
         mem_mb=2000,
         runtime=10,
     params:
-        labels=lambda wc: [m[0] for m in removal_methods(wc)],
-        folders=lambda wc: [m[1] for m in removal_methods(wc)],
-        outputs=lambda wc: [m[2] for m in removal_methods(wc)],
+        labels=lambda wc: [m[0] for m in scored_method_folders(wc)],
+        folders=lambda wc: [m[1] for m in scored_method_folders(wc)],
+        outputs=lambda wc: [m[2] for m in scored_method_folders(wc)],
         truth=removal_truth,
         inputs=lambda wc: scene(wc).input_quality(),
     script:
