@@ -39,7 +39,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from field_bench import prepare  # noqa: E402
 
 from nerase.boost.loop import continuation_config  # noqa: E402
-from nerase.field.train import evaluate, make_config, train  # noqa: E402
+from nerase.field.config import make_config  # noqa: E402
+from nerase.field.evaluate import evaluate  # noqa: E402
+from nerase.field.train import train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import describe_machine  # noqa: E402
 from nerase.metrics import psnr, ssim  # noqa: E402

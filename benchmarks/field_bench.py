@@ -27,8 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays  # noqa: E402
+from nerase.field.config import make_config  # noqa: E402
 from nerase.field.render import render_view  # noqa: E402
-from nerase.field.train import make_config, train  # noqa: E402
+from nerase.field.train import train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import describe_machine  # noqa: E402
 from nerase.scene import Scene  # noqa: E402

@@ -19,9 +19,11 @@ from nerase.boost.loop import BoostConfig, BoostHook, WalkedView, boosted_target
 from nerase.boost.masks import MaskConfig
 from nerase.boost.walk import WalkConfig
 from nerase.camera import camera_rays, look_at
+from nerase.field.config import make_config
 from nerase.field.grid import load_checkpoint, save_checkpoint
+from nerase.field.ray_bank import RayBank
 from nerase.field.render import render_camera
-from nerase.field.train import RayBank, make_config, train
+from nerase.field.train import train
 from nerase.steps.boost import boost_scene
 
 ROOT = Path(__file__).resolve().parents[1]

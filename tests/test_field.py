@@ -16,10 +16,13 @@ from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
+from nerase.field.config import make_config, scene_background
+from nerase.field.evaluate import evaluate
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint, save_checkpoint
+from nerase.field.ray_bank import RayBank
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField, distortion, render_torch
-from nerase.field.train import RayBank, evaluate, make_config, scene_background, train
+from nerase.field.train import train
 from nerase.io import InputError
 from nerase.metrics import psnr
 from nerase.scene import Scene

@@ -10,10 +10,11 @@ import torch
 from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
+from nerase.field.config import make_config
 from nerase.field.content import MARGIN, content_cube, field_points
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, cell_vertices, ray_cells
 from nerase.field.torch_field import march, render_torch
-from nerase.field.train import make_config, train
+from nerase.field.train import train
 from nerase.io import InputError
 from nerase.scene import Scene
 

@@ -10,11 +10,12 @@ import torch
 from test_field import random_field, rays
 from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
+from nerase.field.config import make_config, refines_poses
 from nerase.field.grid import FieldSpec, VoxelField
 from nerase.field.poses import PoseCorrections, corrected_c2w
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField
-from nerase.field.train import make_config, refines_poses, train
+from nerase.field.train import train
 from nerase.scene import Scene
 
 

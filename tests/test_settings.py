@@ -19,7 +19,7 @@ from nerase.boost.walk import WalkConfig
 from nerase.edit.isolate import IsolateConfig
 from nerase.edit.mesh import MeshConfig
 from nerase.edit.place import EditConfig
-from nerase.field.train import TrainConfig
+from nerase.field.config import TrainConfig
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "config" / "schemas"
 
@@ -33,7 +33,7 @@ NOT_IN_SCHEMA = {
 }
 #: schema entries that are no field, each with its reason
 NOT_A_FIELD = {
-    TrainConfig: {"preset": "names the preset the fields start from (nerase.field.train.PRESETS)"},
+    TrainConfig: {"preset": "names the preset the fields start from (nerase.field.config.PRESETS)"},
     BoostConfig: {"model": "the ONNX model's path, loaded once by the step and passed beside the config"},
 }
 #: each dataclass and the schema properties of the section it is built from

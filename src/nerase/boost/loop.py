@@ -46,8 +46,10 @@ import numpy as np
 from nerase.boost.masks import MaskConfig, accumulation_stats, low_accumulation_mask
 from nerase.boost.walk import WalkConfig, walk
 from nerase.camera import camera_rays
+from nerase.field.config import TrainConfig
+from nerase.field.evaluate import evaluate
 from nerase.field.render import render_camera
-from nerase.field.train import TrainConfig, evaluate, train
+from nerase.field.train import train
 from nerase.inpaint.backends import METHODS, inpaint
 from nerase.scene import Scene
 

@@ -1,250 +1,45 @@
-"""Training the voxel field on a normalized scene: presets, ray batches, the training loop (losses in
-:mod:`nerase.field.losses`), held-out evaluation and the accuracy-versus-time log.
-
-:class:`TrainConfig` holds every training option and :data:`PRESETS` the three presets (``fast``:
-``balanced`` cut at 90 s; ``balanced``; ``quality``: ``balanced``'s schedule grown to 192^3 at step
-1800, with more steps and time); :func:`make_config` applies a preset, then explicit options.
-
-:func:`train` runs the loop: batches of training rays, the colour loss, the depth loss where
-``depth_supervision`` lets depth in (``auto``: the capture's own sensor depth only; ``on``:
-estimated depth too, weighted by its confidence; ``off``: none), mip-NeRF 360's distortion loss
-(``distortion_weight``), Adam with the rates decayed by the steps to ``lr_final_ratio``, the
-occupancy grid, pruning (``prune_weight``) and the resolution schedule, in the grid frame that
-``content`` chooses (:mod:`nerase.field.content`). With ``pose_refinement`` a small SE(3)
+"""The training loop of the voxel field on a normalized scene (:func:`train`): batches of training
+rays (:mod:`nerase.field.ray_bank`), the colour loss, the depth loss where ``depth_supervision``
+lets depth in (``auto``: the capture's own sensor depth only; ``on``: estimated depth too, weighted
+by its confidence; ``off``: none), mip-NeRF 360's distortion loss (``distortion_weight``), Adam
+with the rates decayed by the steps to ``lr_final_ratio``, the occupancy grid, pruning
+(``prune_weight``) and the resolution schedule, in the grid frame that ``content`` chooses
+(:mod:`nerase.field.content`), and the checkpoints. With ``pose_refinement`` a small SE(3)
 correction per training image is learned from the kernels' ray gradients (:mod:`nerase.field.poses`;
 ``auto``: on where COLMAP made the poses, the colmap and llff formats); the held-out views are
 rendered from their own poses, the stage-one renders of the training views use the corrected ones.
-Every ``eval_every_s`` training seconds (or at ``eval_at_s``) the held-out views are scored (PSNR,
-SSIM) into the accuracy-versus-time log. What each default was measured against: docs/field.md.
+Every ``eval_every_s`` training seconds (or at ``eval_at_s``) the held-out views are scored into
+the accuracy-versus-time log (:mod:`nerase.field.evaluate`). The options: :mod:`nerase.field.config`;
+the device and kernels: :mod:`nerase.field.device`.
 """
 
 from __future__ import annotations
 
-import csv
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
-from nerase.camera import FAR_T, NEAR_T, camera_rays, in_image, project_points
+from nerase.camera import in_image, project_points
 from nerase.field.appearance import AppearanceCodes
+from nerase.field.config import TrainConfig, refines_poses, scene_background, supervises
 from nerase.field.content import content_cube, depth_points, field_points
+from nerase.field.device import field_on_device, make_field
+from nerase.field.evaluate import EvalClock, evaluate, write_curve
 from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, save_checkpoint
 from nerase.field.losses import depth_huber_loss, rgb_loss
 from nerase.field.poses import PoseCorrections
-from nerase.field.render import render_view
+from nerase.field.ray_bank import RayBank
 from nerase.field.torch_field import TorchVoxelField
-from nerase.io import InputError, atomic_file
-from nerase.metrics import psnr, ssim
+from nerase.io import InputError
 from nerase.rays import Box, skip_box_near
 from nerase.scene import Scene
 
 log = logging.getLogger("nerase.field")
-
-
-@dataclass
-class TrainConfig:
-    """Everything training needs; presets fill it, explicit options override."""
-
-    resolution_schedule: list[list[int]] = field(default_factory=lambda: [[0, 64], [300, 96], [900, 128]])
-    sh_degree: int = 1
-    batch_rays: int = 4096
-    max_steps: int = 3000
-    max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
-    lr_density: float = 0.4  # Adam's starting rate on the densities (lr_color: on the colour coefficients)
-    lr_color: float = 0.16
-    lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
-    tv_density: float = 0.0
-    tv_color: float = 0.0
-    #: mip-NeRF 360's distortion loss (weights pulled together along each ray, against floaters),
-    #: measured in the march's own distance (:func:`nerase.field.kernels._march_ray`); 0: off
-    distortion_weight: float = 1e-3
-    density_shift: float = -4.0
-    step_ratio: float = 0.5
-    occupancy_every: int = 16
-    occupancy_warmup: int = 64
-    occupancy_tau: float = 1e-4  # cells whose optical depth per step stays below this are skipped
-    near: float = NEAR_T
-    far: float = FAR_T
-    jitter: bool = True  # start each training ray a random fraction of a march step late (no aliasing rings)
-    depth_weight: float = 0.1  # used only when the scene has depth (and depth_supervision lets it)
-    #: which depth supervises the field: ``auto`` the capture's own (sensor) depth only, ``on`` any
-    #: depth the scene has (estimated depth too, weighted by its confidence), ``off`` none
-    depth_supervision: str = "auto"
-    depth_sigma: float = 0.02  # normalized units: Huber loss on (D - D*) / sigma, D the expected ray depth
-    exclude_mask: bool = False  # leave the masked pixels (the object) out of the loss
-    appearance: bool = False  # per-image affine colour codes (exposure / white-balance drift)
-    appearance_lr: float = 1e-3
-    background: str = "auto"  # auto: the scene's (white for alpha-composited captures), else black
-    #: the grid's frame (:mod:`nerase.field.content`): ``depth`` fitted to the training rays' depth
-    #: points before training, ``field`` to where the coarse field's rays end at the first step of
-    #: the resolution schedule, ``auto`` depth when the scene has depth and field otherwise, ``off``
-    #: the normalization's cube
-    content: str = "auto"
-    prune_weight: float = 5e-3  # cells no training sample weighted above this are emptied (0: no pruning)
-    prune_every: int = 128  # steps of training rays each pruning judges
-    prune_start: int = 128  # no pruning before this step (the surfaces must have formed)
-    #: per-image camera corrections learned with the field (:mod:`nerase.field.poses`): ``auto``
-    #: on where the poses came from COLMAP (the colmap and llff formats, the COLMAP fallback), ``on``,
-    #: ``off`` (the default)
-    pose_refinement: str = "off"
-    pose_lr: float = 1e-4  # Adam's rate on the corrections (radians and normalized units per step)
-    pose_start: int = 100  # steps of the field alone before the corrections learn
-    eval_every_s: float = 30.0
-    eval_at_s: list[float] | None = None  # explicit evaluation times (training seconds); else every eval_every_s
-    eval_max_views: int = 8
-    seed: int = 0
-    threads: int | None = None
-    device: str = "auto"  # auto: CUDA when torch sees a GPU, else the CPU kernels; cpu; cuda
-    backend: str = "auto"  # auto: numba kernels on CPU, torch on CUDA; numba; torch (any device)
-
-
-PRESETS: dict[str, dict] = {
-    # balanced cut at 90 s
-    "fast": {"max_time_s": 90.0},
-    "balanced": {},
-    # balanced's schedule grown to 192^3 at step 1800, twice the steps and three times the time
-    "quality": {
-        "resolution_schedule": [[0, 64], [300, 96], [900, 128], [1800, 192]],
-        "max_steps": 6000,
-        "max_time_s": 900.0,
-    },
-}
-
-
-def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
-    cfg = replace(TrainConfig(), **PRESETS[preset])
-    known = {f.name for f in fields(TrainConfig)}
-    bad = sorted(set(overrides) - known)
-    if bad:
-        raise ValueError(f"unknown field options: {', '.join(bad)}")
-    opts = {k: v for k, v in overrides.items() if v is not None}
-    for key in ("depth_supervision", "pose_refinement"):
-        if isinstance(opts.get(key), bool):  # YAML reads a bare on / off as a boolean
-            opts[key] = "on" if opts[key] else "off"
-    if opts.get("content") is False:
-        opts["content"] = "off"
-    cfg = replace(cfg, **opts)
-    supervises(cfg.depth_supervision, "sensor")  # a bad choice fails here, before any work
-    if cfg.content not in CONTENT_CHOICES:
-        raise ValueError(f"content must be one of {', '.join(CONTENT_CHOICES)}, got {cfg.content!r}")
-    refines_poses(cfg.pose_refinement, None)  # a bad choice fails here, before any work
-    return cfg
-
-
-CONTENT_CHOICES = ("auto", "depth", "field", "off")
-#: scene formats whose poses COLMAP estimated (``pose_refinement: auto`` refines them)
-COLMAP_FORMATS = ("colmap", "llff")
-
-
-@dataclass
-class RayBank:
-    """All training rays of a scene, flattened: origins, directions, colours, optional depth."""
-
-    origins: np.ndarray
-    dirs: np.ndarray
-    rgb: np.ndarray
-    depth: np.ndarray | None  # ray distance in normalized units, 0 = none
-    image: np.ndarray
-    #: per ray, the depth's confidence in [0, 1] (estimated depth's; None: every depth counts fully)
-    confidence: np.ndarray | None = None
-    #: per ray, its colour loss's weight (a synthetic view's may be below a photo's 1; None: all 1)
-    weight: np.ndarray | None = None
-
-    @classmethod
-    def from_scene(cls, scene: Scene, indices: list[int], exclude_mask: bool = False) -> RayBank:
-        o, d, c, dep, img, conf = [], [], [], [], [], []
-        with_depth = all(scene.frames[i].depth is not None for i in indices)
-        weighted = with_depth and any(scene.frames[i].confidence is not None for i in indices)
-        for i in indices:
-            f = scene.frames[i]
-            oi, di, zs = camera_rays(f.K, f.c2w, f.width, f.height)
-            rgb = scene.image(i).reshape(-1, 3).astype(np.float32) / 255.0
-            keep = np.ones(len(oi), bool)
-            if exclude_mask:
-                m = scene.mask(i)
-                if m is None:
-                    raise InputError(f"{scene.root}: exclude_mask needs masks, frame {f.name} has none")
-                keep = ~m.reshape(-1)
-            o.append(oi[keep])
-            d.append(di[keep])
-            c.append(rgb[keep])
-            img.append(np.full(int(keep.sum()), i, np.int32))
-            if with_depth:
-                z = scene.depth(i, normalized=True).reshape(-1)
-                dep.append(np.where(z > 0, z / np.maximum(zs, 1e-6), 0.0).astype(np.float32)[keep])
-                if weighted:
-                    conf.append(scene.confidence(i).reshape(-1)[keep])
-        if not o or sum(len(x) for x in o) == 0:
-            raise InputError(f"{scene.root}: no training rays (empty scene or every pixel masked)")
-        return cls(
-            origins=np.concatenate(o),
-            dirs=np.concatenate(d),
-            rgb=np.concatenate(c),
-            depth=np.concatenate(dep) if with_depth else None,
-            image=np.concatenate(img),
-            confidence=np.concatenate(conf).astype(np.float32) if weighted else None,
-        )
-
-    def __len__(self) -> int:
-        return len(self.origins)
-
-    def with_views(self, views: list[tuple]) -> RayBank:
-        """This bank plus the rays of synthetic views (``(origins, dirs, rgb)`` each, or
-        ``(origins, dirs, rgb, weight)`` with the colour loss weight of its rays, 1 without; no
-        depth: their depth and confidence are 0, their image index -1)."""
-        if not views:
-            return self
-        weights = [1.0 if len(v) < 4 else v[3] for v in views]
-        for w in weights:
-            if not (isinstance(w, (int, float, np.floating, np.integer)) and math.isfinite(w) and w >= 0):
-                raise ValueError(f"synthetic views: a colour weight must be a number >= 0, got {w!r}")
-        o = np.concatenate([self.origins] + [np.asarray(v[0], np.float32) for v in views])
-        d = np.concatenate([self.dirs] + [np.asarray(v[1], np.float32) for v in views])
-        c = np.concatenate([self.rgb] + [np.asarray(v[2], np.float32).reshape(-1, 3) for v in views])
-        if not (len(o) == len(d) == len(c)):
-            raise ValueError(f"synthetic views: {len(o)} origins, {len(d)} directions and {len(c)} colours")
-        extra = len(o) - len(self)
-        pad = np.zeros(extra, np.float32)
-        weight = None
-        if self.weight is not None or any(w != 1.0 for w in weights):
-            own = np.ones(len(self), np.float32) if self.weight is None else self.weight
-            weight = np.concatenate([own] + [np.full(len(v[0]), w, np.float32) for v, w in zip(views, weights, strict=True)])
-        return RayBank(
-            origins=o, dirs=d, rgb=c,
-            depth=None if self.depth is None else np.concatenate([self.depth, pad]),
-            image=np.concatenate([self.image, np.full(extra, -1, np.int32)]),
-            confidence=None if self.confidence is None else np.concatenate([self.confidence, pad]),
-            weight=weight,
-        )
-
-
-def scene_background(scene: Scene, choice: str) -> list[float] | None:
-    if choice == "white":
-        return [1.0, 1.0, 1.0]
-    if choice == "black":
-        return [0.0, 0.0, 0.0]
-    if choice == "auto":
-        bg = scene.meta.get("background")
-        return {"white": [1.0, 1.0, 1.0], "black": [0.0, 0.0, 0.0]}.get(bg)
-    raise ValueError(f"background must be auto, white or black, got {choice!r}")
-
-
-def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None) -> dict[str, float]:
-    ps, ss = [], []
-    for i in indices:
-        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)  # held out: no correction learned
-        gt = scene.image(i).astype(np.float32) / 255.0
-        ps.append(psnr(out["rgb"], gt))
-        ss.append(ssim(out["rgb"], gt))
-    return {"psnr": float(np.mean(ps)), "ssim": float(np.mean(ss))}
 
 
 def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
@@ -257,40 +52,6 @@ def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
         if np.any((z > 1e-6) & in_image(uv, f.width, f.height)):
             return
     raise InputError(f"{scene.root}: no training camera sees any part of the scene box; check the poses")
-
-
-def _device_backend(cfg: TrainConfig) -> tuple[str, str]:
-    """``(device, backend)`` the config resolves to on this machine (``auto``: CUDA and torch when
-    torch sees a GPU, else the CPU and the numba kernels); a clear error for impossible choices."""
-    cuda = torch.cuda.is_available()
-    if cfg.device == "cuda" and not cuda:
-        raise InputError("field device cuda requested but torch sees no CUDA device")
-    device = "cuda" if (cfg.device == "cuda" or (cfg.device == "auto" and cuda)) else "cpu"
-    backend = cfg.backend if cfg.backend != "auto" else ("torch" if device == "cuda" else "numba")
-    if backend not in ("numba", "torch"):
-        raise ValueError(f"backend must be auto, numba or torch, got {cfg.backend!r}")
-    if backend == "numba" and device != "cpu":
-        raise InputError("the numba backend runs on the CPU only; use backend torch for CUDA")
-    return device, backend
-
-
-def make_field(spec: FieldSpec, cfg: TrainConfig):
-    """The field implementation for the configured device: numba kernels on CPU, torch on CUDA."""
-    device, backend = _device_backend(cfg)
-    if backend == "numba":
-        return VoxelField.create(spec, threads=cfg.threads)
-    return TorchVoxelField(spec, device=device)
-
-
-def field_on_device(fld, cfg: TrainConfig):
-    """``fld`` (either backend, e.g. as a checkpoint loads it) as the implementation ``cfg`` trains
-    with: the same parameters and occupancy, moved where they need to be."""
-    device, backend = _device_backend(cfg)
-    if backend == "numba":
-        return fld if isinstance(fld, VoxelField) else VoxelField.from_state(fld.state(), threads=cfg.threads)
-    if isinstance(fld, TorchVoxelField) and fld.device.type == device:
-        return fld
-    return TorchVoxelField.from_state(fld.state(), device=device)
 
 
 def _resolution_at(schedule: list[list[int]], step: int) -> int:
@@ -391,14 +152,6 @@ def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
         run.ray_near = skip_box_near(cfg.near, cfg.far, run.bank.origins, run.bank.dirs, run.skip_boxes)
 
 
-def refines_poses(choice: str, fmt: str | None) -> bool:
-    """Whether ``pose_refinement`` = ``choice`` refines the poses of a scene of format ``fmt``
-    (``auto``: where COLMAP estimated them)."""
-    if choice not in ("auto", "on", "off"):
-        raise ValueError(f"pose_refinement must be auto, on or off, got {choice!r}")
-    return choice == "on" or (choice == "auto" and fmt in COLMAP_FORMATS)
-
-
 def _content_frame(scene: Scene, cfg: TrainConfig, bank: RayBank, spec: FieldSpec) -> tuple[dict, bool]:
     """Place the grid's frame from the depth now (``spec`` updated), or mark it for the coarse
     field (``refit`` True). Returns the frame's record and ``refit``."""
@@ -444,30 +197,6 @@ def _supervision_note(use_depth: bool, bank: RayBank, cfg: TrainConfig, origin: 
     if bank.depth is None:
         return "off (no depth)"
     return f"off ({origin} depth, depth_supervision {cfg.depth_supervision}, depth_weight {cfg.depth_weight})"
-
-
-def supervises(choice: str, origin: str) -> bool:
-    """Whether a scene's depth of ``origin`` (``sensor``, ``estimated``) supervises the field under
-    ``depth_supervision`` = ``choice`` (``auto``: sensor depth only; ``on``; ``off``)."""
-    if choice not in ("auto", "on", "off"):
-        raise ValueError(f"depth_supervision must be auto, on or off, got {choice!r}")
-    return choice == "on" or (choice == "auto" and origin == "sensor")
-
-
-class _EvalClock:
-    """When the held-out views are next evaluated (training seconds): at the sorted ``eval_at_s``
-    times when given (then never again), else every ``eval_every_s``."""
-
-    def __init__(self, cfg: TrainConfig):
-        self.every = cfg.eval_every_s
-        self.times = sorted(cfg.eval_at_s) if cfg.eval_at_s else None
-        self.next = self.times.pop(0) if self.times else cfg.eval_every_s
-
-    def advance(self) -> None:
-        if self.times is not None:
-            self.next = self.times.pop(0) if self.times else math.inf
-        else:
-            self.next += self.every
 
 
 def _non_finite_loss(step: int, loss: float, fwd: dict, diff: np.ndarray, fld, last_good: str | None) -> FloatingPointError:
@@ -566,7 +295,7 @@ def train(
         extra["skip_boxes"] = [Box(*b).as_dict() for b in skip_boxes]
     train_time = 0.0
     first_step_s = 0.0  # the first step compiles the CPU kernels (seconds, once per fresh checkout)
-    clock = _EvalClock(cfg)
+    clock = EvalClock(cfg)
     samples = 0
     step = 0
     last_loss = float("nan")
@@ -606,7 +335,7 @@ def train(
             log.info("eval at %.0f s (step %d): PSNR %.2f dB, SSIM %.3f", train_time, step, curve[-1]["psnr"], curve[-1]["ssim"])
             clock.advance()
             if curve_csv:
-                _write_curve(curve_csv, curve)
+                write_curve(curve_csv, curve)
             if last_good and np.isfinite(fld.params).all():
                 save_checkpoint(last_good, fld, {**extra, "step": step})
     bar.close()
@@ -617,7 +346,7 @@ def train(
     if eval_idx and (not curve or curve[-1]["step"] != step):
         curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": last_loss})
     if curve_csv:
-        _write_curve(curve_csv, curve)
+        write_curve(curve_csv, curve)
     report = {
         "steps": step,
         "train_time_s": train_time,
@@ -649,8 +378,3 @@ def train(
     return fld, report
 
 
-def _write_curve(path: str | Path, curve: list[dict]) -> None:
-    with atomic_file(path) as fh:
-        w = csv.DictWriter(fh, fieldnames=["step", "train_time_s", "psnr", "ssim", "loss"])
-        w.writeheader()
-        w.writerows(curve)

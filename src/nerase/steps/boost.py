@@ -30,9 +30,10 @@ import numpy as np
 from PIL import Image
 
 from nerase.boost.loop import BoostConfig, BoostResult, run_boost, summary
+from nerase.field.config import TrainConfig
+from nerase.field.device import field_on_device
 from nerase.field.grid import VoxelField, load_checkpoint, save_checkpoint
 from nerase.field.render import render_camera
-from nerase.field.train import TrainConfig, field_on_device
 from nerase.inpaint.backends import OnnxInpainter
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.masks.sheet import contact_sheet

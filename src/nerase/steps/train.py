@@ -2,14 +2,15 @@
 
 Stage two trains on the erased scene with the rays skipping every object's box of ``box.json``
 (so the object is gone in 3D). The options are a preset plus any knob of
-:class:`nerase.field.train.TrainConfig` (``config/schemas/field.schema.yaml``).
+:class:`nerase.field.config.TrainConfig` (``config/schemas/field.schema.yaml``).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from nerase.field.train import make_config, train
+from nerase.field.config import make_config
+from nerase.field.train import train
 from nerase.geometry.records import load_boxes
 from nerase.io import write_json
 from nerase.scene import open_scene
