@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from claims import steadier_and_as_accurate
 from PIL import Image
 from tiny_scene import orbit, red_box_spec, simulate_and_import
 
@@ -109,6 +110,27 @@ def test_flicker_uses_the_true_plane_and_punishes_a_consistent_but_wrong_fill(si
     assert steady["masked_psnr"] < 20  # steady but wrong colours
     # the same valid pixels for every method on the same frames
     assert len({v["flicker_px"] for v in summ.values()}) == 1
+
+
+def test_the_steadiness_claim_needs_accuracy_beside_flicker(sim) -> None:
+    """A fill steady on the true plane but of the wrong colours flickers less than the truth painted
+    with per-frame noise (accurate, unsteady): flicker alone would call it the better fill; the
+    claim as the tests state it (:func:`claims.steadier_and_as_accurate`) refuses it, and holds for
+    the truth itself."""
+    scene, root = sim
+    truth = simulator_truth(scene, root / "gt", "removed_all", ["box"])
+    names = truth.names
+    rng = np.random.default_rng(0)
+    noisy = [np.where(truth.masks[n][..., None],
+                      np.clip(truth.images[n] + rng.normal(0.0, 0.1, truth.images[n].shape), 0, 1),
+                      truth.images[n]).astype(np.float32) for n in names]
+    views = {"truth": [truth.images[n] for n in names], "noisy": noisy,
+             "steady, wrong": [plane_texture(truth, n, 0.0, wavelength=0.3) for n in names]}
+    _, summ = removal_table(truth, {k: (names, v) for k, v in views.items()})
+    wrong, noisy_s = summ["steady, wrong"], summ["noisy"]
+    assert wrong["flicker"] < noisy_s["flicker"], (wrong, noisy_s)  # flicker alone prefers the wrong fill
+    assert not steadier_and_as_accurate(wrong, noisy_s), (wrong, noisy_s)
+    assert steadier_and_as_accurate(summ["truth"], noisy_s), (summ["truth"], noisy_s)
 
 
 def test_summaries_per_split_and_frame_sets(sim) -> None:

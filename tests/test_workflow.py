@@ -19,6 +19,7 @@ import torch
 import yaml
 from browser import assert_report_video_plays, browser, browser_missing
 from capture_factory import K_matrix, cameras, write_colmap, write_polycam, write_rgbd, write_transforms
+from claims import steadier_and_as_accurate
 from conftest import shared_scene
 from PIL import Image
 from tiny_scene import GREY, box, orbit, red_box_spec
@@ -226,7 +227,8 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 0.5, summary
     # flicker through the true plane, measured: the method 0.0074, per-frame painting 0.0213 (2.9x;
     # the full demo: 0.0032 against 0.0163)
-    assert method["flicker"] < 0.5 * summary["per-frame 2D inpainting (a)"]["flicker"], summary
+    # (steadier, and at least as accurate: flicker alone rewards a steady wrong fill)
+    assert steadier_and_as_accurate(method, summary["per-frame 2D inpainting (a)"], factor=0.5), summary
     assert stage2["psnr"] > 25.0, summary  # measured 27.8 (an untrained field: 13.8)
     assert all(stage2["splits"][s]["masked_psnr"] > 25.0 for s in ("train", "eval")), stage2["splits"]
     rows = (res / "demo" / "removal" / "metrics.csv").read_text().splitlines()
