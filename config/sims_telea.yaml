@@ -4,7 +4,7 @@
 #   .venv/bin/snakemake --cores 2 --keep-going --configfile config/removal_sims.yaml config/sims_telea.yaml
 results: results_sims_telea
 removal:
-  stage2: {max_steps: 900, max_time_s: 3600}
+  stage2: {max_steps: 500, max_time_s: 3600, eval_every_s: 600}  # by steps: a time budget trains as many as the load allows
   inpaint: {method: telea, rest: inpaint}
   baselines: [per_frame]
   stage2_baselines: [per_frame]

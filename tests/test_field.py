@@ -16,7 +16,7 @@ from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.appearance import AppearanceCodes
-from nerase.field.config import make_config, scene_background
+from nerase.field.config import TrainConfig, make_config, scene_background
 from nerase.field.evaluate import evaluate
 from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint, save_checkpoint
 from nerase.field.ray_bank import RayBank
@@ -425,6 +425,29 @@ def test_distortion_loss_trains_and_concentrates_the_weights(tiny_scene: Scene) 
         out[w] = float(fld.render(bank.origins[idx], bank.dirs[idx], n, np.full(4096, cfg.far, np.float32),
                                   distortion=True)["distortion"].mean())
     assert out[1.0] < 0.97 * out[0.0], out
+
+
+def test_distortion_loss_at_its_default_weight(tiny_scene: Scene) -> None:
+    """The default weight (1e-3) does what the loss is for on the tiny scene: after 300 steps with the
+    same batches the training rays' mean distortion ends lower than without the loss (measured
+    0.4208 against 0.4220; 0.4123 at 1e-2) at equal accuracy (held-out PSNR 25.586 against 25.576
+    dB). Its effect on a real capture is larger (fox at 5 minutes, docs/field.md); here it is the
+    direction, and the default's gradient reaching the field at all, that a test can check."""
+    default = TrainConfig().distortion_weight
+    assert default > 0
+    out, psnr_at = {}, {}
+    for w in (0.0, default):
+        cfg = make_config("fast", **{**FAST, "max_steps": 300, "max_time_s": 1e9, "distortion_weight": w})
+        fld, rep = train(tiny_scene, cfg, progress=False)
+        assert rep["steps"] == 300
+        bank = RayBank.from_scene(tiny_scene, tiny_scene.indices("train"))
+        idx = np.random.default_rng(0).integers(0, len(bank), 4096)
+        n = np.full(4096, cfg.near, np.float32)
+        out[w] = float(fld.render(bank.origins[idx], bank.dirs[idx], n, np.full(4096, cfg.far, np.float32),
+                                  distortion=True)["distortion"].mean())
+        psnr_at[w] = evaluate(fld, tiny_scene, tiny_scene.indices("eval"), cfg)["psnr"]
+    assert out[default] < 0.999 * out[0.0], out
+    assert psnr_at[default] > psnr_at[0.0] - 0.05, psnr_at
 
 
 def test_torch_backend_trains_on_cpu(tiny_scene: Scene) -> None:
