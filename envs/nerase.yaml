@@ -1,5 +1,10 @@
-# Conda environment for `snakemake --sdm conda` on a cluster. The package itself is installed
-# from the repository (pip -e), so the rules run the same code as the README's venv.
+# Conda environment for `snakemake --sdm conda`: the package's dependencies. The package itself is
+# not installed here: Snakemake copies this file into .snakemake/conda/ before it creates the
+# environment, so a relative `pip: -e ../` would install from there, not from the repository (and
+# fail). It is not needed: a `script:` job's preamble adds the Snakemake process's sys.path, where
+# rules/common.smk put the workflow's src/, so the rules run the repository's code whichever Python
+# runs them (tested with one that has the dependencies and not the package). This file is not
+# tested with conda itself: no conda channel is reachable from the project's machines.
 channels:
   - conda-forge
   - nodefaults
@@ -24,4 +29,3 @@ dependencies:
       - matplotlib>=3.8
       - scikit-image>=0.22
       - scipy>=1.11
-      - -e ../

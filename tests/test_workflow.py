@@ -373,6 +373,28 @@ def test_a_click_outside_the_image_fails_before_the_field_trains(tmp_path: Path)
     assert (tmp_path / "results" / "tiny" / "scene" / "cameras.json").is_file()
 
 
+def test_jobs_run_the_repository_s_code_under_a_python_without_the_package(tmp_path: Path) -> None:
+    """envs/nerase.yaml holds the dependencies, not the package (Snakemake copies the file away
+    before it builds the environment, so a relative ``pip -e`` cannot reach the repository): a job's
+    script finds the package through the sys.path Snakemake hands it. A Python that sees the
+    dependencies (this one's site-packages, added by a .pth, whose own .pth files are then not
+    read) but cannot import nerase runs the simulator and the import."""
+    import site
+    venv = tmp_path / "deps_only"
+    subprocess.run([str(Path(sys.base_prefix) / "bin" / "python3"), "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    own = subprocess.run([str(py), "-c", "import site; print(site.getsitepackages()[0])"], capture_output=True,
+                         text=True, check=True).stdout.strip()
+    Path(own, "deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    assert subprocess.run([str(py), "-c", "import numpy, snakemake"]).returncode == 0
+    assert subprocess.run([str(py), "-c", "import nerase"], capture_output=True).returncode != 0
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(yaml.safe_dump(red_box_spec("tiny", frames=4, size=(48, 36))))
+    scenes = {"demo": {"enabled": False}, "tiny": {"simulate": str(spec)}}
+    snakemake(tmp_path, {"scenes": scenes}, "results/tiny/scene", python=py)
+    assert (tmp_path / "results" / "tiny" / "scene" / "cameras.json").is_file()
+
+
 def test_bad_simulator_spec_fails_at_start(tmp_path: Path) -> None:
     spec = tmp_path / "bad.yaml"
     spec.write_text("name: bad\nframes: -3\n")
