@@ -1,7 +1,9 @@
 """The bad-input corpus: one table of broken captures, prompts, masks and configs across
 the formats. Each case is a clear error (an :class:`~nerase.io.InputError`, or Snakemake's schema
 error for a config) that names the file or the key at fault, and nothing already produced is lost:
-a capture imported before it broke keeps its imported scene byte for byte."""
+a capture imported before it broke keeps its imported scene byte for byte. The prompt and config
+cases run the workflow in a folder where the capture was imported before (with the import made to
+rerun on a prompt change, the prompt cases fail)."""
 
 from __future__ import annotations
 
@@ -21,8 +23,6 @@ from workflow_runner import snakemake
 
 from nerase.importers import import_scene
 from nerase.io import InputError
-from nerase.masks.prompt import parse_prompt
-from nerase.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 K = K_matrix()
@@ -120,10 +120,23 @@ def test_an_unsafe_zip_is_refused_before_anything_is_extracted(tmp_path: Path) -
     assert not (tmp_path / "out").exists() and not (tmp_path.parent / "evil.txt").exists()
 
 
-def _prompt_scene(tmp_path: Path) -> Scene:
-    src = write_rgbd(tmp_path / "cap", cameras(), K)
-    import_scene(src, tmp_path / "scene", "cap", {})
-    return Scene(tmp_path / "scene")
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory) -> tuple[Path, dict, dict]:
+    """A workflow folder whose capture (RGB-D, 5 frames of 64x48) the workflow imported once: the
+    folder, its config, and the imported scene's files with their hashes."""
+    work = tmp_path_factory.mktemp("corpus")
+    src = write_rgbd(work / "cap", cameras(), K)
+    base = {"scenes": {"demo": {"enabled": False}, "cap": {"path": str(src)}}}
+    snakemake(work, base, "results/cap/scene")
+    return work, base, _tree(work / "results" / "cap" / "scene")
+
+
+def _with(base: dict, change: dict) -> dict:
+    """``base`` with ``change`` merged in, mappings key by key."""
+    out = dict(base)
+    for k, v in change.items():
+        out[k] = _with(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
 
 
 #: (case, prompt, the mask file it names (written under tmp), what the error must say)
@@ -140,17 +153,23 @@ PROMPT_CASES = [
 
 
 @pytest.mark.parametrize("case, prompt, mask, message", PROMPT_CASES, ids=[c[0] for c in PROMPT_CASES])
-def test_a_bad_prompt_is_named_before_any_work(tmp_path: Path, case, prompt, mask, message) -> None:
-    scene = _prompt_scene(tmp_path)
-    before = _tree(scene.root)
+def test_a_bad_prompt_is_named_before_any_work(imported, case, prompt, mask, message) -> None:
+    """Through the workflow: the mask step fails with the error in its log, writes no masks, and the
+    capture's earlier import stays byte for byte (a prompt change does not rerun the import)."""
+    work, base, before = imported
     if mask is not None:
-        h, w = (10, 10) if mask == "small" else (scene.frames[0].height, scene.frames[0].width)
+        h, w = (10, 10) if mask == "small" else (48, 64)
         arr = np.zeros((h, w)) if mask == "small" else mask((h, w))
-        Image.fromarray((arr * 255).astype(np.uint8)).save(tmp_path / "first.png")
-        prompt = {**prompt, "mask": str(tmp_path / "first.png")}
-    with pytest.raises(InputError, match=message):
-        parse_prompt(prompt, scene)
-    assert _tree(scene.root) == before
+        Image.fromarray((arr * 255).astype(np.uint8)).save(work / "first.png")
+        prompt = {**prompt, "mask": str(work / "first.png")}
+    proc = snakemake(work, _with(base, {"scenes": {"cap": {"prompt": prompt}}}), "results/cap/masks", check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0, out[-2000:]
+    log = work / "results" / "logs" / "object_masks" / "cap.log"
+    assert re.search(message, log.read_text() if log.is_file() else out), (log.read_text() if log.is_file() else out)[-3000:]
+    assert not re.search(r"^(local)?rule import_scene:", out, re.M), out[-2000:]
+    assert not (work / "results" / "cap" / "masks").exists()
+    assert _tree(work / "results" / "cap" / "scene") == before
 
 
 #: (case, config, what Snakemake's schema error must say: the value and the key at fault)
@@ -166,13 +185,19 @@ CONFIG_CASES = [
 
 
 @pytest.mark.parametrize("case, config, message", CONFIG_CASES, ids=[c[0] for c in CONFIG_CASES])
-def test_a_bad_config_is_an_error_at_start(tmp_path: Path, case, config, message) -> None:
-    proc = snakemake(tmp_path, config, "-n", check=False)
+def test_a_bad_config_is_an_error_at_start(imported, case, config, message) -> None:
+    """Through the workflow, a real run (not a dry run) in a folder with an earlier import: the
+    schema's error names the value and the key, no job starts, and the import stays byte for byte."""
+    work, base, before = imported
+    logs = sorted(p.name for p in (work / "results" / "logs").rglob("*.log"))
+    proc = snakemake(work, _with(base, config), check=False)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0, out[-2000:]
     assert re.search(message, out), out[-3000:]
-    assert not (tmp_path / "results").exists()
-    yaml.safe_load((tmp_path / "test_config.yaml").read_text())  # the config itself was written whole
+    assert not re.search(r"^(local)?rule \w+:", out, re.M), out[-2000:]  # no job planned, let alone run
+    assert sorted(p.name for p in (work / "results" / "logs").rglob("*.log")) == logs
+    assert _tree(work / "results" / "cap" / "scene") == before
+    yaml.safe_load((work / "test_config.yaml").read_text())  # the config itself was written whole
 
 
 def _noisy_depth(scene_dir: Path) -> None:
