@@ -25,6 +25,8 @@ from PIL import Image
 from tiny_scene import GREY, box, orbit, red_box_spec
 from workflow_runner import ROOT, snakemake
 
+from nerase.geometry.box import box_iou
+from nerase.rays import Box
 from nerase.sim.render import simulate
 from nerase.video import probe
 
@@ -530,3 +532,21 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     assert all(v["masked_psnr"] > 16.0 for v in summary["methods"].values()), summary
     rows = (res / "removal" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 * 6
+
+
+def test_the_isolated_box_through_the_pipeline_matches_the_truth_in_3d(tmp_path: Path) -> None:
+    """One click on the half-size demo, through the pipeline (masks, geometry, stage one, isolation
+    from 3 views' masks, the isolation's defaults) with a stage one of 600 steps up to 64^3: the
+    isolated box's IoU against the simulator's box, every axis counted. Measured 0.693: the
+    footprint within 4 mm of the truth's centre, the top 2.3 cm low (a 0.127 m box of 0.15; the
+    pipeline's 240 s field gives 0.935-0.985, docs/editing.md). A box off the object in any axis,
+    or flat, falls below 0.6."""
+    field = {"preset": "fast", "max_steps": 600, "max_time_s": 3600, "resolution_schedule": [[0, 32], [200, 64]],
+             "batch_rays": 4096}
+    cfg = {"field": field, "scenes": {"demo": half_size_demo(tmp_path)}}
+    snakemake(tmp_path, cfg, "results/demo/isolate")
+    res = tmp_path / "results"
+    iso = json.loads((res / "demo" / "isolate" / "object_box.json").read_text())["world"]
+    truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
+    ours, true_box = (Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in (iso, truth))
+    assert box_iou(ours, true_box) > 0.6, (box_iou(ours, true_box), iso, truth)
