@@ -6,7 +6,8 @@
 
 Per row one frame (``--frames`` training frames spread over the capture, or ``--views`` named
 ones, e.g. held-out views for stage two's renders); per column the truth (the simulator's
-object-free view, ``RESULTS/sim/SCENE/gt/removed_all``) and each ``LABEL=FOLDER`` (images named
+object-free view the run's scores used: without the removed object, ``RESULTS/sim/SCENE/gt/removed/OBJECT``,
+or without every object, ``removed_all``) and each ``LABEL=FOLDER`` (images named
 ``FRAME.png``), cropped to the truth mask's box grown by half its size (``--no-crop``: whole
 frames), the mask's outline drawn in every tile. Writes a JPEG (or PNG by its suffix).
 """
@@ -14,6 +15,7 @@ frames), the mask's outline drawn in every tile. Writes a JPEG (or PNG by its su
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -30,10 +32,28 @@ from nerase.scene import Scene  # noqa: E402
 LABEL_H = 14
 
 
-def truth_mask(gt: Path, name: str) -> np.ndarray | None:
-    """The removed objects' true mask of frame ``name`` (every object folder's, united)."""
+def removed_objects(scene_dir: Path) -> list[str] | None:
+    """The objects the run's scores removed (``removal/metrics.json``'s ``removed``; None: all)."""
+    p = scene_dir / "removal" / "metrics.json"
+    return json.loads(p.read_text()).get("removed") if p.is_file() else None
+
+
+def truth_folder(gt: Path, removed: list[str] | None) -> Path:
+    """The simulator's object-free views the scores used: without the one removed object, or
+    without all of them (as :meth:`nerase.discovery.SceneSpec.truth_folder` chooses)."""
+    objects = sorted(p.name for p in (gt / "masks").iterdir()) if (gt / "masks").is_dir() else []
+    if removed and len(removed) == 1 and sorted(removed) != objects:
+        return gt / "removed" / removed[0]
+    return gt / "removed_all"
+
+
+def truth_mask(gt: Path, name: str, removed: list[str] | None = None) -> np.ndarray | None:
+    """The removed objects' true mask of frame ``name`` (every removed object's, united; every
+    object's when ``removed`` is None)."""
     out = None
     for obj in sorted((gt / "masks").iterdir()) if (gt / "masks").is_dir() else []:
+        if removed is not None and obj.name not in removed:
+            continue
         p = obj / f"{name}.png"
         if p.is_file():
             m = np.asarray(Image.open(p).convert("L")) > 127
@@ -52,14 +72,16 @@ def crop_box(mask: np.ndarray | None, shape: tuple[int, int], grow: float = 0.5)
     return max(left - dx, 0), max(t - dy, 0), min(r + dx, w), min(b + dy, h)
 
 
-def sheet(scene: Scene, gt: Path, names: list[str], columns: list[tuple[str, Path]], crop: bool, scale: int) -> Image.Image:
+def sheet(scene: Scene, gt: Path, names: list[str], columns: list[tuple[str, Path]], crop: bool, scale: int,
+          removed: list[str] | None = None) -> Image.Image:
     tiles = []
+    truth = truth_folder(gt, removed)
     for name in names:
-        mask = truth_mask(gt, name)
+        mask = truth_mask(gt, name, removed)
         fr = scene.frames[scene.names.index(name)]
         box = crop_box(mask, (fr.height, fr.width)) if crop else (0, 0, fr.width, fr.height)
         row = []
-        for title, folder in [("truth", gt / "removed_all"), *columns]:
+        for title, folder in [("truth", truth), *columns]:
             p = folder / f"{name}.png"
             img = np.asarray(Image.open(p).convert("RGB")) if p.is_file() else np.zeros((fr.height, fr.width, 3), np.uint8)
             if mask is not None:
@@ -106,7 +128,7 @@ def main() -> int:
     else:
         train = [f.name for f in scene.frames if f.split == "train"]
         names = [train[int(round(k * (len(train) - 1) / max(args.frames - 1, 1)))] for k in range(args.frames)]
-    img = sheet(scene, gt, names, columns, not args.no_crop, args.scale)
+    img = sheet(scene, gt, names, columns, not args.no_crop, args.scale, removed_objects(args.scene))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out, "wb") as fh:
         img.save(fh, format="JPEG" if args.out.suffix.lower() in (".jpg", ".jpeg") else "PNG", quality=90)

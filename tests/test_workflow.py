@@ -534,19 +534,29 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     assert len(rows) == 1 + 3 * 6
 
 
-def test_the_isolated_box_through_the_pipeline_matches_the_truth_in_3d(tmp_path: Path) -> None:
-    """One click on the half-size demo, through the pipeline (masks, geometry, stage one, isolation
-    from 3 views' masks, the isolation's defaults) with a stage one of 600 steps up to 64^3: the
-    isolated box's IoU against the simulator's box, every axis counted. Measured 0.693: the
-    footprint within 4 mm of the truth's centre, the top 2.3 cm low (a 0.127 m box of 0.15; the
-    pipeline's 240 s field gives 0.935-0.985, docs/editing.md). A box off the object in any axis,
-    or flat, falls below 0.6."""
+def test_isolation_and_turned_edits_through_the_pipeline(tmp_path: Path) -> None:
+    """One click on the half-size demo, through the pipeline (masks, geometry, stage one of 600 steps
+    up to 64^3, isolation from 3 views' masks and the edits at their defaults, stage two as stage
+    one). The isolated box's IoU against the simulator's box, every axis counted: measured 0.693
+    (the footprint within 4 mm of the truth's centre, the top 2.3 cm low: a 0.127 m box of 0.15;
+    the pipeline's 240 s field gives 0.935-0.985, docs/editing.md); a box off the object in any
+    axis, or flat, falls below 0.6. Where the object turns, the 3D edit beats the 2D cut-and-paste
+    inside the object (PSNR in the union of its true pixels before and after, training frames):
+    rotate 60 degrees 14.42 against 12.95 dB, flip 13.32 against 12.61 (docs/editing.md: +1.7 to
+    +5.4 dB at the pipeline's field). At 200 steps of 32^3 (the demo's workflow test) the rotate
+    loses, 11.87 against 12.31: the field must hold the object's far side."""
     field = {"preset": "fast", "max_steps": 600, "max_time_s": 3600, "resolution_schedule": [[0, 32], [200, 64]],
              "batch_rays": 4096}
-    cfg = {"field": field, "scenes": {"demo": half_size_demo(tmp_path)}}
-    snakemake(tmp_path, cfg, "results/demo/isolate")
+    edits = [{"name": "rotate", "kind": "rotate", "angle_deg": 60.0}, {"name": "flip", "kind": "flip", "normal": [0.94, 0.34, 0.0]}]
+    cfg = {"field": field, "scenes": {"demo": {**half_size_demo(tmp_path), "edits": edits}}}
+    snakemake(tmp_path, cfg, "results/demo/isolate", "results/demo/edit/metrics.json")
     res = tmp_path / "results"
     iso = json.loads((res / "demo" / "isolate" / "object_box.json").read_text())["world"]
     truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
     ours, true_box = (Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in (iso, truth))
     assert box_iou(ours, true_box) > 0.6, (box_iou(ours, true_box), iso, truth)
+    scores = json.loads((res / "demo" / "edit" / "metrics.json").read_text())["edits"]
+    for name, margin in (("rotate", 0.7), ("flip", 0.35)):  # half the measured leads
+        field_db = scores[name]["field"]["train"]["masked_psnr"]
+        paste_db = scores[name]["cut_paste"]["train"]["masked_psnr"]
+        assert field_db > paste_db + margin, (name, field_db, paste_db)
