@@ -26,7 +26,9 @@ from tiny_scene import GREY, box, orbit, red_box_spec
 from workflow_runner import ROOT, snakemake
 
 from nerase.geometry.box import box_iou
+from nerase.metrics import psnr
 from nerase.rays import Box
+from nerase.scene import Scene
 from nerase.sim.render import simulate
 from nerase.video import probe
 
@@ -534,20 +536,39 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     assert len(rows) == 1 + 3 * 6
 
 
-def test_isolation_and_turned_edits_through_the_pipeline(tmp_path: Path) -> None:
+def _psnr_where_the_object_went(res: Path, edit: str, truth_edit: str) -> float:
+    """Mean PSNR over the training frames of edit ``edit``'s renders against edit ``truth_edit``'s
+    simulated truth, inside the pixels the object covers after ``truth_edit`` and not before."""
+    scene = Scene(res / "demo" / "scene")
+    truth = res / "sim" / "demo" / "edit" / truth_edit
+    out = []
+    for f in scene.frames:
+        new = np.asarray(Image.open(truth / "new" / f"{f.name}.png").convert("L")) > 127
+        old = np.asarray(Image.open(truth / "old" / f"{f.name}.png").convert("L")) > 127
+        sel = new & ~old
+        if f.split == "train" and sel.sum() >= 20:
+            load = lambda p: np.asarray(Image.open(p).convert("RGB"), np.float32) / 255  # noqa: E731
+            out.append(psnr(load(res / "demo" / "edit" / edit / "renders" / "rgb" / f"{f.name}.png"),
+                            load(truth / "images" / f"{f.name}.png"), sel))
+    assert out, f"no training frame where {truth_edit} moves the object's pixels"
+    return float(np.mean(out))
+
+
+def test_isolation_and_a_turned_edit_through_the_pipeline(tmp_path: Path) -> None:
     """One click on the half-size demo, through the pipeline (masks, geometry, stage one of 600 steps
     up to 64^3, isolation from 3 views' masks and the edits at their defaults, stage two as stage
     one). The isolated box's IoU against the simulator's box, every axis counted: measured 0.693
     (the footprint within 4 mm of the truth's centre, the top 2.3 cm low: a 0.127 m box of 0.15;
     the pipeline's 240 s field gives 0.935-0.985, docs/editing.md); a box off the object in any
-    axis, or flat, falls below 0.6. Where the object turns, the 3D edit beats the 2D cut-and-paste
-    inside the object (PSNR in the union of its true pixels before and after, training frames):
-    rotate 60 degrees 14.42 against 12.95 dB, flip 13.32 against 12.61 (docs/editing.md: +1.7 to
-    +5.4 dB at the pipeline's field). At 200 steps of 32^3 (the demo's workflow test) the rotate
-    loses, 11.87 against 12.31: the field must hold the object's far side."""
+    axis, or flat, falls below 0.6. The box turned 60 degrees lands where the truth has it: where
+    the object goes and was not before, its renders score 11.89 dB against the truth, the object
+    left where it was 11.20 (the break below); here the control is the same edit by 1 degree (a
+    rotate of 0 is refused as a whole turn), and with the placement ignored the two are equal. (Inside the union of old and new pixels the field beats the 2D cut-and-paste, 14.42
+    against 12.95 dB, but by as much with the placement ignored, 14.32: that comparison shows the
+    paste's weakness, not the edit's accuracy, at this field.)"""
     field = {"preset": "fast", "max_steps": 600, "max_time_s": 3600, "resolution_schedule": [[0, 32], [200, 64]],
              "batch_rays": 4096}
-    edits = [{"name": "rotate", "kind": "rotate", "angle_deg": 60.0}, {"name": "flip", "kind": "flip", "normal": [0.94, 0.34, 0.0]}]
+    edits = [{"name": "rotate", "kind": "rotate", "angle_deg": 60.0}, {"name": "still", "kind": "rotate", "angle_deg": 1.0}]
     cfg = {"field": field, "scenes": {"demo": {**half_size_demo(tmp_path), "edits": edits}}}
     snakemake(tmp_path, cfg, "results/demo/isolate", "results/demo/edit/metrics.json")
     res = tmp_path / "results"
@@ -555,8 +576,5 @@ def test_isolation_and_turned_edits_through_the_pipeline(tmp_path: Path) -> None
     truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
     ours, true_box = (Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in (iso, truth))
     assert box_iou(ours, true_box) > 0.6, (box_iou(ours, true_box), iso, truth)
-    scores = json.loads((res / "demo" / "edit" / "metrics.json").read_text())["edits"]
-    for name, margin in (("rotate", 0.7), ("flip", 0.35)):  # half the measured leads
-        field_db = scores[name]["field"]["train"]["masked_psnr"]
-        paste_db = scores[name]["cut_paste"]["train"]["masked_psnr"]
-        assert field_db > paste_db + margin, (name, field_db, paste_db)
+    turned, still = (_psnr_where_the_object_went(res, e, "rotate") for e in ("rotate", "still"))
+    assert turned > still + 0.35, (turned, still)  # half the measured lead
