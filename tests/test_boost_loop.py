@@ -354,3 +354,28 @@ def test_the_boost_step_names_what_is_wrong_before_work(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="missing.onnx"):
         boost_scene(tmp_path, tmp_path / "field.pt", tmp_path / "out", {"inpaint": "onnx", "model": str(tmp_path / "missing.onnx")})
     assert not (tmp_path / "out").exists()
+
+
+def _holed(tiny, tmp_path: Path) -> Path:
+    """The tiny field with its +x part emptied (raw density -40): views that way accumulate little
+    there, and training alone does not fill it again (its cells are skipped and their gradient gone)."""
+    root = tiny[0]
+    start, extra = load_checkpoint(root / "field.pt")
+    n = start.n
+    start.params.reshape(n, n, n, -1)[n // 2 + 2:, :, :, 0] = -40.0
+    save_checkpoint(tmp_path / "holed.pt", start, extra)
+    return tmp_path / "holed.pt"
+
+
+def test_boosting_with_its_defaults_fills_what_the_control_leaves_empty(tiny, tmp_path: Path) -> None:
+    """NeRF This!'s claim at the boost config's defaults (revive reopen along the low rays, walked
+    views weighted 0.3; only the counts made small): the worst walked evaluation view (never trained
+    on) ends with a higher accumulation ratio than the control's, trained as long from the same
+    field. Measured after 200 steps: 0.978 boosted against 0.674 for the control (both 0.689 at the
+    start); with ``revive: off`` the boosted run's worst view stays at the control's (0.665 against 0.674)."""
+    opts = {"views": 4, "eval_views": 4, "steps": 200, "every": 25, "checkpoint_every": 200}
+    report = boost_scene(tiny[1].root, _holed(tiny, tmp_path), tmp_path / "boost", opts, seed=0, device="cpu",
+                         threads=2, progress=False)
+    boosted, control = (report["runs"][r]["ratio_end_min"] for r in ("boosted", "control"))
+    assert min(report["runs"]["control"]["ratio_start"].values()) < 0.8  # a walked view sees the hole
+    assert boosted > 0.9 and boosted > control + 0.2, (boosted, control)
