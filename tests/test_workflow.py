@@ -225,10 +225,12 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert method["masked_psnr"] > summary["skip render, no inpainting (b)"]["masked_psnr"] + 10, summary
     # (c) and (d) come close on this tiny scene: all three reproject the photos that saw the floor (60%
     # of the masked pixels). (d) carries the never-seen area by the plane as the method does, and
-    # here its box changes neither the hole nor where it lands: the same 31.5 dB. (c) paints it in
-    # every frame: 0.6 dB below (2.1 on the full demo)
-    assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"], summary
-    assert method["masked_psnr"] > summary["box on principal axes (d)"]["masked_psnr"] - 0.5, summary
+    # here its box changes neither the hole nor where it lands: the same score. (c) paints it in
+    # every frame. The margins from three runs of this test's config (seeds 0, 1, 2): the method
+    # 31.540 / 31.540 / 31.546 dB, (c) 30.962 / 31.325 / 30.640 (its lead 0.58, 0.22, 0.91), (d) equal
+    # to the method in each
+    assert method["masked_psnr"] > summary["no plane estimation (c)"]["masked_psnr"] + 0.1, summary
+    assert method["masked_psnr"] >= summary["box on principal axes (d)"]["masked_psnr"] - 0.01, summary
     # flicker through the true plane, measured: the method 0.0074, per-frame painting 0.0213 (2.9x;
     # the full demo: 0.0032 against 0.0163)
     # (steadier, and at least as accurate: flicker alone rewards a steady wrong fill)
