@@ -28,7 +28,9 @@ from nerase.publish import (
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-PAGES = [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
+#: parts of docs/results.md (build_page appends them): their links are checked there
+PARTS = {DOCS / "results" / "tuning.md", DOCS / "results" / "older.md"}
+PAGES = [ROOT / "README.md", *sorted(p for p in DOCS.rglob("*.md") if p not in PARTS)]
 
 
 def demo_record(rid: str = "demo_removal", order: int = 10) -> dict:
@@ -57,8 +59,11 @@ def test_a_record_is_written_read_back_and_rendered_with_its_provenance(tmp_path
     write_record(tmp_path, demo_record("first", order=1))
     assert [r["id"] for r in read_records(tmp_path)] == ["first", "demo_removal"]
     (tmp_path / "older.md").write_text("### An old table\n\nNo committed result file backs this table.\n")
+    (tmp_path / "tuning.md").write_text("| default | tuned on |\n|---|---|\n| x | demo |\n")
     page = build_page(tmp_path)
-    assert page.index('<a id="first">') < page.index('<a id="demo_removal">') < page.index('<a id="older">')
+    assert page.index('<a id="first">') < page.index('<a id="demo_removal">') < page.index('<a id="tuning">') \
+        < page.index('<a id="older">')
+    assert "| x | demo |" in page and "[where each default was tuned](#tuning)" in page
     assert "`make demo`" in page and "| perfect inputs | depth, poses |" in page and "`abc123`" in page
     assert "| estimated inputs | masks |" in page and "An old table" in page
 

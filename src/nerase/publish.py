@@ -325,15 +325,21 @@ has several). Numbers with no committed record are at the end, marked as such.
 
 
 def build_page(folder: str | os.PathLike) -> str:
-    """``docs/results.md``: the header, every record of ``folder``, then ``folder/older.md``."""
+    """``docs/results.md``: the header, every record of ``folder``, then ``folder/tuning.md`` (which
+    scenes each default was chosen on and where it is reported) and ``folder/older.md``."""
     folder = Path(folder)
     recs = read_records(folder)
     contents = [f"[{r['title']}](#{r['id']})" for r in recs]
+    if (folder / "tuning.md").is_file():
+        contents.append("[where each default was tuned](#tuning)")
     if (folder / "older.md").is_file():
         contents.append("[older measurements](#older)")
     lines = [HEADER, "Contents: " + ", ".join(contents) + "." if contents else "No published records yet.", ""]
     for rec in recs:
         lines += render_record(rec)
+    if (folder / "tuning.md").is_file():
+        lines += ['<a id="tuning"></a>', "", "## Where each default was tuned, and where it is reported", "",
+                  (folder / "tuning.md").read_text().strip(), ""]
     if (folder / "older.md").is_file():
         lines += ['<a id="older"></a>', "", "## Older measurements (no committed result file backs these)", "",
                   (folder / "older.md").read_text().strip(), ""]
