@@ -21,6 +21,7 @@ from capture_factory import K_matrix, cameras, write_llff, write_polycam, write_
 from PIL import Image
 from workflow_runner import snakemake
 
+from nerase.discovery import merge
 from nerase.importers import import_scene
 from nerase.io import InputError
 
@@ -131,14 +132,6 @@ def imported(tmp_path_factory) -> tuple[Path, dict, dict]:
     return work, base, _tree(work / "results" / "cap" / "scene")
 
 
-def _with(base: dict, change: dict) -> dict:
-    """``base`` with ``change`` merged in, mappings key by key."""
-    out = dict(base)
-    for k, v in change.items():
-        out[k] = _with(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
-    return out
-
-
 #: (case, prompt, the mask file it names (written under tmp), what the error must say)
 PROMPT_CASES = [
     ("a click outside the image", {"frame": "frame-000000", "points": [[500, 10]]}, None,
@@ -162,11 +155,12 @@ def test_a_bad_prompt_is_named_before_any_work(imported, case, prompt, mask, mes
         arr = np.zeros((h, w)) if mask == "small" else mask((h, w))
         Image.fromarray((arr * 255).astype(np.uint8)).save(work / "first.png")
         prompt = {**prompt, "mask": str(work / "first.png")}
-    proc = snakemake(work, _with(base, {"scenes": {"cap": {"prompt": prompt}}}), "results/cap/masks", check=False)
+    proc = snakemake(work, merge(base, {"scenes": {"cap": {"prompt": prompt}}}), "results/cap/masks", check=False)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0, out[-2000:]
     log = work / "results" / "logs" / "object_masks" / "cap.log"
-    assert re.search(message, log.read_text() if log.is_file() else out), (log.read_text() if log.is_file() else out)[-3000:]
+    said = log.read_text() if log.is_file() else out
+    assert re.search(message, said), said[-3000:]
     assert not re.search(r"^(local)?rule import_scene:", out, re.M), out[-2000:]
     assert not (work / "results" / "cap" / "masks").exists()
     assert _tree(work / "results" / "cap" / "scene") == before
@@ -190,7 +184,7 @@ def test_a_bad_config_is_an_error_at_start(imported, case, config, message) -> N
     schema's error names the value and the key, no job starts, and the import stays byte for byte."""
     work, base, before = imported
     logs = sorted(p.name for p in (work / "results" / "logs").rglob("*.log"))
-    proc = snakemake(work, _with(base, config), check=False)
+    proc = snakemake(work, merge(base, config), check=False)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0, out[-2000:]
     assert re.search(message, out), out[-3000:]

@@ -298,16 +298,23 @@ def test_training_learns_a_synthetic_view_and_continues_from_a_field(tiny) -> No
               init=copy.deepcopy(fld))
 
 
-def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: Path) -> None:
-    root, scene, _, _, _ = tiny
-    # the start field with its +x part emptied: views that way accumulate little there (the trained
-    # tiny field alone accumulates everywhere, and every view is skipped: measured)
+def _holed(tiny, tmp_path: Path) -> Path:
+    """The tiny field with its +x part emptied (raw density -40): views that way accumulate little
+    there, and training alone does not fill it again (its cells are skipped and their gradient gone)."""
+    root = tiny[0]
     start, extra = load_checkpoint(root / "field.pt")
     n = start.n
     start.params.reshape(n, n, n, -1)[n // 2 + 2:, :, :, 0] = -40.0
     save_checkpoint(tmp_path / "holed.pt", start, extra)
+    return tmp_path / "holed.pt"
+
+
+def test_the_boost_step_writes_its_tables_cameras_and_pictures(tiny, tmp_path: Path) -> None:
+    scene = tiny[1]
+    # the start field with its +x part emptied (the trained tiny field alone accumulates everywhere,
+    # and every view is skipped: measured)
     opts = {"views": 2, "eval_views": 3, "steps": 20, "every": 5, "checkpoint_every": 10, "revive": "open"}
-    report = boost_scene(scene.root, tmp_path / "holed.pt", tmp_path / "boost", opts, seed=0, device="cpu", threads=2,
+    report = boost_scene(scene.root, _holed(tiny, tmp_path), tmp_path / "boost", opts, seed=0, device="cpu", threads=2,
                          progress=False)
     out = tmp_path / "boost"
     for name in ("field.pt", "control.pt", "cameras.json", "cameras.png", "sheet.png", "checkpoints.csv",
@@ -354,17 +361,6 @@ def test_the_boost_step_names_what_is_wrong_before_work(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="missing.onnx"):
         boost_scene(tmp_path, tmp_path / "field.pt", tmp_path / "out", {"inpaint": "onnx", "model": str(tmp_path / "missing.onnx")})
     assert not (tmp_path / "out").exists()
-
-
-def _holed(tiny, tmp_path: Path) -> Path:
-    """The tiny field with its +x part emptied (raw density -40): views that way accumulate little
-    there, and training alone does not fill it again (its cells are skipped and their gradient gone)."""
-    root = tiny[0]
-    start, extra = load_checkpoint(root / "field.pt")
-    n = start.n
-    start.params.reshape(n, n, n, -1)[n // 2 + 2:, :, :, 0] = -40.0
-    save_checkpoint(tmp_path / "holed.pt", start, extra)
-    return tmp_path / "holed.pt"
 
 
 def test_boosting_with_its_defaults_fills_what_the_control_leaves_empty(tiny, tmp_path: Path) -> None:

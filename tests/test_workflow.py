@@ -28,8 +28,9 @@ from workflow_runner import ROOT, snakemake
 from nerase.geometry.box import box_iou
 from nerase.metrics import psnr
 from nerase.rays import Box
-from nerase.scene import Scene
+from nerase.scene import Scene, read_mask
 from nerase.sim.render import simulate
+from nerase.steps.removal_metrics import load_images
 from nerase.video import probe
 
 K = K_matrix()
@@ -541,17 +542,16 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
 def _psnr_where_the_object_went(res: Path, edit: str, truth_edit: str) -> float:
     """Mean PSNR over the training frames of edit ``edit``'s renders against edit ``truth_edit``'s
     simulated truth, inside the pixels the object covers after ``truth_edit`` and not before."""
-    scene = Scene(res / "demo" / "scene")
     truth = res / "sim" / "demo" / "edit" / truth_edit
     out = []
-    for f in scene.frames:
-        new = np.asarray(Image.open(truth / "new" / f"{f.name}.png").convert("L")) > 127
-        old = np.asarray(Image.open(truth / "old" / f"{f.name}.png").convert("L")) > 127
-        sel = new & ~old
-        if f.split == "train" and sel.sum() >= 20:
-            load = lambda p: np.asarray(Image.open(p).convert("RGB"), np.float32) / 255  # noqa: E731
-            out.append(psnr(load(res / "demo" / "edit" / edit / "renders" / "rgb" / f"{f.name}.png"),
-                            load(truth / "images" / f"{f.name}.png"), sel))
+    for f in Scene(res / "demo" / "scene").frames:
+        if f.split != "train":
+            continue
+        sel = read_mask(truth / "new" / f"{f.name}.png") & ~read_mask(truth / "old" / f"{f.name}.png")
+        if sel.sum() >= 20:
+            pred, gt = (load_images(d, [f.name])[0] for d in (res / "demo" / "edit" / edit / "renders" / "rgb",
+                                                              truth / "images"))
+            out.append(psnr(pred, gt, sel))
     assert out, f"no training frame where {truth_edit} moves the object's pixels"
     return float(np.mean(out))
 
@@ -563,11 +563,12 @@ def test_isolation_and_a_turned_edit_through_the_pipeline(tmp_path: Path) -> Non
     (the footprint within 4 mm of the truth's centre, the top 2.3 cm low: a 0.127 m box of 0.15;
     the pipeline's 240 s field gives 0.935-0.985, docs/editing.md); a box off the object in any
     axis, or flat, falls below 0.6. The box turned 60 degrees lands where the truth has it: where
-    the object goes and was not before, its renders score 11.89 dB against the truth, the object
-    left where it was 11.20 (the break below); here the control is the same edit by 1 degree (a
-    rotate of 0 is refused as a whole turn), and with the placement ignored the two are equal. (Inside the union of old and new pixels the field beats the 2D cut-and-paste, 14.42
-    against 12.95 dB, but by as much with the placement ignored, 14.32: that comparison shows the
-    paste's weakness, not the edit's accuracy, at this field.)"""
+    the object goes and was not before, its renders score 11.89 dB against the truth, the same
+    edit by 1 degree (the object left where it was; a rotate of 0 is refused as a whole turn)
+    11.19; with the placement ignored the two are equal. (Inside the union of old and new pixels
+    the field beats the 2D cut-and-paste, 14.42 against 12.95 dB, but by as much with the placement
+    ignored, 14.32: that comparison shows the paste's weakness, not the edit's accuracy, at this
+    field.)"""
     field = {"preset": "fast", "max_steps": 600, "max_time_s": 3600, "resolution_schedule": [[0, 32], [200, 64]],
              "batch_rays": 4096}
     edits = [{"name": "rotate", "kind": "rotate", "angle_deg": 60.0}, {"name": "still", "kind": "rotate", "angle_deg": 1.0}]
@@ -576,7 +577,7 @@ def test_isolation_and_a_turned_edit_through_the_pipeline(tmp_path: Path) -> Non
     res = tmp_path / "results"
     iso = json.loads((res / "demo" / "isolate" / "object_box.json").read_text())["world"]
     truth = json.loads((res / "sim" / "demo" / "gt" / "scene.json").read_text())["objects"][0]["box"]
-    ours, true_box = (Box(np.asarray(b["center"]), np.asarray(b["axes"]), np.asarray(b["half_extents"])) for b in (iso, truth))
+    ours, true_box = Box.from_dict(iso), Box.from_dict(truth)
     assert box_iou(ours, true_box) > 0.6, (box_iou(ours, true_box), iso, truth)
     turned, still = (_psnr_where_the_object_went(res, e, "rotate") for e in ("rotate", "still"))
     assert turned > still + 0.35, (turned, still)  # half the measured lead
