@@ -6,8 +6,8 @@
 
 Per row one frame (``--frames`` training frames spread over the capture, or ``--views`` named
 ones, e.g. held-out views for stage two's renders); per column the truth (the simulator's
-object-free view the run's scores used: without the removed object, ``RESULTS/sim/SCENE/gt/removed/OBJECT``,
-or without every object, ``removed_all``) and each ``LABEL=FOLDER`` (images named
+object-free view the run's scores used, as ``RESULTS/SCENE/removal/metrics.json`` records it in
+``truth_images``) and each ``LABEL=FOLDER`` (images named
 ``FRAME.png``), cropped to the truth mask's box grown by half its size (``--no-crop``: whole
 frames), the mask's outline drawn in every tile. Writes a JPEG (or PNG by its suffix).
 """
@@ -32,19 +32,17 @@ from nerase.scene import Scene  # noqa: E402
 LABEL_H = 14
 
 
-def removed_objects(scene_dir: Path) -> list[str] | None:
-    """The objects the run's scores removed (``removal/metrics.json``'s ``removed``; None: all)."""
+def scored_truth(scene_dir: Path) -> tuple[Path, list[str]]:
+    """The object-free views the run's scores used and the objects they removed, as the run's
+    ``removal/metrics.json`` records them (``truth_images``, ``removed``)."""
     p = scene_dir / "removal" / "metrics.json"
-    return json.loads(p.read_text()).get("removed") if p.is_file() else None
-
-
-def truth_folder(gt: Path, removed: list[str] | None) -> Path:
-    """The simulator's object-free views the scores used: without the one removed object, or
-    without all of them (as :meth:`nerase.discovery.SceneSpec.truth_folder` chooses)."""
-    objects = sorted(p.name for p in (gt / "masks").iterdir()) if (gt / "masks").is_dir() else []
-    if removed and len(removed) == 1 and sorted(removed) != objects:
-        return gt / "removed" / removed[0]
-    return gt / "removed_all"
+    if not p.is_file():
+        raise SystemExit(f"{p}: missing; the pictures show the truth the scores used, so score the run first")
+    record = json.loads(p.read_text())
+    if "truth_images" not in record:
+        raise SystemExit(f"{p}: records no truth_images (scored before they were recorded); score it again: "
+                         f"snakemake {p} --forcerun removal_metrics ...")
+    return Path(record["truth_images"]), list(record["removed"])
 
 
 def truth_mask(gt: Path, name: str, removed: list[str] | None = None) -> np.ndarray | None:
@@ -73,9 +71,8 @@ def crop_box(mask: np.ndarray | None, shape: tuple[int, int], grow: float = 0.5)
 
 
 def sheet(scene: Scene, gt: Path, names: list[str], columns: list[tuple[str, Path]], crop: bool, scale: int,
-          removed: list[str] | None = None) -> Image.Image:
+          truth: Path, removed: list[str] | None = None) -> Image.Image:
     tiles = []
-    truth = truth_folder(gt, removed)
     for name in names:
         mask = truth_mask(gt, name, removed)
         fr = scene.frames[scene.names.index(name)]
@@ -128,7 +125,8 @@ def main() -> int:
     else:
         train = [f.name for f in scene.frames if f.split == "train"]
         names = [train[int(round(k * (len(train) - 1) / max(args.frames - 1, 1)))] for k in range(args.frames)]
-    img = sheet(scene, gt, names, columns, not args.no_crop, args.scale, removed_objects(args.scene))
+    truth, removed = scored_truth(args.scene)
+    img = sheet(scene, gt, names, columns, not args.no_crop, args.scale, truth, removed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out, "wb") as fh:
         img.save(fh, format="JPEG" if args.out.suffix.lower() in (".jpg", ".jpeg") else "PNG", quality=90)

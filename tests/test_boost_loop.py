@@ -6,18 +6,14 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from onnx_models import noise_model
 from tiny_scene import simulate_and_import, tiny_spec
 
 from nerase.boost.loop import BoostConfig, BoostHook, WalkedView, boosted_target, source_frames
-from nerase.boost.masks import MaskConfig
-from nerase.boost.walk import WalkConfig
 from nerase.camera import camera_rays, look_at
 from nerase.field.config import make_config
 from nerase.field.grid import load_checkpoint, save_checkpoint
@@ -26,7 +22,6 @@ from nerase.field.render import render_camera
 from nerase.field.train import train
 from nerase.steps.boost import boost_scene
 
-ROOT = Path(__file__).resolve().parents[1]
 W, H = 40, 30
 K = np.array([[36.0, 0.0, 19.5], [0.0, 36.0, 14.5], [0.0, 0.0, 1.0]])
 
@@ -206,18 +201,9 @@ def test_stochastic_fills_are_averaged_and_deterministic_ones_made_once(tmp_path
     assert info["fills"] == 1  # telea is deterministic: one fill
 
 
-def test_boost_config_and_its_schema_agree() -> None:
-    schema = yaml.safe_load((ROOT / "config" / "schemas" / "config.schema.yaml").read_text())
-    props = schema["properties"]["boost"]["properties"]
-    defaults = asdict(BoostConfig())
-    for key, value in defaults.items():
-        if key in ("walk", "mask"):
-            sub = props[key]["properties"]
-            assert {k: sub[k]["default"] for k in sub} == value, key
-        else:
-            assert props[key]["default"] == value, key
-    assert set(props) == set(defaults) | {"model"}
-    assert asdict(WalkConfig()) == defaults["walk"] and asdict(MaskConfig()) == defaults["mask"]
+def test_boost_options_build_the_config_and_refuse_bad_keys() -> None:
+    """The schema's agreement with BoostConfig is tests/test_settings.py's; here: the options a config
+    gives build the nested config, and unknown or out-of-range ones are refused by name."""
     cfg = BoostConfig.from_options({"steps": 5, "walk": {"step": 0.3}, "mask": {"grow": 0}})
     assert cfg.steps == 5 and cfg.walk.step == 0.3 and cfg.mask.grow == 0
     for bad, message in (({"stepz": 1}, "unknown boost options: stepz"), ({"walk": {"x": 1}}, "unknown boost walk"),

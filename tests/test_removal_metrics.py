@@ -237,6 +237,7 @@ def test_score_removal_scores_erased_frames_at_training_frames_only(sim, tmp_pat
     assert summ["e"]["frames"] == len(scene.indices("train")) and summ["s"]["frames"] == len(scene)
     out = json.loads((tmp_path / "m.json").read_text())
     assert out["inputs"] == inputs and out["protocol"] == "simulator" and "true masks" in out["mask_source"]
+    assert out["truth_images"] == str(root / "gt" / "removed_all") and out["removed"] == ["box"]  # what the pictures show
     with pytest.raises(ValueError, match="protocol"):
         score_removal(scene.root, tmp_path, root / "gt", "removed_all", ["box"], ["e"], [folder], ["erased"],
                       "guess", inputs, tmp_path / "m.csv", tmp_path / "m.json")

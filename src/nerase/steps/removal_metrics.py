@@ -359,7 +359,8 @@ def score_removal(scene_dir: str | Path, geometry_dir: str | Path, truth_dir: st
     write_json(out_json, {"methods": summary, "truth": str(truth_dir) if protocol == "simulator" else str(scene_dir),
                           "protocol": "held-out object-free photos" if protocol == "held_out" else "simulator",
                           "mask_source": truth.mask_source, "inputs": inputs, "frames": truth.names,
-                          **({"removed": list(removed)} if protocol == "simulator" else {})})
+                          **({"removed": list(removed), "truth_images": str(Path(truth_dir) / truth_folder)}
+                             if protocol == "simulator" else {})})
     for k, v in summary.items():
         log.info("%-40s PSNR %.2f  SSIM %.3f  masked PSNR %.2f  box SSIM %.3f  texture %.2f  flicker %.4f (%d frames)",
                  k, v["psnr"], v["ssim"], v["masked_psnr"], v["box_ssim"], v["texture_ratio"],
