@@ -43,6 +43,7 @@ from geometry_bench import true_box  # noqa: E402
 from nerase.geometry.box import box_volume, intersection_volume  # noqa: E402
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
+from nerase.steps.variants import METHOD  # noqa: E402
 
 SCENES = ("ff_bench", "ff_bench_rgb", "ff_bench_b_rgb", "ff_bench_phone_rgb", "ff_bench_b_own", "ff_bench_phone_own")
 #: Which scenes the forward-facing geometry is tuned on (the rest are reported only).
@@ -114,7 +115,7 @@ def scene_rows(results: Path, label: str, name: str) -> tuple[list, list[list]]:
     fit = json.loads((base / "geometry" / "box.json").read_text()).get("fit", {}).get("fit", "occupancy")
     geo = [name, label, tuned, rounded(plane_error(base / "geometry", truth), 2), plane.get("search", "side regions"),
            rounded(min(iou) if iou else None, 3), rounded(min(held) if held else None, 3), fit, rounded(skip_on_object(base, gt, removed), 4),
-           rounded(_report(base, "nsa", "reprojected_share"), 4), rounded(_report(base, "pca_box", "reprojected_share"), 4)]
+           rounded(_report(base, METHOD, "reprojected_share"), 4), rounded(_report(base, "pca_box", "reprojected_share"), 4)]
     rows = []
     for m in METHODS:
         v = metrics.get("methods", {}).get(m)

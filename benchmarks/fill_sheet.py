@@ -1,7 +1,7 @@
 """Pictures of the fill: the same frames side by side, cropped to where the object was.
 
     .venv/bin/python benchmarks/fill_sheet.py results_ff/ff_bench_rgb \\
-        "telea=results_ff/ff_bench_rgb/erased/nsa/images" "per frame (e)=results_ff/ff_bench_rgb/erased/rest_per_frame/images" \\
+        "telea=results_ff/ff_bench_rgb/erased/method/images" "per frame (e)=results_ff/ff_bench_rgb/erased/rest_per_frame/images" \\
         --frames 3 --out docs/removal/ff_bench_rgb_fill.jpg
 
 Per row one frame (``--frames`` training frames spread over the capture, or ``--views`` named

@@ -2,7 +2,7 @@
 what no photo saw, scored on the erased frames (no stage two).
 
     .venv/bin/python benchmarks/fill_sweep.py results_ff --scenes ff_bench ff_bench_rgb \\
-        --fills nsa:telea:inpaint nsa:telea:carry nsa:patch:carry per_frame:telea per_frame:patch \\
+        --fills method:telea:inpaint method:telea:carry method:patch:carry per_frame:telea per_frame:patch \\
         --out results_ff/fill_sweep/tuned.json
 
 Each ``--fills`` entry is ``VARIANT:METHOD[:REST][:DEPTH_WEIGHT]`` (a variant of

@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
+from nerase.steps.variants import METHOD  # noqa: E402
 
 #: The scenes the fill's choices (painter, depth weight, carry) were made on; the rest are reported.
 TUNED = {"ff_bench", "ff_bench_rgb"}
@@ -98,7 +99,8 @@ def sweep_rows(path: Path) -> list[list]:
     for scene, s in rec["scenes"].items():
         for f in s["fills"].values():
             o = f["options"]
-            variant = "method" if f["report"].get("kind") == "nsa" else f["report"].get("kind")
+            kind = f["report"].get("kind")
+            variant = "method" if kind in (METHOD, "nsa") else kind  # "nsa": the method's name in records before 2026-12-24
             rows.append([scene, role(scene), variant, o["method"], o.get("rest") if variant != "per_frame" else "-",
                          o.get("depth_weight", 0.0) if o["method"] == "patch" and variant != "per_frame" else "-",
                          rounded(f["masked_psnr"], 2), rounded(f["box_ssim"], 3), rounded(f["texture_ratio"], 3),

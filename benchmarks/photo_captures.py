@@ -17,8 +17,8 @@ Prints, from ``RESULTS`` (``config/photo_captures.yaml``'s scenes):
   without);
 * fox: the support plane (its normal's angle to the vertical of the capture's mean camera "up"),
   the box and the never-seen area, drawn on the photos by the geometry step (``geometry.png``);
-  with the removal chain run (``fox_est/stage2/nsa/render_metrics.json``), its sheet
-  ``RESULTS/fox_removal.png``: photos, erased frames (``erased/nsa``), stage-two renders.
+  with the removal chain run (``fox_est/stage2/method/render_metrics.json``), its sheet
+  ``RESULTS/fox_removal.png``: photos, erased frames (``erased/method``), stage-two renders.
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def main() -> int:
 def removal_sheet(base: Path, out: Path, views: int = 4) -> Path | None:
     """Rows: the photo, the erased frame, the stage-two render, for ``views`` training frames
     spread over the capture (the prompt frame first)."""
-    renders = base / "stage2" / "nsa" / "renders" / "rgb"
+    renders = base / "stage2" / "method" / "renders" / "rgb"
     if not renders.is_dir():
         return None
     scene = Scene(base / "scene")
@@ -169,7 +169,7 @@ def removal_sheet(base: Path, out: Path, views: int = 4) -> Path | None:
     cols = []
     for i in picks:
         n = scene.frames[i].name
-        erased = np.asarray(Image.open(base / "erased" / "nsa" / scene.frames[i].image).convert("RGB"))
+        erased = np.asarray(Image.open(base / "erased" / "method" / scene.frames[i].image).convert("RGB"))
         rend = np.asarray(Image.open(renders / f"{n}.png").convert("RGB"))
         cols.append(np.concatenate([scene.image(i), erased, rend], axis=0))
     Image.fromarray(np.concatenate(cols, axis=1)).save(out)

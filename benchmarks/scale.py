@@ -79,7 +79,7 @@ def batch(root: Path, n: int) -> dict:
     wall = time.perf_counter() - t0
     bench = pd.read_csv(work / "results" / "summary" / "benchmarks.csv") if (
         work / "results" / "summary" / "benchmarks.csv").is_file() else pd.DataFrame()
-    done = sorted(p.parent.parent.name for p in (work / "results").glob("*/stage2/nsa/render_metrics.json"))
+    done = sorted(p.parent.parent.name for p in (work / "results").glob("*/stage2/method/render_metrics.json"))
     return {"scenes": n, "frames": 15, "size": "96x72", "simulate_s": simulate_s, "snakemake_s": wall,
             "returncode": proc.returncode, "jobs": int(len(bench)), "job_seconds": float(bench["seconds"].sum())
             if len(bench) else 0.0, "scenes_through_stage_two": len(done),

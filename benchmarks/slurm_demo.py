@@ -105,7 +105,7 @@ def main() -> None:
         jobs, names = previous["job_ids"], previous["job_names"]
     fa, fb = fields(a), fields(b)
     same_fields = fa.keys() == fb.keys() and all(fa[k] == fb[k] for k in fa)
-    metrics = ["demo/removal/metrics.json", "demo/stage1/render_metrics.json", "demo/stage2/nsa/render_metrics.json"]
+    metrics = ["demo/removal/metrics.json", "demo/stage1/render_metrics.json", "demo/stage2/method/render_metrics.json"]
 
     def numbers(p: Path) -> str:
         """The file's scores, NaN written the same on both sides (NaN never equals NaN); paths and

@@ -108,7 +108,7 @@ def geometry_inputs(wildcards):
 def erase_inputs(wildcards):
     """The erase step's inputs for one variant, as its entry in nerase.steps.variants.VARIANTS
     needs them: the field's variants the geometry and the stage-one field, a variant that reuses
-    another's renders (nsa: skip's) that variant's folder.
+    another's renders (the method: skip's) that variant's folder.
     """
     base = f"{RESULTS}/{wildcards.scene}"
     variant = ERASE_VARIANTS[wildcards.variant]

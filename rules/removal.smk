@@ -2,7 +2,7 @@
 
 
 rule erase_frames:
-    # every training frame with the object erased: the method (nsa) and the removal table's
+    # every training frame with the object erased: the method (erased/method) and the removal table's
     # baselines (per_frame: a, skip: b, unrectified: c, pca_box: d, rest_per_frame: e), see nerase.steps.variants
     input:
         unpack(erase_inputs),

@@ -139,16 +139,16 @@ def erase_jobs(jobs: set[tuple[str, str]]) -> set[str]:
 @pytest.mark.parametrize(
     "where, value, rerun",
     [
-        (("removal", "inpaint", "radius"), 4, {"nsa", "per_frame", "unrectified", "pca_box"}),
-        (("removal", "inpaint", "method"), "ns", {"nsa", "per_frame", "unrectified", "pca_box"}),
-        (("removal", "inpaint", "box_margin"), 0.1, {"nsa", "skip", "unrectified", "pca_box"}),
-        (("removal", "inpaint", "rest"), "field", {"nsa", "unrectified", "pca_box"}),
-        (("removal", "inpaint", "depth_weight"), 3.0, {"nsa", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "radius"), 4, {"method", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "method"), "ns", {"method", "per_frame", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "box_margin"), 0.1, {"method", "skip", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "rest"), "field", {"method", "unrectified", "pca_box"}),
+        (("removal", "inpaint", "depth_weight"), 3.0, {"method", "unrectified", "pca_box"}),
     ],
     ids=["inpaint.radius", "inpaint.method", "inpaint.box_margin", "inpaint.rest", "inpaint.depth_weight"],
 )
 def test_an_inpaint_option_reruns_only_the_erase_variants_that_read_it(erased, where, value, rerun) -> None:
-    """The skip render paints nothing (a painting option leaves it, and so the nsa variant's input,
+    """The skip render paints nothing (a painting option leaves it, and so the method's input,
     alone); baseline (a) renders no field (the box margin leaves it alone); ``rest`` (what no photo
     saw: painted per frame, carried by depth, the field's) is read by the variants that reproject
     (baseline (e), which paints it per frame whatever the option says, is not in the default

@@ -198,7 +198,7 @@ def test_withheld_sensor_depth_reaches_nothing(tmp_path: Path) -> None:
                "field": field, "removal": {"stage2": {"max_steps": 5}}}
         work = tmp_path / f"work_{name}"
         work.mkdir()
-        snakemake(work, cfg, "results/cap/erased/nsa", "results/cap/stage1/field.pt")
+        snakemake(work, cfg, "results/cap/erased/method", "results/cap/stage1/field.pt")
         res = work / "results" / "cap"
         outputs[name] = {str(p.relative_to(res)): p.read_bytes() for p in sorted(res.rglob("*"))
                          if p.is_file() and not p.name.endswith(("_report.json", "_sheet.png", ".pt", ".json", ".csv"))}

@@ -201,8 +201,8 @@ def test_field_options_merge_over_the_config() -> None:
 def test_removal_methods(sim_spec: Path) -> None:
     baselines = ["per_frame", "skip", "unrectified"]
     assert removal_methods(spec(simulate=sim_spec), baselines) == [
-        ("nerase (stage two)", "nsa", "stage2"),
-        ("nerase (erased frames)", "nsa", "erased"),
+        ("nerase (stage two)", "method", "stage2"),
+        ("nerase (erased frames)", "method", "erased"),
         ("per-frame 2D inpainting (a)", "per_frame", "erased"),
         ("skip render, no inpainting (b)", "skip", "erased"),
         ("no plane estimation (c)", "unrectified", "erased"),
@@ -213,7 +213,7 @@ def test_removal_methods(sim_spec: Path) -> None:
         ("box on principal axes (d), stage two", "pca_box", "stage2"),
     ]
     assert removal_methods(spec({"removal_truth": "held_out"}), ["skip"]) == [
-        ("nerase (stage two)", "nsa", "stage2"),
+        ("nerase (stage two)", "method", "stage2"),
         ("skip render, no inpainting (b), stage two", "skip", "stage2"),
     ]
     # every baseline the config schema allows has its rows in the variant table, next to the method
@@ -235,9 +235,9 @@ def test_input_quality_says_which_inputs_are_perfect() -> None:
 
 
 def test_stage2_variants() -> None:
-    assert stage2_variants({"baselines": ["skip"], "stage2_baselines": False}) == ["nsa"]
-    assert stage2_variants({"baselines": ["skip", "per_frame"], "stage2_baselines": True}) == ["nsa", "skip", "per_frame"]
+    assert stage2_variants({"baselines": ["skip"], "stage2_baselines": False}) == ["method"]
+    assert stage2_variants({"baselines": ["skip", "per_frame"], "stage2_baselines": True}) == ["method", "skip", "per_frame"]
     # a list: those baselines (of removal.baselines, in its order), not one that is not scored
     assert stage2_variants({"baselines": ["skip", "per_frame", "unrectified"],
-                            "stage2_baselines": ["unrectified", "per_frame", "pca_box"]}) == ["nsa", "per_frame",
+                            "stage2_baselines": ["unrectified", "per_frame", "pca_box"]}) == ["method", "per_frame",
                                                                                               "unrectified"]

@@ -572,22 +572,22 @@ def dilate_mask(m):
 
 
 def test_erase_variants_say_what_each_needs() -> None:
-    """The variant table the workflow builds its inputs from: nsa reuses the skip variant's renders
+    """The variant table the workflow builds its inputs from: the method reuses the skip variant's renders
     (the only ones kept), baseline (a) needs no field, baseline (c) no plane and carries nothing,
     baseline (e) is the method with what no photo saw painted per frame."""
-    assert set(VARIANTS) == {"nsa", "per_frame", "skip", "unrectified", "pca_box", "rest_per_frame"}
-    assert next(iter(VARIANTS)) == METHOD == "nsa"
+    assert set(VARIANTS) == {"method", "per_frame", "skip", "unrectified", "pca_box", "rest_per_frame"}
+    assert next(iter(VARIANTS)) == METHOD == "method"
     assert all(name == v.name for name, v in VARIANTS.items())
     assert [n for n, v in VARIANTS.items() if v.keeps_renders] == ["skip"]
-    assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"nsa": "skip", "rest_per_frame": "skip"}
+    assert {n: v.renders_from for n, v in VARIANTS.items() if v.renders_from} == {"method": "skip", "rest_per_frame": "skip"}
     for v in VARIANTS.values():
         if v.renders_from:  # the renders reused are of the same field and boxes
             assert VARIANTS[v.renders_from].field and VARIANTS[v.renders_from].plane == v.plane
-    assert VARIANTS["nsa"].reproject and VARIANTS["nsa"].carry and VARIANTS["nsa"].plane
+    assert VARIANTS["method"].reproject and VARIANTS["method"].carry and VARIANTS["method"].plane
     assert not VARIANTS["per_frame"].field and not VARIANTS["skip"].reproject
     assert not VARIANTS["unrectified"].plane and not VARIANTS["unrectified"].carry and VARIANTS["unrectified"].reproject
     # (d) changes only the box: everything else as the method
-    d, m = VARIANTS["pca_box"], VARIANTS["nsa"]
+    d, m = VARIANTS["pca_box"], VARIANTS["method"]
     assert d.box == VARIANTS["unrectified"].box == "principal" and m.box == "plane"
     assert (d.field, d.reproject, d.plane, d.carry, d.rest) == (m.field, m.reproject, m.plane, m.carry, m.rest)
     # (e) changes only what no photo saw outside the never-seen areas: painted per frame
@@ -605,22 +605,22 @@ def test_erase_variants_read_only_their_inpaint_options() -> None:
     full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry", "depth_weight": 0.0}
     assert set(full) == set(INPAINT_KEYS)
     assert {n: v.options(full) for n, v in VARIANTS.items()} == {
-        "nsa": full,
+        "method": full,
         "per_frame": {"method": "telea", "model": None, "radius": 5},
         "skip": {"box_margin": "auto"},
         "unrectified": full,
         "pca_box": full,
         "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto", "depth_weight": 0.0},
     }
-    assert VARIANTS["nsa"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
-    assert [n for n, v in VARIANTS.items() if v.paints] == ["nsa", "per_frame", "unrectified", "pca_box",
+    assert VARIANTS["method"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
+    assert [n for n, v in VARIANTS.items() if v.paints] == ["method", "per_frame", "unrectified", "pca_box",
                                                               "rest_per_frame"]
 
 
 def test_removal_table_labels_are_the_metrics_keys() -> None:
     """The removal table's rows (keys of removal/metrics.json)."""
     assert {n: (v.label("erased"), v.label("stage2")) for n, v in VARIANTS.items()} == {
-        "nsa": ("nerase (erased frames)", "nerase (stage two)"),
+        "method": ("nerase (erased frames)", "nerase (stage two)"),
         "per_frame": ("per-frame 2D inpainting (a)", "per-frame 2D inpainting (a), stage two"),
         "skip": ("skip render, no inpainting (b)", "skip render, no inpainting (b), stage two"),
         "unrectified": ("no plane estimation (c)", "no plane estimation (c), stage two"),
@@ -680,7 +680,7 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
     with pytest.raises(ValueError, match="needs geometry_dir and checkpoint"):
         erase_frames("skip", scene.root, tmp_path / "masks", tmp_path / "skip", opts)
     with pytest.raises(ValueError, match="reuses the skip variant's renders: it needs renders_dir"):
-        erase_frames("nsa", scene.root, tmp_path / "masks", tmp_path / "nsa", opts, geometry_dir=tmp_path,
+        erase_frames("method", scene.root, tmp_path / "masks", tmp_path / "method", opts, geometry_dir=tmp_path,
                      checkpoint=tmp_path / "field.pt")
     with pytest.raises(ValueError, match="must be one of"):
         erase_frames("lama", scene.root, tmp_path / "masks", tmp_path / "lama", opts)

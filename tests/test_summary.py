@@ -44,19 +44,19 @@ def _curve(folder: Path, preset: str, points: list[tuple[int, float, float]], se
 def results(tmp_path: Path) -> Path:
     r = tmp_path / "results"
     _bench(r, "train_stage1", "a.b", 10.0, 12.0)  # a scene name with a dot; two rows (a repeated benchmark)
-    _bench(r, "erase_frames", "a.b.nsa", 3.0)
-    _bench(r, "train_stage2", "a.b.nsa", 5.0)
+    _bench(r, "erase_frames", "a.b.method", 3.0)
+    _bench(r, "train_stage2", "a.b.method", 5.0)
     _bench(r, "import_scene", "a", 1.0)
     _curve(r / "a.b" / "stage1", "fast", [(10, 1.0, 20.0), (20, 2.0, 22.5)], 2.0)
-    _curve(r / "a.b" / "stage2" / "nsa", "fast", [(5, 0.5, 21.0)], 0.5)
+    _curve(r / "a.b" / "stage2" / "method", "fast", [(5, 0.5, 21.0)], 0.5)
     _curve(r / "a.b" / "presets" / "quality", "quality", [(30, 60.0, 25.0)], 60.0)
     _json(r / "a.b" / "stage1" / "render_metrics.json", {"summary": {"eval": {"psnr": 22.5, "ssim": 0.7}}})
     _json(r / "a.b" / "removal" / "metrics.json", {"methods": {
         "nerase (stage two)": {"psnr": 28.0, "masked_psnr": 26.0, "output": "stage2",
-                               "images": str(r / "a.b" / "stage2" / "nsa" / "renders" / "rgb"),
+                               "images": str(r / "a.b" / "stage2" / "method" / "renders" / "rgb"),
                                "splits": {"eval": {"masked_psnr": 25.5}}},
         "nerase (erased frames)": {"psnr": 40.0, "masked_psnr": float("nan"), "output": "erased",
-                                   "images": str(r / "a.b" / "erased" / "nsa" / "images"), "ok": True},
+                                   "images": str(r / "a.b" / "erased" / "method" / "images"), "ok": True},
         "per-frame 2D inpainting (a)": {"psnr": 35.0, "masked_psnr": 24.0, "output": "erased",
                                         "images": str(r / "a.b" / "erased" / "per_frame" / "images")},
         "per-frame 2D inpainting (a), stage two": {"psnr": 27.0, "masked_psnr": 23.0, "output": "stage2",
@@ -66,9 +66,9 @@ def results(tmp_path: Path) -> Path:
 
 
 def test_a_job_name_splits_at_the_longest_scene_name() -> None:
-    assert split_job_name("a.b.nsa", ["a", "a.b"]) == ("a.b", "nsa")
+    assert split_job_name("a.b.method", ["a", "a.b"]) == ("a.b", "method")
     assert split_job_name("a.b", ["a", "a.b"]) == ("a.b", "")
-    assert split_job_name("a.nsa", ["a", "a.b"]) == ("a", "nsa")
+    assert split_job_name("a.method", ["a", "a.b"]) == ("a", "method")
     assert split_job_name("other.x", ["a"]) == ("", "other.x")  # a scene no longer configured
     assert split_job_name("summary", ["a"]) == ("", "summary")  # the summary's own job
 
@@ -77,8 +77,8 @@ def test_benchmarks_one_row_per_job_its_last_run(results: Path) -> None:
     t = benchmark_table(results, ["a", "a.b"]).set_index(["rule", "variant"])
     assert len(t) == 4
     assert t.loc[("train_stage1", ""), "seconds"] == 12.0 and t.loc[("train_stage1", ""), "scene"] == "a.b"
-    assert t.loc[("train_stage1", ""), "preset"] == "fast" and t.loc[("train_stage2", "nsa"), "preset"] == "fast"
-    assert t.loc[("erase_frames", "nsa"), "max_rss_mb"] == 103.0 and t.loc[("import_scene", ""), "scene"] == "a"
+    assert t.loc[("train_stage1", ""), "preset"] == "fast" and t.loc[("train_stage2", "method"), "preset"] == "fast"
+    assert t.loc[("erase_frames", "method"), "max_rss_mb"] == 103.0 and t.loc[("import_scene", ""), "scene"] == "a"
 
 
 def test_unsampled_memory_and_broken_benchmark_files(results: Path, tmp_path: Path) -> None:
@@ -95,7 +95,7 @@ def test_unsampled_memory_and_broken_benchmark_files(results: Path, tmp_path: Pa
 
 def test_curves_and_metrics_are_tidy(results: Path) -> None:
     c = curve_table(results, ["a", "a.b"])
-    assert sorted(set(c["run"])) == ["preset.quality", "stage1", "stage2.nsa"] and len(c) == 4
+    assert sorted(set(c["run"])) == ["preset.quality", "stage1", "stage2.method"] and len(c) == 4
     assert c.loc[c["run"] == "preset.quality", "preset"].item() == "quality"
     m = metrics_table(results, ["a", "a.b"])
     row = m[(m["source"] == "removal") & (m["metric"] == "splits.eval.masked_psnr")]

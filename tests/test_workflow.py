@@ -196,18 +196,18 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     # held-out ones copied through), stage two, the metrics table
     train = [v["name"] for v in metrics["views"] if v["split"] == "train"]
     assert len(train) == 27
-    for kind in ("nsa", "skip", "per_frame", "unrectified", "pca_box"):
+    for kind in ("method", "skip", "per_frame", "unrectified", "pca_box"):
         assert len(list((res / "demo" / "erased" / kind / "images").glob("*.png"))) == 30, kind
         assert sorted(p.stem for p in (res / "demo" / "erased" / kind / "masks").glob("*.png")) == sorted(train)
-    erased = json.loads((res / "demo" / "erased" / "nsa" / "inpaint_report.json").read_text())
+    erased = json.loads((res / "demo" / "erased" / "method" / "inpaint_report.json").read_text())
     assert erased["reference"] and erased["carried_frames"] >= 25 and erased["reprojected_share"] > 0.5, erased
     assert erased["held_out_frames_copied"] == 3
     # the skip render no longer lands on the box: its depth inside the masks is off the box's surface
     assert erased["skip_checked_px"] > 1000 and erased["skip_still_on_object_share"] < 0.05, erased
     assert json.loads((res / "demo" / "geometry" / "box.json").read_text())["object_depth_inside"] > 0.9
-    s2 = json.loads((res / "demo" / "stage2" / "nsa" / "train_report.json").read_text())
+    s2 = json.loads((res / "demo" / "stage2" / "method" / "train_report.json").read_text())
     assert s2["steps"] > 0
-    assert len(list((res / "demo" / "stage2" / "nsa" / "renders" / "rgb").glob("*.png"))) == 30
+    assert len(list((res / "demo" / "stage2" / "method" / "renders" / "rgb").glob("*.png"))) == 30
     out = json.loads((res / "demo" / "removal" / "metrics.json").read_text())
     summary = out["methods"]
     assert len(summary) == 6 and all(np.isfinite(v["masked_psnr"]) for v in summary.values())
@@ -268,7 +268,7 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     assert np.allclose(box["center"], truth["center"], atol=0.005), (box, truth)
     assert np.allclose(np.abs(np.asarray(box["axes"]) @ np.asarray(truth["axes"]).T), np.eye(3), atol=0.01), (box, truth)
     # the accumulation maps of every render set, measured per view and summarized
-    for renders, views in (("stage1", 30), ("stage2.nsa", 30), ("path.with_object", 8), ("path.without_object", 8)):
+    for renders, views in (("stage1", 30), ("stage2.method", 30), ("path.with_object", 8), ("path.without_object", 8)):
         rows = (res / "demo" / "accumulation" / f"{renders}.csv").read_text().splitlines()
         assert rows[0] == "view,split,ratio,mean,threshold" and len(rows) == 1 + views, renders
         acc = json.loads((res / "demo" / "accumulation" / f"{renders}.json").read_text())
@@ -327,10 +327,10 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     tsvs = sorted((res / "benchmarks").glob("*/*.tsv"))
     assert len(bench) == len(tsvs) - 1  # every job's but the summary's own (written after it)
     erase = bench[bench["rule"] == "erase_frames"]
-    assert sorted(erase["variant"]) == sorted(["nsa", "skip", "per_frame", "unrectified", "pca_box"])
+    assert sorted(erase["variant"]) == sorted(["method", "skip", "per_frame", "unrectified", "pca_box"])
     assert (bench["seconds"] > 0).all() and bench.loc[bench["rule"] == "train_stage1", "preset"].tolist() == ["fast"]
     curves = pd.read_csv(summary_dir / "curves.csv")
-    assert set(curves["run"]) == {"stage1", "stage2.nsa"} and set(curves["preset"]) == {"fast"}
+    assert set(curves["run"]) == {"stage1", "stage2.method"} and set(curves["preset"]) == {"fast"}
     assert np.isclose(curves.loc[curves["run"] == "stage1", "psnr"].iloc[-1], report["curve"][-1]["psnr"])
     tidy = pd.read_csv(summary_dir / "metrics.csv")
     row = tidy[(tidy["source"] == "removal") & (tidy["item"] == "nerase (erased frames)") & (tidy["metric"] == "masked_psnr")]
@@ -511,7 +511,7 @@ def test_held_out_object_free_photos_reach_nothing_but_the_scoring(tmp_path: Pat
     # the held-out frames get no mask and are not erased: their photos go through untouched
     assert sorted(p.stem for p in (res / "masks").glob("*.png")) == sorted(f["name"] for f in meta["frames"]
                                                                            if f["split"] == "train")
-    for kind in ("nsa", "per_frame"):
+    for kind in ("method", "per_frame"):
         rep = json.loads((res / "erased" / kind / "inpaint_report.json").read_text())
         assert rep["held_out_frames_copied"] == 6
         for n in free:

@@ -165,8 +165,8 @@ def outputs(ws: Workspace, name: str) -> dict:
              "with_object": base / "path" / "with_object" / "rgb.mp4",
              "without_object": base / "path" / "without_object" / "rgb.mp4",
              "removal": base / "removal" / "metrics.json", "curve": base / "stage1" / "curve.csv",
-             "curve_stage2": base / "stage2" / "nsa" / "curve.csv",
-             "stage1_renders": base / "stage1" / "renders" / "rgb", "stage2_renders": base / "stage2" / "nsa" / "renders" / "rgb"}
+             "curve_stage2": base / "stage2" / "method" / "curve.csv",
+             "stage1_renders": base / "stage1" / "renders" / "rgb", "stage2_renders": base / "stage2" / "method" / "renders" / "rgb"}
     out = {k: _rel(ws, p) for k, p in files.items() if p.exists()}
     if (base / "removal" / "metrics.json").is_file():
         out.update(removal_table(read_json(base / "removal" / "metrics.json")))

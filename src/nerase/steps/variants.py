@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 #: The method (NeRaser): its stage-two field is the scene without the object.
-METHOD = "nsa"
+METHOD = "method"
 
 #: The keys of the config's ``removal.inpaint`` section, in the order a variant's options list them.
 INPAINT_KEYS = ("method", "model", "radius", "box_margin", "rest", "depth_weight")
