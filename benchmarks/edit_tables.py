@@ -16,6 +16,12 @@ true surfaces, and object isolation from 2, 3 and 4 views against the true boxes
   next to the NeRaser route (the removal geometry's box: the vote over every masked frame).
 
 Writes benchmarks/out/edit_tables.json.
+
+``--mesh RESULTS/SCENE ...`` measures the mesh levels on the given runs instead (any results folder
+whose scene is simulated and has run the mesh rule), and ``--publish ID`` writes them as a record of
+``docs/results/`` with each scene marked as one the level was tuned on (``--tuned``) or not:
+
+    .venv/bin/python benchmarks/edit_tables.py --mesh results_sims_fill/phone_box --publish mesh_level
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -39,6 +46,7 @@ from nerase.field.grid import load_checkpoint  # noqa: E402
 from nerase.geometry.box import box_iou  # noqa: E402
 from nerase.geometry.records import load_boxes, load_plane  # noqa: E402
 from nerase.io import describe_machine, read_json  # noqa: E402
+from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
 from nerase.scene import Scene, load_masks  # noqa: E402
 from nerase.steps.geometry import field_depth, object_silhouettes  # noqa: E402
 
@@ -132,12 +140,89 @@ def isolation_rows(res: Path, name: str, obj: str, opacity: float) -> dict:
     return out
 
 
+#: the scenes the mesh level (``mesh.opacity``) was chosen on (docs/results.md#older_mesh)
+TUNED = ("demo", "multi_box")
+MESH_COLUMNS = ["scene", "role", "stage one's depth", "level", "faces", "accuracy mean (cm)", "accuracy p95 (cm)",
+                "completeness mean (cm)", "completeness p95 (cm)", "Chamfer mean (cm)", "Chamfer p95 (cm)"]
+
+
+def stage1_depth(run: Path) -> str:
+    """What depth supervised the run's stage one (the removal scores' record of the inputs, if any)."""
+    rec = run / "removal" / "metrics.json"
+    return read_json(rec).get("inputs", {}).get("depth", "?") if rec.is_file() else "?"
+
+
+def mesh_table_rows(runs: list[Path], opacities: list[float], tuned: set[str]) -> list[list]:
+    rows = []
+    for run in runs:
+        out = mesh_rows(run.parent, run.name, opacities)
+        for lv in out["levels"]:
+            if "error" in lv:  # no surface at this level: a row without numbers, the reason in the record's notes
+                rows.append([run.name, "tuned on" if run.name in tuned else "reported", stage1_depth(run),
+                             lv["opacity"], 0] + [None] * 6)
+                continue
+            if "chamfer_m" not in lv:
+                raise SystemExit(f"{run}: no simulator truth (RESULTS/sim/SCENE/gt): nothing to score")
+            cm = {k: rounded(100 * v, 1) for k, v in lv["chamfer_m"].items()}
+            rows.append([run.name, "tuned on" if run.name in tuned else "reported", stage1_depth(run), lv["opacity"],
+                         lv["faces"], cm["accuracy_mean"], cm["accuracy_p95"], cm["completeness_mean"],
+                         cm["completeness_p95"], cm["chamfer_mean"], cm["chamfer_p95"]])
+    return rows
+
+
+def publish_mesh(args: argparse.Namespace) -> None:
+    rows = mesh_table_rows(args.mesh, args.opacities, set(args.tuned))
+    code, date, host = run_provenance(args.mesh[0].parent, checkout=True)
+    here = shlex.join(["benchmarks/edit_tables.py", *sys.argv[1:]])
+    best = []
+    for run in args.mesh:
+        mine = [r for r in rows if r[0] == run.name]
+        top = min((r for r in mine if r[9] is not None), key=lambda r: r[9])
+        best.append(f"{run.name}: the lowest mean Chamfer at level {top[3]} ({top[9]} cm); the default "
+                    f"{MeshConfig().opacity} gives {next((r[9] for r in mine if r[3] == MeshConfig().opacity), None)} cm")
+    reported = [r for r in rows if r[1] == "reported"]
+    for level in args.opacities:
+        ratios = []
+        for run in {r[0] for r in reported}:
+            mine = [r[9] for r in reported if r[0] == run and r[9] is not None]
+            here_ = next((r[9] for r in reported if r[0] == run and r[3] == level), None)
+            ratios.append(float("inf") if here_ is None else here_ / min(mine))
+        best.append(f"Level {level} on the reported scenes: mean Chamfer at most {max(ratios):.2f} times each "
+                    f"scene's lowest (the worst case over {len(ratios)} scenes), "
+                    f"{sum(r <= 1.0 for r in ratios)} of them at their lowest.")
+    rec = make_record(
+        args.publish, "The mesh level on scenes that did not choose it",
+        "Meshes of each run's stage-one field at several surface levels (the opacity one march step reaches; "
+        f"the default mesh.opacity is {MeshConfig().opacity}, chosen on {', '.join(TUNED)}: older_mesh), sampled "
+        "by area against the points of the simulator's exact depth maps through the true cameras, inside the "
+        "meshed box; accuracy mesh to truth, completeness truth to mesh, Chamfer their mean.",
+        [here], [table("Mesh levels against the simulator's surfaces", MESH_COLUMNS, rows, group="scene",
+                       best={"Chamfer mean (cm)": "min"})],
+        inputs={"perfect": [], "estimated": []}, notes=best + list(args.note), order=args.order,
+        code=code, date=date, host=host)
+    print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, default=ROOT / "results")
     ap.add_argument("--opacities", type=float, nargs="+", default=[0.5, 0.2, 0.1, 0.05], help="mesh levels to measure")
     ap.add_argument("--isolate-opacity", type=float, default=IsolateConfig().opacity)
+    ap.add_argument("--mesh", type=Path, nargs="+", metavar="RESULTS/SCENE", help="mesh levels on these runs only")
+    ap.add_argument("--tuned", nargs="*", default=list(TUNED), help="the scenes the level was chosen on")
+    ap.add_argument("--publish", metavar="ID", help="with --mesh: write the record docs/results/ID.json")
+    ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
+    ap.add_argument("--order", type=int, default=40, help="the record's place on the results page")
     args = ap.parse_args()
+    if args.mesh:
+        if args.publish:
+            publish_mesh(args)
+        else:
+            for r in mesh_table_rows(args.mesh, args.opacities, set(args.tuned)):
+                print(r)
+        return
+    if args.publish:
+        raise SystemExit("--publish needs --mesh")
     res = args.results
     result = {"machine": describe_machine(), "mesh": {}, "isolation": {}, "isolate_opacity": args.isolate_opacity}
     for name in ("demo", "multi_box", "lego"):

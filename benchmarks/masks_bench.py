@@ -18,6 +18,13 @@ Shared real data (``../shared/data``, skipped when absent): ``statue`` (imported
 first-frame mask, compared with the given masks; each also runs from the given first mask
 (``provided``), which measures the propagation alone.
 
+``--pedestal``: the pedestal split's report instead. Each object of the given sims (default
+:data:`PEDESTAL_SCENES`) runs with depth twice, the split as it is and the split off (the
+depth region kept whole), with what the split decided in the first frame and why; the pedestal
+sim (a bronze figure on a stone plinth) is where it should split, the others where it should not.
+``--publish ID`` writes the table as ``docs/results/ID.json`` with each scene marked as one the
+thresholds were set on (:data:`PEDESTAL_TUNED`) or not.
+
 IoU is over the frames where the true mask is not empty; ``false_pos`` counts frames with an empty
 truth but a non-empty mask. Time per frame is the wall time of first frame + propagation divided by
 the number of frames (2 CPU threads for OpenCV). Results: a table on stdout, the JSON in
@@ -29,10 +36,12 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import shlex
 import shutil
 import sys
 import time
 from pathlib import Path
+from unittest import mock
 
 import cv2
 import numpy as np
@@ -44,7 +53,10 @@ sys.path.insert(0, str(ROOT / "src"))
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import InputError, write_json  # noqa: E402
 from nerase.io import describe_machine as machine  # noqa: E402
-from nerase.masks import contact_sheet, object_masks  # noqa: E402
+from nerase.masks import contact_sheet, first_frame, object_masks  # noqa: E402
+from nerase.masks.pedestal import PedestalSplit  # noqa: E402
+from nerase.publish import make_record, rounded, write_record  # noqa: E402
+from nerase.publish import table as record_table  # noqa: E402
 from nerase.scene import Scene  # noqa: E402
 from nerase.sim.render import simulate  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
@@ -52,7 +64,13 @@ from nerase.sim.spec import load_spec  # noqa: E402
 SHARED = ROOT.parent / "shared" / "data"
 OUT = ROOT / "benchmarks" / "out"
 WORK = OUT / "masks"
-SIM = ["demo", "multi", "effects", "border", "small_object", "plain_support", "tall_object", "grazing", "tilted_far"]
+SIM = ["demo", "multi", "effects", "border", "small_object", "plain_support", "tall_object", "grazing", "tilted_far",
+       "pedestal", "phone_box", "wall_plaque"]
+#: the scenes the pedestal split's thresholds were set on (nerase.masks.pedestal's measurements: the
+#: SPIn-NeRF statue, the multi scene's ball, the demo's and multi's box faces) and the scenes of its
+#: report (--pedestal): the pedestal sim, where it should split, and sims where it should not
+PEDESTAL_TUNED = ("statue", "demo", "multi")
+PEDESTAL_SCENES = ["demo", "multi", "pedestal", "phone_box", "grazing", "tilted_far", "tall_object", "wall_plaque"]
 REAL = {
     "statue": {"downscale": 2},
     "labelfusion": {"sequence": "masks", "depth": {"scale": 1e-4, "shift": 3}},
@@ -145,6 +163,61 @@ def run_sim(name: str, rebuild: bool) -> list[dict]:
     return rows
 
 
+def run_pedestal(name: str, rebuild: bool) -> list[dict]:
+    """Each object with depth, the pedestal split as it is and off; what it decided, and why."""
+    root = build_sim(name, rebuild)
+    scene = Scene(root / "scene")
+    objects = [o["name"] for o in json.loads((root / "capture" / "objects.json").read_text())]
+    real = first_frame.split_pedestal
+    rows = []
+    for obj in objects:
+        truth = sim_truth(root, scene, obj)
+        first = next((i for i, g in enumerate(truth) if np.count_nonzero(g) >= MIN_PROMPT_PX), None)
+        if first is None:
+            continue
+        prompt = {"frame": scene.names[first], "points": [interior_click(truth[first])], "object": obj}
+        decided: list[PedestalSplit] = []
+
+        def recorded(*a, _decided=decided, **k):
+            _decided.append(real(*a, **k))
+            return _decided[-1]
+
+        with mock.patch.object(first_frame, "split_pedestal", recorded):
+            on = evaluate(scene, truth, prompt, "auto", root / f"sheet_{obj}_pedestal_on.png")
+        with mock.patch.object(first_frame, "split_pedestal", lambda image, region, *a, **k: PedestalSplit(
+                region, False, "the split off")):
+            off = evaluate(scene, truth, prompt, "auto", root / f"sheet_{obj}_pedestal_off.png")
+        rows.append({"scene": name, "object": obj, "split": bool(decided and decided[0].split),
+                     "reason": decided[0].reason if decided else "no depth region (the split never ran)",
+                     "on": on, "off": off})
+        print(name, obj, rows[-1]["split"], rows[-1]["reason"], on.get("median_iou"), off.get("median_iou"),
+              file=sys.stderr, flush=True)
+    return rows
+
+
+PEDESTAL_COLUMNS = ["scene", "role", "object", "split in the first frame", "why", "median IoU, split as it is",
+                    "median IoU, split off", "worst IoU, split as it is", "worst IoU, split off"]
+
+
+def publish_pedestal(rid: str, rows: list[dict], notes: list[str]) -> Path:
+    out = [[r["scene"], "tuned on" if r["scene"] in PEDESTAL_TUNED else "reported", r["object"],
+            "yes" if r["split"] else "no", r["reason"], rounded(r["on"].get("median_iou"), 3),
+            rounded(r["off"].get("median_iou"), 3), rounded(r["on"].get("worst_iou"), 3),
+            rounded(r["off"].get("worst_iou"), 3)] for r in rows]
+    rec = make_record(
+        rid, "The pedestal split on scenes that did not set its thresholds",
+        "One click (the most interior pixel of the object's true mask in the first frame it covers 20 pixels "
+        "or more) per object of each sim, masks with the simulator's exact depth, the pedestal split "
+        "(nerase.masks.pedestal) as it is and off (the depth region kept whole); median and worst IoU over the "
+        "frames against the simulator's true masks of the clicked object. The thresholds were set on the "
+        f"SPIn-NeRF statue and on the measurements of {', '.join(PEDESTAL_TUNED[1:])} its docstring names.",
+        [shlex.join(["benchmarks/masks_bench.py", *sys.argv[1:]])],
+        [record_table("The split's decision and the masks with it and without it", PEDESTAL_COLUMNS, out,
+                      group="scene")],
+        inputs={"perfect": ["depth", "poses"], "estimated": []}, notes=notes, order=45)
+    return write_record(ROOT / "docs" / "results", rec)
+
+
 def run_real(name: str) -> list[dict]:
     if not (SHARED / name).is_dir():
         logging.warning("shared data %s absent: skipped", SHARED / name)
@@ -183,9 +256,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("scenes", nargs="*", help=f"subset of {', '.join(SIM + list(REAL))}")
     ap.add_argument("--rebuild", action="store_true", help="re-simulate and re-import the sim scenes")
+    ap.add_argument("--pedestal", action="store_true", help="the pedestal split's report (see the docstring)")
+    ap.add_argument("--publish", metavar="ID", help="with --pedestal: write docs/results/ID.json")
+    ap.add_argument("--note", action="append", default=[], help="a note on the run (repeatable, with --publish)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     cv2.setNumThreads(2)
+    if args.pedestal:
+        unknown = sorted(set(args.scenes) - set(SIM))
+        if unknown:
+            ap.error(f"unknown sim scene(s) {', '.join(unknown)}")
+        rows = [r for name in args.scenes or PEDESTAL_SCENES for r in run_pedestal(name, args.rebuild)]
+        write_json(OUT / "masks_pedestal.json", {"machine": machine(), "rows": rows})
+        if args.publish:
+            print(f"wrote {publish_pedestal(args.publish, rows, args.note)}")
+        return
+    if args.publish:
+        ap.error("--publish needs --pedestal")
     wanted = args.scenes or SIM + list(REAL)
     unknown = sorted(set(wanted) - set(SIM) - set(REAL))
     if unknown:

@@ -66,6 +66,14 @@ definitions:
         maxItems: 2
         default: [0.0, 0.0]
       yaw_deg: {description: rotation about the plane normal, type: number, default: 0.0}
+      elevation:
+        description: >
+          the object's base above the support plane, in metres (0: standing on it); an object
+          standing on another (a statue on its plinth) has the other's height. Its never-seen-area
+          truth stays that of the support under its footprint.
+        type: number
+        minimum: 0
+        default: 0.0
       mirror:
         description: >
           the object's mirror image: its local x axis reversed before the yaw (geometry and texture;

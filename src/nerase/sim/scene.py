@@ -142,31 +142,32 @@ def _load_mesh(obj: dict):
 
 def _build_object(obj: dict, seed: int, k: int) -> tuple[SceneObject, Surface]:
     px, py = obj["position"]
+    lift = float(obj.get("elevation", 0.0))  # its base above the support: standing on another object
     rot = rot_z(np.deg2rad(obj["yaw_deg"]))
     if obj.get("mirror"):  # the object's mirror image: its local x reversed (a reflection, det -1)
         rot = rot @ np.diag([-1.0, 1.0, 1.0])
     shape = obj["shape"]
     if shape == "box":
         half = np.asarray(obj["size"], float) / 2.0
-        center = np.array([px, py, half[2]])
+        center = np.array([px, py, lift + half[2]])
         prim = BoxPrimitive(center, rot, half)
         corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half[:2]
         footprint = corners @ rot[:2, :2].T + [px, py]
     elif shape == "cylinder":
         r, hz = float(obj["radius"]), float(obj["height"]) / 2.0
         half = np.array([r, r, hz])
-        center = np.array([px, py, hz])
+        center = np.array([px, py, lift + hz])
         prim = Cylinder(center, rot, r, hz)
         footprint = _circle((px, py), r)
     elif shape == "sphere":
         r = float(obj["radius"])
         half = np.array([r, r, r])
-        center = np.array([px, py, r])
+        center = np.array([px, py, lift + r])
         prim = Sphere(center, r)
         footprint = _circle((px, py), r)
     elif shape == "mesh":
         verts, tris, half = _load_mesh(obj)
-        center = np.array([px, py, half[2]])
+        center = np.array([px, py, lift + half[2]])
         world_verts = verts @ rot.T + center
         prim = TriangleMesh(world_verts, tris)
         hull = cv2.convexHull(world_verts[:, :2].astype(np.float32)).reshape(-1, 2)
