@@ -170,3 +170,43 @@ def test_a_negative_click_carries_colours_only_when_they_tell_the_parts_apart(mo
     monkeypatch.setattr(pedestal, "MIN_SEPARATION", out.separation + 1.0)  # as if the colours were close
     out = split_pedestal(*args, negative=np.array([[50, 85]]))
     assert out.split and out.colours is None  # the prompt frame split, nothing for the other frames
+
+
+def test_the_pedestal_sim_one_click_on_the_figure_leaves_the_plinth_out(tmp_path) -> None:
+    """Through the simulator and the mask step, on a scene the thresholds were not set on
+    (config/sim/pedestal.yaml: a bronze figure standing on a stone plinth, ``elevation``): the
+    simulator stands the figure on the plinth, and one click on the figure with exact depth gives
+    its mask without the plinth in every frame; with the split off the depth region is figure and
+    plinth (measured at 8 frames of 128x96: median IoU 1.0 against 0.37)."""
+    import json
+    from pathlib import Path
+    from unittest import mock
+
+    from nerase.importers import import_scene
+    from nerase.masks import first_frame, object_masks
+    from nerase.masks.pedestal import PedestalSplit
+    from nerase.scene import Scene, read_mask
+    from nerase.sim.render import simulate
+    from nerase.sim.spec import load_spec
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "config" / "sim" / "pedestal.yaml")
+    spec["frames"], spec["image"]["width"], spec["image"]["height"] = 8, 128, 96
+    simulate(spec, tmp_path / "capture", tmp_path / "gt", progress=False)
+    figure, plinth = json.loads((tmp_path / "gt" / "scene.json").read_text())["objects"]
+    top = plinth["box"]["center"][2] + plinth["box"]["half_extents"][2]
+    assert abs(figure["box"]["center"][2] - figure["box"]["half_extents"][2] - top) < 1e-6  # it stands on it
+    import_scene(tmp_path / "capture", tmp_path / "scene", "pedestal", {})
+    scene = Scene(tmp_path / "scene")
+    truth = [read_mask(tmp_path / "gt" / "masks" / "figure" / f"{n}.png") for n in scene.names]
+    px = np.argwhere(truth[0])
+    v, u = px[np.abs(px - px.mean(axis=0)).sum(axis=1).argmin()]  # the figure's middle in the first frame
+    prompt = {"frame": scene.names[0], "points": [[int(u), int(v)]], "object": "figure"}
+
+    def median_iou(res) -> float:
+        return float(np.median([(m & g).sum() / (m | g).sum() for m, g in zip(res.masks, truth, strict=True)]))
+
+    on = median_iou(object_masks(scene, prompt))
+    with mock.patch.object(first_frame, "split_pedestal",
+                           lambda image, region, *a, **k: PedestalSplit(region, False, "off")):
+        off = median_iou(object_masks(scene, prompt))
+    assert on > 0.9 and off < 0.6, (on, off)
