@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/boost_bench.py fox        # fox /8 (field_bench's protocol), stage one 300 s
     .venv/bin/python benchmarks/boost_bench.py one_side   # config/sim/one_side.yaml: a 90 degree arc
+    .venv/bin/python benchmarks/boost_bench.py border     # any config/sim/NAME.yaml (border: a partial arc)
 
 Both: a stage-one field trained with the balanced preset for ``--stage1`` seconds, then
 :func:`nerase.steps.boost.boost_scene` with the config's boost defaults (``--set key=value`` for
@@ -53,12 +54,15 @@ from nerase.steps.boost import boost_config, boost_scene, start_field  # noqa: E
 PAPER = "NeRF This! Table 1, frame 4: accumulation ratio 0.819 before boosting, 0.971 after"
 
 
-def sim_scene(work: Path) -> tuple[Scene, dict]:
-    spec = load_spec(ROOT / "config" / "sim" / "one_side.yaml")
-    out = work / "one_side"
+SIMS = sorted(p.stem for p in (ROOT / "config" / "sim").glob("*.yaml"))
+
+
+def sim_scene(work: Path, name: str = "one_side") -> tuple[Scene, dict]:
+    spec = load_spec(ROOT / "config" / "sim" / f"{name}.yaml")
+    out = work / name
     if not (out / "scene" / "cameras.json").is_file():
         simulate(spec, out / "capture", out / "gt", progress=False)
-        import_scene(out / "capture", out / "scene", "one_side", {"holdout": {"every": 5, "offset": 2}})
+        import_scene(out / "capture", out / "scene", name, {"holdout": {"every": 5, "offset": 2}})
     return Scene(out / "scene"), spec
 
 
@@ -115,7 +119,7 @@ def equal_time_control(scene: Scene, ckpt: Path, opts: dict, boosted: dict) -> d
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", choices=["fox", "one_side"])
+    ap.add_argument("scene", choices=["fox", *SIMS], help="fox, or a simulated scene (config/sim/NAME.yaml)")
     ap.add_argument("--stage1", type=float, default=300.0, help="stage-one training seconds (balanced preset)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="boost options")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
@@ -130,7 +134,7 @@ def main() -> None:
     if args.scene == "fox":
         scene = prepare("fox", args.work)
     else:
-        scene, spec = sim_scene(args.work)
+        scene, spec = sim_scene(args.work, args.scene)
     ckpt = args.start or out_root / f"boost_{name}_stage1.pt"
     t0 = time.perf_counter()
     stage1 = {"train_time_s": None, "steps": None, "curve": [], "checkpoint": str(ckpt)}
