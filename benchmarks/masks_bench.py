@@ -214,7 +214,7 @@ def publish_pedestal(rid: str, rows: list[dict], notes: list[str]) -> Path:
         [shlex.join(["benchmarks/masks_bench.py", *sys.argv[1:]])],
         [record_table("The split's decision and the masks with it and without it", PEDESTAL_COLUMNS, out,
                       group="scene")],
-        inputs={"perfect": ["depth", "poses"], "estimated": []}, notes=notes, order=45)
+        inputs={"perfect": ["depth", "poses"], "estimated": ["masks"]}, notes=notes, order=45)
     return write_record(ROOT / "docs" / "results", rec)
 
 
