@@ -221,3 +221,38 @@ def test_a_run_s_provenance_is_its_summary_s_or_refused(tmp_path: Path) -> None:
     assert "commit" in git_state and host["cores"] >= 1
     assert rounded(1.23456, 2) == 1.23 and rounded(None, 2) is None
     assert rounded(float("nan"), 2) is None and rounded(float("inf"), 2) is None
+
+
+def _record_rows(rid: str) -> tuple[list[str], list[list]]:
+    rec = json.loads((ROOT / "docs" / "results" / f"{rid}.json").read_text())
+    return rec["tables"][0]["columns"], rec["tables"][0]["rows"]
+
+
+def test_the_mesh_level_record_backs_the_default() -> None:
+    """docs/editing.md and tuning.md: on the scenes that did not choose it, the default level has the
+    lowest mean Chamfer and the lowest worst ratio to each scene's best."""
+    from nerase.edit.mesh import MeshConfig
+
+    cols, rows = _record_rows("mesh_level")
+    at = {c: i for i, c in enumerate(cols)}
+    reported = [r for r in rows if r[at["role"]] == "reported"]
+    scenes = sorted({r[at["scene"]] for r in reported})
+    levels = sorted({r[at["level"]] for r in reported})
+    chamfer = {(r[at["scene"]], r[at["level"]]): r[at["Chamfer mean (cm)"]] for r in reported}
+    best = {s: min(v for (t, _), v in chamfer.items() if t == s and v is not None) for s in scenes}
+    worst = {lv: max((chamfer[s, lv] or float("inf")) / best[s] for s in scenes) for lv in levels}
+    mean = {lv: sum(chamfer[s, lv] or float("inf") for s in scenes) / len(scenes) for lv in levels}
+    default = MeshConfig().opacity
+    assert len(scenes) >= 3 and min(mean, key=mean.get) == default and min(worst, key=worst.get) == default, (mean, worst)
+
+
+def test_the_pedestal_record_splits_the_figure_only() -> None:
+    """tuning.md: on the scenes that did not set its thresholds the split fires on the figure on its
+    plinth, lifting its IoU, and on no other object (no other mask changes)."""
+    cols, rows = _record_rows("pedestal_split")
+    at = {c: i for i, c in enumerate(cols)}
+    split = [r for r in rows if r[at["split in the first frame"]] == "yes"]
+    assert [(r[at["scene"]], r[at["object"]]) for r in split] == [("pedestal", "figure")], split
+    assert split[0][at["median IoU, split as it is"]] > split[0][at["median IoU, split off"]] + 0.3
+    others = [r for r in rows if r not in split]
+    assert others and all(r[at["median IoU, split as it is"]] == r[at["median IoU, split off"]] for r in others)
