@@ -2,13 +2,14 @@
 
     .venv/bin/python benchmarks/boost_bench.py fox        # fox /8 (field_bench's protocol), stage one 300 s
     .venv/bin/python benchmarks/boost_bench.py one_side   # config/sim/one_side.yaml: a 90 degree arc
+    .venv/bin/python benchmarks/boost_bench.py statue     # the shared statue or labelfusion, as field_bench imports them
     .venv/bin/python benchmarks/boost_bench.py border     # any config/sim/NAME.yaml (border: a partial arc)
 
-Both: a stage-one field trained with the balanced preset for ``--stage1`` seconds, then
+Each: a stage-one field trained with the balanced preset for ``--stage1`` seconds, then
 :func:`nerase.steps.boost.boost_scene` with the config's boost defaults (``--set key=value`` for
 others, ``walk.step=0.3`` for nested keys): the boosted run and the control (the same field trained
-as many steps on the photos alone). Fox scores the 7 held-out photos; the simulated scene also
-scores every walked evaluation view against the simulator's truth rendered at its pose
+as many steps on the photos alone). A shared capture scores its held-out photos (fox's 7); a
+simulated scene also scores every walked evaluation view against the simulator's truth rendered at its pose
 (:func:`nerase.sim.render.render_views`). Everything lands in benchmarks/out/boost_NAME/ (the boost
 folder) and benchmarks/out/boost_NAME.json.
 
@@ -37,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from field_bench import prepare  # noqa: E402
+from field_bench import SCENES, prepare  # noqa: E402
 
 from nerase.boost.loop import continuation_config  # noqa: E402
 from nerase.field.config import make_config  # noqa: E402
@@ -119,7 +120,9 @@ def equal_time_control(scene: Scene, ckpt: Path, opts: dict, boosted: dict) -> d
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", choices=["fox", *SIMS], help="fox, or a simulated scene (config/sim/NAME.yaml)")
+    real = [n for n in SCENES if n != "lego"]  # lego's background is empty: no walked view to boost
+    ap.add_argument("scene", choices=[*real, *SIMS],
+                    help=f"{', '.join(real)} (the shared captures), or a simulated scene (config/sim/NAME.yaml)")
     ap.add_argument("--stage1", type=float, default=300.0, help="stage-one training seconds (balanced preset)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="boost options")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
@@ -131,8 +134,8 @@ def main() -> None:
     name = args.name or args.scene
     out_root = ROOT / "benchmarks" / "out"
     spec = None
-    if args.scene == "fox":
-        scene = prepare("fox", args.work)
+    if args.scene in SCENES:
+        scene = prepare(args.scene, args.work)
     else:
         scene, spec = sim_scene(args.work, args.scene)
     ckpt = args.start or out_root / f"boost_{name}_stage1.pt"
