@@ -287,6 +287,32 @@ def test_appearance_gradient_to_colour_is_the_transpose() -> None:
     np.testing.assert_allclose(grad_rgb, np.einsum("nji,nj->ni", a, g), rtol=1e-6)
 
 
+def test_training_views_are_scored_through_their_appearance_codes(tiny_scene: Scene, tmp_path: Path) -> None:
+    """A photo taken darker (its exposure at 0.6): training with appearance codes fits the drift into
+    the photo's code and the field keeps the scene's colour, so the render step scores that training
+    view through its code (the fit: far above the field's own colour against the darker photo) and
+    the held-out views through none; the rendered images stay the field's colour."""
+    from PIL import Image
+
+    from nerase.steps.render import render_scene_views
+
+    root = tmp_path / "scene"
+    shutil.copytree(tiny_scene.root, root)
+    scene = Scene(root)
+    k = scene.indices("train")[1]
+    dark = np.round(scene.image(k) * 0.6).astype(np.uint8)
+    Image.fromarray(dark).save(root / scene.frames[k].image)
+    cfg = make_config("fast", **{**FAST, "appearance": True, "appearance_lr": 1e-2})
+    train(scene, cfg, checkpoint=tmp_path / "f.pt", progress=False)
+    rep = render_scene_views(root, tmp_path / "f.pt", tmp_path / "r", threads=2)
+    view = {v["name"]: v for v in rep["views"]}
+    f = scene.frames[k]
+    assert view[f.name]["appearance"] and not any(v["appearance"] for v in rep["views"] if v["split"] == "eval")
+    own = np.asarray(Image.open(tmp_path / "r" / "rgb" / f"{f.name}.png")).astype(np.float32) / 255
+    raw = psnr(own, dark)  # the field's own colour against the darker photo
+    assert view[f.name]["psnr"] > raw + 3.0, (view[f.name]["psnr"], raw)  # measured 32.29 against 16.60
+
+
 def test_torch_reference_matches_the_kernels_forward_and_backward() -> None:
     """The torch implementation (the CUDA path) renders and differentiates like the kernels."""
     f = random_field(resolution=9, t_stop=0.0)

@@ -2,12 +2,22 @@
 
 Rendered colour c becomes ``A_i c + b_i`` for image i before the loss, so the field itself learns
 the scene's colour and the per-image drift goes into (A_i, b_i). Initialised to the identity and
-optimised with Adam alongside the field; held-out views are rendered with the identity.
+optimised with Adam alongside the field; held-out views are rendered with the identity. A
+checkpoint keeps each training image's code by its name (``appearance``); :func:`apply_code`
+puts one on a rendered image, so a training view is scored against its photo as it was fitted.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+
+def apply_code(rgb: np.ndarray, code) -> np.ndarray:
+    """``rgb`` (..., 3) through one image's code (12 numbers: the 3x3 offset from the identity,
+    row-major, then the bias), as :meth:`AppearanceCodes.apply` does in training."""
+    code = np.asarray(code, np.float64)
+    a = code[:9].reshape(3, 3) + np.eye(3)
+    return (np.asarray(rgb, np.float64) @ a.T + code[9:]).astype(np.float32)
 
 
 class AppearanceCodes:

@@ -9,6 +9,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from nerase.field.appearance import apply_code
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
 from nerase.io import atomic_dir
@@ -27,12 +28,16 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     """Render all frames: ``rgb/NAME.png``, ``depth/NAME.npy`` (z-depth in source-world units),
     ``acc/NAME.png`` (opacity, 0-255). Returns per-view PSNR/SSIM against the input images (with
     ``score``; without it, for a field of another scene than the photos show, an edited one, only
-    the render times), render times, and means per split."""
+    the render times), render times, and means per split. The images are the field's own colours;
+    a training view whose appearance code the checkpoint keeps is scored through that code (its
+    photo's exposure and white balance as training fitted them: the field's fit), held-out views
+    through none."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     near, far = checkpoint_bounds(extra)
     if boxes is None and extra.get("skip_boxes"):  # a stage-two field: nothing was learned inside
         boxes = [Box.from_dict(b) for b in extra["skip_boxes"]]
+    codes = extra.get("appearance") or {}  # training images' codes by name (training with appearance)
     views = []
     with atomic_dir(out_dir) as tmp:
         for sub in ("rgb", "depth", "acc"):
@@ -47,7 +52,9 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             view = {"name": f.name, "split": f.split, "mean_acc": float(out["acc"].mean()), "seconds": seconds}
             if score:
                 gt = scene.image(i)
-                view.update(psnr=psnr(out["rgb"], gt), ssim=ssim(out["rgb"], gt))
+                code = codes.get(f.name)
+                seen = out["rgb"] if code is None else np.clip(apply_code(out["rgb"], code), 0.0, 1.0)
+                view.update(psnr=psnr(seen, gt), ssim=ssim(seen, gt), appearance=code is not None)
             views.append(view)
     summary = {}
     keys = ("psnr", "ssim", "seconds") if score else ("seconds",)
