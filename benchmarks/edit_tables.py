@@ -142,12 +142,13 @@ def isolation_rows(res: Path, name: str, obj: str, opacity: float) -> dict:
 
 #: the scenes the mesh level (``mesh.opacity``) was chosen on (docs/results.md#older_mesh)
 TUNED = ("demo", "multi_box")
-MESH_COLUMNS = ["scene", "role", "stage one's depth", "level", "faces", "accuracy mean (cm)", "accuracy p95 (cm)",
+MESH_COLUMNS = ["scene", "role", "the run's depth (not always the field's: see the notes)", "level", "faces", "accuracy mean (cm)", "accuracy p95 (cm)",
                 "completeness mean (cm)", "completeness p95 (cm)", "Chamfer mean (cm)", "Chamfer p95 (cm)"]
 
 
 def stage1_depth(run: Path) -> str:
-    """What depth supervised the run's stage one (the removal scores' record of the inputs, if any)."""
+    """The run's depth, as its removal scores record it (an estimate from photos is the geometry's and
+    the masks', not the field's unless ``depth_supervision: on``)."""
     rec = run / "removal" / "metrics.json"
     return read_json(rec).get("inputs", {}).get("depth", "?") if rec.is_file() else "?"
 
