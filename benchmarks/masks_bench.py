@@ -146,17 +146,23 @@ def evaluate(scene: Scene, truth: list[np.ndarray], prompt: dict, method: str, s
     }
 
 
-def run_sim(name: str, rebuild: bool) -> list[dict]:
+def sim_prompts(name: str, rebuild: bool):
+    """The sim's scene, and per object its true masks and ONE click (the most interior pixel of its
+    true mask in the first frame it covers :data:`MIN_PROMPT_PX` pixels or more)."""
     root = build_sim(name, rebuild)
     scene = Scene(root / "scene")
     objects = [o["name"] for o in json.loads((root / "capture" / "objects.json").read_text())]
-    rows = []
     for obj in objects:
         truth = sim_truth(root, scene, obj)
         first = next((i for i, g in enumerate(truth) if np.count_nonzero(g) >= MIN_PROMPT_PX), None)
-        if first is None:
-            continue
-        prompt = {"frame": scene.names[first], "points": [interior_click(truth[first])], "object": obj}
+        if first is not None:
+            yield root, scene, obj, truth, {"frame": scene.names[first], "points": [interior_click(truth[first])],
+                                            "object": obj}
+
+
+def run_sim(name: str, rebuild: bool) -> list[dict]:
+    rows = []
+    for root, scene, obj, truth, prompt in sim_prompts(name, rebuild):
         for method, reanchor, run in (("auto", True, "depth"), ("flow", True, "no depth"), ("flow", False, "flow only")):
             r = evaluate(scene, truth, prompt, method, root / f"sheet_{obj}_{run.replace(' ', '_')}.png", reanchor)
             rows.append({"scene": name, "object": obj, "input": "click", "run": run, **r})
@@ -165,17 +171,9 @@ def run_sim(name: str, rebuild: bool) -> list[dict]:
 
 def run_pedestal(name: str, rebuild: bool) -> list[dict]:
     """Each object with depth, the pedestal split as it is and off; what it decided, and why."""
-    root = build_sim(name, rebuild)
-    scene = Scene(root / "scene")
-    objects = [o["name"] for o in json.loads((root / "capture" / "objects.json").read_text())]
     real = first_frame.split_pedestal
     rows = []
-    for obj in objects:
-        truth = sim_truth(root, scene, obj)
-        first = next((i for i, g in enumerate(truth) if np.count_nonzero(g) >= MIN_PROMPT_PX), None)
-        if first is None:
-            continue
-        prompt = {"frame": scene.names[first], "points": [interior_click(truth[first])], "object": obj}
+    for root, scene, obj, truth, prompt in sim_prompts(name, rebuild):
         decided: list[PedestalSplit] = []
 
         def recorded(*a, _decided=decided, **k):
