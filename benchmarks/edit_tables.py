@@ -156,18 +156,16 @@ def stage1_depth(run: Path) -> str:
 def mesh_table_rows(runs: list[Path], opacities: list[float], tuned: set[str]) -> list[list]:
     rows = []
     for run in runs:
-        out = mesh_rows(run.parent, run.name, opacities)
-        for lv in out["levels"]:
+        head = [run.name, "tuned on" if run.name in tuned else "reported", stage1_depth(run)]
+        for lv in mesh_rows(run.parent, run.name, opacities)["levels"]:
             if "error" in lv:  # no surface at this level: a row without numbers, the reason in the record's notes
-                rows.append([run.name, "tuned on" if run.name in tuned else "reported", stage1_depth(run),
-                             lv["opacity"], 0] + [None] * 6)
+                rows.append([*head, lv["opacity"], 0] + [None] * 6)
                 continue
             if "chamfer_m" not in lv:
                 raise SystemExit(f"{run}: no simulator truth (RESULTS/sim/SCENE/gt): nothing to score")
             cm = {k: rounded(100 * v, 1) for k, v in lv["chamfer_m"].items()}
-            rows.append([run.name, "tuned on" if run.name in tuned else "reported", stage1_depth(run), lv["opacity"],
-                         lv["faces"], cm["accuracy_mean"], cm["accuracy_p95"], cm["completeness_mean"],
-                         cm["completeness_p95"], cm["chamfer_mean"], cm["chamfer_p95"]])
+            rows.append([*head, lv["opacity"], lv["faces"], cm["accuracy_mean"], cm["accuracy_p95"],
+                         cm["completeness_mean"], cm["completeness_p95"], cm["chamfer_mean"], cm["chamfer_p95"]])
     return rows
 
 
@@ -175,26 +173,28 @@ def publish_mesh(args: argparse.Namespace) -> None:
     rows = mesh_table_rows(args.mesh, args.opacities, set(args.tuned))
     code, date, host = run_provenance(args.mesh[0].parent, checkout=True)
     here = shlex.join(["benchmarks/edit_tables.py", *sys.argv[1:]])
+    scene, role, level, chamfer = (MESH_COLUMNS.index(c) for c in ("scene", "role", "level", "Chamfer mean (cm)"))
+    default = MeshConfig().opacity
     best = []
     for run in args.mesh:
-        mine = [r for r in rows if r[0] == run.name]
-        top = min((r for r in mine if r[9] is not None), key=lambda r: r[9])
-        best.append(f"{run.name}: the lowest mean Chamfer at level {top[3]} ({top[9]} cm); the default "
-                    f"{MeshConfig().opacity} gives {next((r[9] for r in mine if r[3] == MeshConfig().opacity), None)} cm")
-    reported = [r for r in rows if r[1] == "reported"]
-    for level in args.opacities:
+        mine = [r for r in rows if r[scene] == run.name]
+        top = min((r for r in mine if r[chamfer] is not None), key=lambda r: r[chamfer])
+        best.append(f"{run.name}: the lowest mean Chamfer at level {top[level]} ({top[chamfer]} cm); the default "
+                    f"{default} gives {next((r[chamfer] for r in mine if r[level] == default), None)} cm")
+    reported = [r for r in rows if r[role] == "reported"]
+    for lv in args.opacities:
         ratios = []
-        for run in {r[0] for r in reported}:
-            mine = [r[9] for r in reported if r[0] == run and r[9] is not None]
-            here_ = next((r[9] for r in reported if r[0] == run and r[3] == level), None)
-            ratios.append(float("inf") if here_ is None else here_ / min(mine))
-        best.append(f"Level {level} on the reported scenes: mean Chamfer at most {max(ratios):.2f} times each "
+        for run in {r[scene] for r in reported}:
+            mine = [r[chamfer] for r in reported if r[scene] == run and r[chamfer] is not None]
+            at_lv = next((r[chamfer] for r in reported if r[scene] == run and r[level] == lv), None)
+            ratios.append(float("inf") if at_lv is None else at_lv / min(mine))
+        best.append(f"Level {lv} on the reported scenes: mean Chamfer at most {max(ratios):.2f} times each "
                     f"scene's lowest (the worst case over {len(ratios)} scenes), "
                     f"{sum(r <= 1.0 for r in ratios)} of them at their lowest.")
     rec = make_record(
         args.publish, "The mesh level on scenes that did not choose it",
         "Meshes of each run's stage-one field at several surface levels (the opacity one march step reaches; "
-        f"the default mesh.opacity is {MeshConfig().opacity}, chosen on {', '.join(TUNED)}: older_mesh), sampled "
+        f"the default mesh.opacity is {default}, chosen on {', '.join(TUNED)}: older_mesh), sampled "
         "by area against the points of the simulator's exact depth maps through the true cameras, inside the "
         "meshed box; accuracy mesh to truth, completeness truth to mesh, Chamfer their mean.",
         [here], [table("Mesh levels against the simulator's surfaces", MESH_COLUMNS, rows, group="scene",

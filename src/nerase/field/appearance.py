@@ -12,12 +12,17 @@ from __future__ import annotations
 import numpy as np
 
 
+def code_matrices(codes) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b) of codes (..., 12): the 3x3 offset from the identity, row-major, then the bias; the one
+    reading of the code layout, for training (:meth:`AppearanceCodes.matrices`) and scoring."""
+    codes = np.asarray(codes, np.float64)
+    return codes[..., :9].reshape(*codes.shape[:-1], 3, 3) + np.eye(3), codes[..., 9:]
+
+
 def apply_code(rgb: np.ndarray, code) -> np.ndarray:
-    """``rgb`` (..., 3) through one image's code (12 numbers: the 3x3 offset from the identity,
-    row-major, then the bias), as :meth:`AppearanceCodes.apply` does in training."""
-    code = np.asarray(code, np.float64)
-    a = code[:9].reshape(3, 3) + np.eye(3)
-    return (np.asarray(rgb, np.float64) @ a.T + code[9:]).astype(np.float32)
+    """``rgb`` (..., 3) through one image's code, as :meth:`AppearanceCodes.apply` does in training."""
+    a, b = code_matrices(code)
+    return (np.asarray(rgb, np.float64) @ a.T + b).astype(np.float32)
 
 
 class AppearanceCodes:
@@ -29,8 +34,7 @@ class AppearanceCodes:
         self.step_count = 0
 
     def matrices(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params[images]
-        return p[:, :9].reshape(-1, 3, 3) + np.eye(3), p[:, 9:]
+        return code_matrices(self.params[images])
 
     def apply(self, rgb: np.ndarray, images: np.ndarray) -> np.ndarray:
         a, b = self.matrices(images)
