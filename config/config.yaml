@@ -36,6 +36,7 @@ field:
 # (see the removal section of config/schemas/config.schema.yaml).
 removal:
   inpaint: {method: telea, radius: 5, box_margin: auto}
+  shadows: {remove: true}  # the removed objects' cast shadows lifted from the photos (every variant)
   stage2: {max_time_s: 180}
   baselines: [per_frame, skip, unrectified, pca_box]  # (a) to (d) of the removal table; (e) rest_per_frame with rest: carry
 

@@ -105,6 +105,14 @@ def geometry_inputs(wildcards):
     return inputs
 
 
+def shadow_inputs(wildcards):
+    """The shadows step's inputs: the geometry step's and its folder (plane and boxes)."""
+    return {
+        **geometry_inputs(wildcards),
+        "geometry": f"{RESULTS}/{wildcards.scene}/geometry",
+    }
+
+
 def erase_inputs(wildcards):
     """The erase step's inputs for one variant, as its entry in nerase.steps.variants.VARIANTS
     needs them: the field's variants the geometry and the stage-one field, a variant that reuses
@@ -117,6 +125,8 @@ def erase_inputs(wildcards):
     inputs = {
         "scene": f"{base}/scene",
         "masks": f"{base}/masks",
+        # the removed objects' cast shadows lifted from the photos, for every variant alike
+        "shadows": f"{base}/shadows",
         **depth_inputs(wildcards),
     }
     if variant.field:

@@ -1,6 +1,30 @@
 # Erasing the object (NeRaser 3.7), stage two, and removal metrics against the truth.
 
 
+rule remove_shadows:
+    # the removed objects' cast shadows on the support plane, found from every photo and lifted
+    # (nerase.inpaint.shadow): every erase variant reads the relit photos
+    input:
+        unpack(shadow_inputs),
+    output:
+        shadows=directory(f"{RESULTS}/{{scene}}/shadows"),
+    log:
+        f"{RESULTS}/logs/remove_shadows/{{scene}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/remove_shadows/{{scene}}.tsv"
+    conda:
+        "../envs/nerase.yaml"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=20,
+    params:
+        shadows=config["removal"]["shadows"],
+        depth=depth_source,
+    script:
+        "../scripts/remove_shadows.py"
+
+
 rule erase_frames:
     # every training frame with the object erased: the method (erased/method) and the removal table's
     # baselines (per_frame: a, skip: b, unrectified: c, pca_box: d, rest_per_frame: e), see nerase.steps.variants

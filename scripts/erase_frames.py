@@ -18,5 +18,6 @@ with logged_step(sm.log[0]) as log:
         threads=sm.threads,
         depth=sm.params.depth,
         depth_dir=sm.input.get("depth"),
+        shadows_dir=sm.input.get("shadows"),
     )
     log.info("erased %d frames (%s): %s", frames, variant, {k: v for k, v in report.items() if k != "areas"})

@@ -646,7 +646,7 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
     masks = write_masks(scene, tmp_path / "masks")
     opts = {"method": "telea", "radius": 5, "box_margin": "auto"}
     frames, report = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out", opts)
-    assert frames == len(scene) and report == {"kind": "per_frame", "held_out_frames_copied": 0}
+    assert frames == len(scene) and report == {"kind": "per_frame", "held_out_frames_copied": 0, "relit_frames": 0}
     assert json.loads((tmp_path / "out" / "inpaint_report.json").read_text()) == report
     out = Scene(tmp_path / "out")
     expected = per_frame_inpaint(scene, masks, progress=False)
@@ -656,6 +656,17 @@ def test_erase_frames_per_frame_writes_the_erased_scene(sim_capture, tmp_path: P
         assert not out.depth(i)[m].any() and np.array_equal(out.depth(i)[~m], scene.depth(i)[~m])
         # the erased scene's masks are what was erased, not the capture's own (the simulator's truth)
         assert np.array_equal(out.mask(i), m) and out.frames[i].segm is None
+    # the shadows step's relit photos are read in place of the photos they replace, the others not
+    relit = tmp_path / "shadows" / "images"
+    relit.mkdir(parents=True)
+    grey = np.full_like(scene.image(2), 90)
+    Image.fromarray(grey).save(relit / f"{scene.names[2]}.png")
+    _, rep = erase_frames("per_frame", scene.root, tmp_path / "masks", tmp_path / "out_relit", opts,
+                          shadows_dir=tmp_path / "shadows")
+    lit = Scene(tmp_path / "out_relit")
+    assert rep["relit_frames"] == 1
+    assert np.array_equal(lit.image(2)[~masks[2]], grey[~masks[2]])
+    assert np.array_equal(lit.image(3), out.image(3))
     # held-out frames: neither erased nor read (no mask for them here), copied through byte for byte
     held = tmp_path / "held"
     shutil.copytree(scene.root, held)

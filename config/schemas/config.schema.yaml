@@ -82,6 +82,34 @@ properties:
               painted in each frame (inpaint), painted once in a few reference frames and carried
               to the others by depth (carry; baseline rest_per_frame then isolates it), or left to
               the stage-one field's skip-rendered colours (field, an ablation)
+      shadows:
+        type: object
+        default: {}
+        additionalProperties: false
+        description: >
+          the removed objects' cast shadows on the support plane, found from every photo and lifted
+          by relighting before any variant erases (nerase.inpaint.shadow)
+        properties:
+          remove: {type: boolean, default: true, description: "off: the photos are not changed"}
+          reach:
+            type: number
+            exclusiveMinimum: 0
+            default: 3.0
+            description: how far from the object a shadow is looked for, in the object's heights
+          dark:
+            type: number
+            exclusiveMinimum: 0
+            exclusiveMaximum: 1
+            default: 0.7
+            description: a cell of the plane is dark below this share of the support's lit level
+          other_dark:
+            type: number
+            minimum: 0
+            maximum: 1
+            default: 0.03
+            description: >
+              above this share of the support dark away from the object, its texture cannot be
+              told from a shadow and nothing is changed
       stage2:
         $ref: "field.schema.yaml"
         default: {}

@@ -224,6 +224,18 @@ class Scene:
         out.frames = frames
         return out
 
+    def with_images(self, folder: str | os.PathLike | None) -> Scene:
+        """The same scene whose frames with a ``folder/NAME.png`` read that image instead of their
+        own (a step's corrected photos: the shadows step's relit ones); the others keep theirs.
+        ``folder`` None or missing: the scene as it is."""
+        out = copy.copy(self)
+        if folder is None or not os.path.isdir(folder):
+            return out
+        root = Path(folder).resolve()
+        out.frames = [replace(f, image=str(root / f"{f.name}.png")) if (root / f"{f.name}.png").is_file() else f
+                      for f in self.frames]
+        return out
+
     def mask(self, i: int) -> np.ndarray | None:
         """bool HxW object mask."""
         rel = self.frames[i].mask

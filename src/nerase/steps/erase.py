@@ -97,6 +97,7 @@ def erase_frames(
     threads: int | None = None,
     depth: str = "sensor",
     depth_dir: str | Path | None = None,
+    shadows_dir: str | Path | None = None,
 ) -> tuple[int, dict]:
     """Erase the object from every frame of ``scene_dir`` (masks ``masks_dir``) the way ``variant``
     (a name in :data:`~nerase.steps.variants.VARIANTS`) does, into the scene folder ``out_dir``.
@@ -108,13 +109,16 @@ def erase_frames(
     held-out frames are copied through unread (their cameras are where stage two is rendered for
     the scoring). Variants that render the field need ``geometry_dir`` and the stage-one ``checkpoint``
     (loaded with ``threads``); one that reuses another variant's renders (``nsa``: the ``skip``
-    variant's) that variant's folder ``renders_dir``. Returns the number of frames written and the
+    variant's) that variant's folder ``renders_dir``. ``shadows_dir``: the shadows step's folder,
+    whose ``images/`` (the photos with the removed objects' cast shadows lifted,
+    :mod:`nerase.steps.shadows`) are read in place of the training photos they replace, by every
+    variant alike. Returns the number of frames written and the
     report (``inpaint_report.json``). ``depth`` / ``depth_dir``: the depth the reprojection uses
     and the erased scene carries (:func:`~nerase.scene.open_scene`).
     """
     v = _variant(variant, geometry_dir, checkpoint, renders_dir)
     full = open_scene(scene_dir, depth, depth_dir)
-    scene = full.training()
+    scene = full.training().with_images(f"{shadows_dir}/images" if shadows_dir else None)
     masks = load_masks(scene, masks_dir, strict=True)
     opts = v.options(inpaint_options)
     method, model = _painter(opts) if v.paints else (None, None)
@@ -125,7 +129,8 @@ def erase_frames(
                                             renders_dir, threads)
     else:
         images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
-    report.update(held_out_frames_copied=len(full) - len(scene))
+    report.update(held_out_frames_copied=len(full) - len(scene),
+                  relit_frames=sum(f.image != g.image for f, g in zip(scene.frames, full.training().frames, strict=True)))
     write_erased_scene(full, dict(zip(scene.names, zip(images, masks, strict=True), strict=True)), out_dir, report,
                        extra=renders if v.keeps_renders else None)
     return len(images), report

@@ -73,13 +73,21 @@ def load_images(folder: str | Path, names: list[str]) -> list[np.ndarray]:
     return out
 
 
-def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
+def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray, shadow: np.ndarray | None = None) -> dict:
     """One frame's scores: PSNR and SSIM of the whole image, PSNR and SSIM over the mask's bounding
     box (``box_ssim``), the texture ratio inside the mask (``texture_ratio``, fill over truth where
     the truth is textured) and the sums the summary pools (``masked_se``, ``masked_n``,
-    ``texture_fill``, ``texture_truth``, ``texture_px``)."""
+    ``texture_fill``, ``texture_truth``, ``texture_px``). ``shadow``: the pixels outside the mask
+    whose shading the removed objects' shadows changed (the simulator's ``gt/shadow_masks``): their
+    PSNR too (``shadow_psnr``, and the sums ``shadow_se``, ``shadow_n``): whether the cast shadow
+    went with the object."""
     err = (pred.astype(np.float64) - truth.astype(np.float64)) ** 2
     fill, true, px = texture_sums(pred, truth, mask)
+    extra = {}
+    if shadow is not None:
+        sh = shadow & ~mask
+        extra = {"shadow_psnr": psnr(pred, truth, sh) if sh.any() else float("nan"),
+                 "shadow_se": float(err[sh].sum()), "shadow_n": int(sh.sum()) * pred.shape[2]}
     return {
         "psnr": psnr(pred, truth),
         "ssim": ssim(pred, truth),
@@ -91,11 +99,12 @@ def frame_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict:
         "texture_fill": fill,
         "texture_truth": true,
         "texture_px": px,
+        **extra,
     }
 
 
 #: Per-frame sums the summary pools; not written as rows.
-POOLED = ("masked_se", "masked_n", "texture_fill", "texture_truth", "texture_px")
+POOLED = ("masked_se", "masked_n", "texture_fill", "texture_truth", "texture_px", "shadow_se", "shadow_n")
 
 
 @dataclass
@@ -125,6 +134,9 @@ class Truth:
     plane: PlaneViews | None = None
     no_flicker: str | None = None
     split: dict[str, str] = field(default_factory=dict)
+    #: per frame the pixels the removed objects' shadows darken (the simulator's, where it has
+    #: them: ``gt/shadow_masks``); None: not scored
+    shadows: dict[str, np.ndarray] | None = None
 
 
 def _ray_box_entry(o: np.ndarray, d: np.ndarray, box: dict) -> np.ndarray:
@@ -195,9 +207,16 @@ def simulator_truth(scene: Scene, gt_dir: str | Path, truth_folder: str, removed
         c2w[:3, 3] -= origin
         views.K[f.name], views.c2w[f.name] = K, c2w
         views.valid[f.name] = m & plane_visible(K, c2w, f.width, f.height, plane, kept)
+    shadows = None
+    if all((gt_dir / "shadow_masks" / obj).is_dir() for obj in removed):
+        shadows = {n: np.zeros(m.shape, bool) for n, m in zip(names, masks, strict=True)}
+        for obj in removed:
+            for n, m in zip(names, load_masks(scene, gt_dir / "shadow_masks" / obj), strict=True):
+                if m is not None:
+                    shadows[n] |= m
     return Truth(names, dict(zip(names, images, strict=True)), dict(zip(names, masks, strict=True)),
                  f"the simulator's true masks of {', '.join(removed)}", plane=views,
-                 split={f.name: f.split for f in scene.frames})
+                 split={f.name: f.split for f in scene.frames}, shadows=shadows)
 
 
 def held_out_truth(scene: Scene, geometry_dir: str | Path) -> Truth:
@@ -288,6 +307,10 @@ def _summary(truth: Truth, names: list[str], scores: list[dict], images: dict[st
         "texture_px": int(px),
         "frames": len(scores),
     }
+    if all("shadow_n" in s for s in scores):
+        sse, sn = sum(s["shadow_se"] for s in scores), sum(s["shadow_n"] for s in scores)
+        out.update(shadow_psnr=float(10 * np.log10(1.0 / max(sse / sn, 1e-12))) if sn else float("nan"),
+                   shadow_px=int(sn // 3))
     why = flicker_unavailable(truth, names)
     if why is None:
         out.update(flicker(truth, names, images, pairs))
@@ -307,7 +330,8 @@ def removal_table(truth: Truth, methods: dict[str, tuple[list[str], list[np.ndar
         by_name = dict(zip(names, images, strict=True))
         scores = {}
         for n in names:
-            s = frame_scores(by_name[n], truth.images[n], truth.masks[n])
+            s = frame_scores(by_name[n], truth.images[n], truth.masks[n],
+                             truth.shadows.get(n) if truth.shadows is not None else None)
             scores[n] = s
             rows.append({"method": name, "frame": n, "split": truth.split.get(n, ""),
                          **{k: v for k, v in s.items() if k not in POOLED}})
