@@ -82,9 +82,68 @@ def test_no_shadow_no_change() -> None:
     foot, heights = corners()
     sh = find_shadow(square(), support(), foot, heights)
     assert not sh.found and "no shadow" in sh.reason
-    img = np.full((8, 8, 3), 100, np.uint8)
-    out, n = relight_frame(img, np.eye(3), np.eye(4), np.ones((8, 8)), np.zeros((8, 8), bool), [sh])
-    assert n == 0 and out is img
+
+
+def flat_shadow() -> tuple:
+    """A found shadow on the plane z = 0 (cells 5 mm), a camera 1 m above it looking down, and the
+    plane's depth seen by that camera."""
+    foot, heights = corners()
+    true = cast_region(foot, heights, np.deg2rad(30.0), 2.5, S) & ~cast_region(foot, heights, 0.0, 0.0, S)
+    sq = PlaneSquare(np.array([-0.5, -0.5, 0.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                     np.array([0, 0, 1.0]), 0.005, S)
+    mosaic = shade(support(), true)
+    sh = find_shadow(sq, mosaic, foot, heights)
+    assert sh.found
+    K = np.array([[200.0, 0, 63.5], [0, 200.0, 63.5], [0, 0, 1]])
+    c2w = np.diag([1.0, -1.0, -1.0, 1.0])  # looking down -z from 1 m: a pixel is a cell
+    c2w[2, 3] = 1.0
+    v, u = np.mgrid[0:128, 0:128]
+    x, y = (u - 63.5) / 200.0, -(v - 63.5) / 200.0  # where each pixel's ray meets z = 0
+    col, row = np.round((x + 0.5) / 0.005).astype(int), np.round((y + 0.5) / 0.005).astype(int)
+    img = np.nan_to_num(mosaic[row, col], nan=128.0).astype(np.uint8)  # the photo of the shadowed support
+    return sh, K, c2w, img, np.ones((128, 128), np.float32)
+
+
+def test_relighting_needs_the_plane_seen_and_from_above() -> None:
+    sh, K, c2w, img, depth = flat_shadow()
+    none = np.zeros((128, 128), bool)
+    out, n = relight_frame(img, K, c2w, depth, none, [sh])
+    lifted = (out != img).any(axis=2)
+    assert n > 200 and (out[lifted].astype(int) >= img[lifted]).all()  # lifted where the shadow falls
+    # a surface in front of the plane there (depth half the plane's): not the plane, unchanged
+    out, n = relight_frame(img, K, c2w, depth * 0.5, none, [sh])
+    assert n == 0 and np.array_equal(out, img)
+    # inside the object's mask: unchanged
+    out, n = relight_frame(img, K, c2w, depth, np.ones((128, 128), bool), [sh])
+    assert n == 0
+    # the camera below the plane, looking up at it
+    below = c2w.copy()
+    below[:3, :3] = np.diag([1.0, 1.0, 1.0])
+    below[2, 3] = -1.0
+    out, n = relight_frame(img, K, below, depth, none, [sh])
+    assert n == 0
+
+
+def test_two_removed_objects_shadows_overlapping_are_lifted_once() -> None:
+    """Two removed objects side by side under one light: each one's shadow is found (the other's
+    does not count as dark texture), and where they overlap the lift is one shadow deep."""
+    sh, K, c2w, img, depth = flat_shadow()
+    out1, _ = relight_frame(img, K, c2w, depth, np.zeros((128, 128), bool), [sh])
+    out2, _ = relight_frame(img, K, c2w, depth, np.zeros((128, 128), bool), [sh, sh])
+    assert np.array_equal(out1, out2)
+    foot, heights = corners()
+    az, cot = np.deg2rad(30.0), 2.5
+    other_foot = FOOT + [20.0, -50.0]  # its shadow 30 cells from ours
+    other = (np.concatenate([other_foot, other_foot]), heights)
+    theirs = cast_region(*other, az, cot, S) & ~cast_region(*other, 0.0, 0.0, S)
+    ours = cast_region(foot, heights, az, cot, S) & ~cast_region(foot, heights, 0.0, 0.0, S)
+    mosaic = shade(support(), ours | theirs)
+    mosaic[cast_region(*other, 0.0, 0.0, S)] = np.nan
+    alone = find_shadow(square(), mosaic, foot, heights, other_dark=0.01)  # the other's shadow: 1.8 %
+    told = find_shadow(square(), mosaic, foot, heights, other_dark=0.01, others=[other])
+    assert not alone.found and "dark elsewhere" in alone.reason  # without the other box: taken for texture
+    assert told.found, told.reason
+    assert (told.alpha[ours] > 0.5).mean() > 0.85 and (told.alpha[theirs & ~ours] > 0.5).mean() < 0.1
 
 
 def test_another_objects_shadow_beside_it_is_left() -> None:
@@ -183,3 +242,42 @@ def test_the_removal_scores_see_the_shadow_left_behind(shadow_capture) -> None:
     _, summary = removal_table(truth, {"kept": (scene.names, as_float[0]), "lifted": (scene.names, as_float[1])})
     assert summary["lifted"]["shadow_psnr"] > summary["kept"]["shadow_psnr"] + 12, summary  # 26.6 against 10.8 dB
     assert summary["kept"]["shadow_px"] == summary["lifted"]["shadow_px"] > 0
+
+
+def test_the_step_writes_relit_training_frames_only(shadow_capture, tmp_path) -> None:
+    """remove_shadows: the relit training frames and the record; held-out frames never read (one
+    is unreadable here); off, or without a plane, nothing is changed and the record says why."""
+    import shutil
+
+    from nerase.steps.shadows import remove_shadows
+
+    scene, root = shadow_capture
+    truth = json.loads((root / "gt" / "scene.json").read_text())
+    held = tmp_path / "scene"
+    shutil.copytree(scene.root, held)
+    cams = json.loads((held / "cameras.json").read_text())
+    cams["frames"][4]["split"] = "eval"
+    (held / cams["frames"][4]["image"]).write_bytes(b"not a picture")
+    (held / "cameras.json").write_text(json.dumps(cams))
+    b = truth["objects"][0]["box"]
+    n = np.asarray(truth["plane"]["normal"])
+    geo = tmp_path / "geometry"
+    geo.mkdir()
+    box = {"center": scene.to_normalized(np.array([b["center"]]))[0].tolist(), "axes": b["axes"],
+           "half_extents": (np.asarray(b["half_extents"]) * scene.scale).tolist()}
+    (geo / "box.json").write_text(json.dumps(box))
+    plane = {"normal": n.tolist(), "offset": float(scene.scale * (truth["plane"]["offset"] + n @ scene.center)),
+             "inlier_residual": 0.0, "inlier_fraction": 1.0, "confidence": 1.0, "n_points": 1}
+    (geo / "plane.json").write_text(json.dumps(plane))
+    masks = root / "gt" / "masks" / "post"
+    rec = remove_shadows(held, masks, geo, tmp_path / "out", {"remove": True})
+    written = sorted(p.stem for p in (tmp_path / "out" / "images").iterdir())
+    assert rec["objects"][0]["found"] and rec["frames_changed"] == len(written) > 5
+    assert written == sorted(rec["pixels_changed"]) and cams["frames"][4]["name"] not in written
+    assert rec["frames_without_depth"] == [] and (tmp_path / "out" / "shadow_sheet.png").is_file()
+    assert json.loads((tmp_path / "out" / "shadows.json").read_text())["frames_changed"] == len(written)
+    off = remove_shadows(held, masks, geo, tmp_path / "off", {"remove": False})
+    assert off["frames_changed"] == 0 and "off" in off["reason"] and not any((tmp_path / "off" / "images").iterdir())
+    (geo / "plane.json").write_text(json.dumps({"normal": None, "offset": None, "mode": "none"}))
+    flat = remove_shadows(held, masks, geo, tmp_path / "none", {"remove": True})
+    assert "no support plane" in flat["reason"] and not any((tmp_path / "none" / "images").iterdir())

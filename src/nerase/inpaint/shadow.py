@@ -13,10 +13,12 @@ photos relit where it falls:
    :data:`~nerase.geometry.nsa.ON_PLANE_REL`, off the objects' masks). The median over many frames
    is one image of the support, exposure drift and noise averaged out.
 2. **The shadow** (:func:`find_shadow`): the cells whose smoothed luminance is below ``dark`` times
-   the support's lit level (the median over the square, off the footprint) and that are connected
-   to the footprint. A shadow belongs to its object: if the support is as dark elsewhere in the
-   square (more than ``other_dark`` of it: a checker floor, a dark rug), dark texture cannot be told
-   from a shadow and nothing is done (the report says so). The relighting gain per channel is the
+   the support's lit level (the median over the square around the footprint) in regions that reach
+   the footprint, and of those the ones within the cast region of the box under the light that
+   fits them best (:func:`fit_light`). A shadow belongs to its object: if the support is as dark
+   elsewhere in the square (more than ``other_dark`` of it, the other removed objects' shadows
+   under that light left out: a checker floor, a dark rug around it), dark texture cannot be
+   told from a shadow and nothing is done (the report says so). The relighting gain per channel is the
    lit level over the shadow's core (the region eroded: the umbra), so white balance under the
    shadow (skylight is bluer) is undone too; the matte is 1 in the umbra and falls with the
    luminance ratio across the penumbra.
@@ -65,6 +67,8 @@ TOUCH_CELLS = 8
 #: The light's fit (:func:`fit_light`) must reach this IoU with the dark cells; the shadow is the
 #: dark cells within FIT_MARGIN_CELLS of the fitted cast region (soft edges, the box's looseness).
 MIN_FIT_IOU, FIT_MARGIN_CELLS = 0.3, 3
+#: No channel's gain more than this factor from their mean (a channel nearly black in the shadow).
+MAX_CHANNEL_SPREAD = 2.0
 #: In a frame: the mosaic's shadow grown by PRIOR_PX pixels is searched (poses a few pixels off);
 #: the luminance smoothed by SMOOTH_PX; the matte falls over PENUMBRA_PX pixels around the core.
 PRIOR_PX, SMOOTH_PX, PENUMBRA_PX = 4, 1.0, 3
@@ -76,6 +80,8 @@ LIT_TOLERANCE = 0.8
 CORE_SHARP = 0.2
 #: At most this many cells on a side (memory: frames x cells^2 x 3 floats).
 MAX_CELLS = 480
+#: The mosaic is taken this many cells at a time (memory: frames x tile x 3 floats).
+MOSAIC_TILE = 16384
 #: A cell needs at least this many frames' samples to count.
 MIN_VIEWS = 3
 
@@ -147,16 +153,16 @@ class Shadow:
 
 def square_for(box: Box, normal: np.ndarray, offset: float, ground_cell: float,
                reach: float = REACH) -> tuple[PlaneSquare, np.ndarray, np.ndarray]:
-    """The square of the plane ``normal . X + offset = 0`` around ``box``'s footprint, the box's
-    corners dropped on the plane in its cell coordinates (8, 2) and their heights in cells (8,). ``ground_cell``: the wanted cell side (about
-    a pixel's footprint on the plane); the square is coarsened to :data:`MAX_CELLS` cells at most."""
+    """The square of the plane ``normal . X + offset = 0`` around ``box``'s footprint and the box's
+    corners on it (:func:`dropped`). ``ground_cell``: the wanted cell side (about a pixel's
+    footprint on the plane); the square is coarsened to :data:`MAX_CELLS` (+1) cells a side at most."""
     n = np.asarray(normal, np.float64)
-    n = n / np.linalg.norm(n)
+    length = float(np.linalg.norm(n))
+    n, offset = n / length, float(offset) / length
     c = np.asarray(box.center, np.float64)
     if c @ n + offset < 0:  # the normal points up, to the object
         n, offset = -n, -offset
-    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-    corners = c + (signs * np.asarray(box.half_extents)) @ np.asarray(box.axes)
+    corners = box_corners(box)
     height = float(max((corners @ n + offset).max(), 1e-9))
     foot = corners - np.outer(corners @ n + offset, n)
     centre = foot.mean(axis=0)
@@ -168,40 +174,57 @@ def square_for(box: Box, normal: np.ndarray, offset: float, ground_cell: float,
     cell = max(float(ground_cell), 2 * half / MAX_CELLS)
     size = int(np.ceil(2 * half / cell)) + 1
     sq = PlaneSquare(centre - half * (u + v), u, v, n, cell, size)
-    return sq, sq.cells_of(foot), (corners @ n + offset) / cell
+    return (sq, *dropped(box, sq))
+
+
+def box_corners(box: Box) -> np.ndarray:
+    """(8, 3) the corners of ``box``."""
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    return np.asarray(box.center, np.float64) + (signs * np.asarray(box.half_extents)) @ np.asarray(box.axes)
+
+
+def dropped(box: Box, square: PlaneSquare) -> tuple[np.ndarray, np.ndarray]:
+    """``box``'s corners dropped on ``square``'s plane, in its cell coordinates (8, 2), and their
+    heights above it in cells (8,)."""
+    corners = box_corners(box)
+    h = (corners - square.origin) @ square.normal
+    return square.cells_of(corners - np.outer(h, square.normal)), h / square.cell
 
 
 def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], np.ndarray | None],
                  masks: Sequence[np.ndarray], mask_grow: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """The square's median colour over the frames that see each cell (float HxWx3 in the images'
-    units, NaN
-    where fewer than :data:`MIN_VIEWS` did) and the count of frames per cell. A frame sees a cell
+    units, NaN where fewer than :data:`MIN_VIEWS` did) and the count of frames per cell. A frame sees a cell
     when it projects in the image, off the frame's mask grown by ``mask_grow`` pixels, and the
     frame's depth there (``depth(i)``, normalized, 0 unknown) agrees with the cell's within
     :data:`ON_PLANE_REL`; a frame without depth there does not count."""
     pts = square.points().reshape(-1, 3)
-    samples = np.full((len(images), len(pts), 3), np.nan, np.float32)
+    frames = []  # per frame that can see the square: (index, image, depth, grown mask)
     for i, img in enumerate(images):
-        h, w = img.shape[:2]
-        uv, z = project_points(pts, Ks[i], c2ws[i])
-        ok = in_image(uv, w, h) & (z > 0)
-        # the camera on the plane's upper side
         if (np.asarray(c2ws[i])[:3, 3] - square.origin) @ square.normal <= 0:
-            continue
+            continue  # the camera below the plane
         d = depth(i)
-        if d is None:
-            continue
-        px = np.clip(np.round(uv).astype(np.int64), 0, [w - 1, h - 1])
-        dz = d[px[:, 1], px[:, 0]]
-        ok &= (dz > 0) & (np.abs(dz - z) <= ON_PLANE_REL * np.maximum(z, 1e-9))
-        ok &= ~dilate(masks[i], mask_grow)[px[:, 1], px[:, 0]]
-        if ok.any():
-            im = np.asarray(img, np.float32)
-            samples[i, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
-    count = np.isfinite(samples[..., 0]).sum(axis=0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN cells: unseen
-        med = np.nanmedian(samples, axis=0)
+        if d is not None:
+            frames.append((i, np.asarray(img, np.float32), d, dilate(masks[i], mask_grow)))
+    med = np.full((len(pts), 3), np.nan, np.float32)
+    count = np.zeros(len(pts), np.int64)
+    for lo in range(0, len(pts), MOSAIC_TILE):  # in tiles of cells: frames x cells x 3 floats at once
+        tile = pts[lo:lo + MOSAIC_TILE]
+        samples = np.full((len(frames), len(tile), 3), np.nan, np.float32)
+        for k, (i, im, d, grown) in enumerate(frames):
+            h, w = im.shape[:2]
+            uv, z = project_points(tile, Ks[i], c2ws[i])
+            ok = in_image(uv, w, h) & (z > 0)
+            px = np.clip(np.round(uv).astype(np.int64), 0, [w - 1, h - 1])
+            dz = d[px[:, 1], px[:, 0]]
+            ok &= (dz > 0) & (np.abs(dz - z) <= ON_PLANE_REL * np.maximum(z, 1e-9))
+            ok &= ~grown[px[:, 1], px[:, 0]]
+            if ok.any():
+                samples[k, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
+        count[lo:lo + len(tile)] = np.isfinite(samples[..., 0]).sum(axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN cells: unseen
+            med[lo:lo + len(tile)] = np.nanmedian(samples, axis=0)
     med[count < MIN_VIEWS] = np.nan
     s = square.size
     return med.reshape(s, s, 3), count.reshape(s, s)
@@ -258,10 +281,12 @@ def fit_light(footprint: np.ndarray, heights: np.ndarray, dark: np.ndarray,
 
 
 def find_shadow(square: PlaneSquare, mosaic: np.ndarray, footprint: np.ndarray, heights: np.ndarray,
-                dark: float = DARK, other_dark: float = OTHER_DARK) -> Shadow:
+                dark: float = DARK, other_dark: float = OTHER_DARK,
+                others: Sequence[tuple[np.ndarray, np.ndarray]] = ()) -> Shadow:
     """The object's shadow in ``mosaic`` (:func:`plane_mosaic`) whose box corners drop on the
     plane at ``footprint`` (M, 2 cell coordinates) from ``heights`` (M, in cells): see the module
-    docstring. A :class:`Shadow` whose
+    docstring. ``others``: the other removed objects' corners on the square (:func:`dropped`):
+    their shadows under the fitted light do not count as the support's dark texture. A :class:`Shadow` whose
     ``found`` is False (alpha 0) with the reason when there is none or it cannot be told apart."""
     s = square.size
     valid = np.isfinite(mosaic[..., 0])
@@ -293,7 +318,11 @@ def find_shadow(square: PlaneSquare, mosaic: np.ndarray, footprint: np.ndarray, 
     light, cast = fit_light(footprint, heights, attached, valid)
     shadow = attached & dilate(cast, FIT_MARGIN_CELLS) if light is not None else np.zeros_like(attached)
     share = float(shadow.sum() / ring.sum())
-    other = float((is_dark & ~attached & ring).sum() / ring.sum())
+    theirs = np.zeros_like(attached)
+    if light is not None:
+        for f, hts in others:
+            theirs |= dilate(cast_region(f, hts, light[0], light[1], s), FIT_MARGIN_CELLS)
+    other = float((is_dark & ~attached & ~theirs & ring).sum() / ring.sum())
     stats = {"shadow_share": round(share, 5), "other_dark_share": round(other, 5), "lit_level": round(lit, 4),
              "seen_share": round(float(valid.mean()), 4)}
     if other > other_dark:
@@ -307,7 +336,9 @@ def find_shadow(square: PlaneSquare, mosaic: np.ndarray, footprint: np.ndarray, 
     lit_cells = ring & ~dilate(shadow, PENUMBRA_CELLS + 2)
     if lit_cells.sum() < 100:
         return nothing("the shadow leaves too little lit support around it to relight from", **stats)
-    gain = np.median(mosaic[lit_cells], axis=0) / np.maximum(np.median(mosaic[umbra], axis=0), 1e-4)
+    lit_colour, umbra_colour = np.median(mosaic[lit_cells], axis=0), np.median(mosaic[umbra], axis=0)
+    gain = lit_colour / np.maximum(umbra_colour, 1.0)  # a grey level at least: a channel black in the shadow
+    gain = np.clip(gain, gain.mean() / MAX_CHANNEL_SPREAD, gain.mean() * MAX_CHANNEL_SPREAD)
     r_umbra = float(np.median(ratio[umbra]))
     band = dilate(shadow, PENUMBRA_CELLS) & ~umbra & valid & ~foot
     alpha = np.zeros((s, s), np.float32)
@@ -346,6 +377,8 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
     dirs = dirs.reshape(h, w, 3)
     for sh in found:
         sq = sh.square
+        if (o[0] - sq.origin) @ sq.normal <= 0:
+            continue  # the camera below the plane: it sees no shadow on it
         with np.errstate(divide="ignore", invalid="ignore"):
             t = -((o[0] - sq.origin) @ sq.normal) / (dirs @ sq.normal)
         hit = np.isfinite(t) & (t > 0)
@@ -379,7 +412,8 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
         a = np.zeros((h, w))
         a[band] = np.clip((LIT_TOLERANCE - sharp[band]) / max(LIT_TOLERANCE - r_umbra, 1e-3), 0.0, 1.0)
         a[core] = 1.0
-        factor *= 1.0 + a[..., None] * (sh.gain - 1.0)
+        # overlapping shadows of one light are one shadow deep: the largest lift, not their product
+        factor = np.maximum(factor, 1.0 + a[..., None] * (sh.gain - 1.0))
     changed = (factor != 1.0).any(axis=2)
     out = np.clip(img * factor + 0.5, 0, 255).astype(np.uint8)
     return np.where(changed[..., None], out, image), int(changed.sum())
@@ -397,8 +431,9 @@ def find_shadows(images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], 
                  options: ShadowOptions = ShadowOptions()) -> list[Shadow]:
     """Each box's shadow on the plane (:func:`square_for`, :func:`plane_mosaic`, :func:`find_shadow`)."""
     out = []
-    for b in boxes:
+    for k, b in enumerate(boxes):
         sq, foot, heights = square_for(b, normal, offset, ground_cell(Ks, c2ws, np.asarray(b.center)), options.reach)
         mosaic, _ = plane_mosaic(sq, images, Ks, c2ws, depth, masks)
-        out.append(find_shadow(sq, mosaic, foot, heights, options.dark, options.other_dark))
+        others = [dropped(o, sq) for j, o in enumerate(boxes) if j != k]
+        out.append(find_shadow(sq, mosaic, foot, heights, options.dark, options.other_dark, others))
     return out

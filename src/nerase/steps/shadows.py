@@ -69,7 +69,12 @@ def remove_shadows(scene_dir: str | Path, masks_dir: str | Path, geometry_dir: s
                     if n:
                         Image.fromarray(out).save(tmp / "images" / f"{scene.names[i]}.png")
                         changed[scene.names[i]] = n
-            record.update(frames_changed=len(changed), pixels_changed=changed,
+            no_depth = [scene.names[i] for i in range(len(scene))
+                        if (d := depth_of(i)) is None or not (d > 0).any()]
+            if no_depth:  # neither seen in the mosaic nor relit: their shadow stays
+                log.warning("shadows: %d frame(s) without depth are left as they are: %s", len(no_depth),
+                            ", ".join(no_depth))
+            record.update(frames_changed=len(changed), pixels_changed=changed, frames_without_depth=no_depth,
                           reason="found" if changed else _why_none(shadows))
         record["seconds"] = round(time.perf_counter() - t0, 2)
         write_json(tmp / "shadows.json", record)
