@@ -6,4 +6,4 @@ removal:
   inpaint: {method: patch, rest: carry}
   shadows: {remove: false}
   baselines: [per_frame, skip, unrectified, pca_box, rest_per_frame]
-  stage2_baselines: [per_frame, skip, unrectified, pca_box]
+  stage2_baselines: [per_frame]  # the method and (a): what the shadows step changes, at half the compute
