@@ -770,3 +770,39 @@ def test_the_painters_depth_is_the_photo_s_and_the_field_s_where_the_photo_has_n
     np.testing.assert_array_equal(depth(1), holed.depth(1, normalized=True))
     depth(0)
     assert rendered == [0]
+
+
+@pytest.fixture(scope="module")
+def drifting_capture(tmp_path_factory):
+    """sim_capture's scene with a phone's exposure and white-balance drift between the photos."""
+    root = tmp_path_factory.mktemp("drift")
+    spec = red_box_spec(frames=12, path=orbit(height_jitter=0.01, jitter=0.003),
+                        effects={"exposure": {"gain_sigma": 0.15, "wb_sigma": 0.04}})
+    return simulate_and_import(root, spec, "tinydrift"), root
+
+
+def _reprojected_psnr(scene, root, match: bool, monkeypatch) -> float:
+    import nerase.inpaint.reproject as rp
+
+    monkeypatch.setattr(rp, "EXPOSURE_MATCH", match)
+    masks, removed, n, p0 = true_views(scene, root)
+    cache, se, count = {}, 0.0, 0
+    for i in range(len(scene)):
+        rgb, filled = reproject_fill(scene, i, plane_render(scene.frames[i], n, p0), masks, cache,
+                                     plane=(n, -float(n @ p0)))
+        se += float(((rgb[filled] - removed[i][filled]) ** 2).sum())
+        count += int(filled.sum()) * 3
+    return 10 * np.log10(count / se)
+
+
+def test_sources_are_matched_to_the_frames_exposure(drifting_capture, sim_capture, monkeypatch) -> None:
+    """Photos whose exposure drifts: the other photos' colours, scaled to each frame's exposure on
+    the ring around its mask, fill the hole closer to the truth than their raw median; with no
+    drift the match changes next to nothing (blurred means, not medians: on the checker floor the
+    median of pixels matched a pixel off jumped between dark and light squares)."""
+    scene, root = drifting_capture
+    raw, matched = (_reprojected_psnr(scene, root, m, monkeypatch) for m in (False, True))
+    assert matched > raw + 1.0, (raw, matched)
+    scene, root = sim_capture
+    raw, matched = (_reprojected_psnr(scene, root, m, monkeypatch) for m in (False, True))
+    assert abs(matched - raw) < 0.3, (raw, matched)

@@ -3,7 +3,8 @@
 :func:`reproject_fill` is what the erase step does with each masked pixel of the full method (and
 of baseline c): the pixel is lifted to 3D on the surface behind the object and coloured by the
 photos that saw that point (:func:`sample_sources`: in front of the source camera, off its object
-mask, at its own depth, landing back on the pixel; the median over sources). The depth comes from
+mask, at its own depth, landing back on the pixel; each source's colours matched to the frame's
+exposure, :func:`exposure_gain`; the median over sources). The depth comes from
 the other photos' own depth maps where the capture has depth (:func:`splat_depth`, refined along the
 ray by :func:`_refine_depth`), else from the skip render of the stage-one field, bounded by the
 support plane when there is one.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
@@ -29,6 +31,14 @@ REPROJECT_SOURCES, REPROJECT_DEPTH_REL, REPROJECT_MASK_MARGIN = 64, 0.03, 2
 REPROJECT_ROUND_TRIP_PX = 1.5
 #: A point on the plane counts as under a box within this share of the box's largest half-extent.
 PLANE_TOLERANCE = 0.02
+#: Exposure match: a source's colours are scaled per channel by the frame's over the source's on the
+#: ring of EXPOSURE_RING_PX pixels around the frame's mask (off its first EXPOSURE_GAP_PX) both
+#: see; at least EXPOSURE_MIN_PX such pixels, the gain kept within EXPOSURE_MAX_GAIN either way.
+EXPOSURE_RING_PX, EXPOSURE_GAP_PX, EXPOSURE_MIN_PX, EXPOSURE_MAX_GAIN = 12, 2, 50, 2.0
+#: ... both photos blurred by this much (px) first: colours a pixel off still match.
+EXPOSURE_BLUR_PX = 2.0
+#: Off: sources' colours as they are (an ablation, and the behaviour before the match existed).
+EXPOSURE_MATCH = True
 
 
 def _z_rays(fr, us, vs) -> np.ndarray:
@@ -120,7 +130,8 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
     :data:`REPROJECT_MASK_MARGIN`) and, when the source has depth, within
     :data:`REPROJECT_DEPTH_REL` of it (not hidden behind something else there) with its own surface
     point there landing back within :data:`REPROJECT_ROUND_TRIP_PX` of the pixel. The colour is the
-    median over the counting sources (bilinear samples). Returns ``(colours [N, 3], counted [N])``.
+    median over the counting sources (bilinear samples), each source's scaled to frame ``i``'s
+    exposure (:func:`exposure_gain`). Returns ``(colours [N, 3], counted [N])``.
     """
     f = scene.frames[i]
     pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
@@ -146,12 +157,60 @@ def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.n
             uv_i, _ = project_points(back, f.K, f.c2w)
             ok_idx = ok_idx[np.hypot(uv_i[:, 0] - us[ok_idx], uv_i[:, 1] - vs[ok_idx]) < REPROJECT_ROUND_TRIP_PX]
         if ok_idx.size:
-            samples[k, ok_idx] = np.stack([sample_bilinear(img[..., c], uv[ok_idx]) for c in range(3)], axis=1)
+            gain = exposure_gain(scene, i, j, masks, cache) if EXPOSURE_MATCH else 1.0
+            samples[k, ok_idx] = np.stack([sample_bilinear(img[..., c], uv[ok_idx]) for c in range(3)], axis=1) * gain
     good = np.isfinite(samples[..., 0]).any(axis=0)
     col = np.zeros((len(pts), 3), np.float32)
     if good.any():
         col[good] = np.nanmedian(samples[:, good], axis=0)
     return col, good
+
+
+def exposure_gain(scene: Scene, i: int, j: int, masks: list[np.ndarray], cache: dict) -> np.ndarray:
+    """Per channel, frame ``i``'s colour over source ``j``'s on the same surface: the ring of
+    :data:`EXPOSURE_RING_PX` pixels around frame ``i``'s mask (the support and what stands around
+    the object, seen by both), lifted with frame ``i``'s own depth, seen by ``j`` off its mask at
+    its own depth there (within :data:`REPROJECT_DEPTH_REL`); the ratio of the medians. A phone's
+    photos differ in exposure and white balance by 10-20 %, so the median of raw sources is
+    nobody's exposure. 1 (no change) without depth in either frame or with fewer than
+    :data:`EXPOSURE_MIN_PX` pixels both see. Cached per pair."""
+    key = ("gain", i, j)
+    if key in cache:
+        return cache[key]
+    cache[key] = gain = np.ones(3, np.float32)
+    img_i, _, depth_i = _source(scene, i, masks, cache)
+    img_j, mask_j, depth_j = _source(scene, j, masks, cache)
+    if depth_i is None or depth_j is None:
+        return gain
+    ring = dilate(masks[i], EXPOSURE_RING_PX) & ~dilate(masks[i], EXPOSURE_GAP_PX) & (depth_i > 0)
+    vs, us = np.nonzero(ring)
+    if len(vs) < EXPOSURE_MIN_PX:
+        return gain
+    f, g = scene.frames[i], scene.frames[j]
+    pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * depth_i[vs, us].astype(np.float64)[:, None]
+    uv, zj = project_points(pts, g.K, g.c2w)
+    ok = (zj > 1e-6) & in_image(uv, g.width, g.height)
+    ok[ok] &= sample_bilinear(mask_j, uv[ok]) == 0
+    dj = np.zeros(len(pts))
+    dj[ok] = sample_bilinear(depth_j, uv[ok])
+    ok &= (dj > 0) & (np.abs(dj - zj) < REPROJECT_DEPTH_REL * np.maximum(zj, 1e-9))
+    if ok.sum() < EXPOSURE_MIN_PX:
+        return gain
+    # both photos blurred and averaged, not the median: on a checker the pixels matched a pixel
+    # off are dark in one and light in the other, and the median jumps between the two
+    soft_i, soft_j = _blurred(img_i, ("soft", i), cache), _blurred(img_j, ("soft", j), cache)
+    mine = soft_i[vs[ok], us[ok]].mean(axis=0)
+    theirs = np.stack([sample_bilinear(soft_j[..., c], uv[ok]) for c in range(3)], axis=1).mean(axis=0)
+    gain = np.clip(mine / np.maximum(theirs, 1e-3), 1 / EXPOSURE_MAX_GAIN, EXPOSURE_MAX_GAIN).astype(np.float32)
+    cache[key] = gain
+    return gain
+
+
+def _blurred(img: np.ndarray, key, cache: dict) -> np.ndarray:
+    """``img`` blurred by a Gaussian of :data:`EXPOSURE_BLUR_PX` (cached under ``key``)."""
+    if key not in cache:
+        cache[key] = cv2.GaussianBlur(img, (0, 0), EXPOSURE_BLUR_PX)
+    return cache[key]
 
 
 #: Depth splatting: the nearest source cameras splatted, the relative depth within which sources
