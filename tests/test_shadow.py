@@ -281,3 +281,24 @@ def test_the_step_writes_relit_training_frames_only(shadow_capture, tmp_path) ->
     (geo / "plane.json").write_text(json.dumps({"normal": None, "offset": None, "mode": "none"}))
     flat = remove_shadows(held, masks, geo, tmp_path / "none", {"remove": True})
     assert "no support plane" in flat["reason"] and not any((tmp_path / "none" / "images").iterdir())
+
+
+def test_the_unseen_support_at_the_objects_foot_is_shadow_where_the_light_casts() -> None:
+    """The cells right around the footprint are seen by few frames (the masks are grown): within
+    the fitted light's cast region they are taken as shadow, so the frames that do see them there
+    are relit; elsewhere around the foot not."""
+    from nerase.morphology import dilate
+
+    foot, heights = corners()
+    az, cot = np.deg2rad(30.0), 2.5
+    body = cast_region(foot, heights, 0.0, 0.0, S)
+    cast = cast_region(foot, heights, az, cot, S) & ~body
+    mosaic = shade(support(), cast)
+    gap = dilate(body, 4) & ~body
+    mosaic[gap] = np.nan
+    sh = find_shadow(square(), mosaic, foot, heights)
+    assert sh.found, sh.reason
+    assert (sh.alpha[gap & cast] == 1.0).all() and (gap & cast).sum() > 20
+    rows, cols = np.nonzero(gap)
+    behind = (cols - 100.0) * np.cos(az) + (rows - 100.0) * np.sin(az) < -2.0  # the side the light comes from
+    assert behind.sum() > 20 and (sh.alpha[rows[behind], cols[behind]] == 0.0).all()

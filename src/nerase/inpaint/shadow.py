@@ -344,6 +344,11 @@ def find_shadow(square: PlaneSquare, mosaic: np.ndarray, footprint: np.ndarray, 
     alpha = np.zeros((s, s), np.float32)
     alpha[band] = np.clip((1.0 - ratio[band]) / max(1.0 - r_umbra, 1e-3), 0.0, 1.0)
     alpha[umbra] = 1.0
+    # at the object's foot the support is seen by few frames (the masks are grown): its cells in
+    # the fitted cast region are shadow too, so that the frames that do see them are searched there
+    whole = cast_region(footprint, heights, light[0], light[1], s)  # the fit's, unseen cells included
+    foot_gap = ~valid & ~foot & dilate(foot, TOUCH_CELLS) & dilate(whole & ~foot, 1)
+    alpha[foot_gap] = 1.0
     stats.update(umbra_ratio=round(r_umbra, 4), shadow_cells=int(shadow.sum()),
                  light_azimuth_deg=round(float(np.rad2deg(light[0])), 1),
                  light_elevation_deg=round(float(np.rad2deg(np.arctan2(1.0, light[1]))), 1))
@@ -403,11 +408,11 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
         with np.errstate(invalid="ignore", divide="ignore"):
             expected = exposure * _smooth(np.nan_to_num(lit), known, EXPECT_PX)
             expected = np.where(np.isfinite(expected), expected, exposure * float(np.median(lit[around])))
-            ratio = _smooth(lum, known, SMOOTH_PX) / expected  # the core: smoothed against texture
+            ratio = _smooth(lum, on_plane, SMOOTH_PX) / expected  # the core: smoothed against texture
             sharp = lum / expected  # the penumbra: each pixel's own, not its dark neighbours'
         ratio, sharp = np.nan_to_num(ratio, nan=1.0), np.nan_to_num(sharp, nan=1.0)
         r_umbra = 1.0 / float(np.mean(sh.gain))
-        core = prior & known & (ratio < (1.0 + r_umbra) / 2) & (sharp < r_umbra + CORE_SHARP * (1.0 - r_umbra))
+        core = prior & on_plane & np.isfinite(expected) & (ratio < (1.0 + r_umbra) / 2) & (sharp < r_umbra + CORE_SHARP * (1.0 - r_umbra))
         band = dilate(core, PENUMBRA_PX) & on_plane & ~core
         a = np.zeros((h, w))
         a[band] = np.clip((LIT_TOLERANCE - sharp[band]) / max(LIT_TOLERANCE - r_umbra, 1e-3), 0.0, 1.0)
