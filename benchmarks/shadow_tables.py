@@ -8,8 +8,8 @@ Per scene and run (``RESULTS:LABEL``, the label saying whether the shadows step 
 its ``removal/metrics.json`` (erased frames at the training frames, stage two at the held-out
 views): masked PSNR inside the truth's object masks, box SSIM, ``shadow PSNR`` (the truth's shadow
 pixels outside the object masks: where the cast shadow was, ``gt/shadow_masks``), the whole image's
-PSNR, the texture ratio and flicker. And per run with the step its ``shadows/shadows.json``: found or
-why not, the gain, the light fitted against the simulator's (``gt/scene.json``), the frames relit
+PSNR, the texture ratio and flicker. And per run with the step (and per ``--found-only`` scene, whose shadows step alone ran: the scenes
+without shadows, which must find none) its ``shadows/shadows.json``: found or why not, the gain, the light fitted against the simulator's (``gt/scene.json``), the frames relit
 and the step's seconds.
 """
 
@@ -89,6 +89,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", nargs="+", help="RESULTS:LABEL (the label: whether the shadows step ran)")
     ap.add_argument("--scenes", nargs="+", required=True)
+    ap.add_argument("--found-only", nargs="*", default=[], metavar="RESULTS/SCENE",
+                    help="scenes whose shadows step alone ran (shadows/shadows.json): what it found, no scores")
     ap.add_argument("--publish", metavar="ID")
     ap.add_argument("--made-by", action="append", default=[], help="a command that made the results (repeatable)")
     ap.add_argument("--note", action="append", default=[], help="a note on the runs (repeatable)")
@@ -100,6 +102,7 @@ def main() -> int:
     runs = [(Path(r.split(":", 1)[0]), r.split(":", 1)[1] if ":" in r else Path(r).name) for r in args.results]
     rows = [r for scene in args.scenes for results, label in runs for r in score_rows(results, label, scene)]
     found = [r for scene in args.scenes for results, _ in runs for r in found_rows(results, scene)]
+    found += [r for p in args.found_only for r in found_rows(Path(p).parent, Path(p).name)]
     print(markdown(FOUND_COLUMNS, found) + "\n\n" + markdown(COLUMNS, rows))
     if not args.publish:
         return 0
@@ -124,9 +127,11 @@ def main() -> int:
         "(shadow PSNR: where the removed object's shadow fell, gt/shadow_masks), and the whole image (PSNR). "
         "The shadow step's constants were chosen on phone_shadow and phone_box; the other scenes are reported.",
         [*args.made_by, shlex.join(["benchmarks/shadow_tables.py", *sys.argv[1:]])], tables,
-        inputs={"perfect": ["masks: no (one click, or the capture's own where *_own)"],
-                "estimated": ["poses and depth with phone-like noise (phone_*, ff_bench_phone_*)"],
-                "note": "the truth's shadow masks are the simulator's; the step never sees them"},
+        inputs={"perfect": ["masks (ff_bench_phone_own only: the capture's own)"],
+                "estimated": ["masks (phone_*: one click per object)",
+                              "depth (phone_*: LiDAR-like noise, holes and dropouts; ff_bench_phone_own: from the photos)",
+                              "poses (simulated tracking noise)"],
+                "note": "the truth's shadow masks are the simulator's, for the scoring only; no step sees them"},
         figures=[{"file": f.split("=", 1)[0], "caption": f.split("=", 1)[1] if "=" in f else ""} for f in args.figure],
         notes=args.note, order=args.order, base=ROOT, code=code, date=date, host=host)
     print(f"wrote {write_record(ROOT / 'docs' / 'results', rec)}")

@@ -256,3 +256,32 @@ def test_the_pedestal_record_splits_the_figure_only() -> None:
     assert split[0][at["median IoU, split as it is"]] > split[0][at["median IoU, split off"]] + 0.3
     others = [r for r in rows if r not in split]
     assert others and all(r[at["median IoU, split as it is"]] == r[at["median IoU, split off"]] for r in others)
+
+
+def test_the_shadow_record_backs_the_shadows_step() -> None:
+    """method.md#cast-shadows and #fill, tuning.md: the scenes without a cast shadow find none; the
+    light fitted to a found shadow is the simulator's within a degree; on phone_shadow lifting the
+    shadow (with the exposure match) takes the method's stage two from 4.4 dB behind per-frame
+    painting (a) to within 0.2 dB of it, and every variant that fills the hole from the photos is
+    scored higher where the shadow was."""
+    rec = json.loads((DOCS / "results" / "sims_shadow.json").read_text())
+    found, scores = rec["tables"]
+    fc = {c: i for i, c in enumerate(found["columns"])}
+    for r in found["rows"]:
+        if r[fc["scene"]] in ("multi_box", "multi_all", "grazing", "tilted_far"):
+            assert r[fc["found"]].startswith("no"), r
+        elif r[fc["found"]] == "yes" and r[fc["true elevation"]] is not None:
+            assert abs(r[fc["light elevation"]] - r[fc["true elevation"]]) <= 1.0, r
+    assert sum(r[fc["found"]].startswith("no") for r in found["rows"]) >= 4
+    sc = {c: i for i, c in enumerate(scores["columns"])}
+    stage2 = {(r[sc["scene"]], r[sc["shadows"]], r[sc["method"]]): r for r in scores["rows"]
+              if r[sc["scored on"]] == "held-out views"}
+
+    def psnr(label, method, col="masked PSNR"):
+        return stage2["phone_shadow", label, method][sc[col]]
+
+    method, a = "nerase (stage two)", "per-frame 2D inpainting (a), stage two"
+    assert psnr("kept", a) - psnr("kept", method) > 4.0
+    assert abs(psnr("lifted, exposure matched", a) - psnr("lifted, exposure matched", method)) < 0.2
+    for m in (method, a, "no plane estimation (c), stage two", "box on principal axes (d), stage two"):
+        assert psnr("lifted, exposure matched", m, "shadow PSNR") > psnr("kept", m, "shadow PSNR") + 10, m
