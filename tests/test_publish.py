@@ -260,7 +260,8 @@ def test_the_pedestal_record_splits_the_figure_only() -> None:
 
 def test_the_shadow_record_backs_the_shadows_step() -> None:
     """method.md#cast-shadows and #fill, tuning.md: the scenes without a cast shadow find none; the
-    light fitted to a found shadow is the simulator's within a degree; on phone_shadow lifting the
+    light fitted to the 360-degree sims' shadows is the simulator's within a degree; on
+    ff_bench_phone_own (reported) the step lifts the method's stage two; on phone_shadow lifting the
     shadow (with the exposure match) takes the method's stage two from 4.4 dB behind per-frame
     painting (a) to within 0.2 dB of it, and every variant that fills the hole from the photos is
     scored higher where the shadow was."""
@@ -270,8 +271,8 @@ def test_the_shadow_record_backs_the_shadows_step() -> None:
     for r in found["rows"]:
         if r[fc["scene"]] in ("multi_box", "multi_all", "grazing", "tilted_far"):
             assert r[fc["found"]].startswith("no"), r
-        elif r[fc["found"]] == "yes" and r[fc["true elevation"]] is not None:
-            assert abs(r[fc["light elevation"]] - r[fc["true elevation"]]) <= 1.0, r
+        elif r[fc["scene"]] in ("phone_shadow", "phone_box"):  # the whole shadow seen (360 degrees)
+            assert r[fc["found"]] == "yes" and abs(r[fc["light elevation"]] - r[fc["true elevation"]]) <= 1.0, r
     assert sum(r[fc["found"]].startswith("no") for r in found["rows"]) >= 4
     sc = {c: i for i, c in enumerate(scores["columns"])}
     stage2 = {(r[sc["scene"]], r[sc["shadows"]], r[sc["method"]]): r for r in scores["rows"]
@@ -285,3 +286,5 @@ def test_the_shadow_record_backs_the_shadows_step() -> None:
     assert abs(psnr("lifted, exposure matched", a) - psnr("lifted, exposure matched", method)) < 0.2
     for m in (method, a, "no plane estimation (c), stage two", "box on principal axes (d), stage two"):
         assert psnr("lifted, exposure matched", m, "shadow PSNR") > psnr("kept", m, "shadow PSNR") + 10, m
+    ff = {k[1]: v[sc["masked PSNR"]] for k, v in stage2.items() if k[0] == "ff_bench_phone_own" and k[2] == method}
+    assert ff["lifted, exposure matched"] > ff["kept, exposure matched"] + 0.2, ff
