@@ -286,5 +286,7 @@ def test_the_shadow_record_backs_the_shadows_step() -> None:
     assert abs(psnr("lifted, exposure matched", a) - psnr("lifted, exposure matched", method)) < 0.2
     for m in (method, a, "no plane estimation (c), stage two", "box on principal axes (d), stage two"):
         assert psnr("lifted, exposure matched", m, "shadow PSNR") > psnr("kept", m, "shadow PSNR") + 10, m
+    box = {k[2]: v[sc["masked PSNR"]] for k, v in stage2.items() if k[:2] == ("phone_box", "lifted, exposure matched")}
+    assert box[method] > box[a] + 1.0 and box[method] > stage2["phone_box", "kept", method][sc["masked PSNR"]] + 5, box
     ff = {k[1]: v[sc["masked PSNR"]] for k, v in stage2.items() if k[0] == "ff_bench_phone_own" and k[2] == method}
     assert ff["lifted, exposure matched"] > ff["kept, exposure matched"] + 0.2, ff
