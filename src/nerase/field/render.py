@@ -7,10 +7,12 @@ rendered instead of the object. Rays are processed in chunks, so memory stays bo
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays
-from nerase.field.grid import VoxelField
+from nerase.field.grid import VoxelField, checkpoint_bounds, load_checkpoint
 from nerase.field.poses import corrected_c2w
 from nerase.rays import skip_box_near
 from nerase.scene import Scene
@@ -67,6 +69,20 @@ def opaque_depth(fld: VoxelField, scene: Scene, i: int, near: float, far: float,
     every pixel, for steps that need depth where the capture has none."""
     out = render_view(fld, scene, i, near, far, corrections=corrections)
     return np.where(out["acc"] >= OPAQUE, out["depth"], 0.0).astype(np.float32)
+
+
+def field_depth(scene: Scene, checkpoint, threads: int | None = None):
+    """``depth_fn(i)``: frame ``i``'s normalized z-depth rendered by the stage-one field saved at
+    ``checkpoint`` (:func:`opaque_depth`, between the ray bounds it was trained with; 0 where its
+    opacity is low), each frame rendered once (cached)."""
+    fld, extra = load_checkpoint(checkpoint, threads=threads)
+    near, far = checkpoint_bounds(extra)
+
+    @functools.cache
+    def depth_fn(i: int) -> np.ndarray:
+        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"))
+
+    return depth_fn
 
 
 def render_view(fld: VoxelField, scene: Scene, i: int, near: float = NEAR_T, far: float = FAR_T, boxes=None,

@@ -118,7 +118,8 @@ def erase_frames(
     """
     v = _variant(variant, geometry_dir, checkpoint, renders_dir)
     full = open_scene(scene_dir, depth, depth_dir)
-    scene = full.training().with_images(f"{shadows_dir}/images" if shadows_dir else None)
+    photos = full.training()
+    scene = photos.with_images(f"{shadows_dir}/images" if shadows_dir else None)
     masks = load_masks(scene, masks_dir, strict=True)
     opts = v.options(inpaint_options)
     method, model = _painter(opts) if v.paints else (None, None)
@@ -130,7 +131,7 @@ def erase_frames(
     else:
         images = per_frame_inpaint(scene, masks, method, model, opts["radius"])
     report.update(held_out_frames_copied=len(full) - len(scene),
-                  relit_frames=sum(f.image != g.image for f, g in zip(scene.frames, full.training().frames, strict=True)))
+                  relit_frames=sum(f.image != g.image for f, g in zip(scene.frames, photos.frames, strict=True)))
     write_erased_scene(full, dict(zip(scene.names, zip(images, masks, strict=True), strict=True)), out_dir, report,
                        extra=renders if v.keeps_renders else None)
     return len(images), report

@@ -9,12 +9,10 @@ import functools
 import logging
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
-from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import opaque_depth
+from nerase.field.render import field_depth
 from nerase.geometry.box import principal_axes_box, unrectified_boxes
 from nerase.geometry.nsa import never_seen_area
 from nerase.geometry.occupancy import vote_occupancy
@@ -191,19 +189,6 @@ def _map_depth(scene: Scene):
     """depth_fn(i) -> the scene's normalized depth map, each read once: the plane, the occupancy and
     every never-seen area (one per box and principal-axes box) share the reads."""
     return functools.cache(lambda i: scene.depth(i, normalized=True))
-
-
-def field_depth(scene: Scene, checkpoint: str | Path):
-    """depth_fn(i) -> normalized z-depth rendered by the stage-one field between the ray bounds it
-    was trained with (0 where opacity < 0.5)."""
-    fld, extra = load_checkpoint(checkpoint)
-    near, far = checkpoint_bounds(extra)
-
-    @functools.cache
-    def depth_fn(i: int) -> np.ndarray:
-        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"))
-
-    return depth_fn
 
 
 def _depth_source(scene: Scene, maps: bool) -> str:

@@ -21,11 +21,12 @@ from pathlib import Path
 from nerase.edit.isolate import IsolateConfig, isolate, pick_views
 from nerase.edit.mesh import diffuse_color
 from nerase.field.grid import load_checkpoint
+from nerase.field.render import field_depth
 from nerase.geometry.ply import write_ply
 from nerase.geometry.records import box_record, load_plane
 from nerase.io import InputError, atomic_dir, write_json
 from nerase.scene import Scene, load_masks
-from nerase.steps.geometry import field_depth, object_silhouettes
+from nerase.steps.geometry import object_silhouettes
 
 log = logging.getLogger("nerase.edit")
 

@@ -21,8 +21,7 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import opaque_depth
+from nerase.field.render import field_depth
 from nerase.geometry.records import load_boxes, load_plane
 from nerase.inpaint.shadow import Shadow, ShadowOptions, find_shadows, relight_frame
 from nerase.io import atomic_dir, write_json
@@ -91,26 +90,15 @@ def _why_none(shadows: list[Shadow]) -> str:
 
 def _depth_source(scene: Scene, checkpoint, threads):
     """``depth(i)``: frame ``i``'s own normalized depth, or the stage-one field's where the frame has
-    none at all (cached; the field loaded on first need)."""
-
-    @functools.cache
-    def field():
-        if checkpoint is None:
-            return None
-        fld, extra = load_checkpoint(checkpoint, threads=threads)
-        return fld, extra
+    none at all (:func:`~nerase.field.render.field_depth`, the field loaded on first need); cached."""
+    field = functools.cache(lambda: field_depth(scene, checkpoint, threads) if checkpoint is not None else None)
 
     @functools.cache
     def depth(i: int) -> np.ndarray | None:
         own = scene.depth(i, normalized=True)
         if own is not None and (own > 0).any():
             return own
-        f = field()
-        if f is None:
-            return own
-        fld, extra = f
-        near, far = checkpoint_bounds(extra)
-        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"))
+        return own if field() is None else field()(i)
 
     return depth
 
