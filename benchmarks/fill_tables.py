@@ -15,7 +15,8 @@ files are the timings). ``--sims 360`` reads the 360-degree sims of ``config/rem
 (``config/sims_fill.yaml``, ``config/sims_telea.yaml``) rather than the forward-facing ones.
 ``--spread RESULTS...`` (runs of one fill whose stage two was trained
 with other seeds, ``--config seed=N --rerun-triggers mtime --forcerun train_stage2`` on a copy of
-a finished run) adds each stage two's run-to-run spread. Which scenes the fill's weights were
+a finished run) adds each stage two's run-to-run spread; ``--aims RESULTS`` the table of the
+method's stage two against each baseline's with whether the issue's aims hold. Which scenes the fill's weights were
 tuned on: :data:`TUNED` (the rest are reported only).
 """
 
@@ -133,6 +134,48 @@ def spread_rows(runs: list[Path], scenes: list[str]) -> list[list]:
     return rows
 
 
+AIMS_COLUMNS = ["scene", "scenes' role", "baseline", "method's masked PSNR", "baseline's masked PSNR", "PSNR lead",
+                "method's box SSIM", "baseline's box SSIM", "box SSIM lead", "spread (PSNR / box SSIM)", "aim", "met"]
+#: The issue's aims for the method's stage two against each baseline's: ahead of (a), (b) and (c);
+#: not behind (d) (only the box changed) by more than stage two's run-to-run spread.
+AIM_BASELINES = {"per_frame": "ahead", "skip": "ahead", "unrectified": "ahead", "pca_box": "within spread"}
+
+
+def aims_rows(results: Path, scenes: list[str], spread: list[list]) -> list[list]:
+    """Per scene of ``results`` and baseline of :data:`AIM_BASELINES` with a stage two: the method's
+    stage two against the baseline's at the held-out views (masked PSNR, box SSIM), the leads, the
+    scene's measured run-to-run spread of the method's stage two (``spread``: :func:`spread_rows`;
+    an unmeasured spread counts as 0) and whether the aim holds on both scores."""
+    from nerase.steps.variants import VARIANTS
+
+    sc = {c: i for i, c in enumerate(SPREAD_COLUMNS)}
+    rows = []
+    for scene in scenes:
+        p = results / scene / "removal" / "metrics.json"
+        if not p.is_file():
+            continue
+        methods = json.loads(p.read_text())["methods"]
+        me = methods.get(VARIANTS[METHOD].stage2_label)
+        if me is None:
+            continue
+        sp = next((r for r in spread if r[sc["scene"]] == scene and r[sc["method"]] == VARIANTS[METHOD].stage2_label),
+                  None)
+        s_psnr, s_ssim = (sp[sc["masked PSNR spread"]], sp[sc["box SSIM spread"]]) if sp else (0.0, 0.0)
+        for name, aim in AIM_BASELINES.items():
+            b = methods.get(VARIANTS[name].stage2_label)
+            if b is None:
+                continue
+            m_ev, b_ev = me["splits"]["eval"], b["splits"]["eval"]
+            lead = m_ev["masked_psnr"] - b_ev["masked_psnr"]
+            lead_ssim = m_ev["box_ssim"] - b_ev["box_ssim"]
+            met = (lead > 0 and lead_ssim > 0) if aim == "ahead" else (lead >= -s_psnr and lead_ssim >= -s_ssim)
+            rows.append([scene, role(scene), VARIANTS[name].stage2_label, rounded(m_ev["masked_psnr"], 2),
+                         rounded(b_ev["masked_psnr"], 2), rounded(lead, 2), rounded(m_ev["box_ssim"], 3),
+                         rounded(b_ev["box_ssim"], 3), rounded(lead_ssim, 3),
+                         f"{s_psnr:.3f} / {s_ssim:.3f}" if sp else "not measured", aim, "yes" if met else "no"])
+    return rows
+
+
 def markdown(cols: list[str], rows: list[list]) -> str:
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     return "\n".join(out + ["| " + " | ".join("-" if c is None else str(c) for c in r) + " |" for r in rows])
@@ -144,6 +187,8 @@ def main() -> int:
     ap.add_argument("--sweep", type=Path, action="append", default=[], help="a benchmarks/fill_sweep.py record")
     ap.add_argument("--spread", nargs="+", type=Path, metavar="RESULTS",
                     help="runs of one fill whose stage two differs only in its seed: each stage two's spread")
+    ap.add_argument("--aims", type=Path, metavar="RESULTS",
+                    help="a run whose method's stage two is set against each baseline's (the issue's aims)")
     ap.add_argument("--sims", choices=sorted(SIMS), default="ff", help="which family of sims the runs are")
     ap.add_argument("--scenes", nargs="*", help="the scenes shown (all of --sims' scenes by default)")
     ap.add_argument("--publish", metavar="ID")
@@ -177,6 +222,13 @@ def main() -> int:
         tables.append(table("Run-to-run spread of stage two (the same erased frames, stage two trained with "
                             "another seed in each run; held-out views)", SPREAD_COLUMNS, spread,
                             digits={"masked PSNR mean": 3, "masked PSNR spread": 3, "box SSIM spread": 3}))
+    aims = aims_rows(args.aims, args.scenes, spread) if args.aims else []
+    if aims:
+        print("\n" + markdown(AIMS_COLUMNS, aims))
+        tables.append(table(f"The method's stage two against each baseline's ({args.aims.name}; held-out views): "
+                            "ahead of (a), (b) and (c) on both scores; not behind (d) by more than the method's "
+                            "measured run-to-run spread (0 where not measured)", AIMS_COLUMNS, aims,
+                            digits={"PSNR lead": 2, "box SSIM lead": 3}))
     if not args.publish:
         return 0
     if not tables:

@@ -390,6 +390,37 @@ def test_where_the_support_ends_the_reprojection_is_tried_at_the_field_s_depth(s
     assert len(calls) == 2  # the splatted depth's pixels, then the clipped depth's: no retry
 
 
+def test_under_an_object_what_lies_beyond_the_support_is_not_reprojected(sim_capture) -> None:
+    """A table's top under an object is seen by no photo, but the floor below the table is, past the
+    table's edge: the other photos' splatted depth puts the floor's colours where this frame sees the
+    table top (the dark patch at a bottle's foot on phone_shadow). Here the true ground is the floor
+    and a plane raised above it the table top: with a box standing on the raised plane over the
+    masked area, no splatted depth beyond the plane is used; without the box (the support may end
+    there) and with the box on the true plane (the support is what the photos saw) the pixels are
+    coloured as before."""
+    scene, root = sim_capture
+    masks, removed, n, p0 = true_views(scene, root)
+    i = 6
+    f = scene.frames[i]
+    render = plane_render(f, n, p0)
+    m = masks[i]
+    raised = n @ (f.c2w[:3, 3] - p0) * 0.2
+    mid_air = (n, -float(n @ (p0 + raised * n)))
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    axes = np.stack([u, np.cross(n, u), n])
+
+    def box_on(point):
+        return Box(point + 0.05 * n, axes, np.array([10.0, 10.0, 0.05]))
+
+    _, free = reproject_fill(scene, i, render, masks, {}, plane=mid_air)
+    _, under = reproject_fill(scene, i, render, masks, {}, plane=mid_air, boxes=[box_on(p0 + raised * n)])
+    rgb_t, on_support = reproject_fill(scene, i, render, masks, {}, plane=(n, -float(n @ p0)), boxes=[box_on(p0)])
+    assert free[m].mean() > 0.3 and on_support[m].mean() > 0.3, (free[m].mean(), on_support[m].mean())
+    assert under[m].mean() < 0.02, under[m].mean()
+    assert np.abs(rgb_t - removed[i]).mean(axis=2)[on_support].mean() < 0.06
+
+
 def test_pca_box_is_the_unrectified_box_and_ply_round_trip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     pts = rng.uniform(-1, 1, (4000, 3)) * [0.3, 0.2, 0.1]

@@ -290,3 +290,37 @@ def test_the_shadow_record_backs_the_shadows_step() -> None:
     assert box[method] > box[a] + 1.0 and box[method] > stage2["phone_box", "kept", method][sc["masked PSNR"]] + 5, box
     ff = {k[1]: v[sc["masked PSNR"]] for k, v in stage2.items() if k[0] == "ff_bench_phone_own" and k[2] == method}
     assert ff["lifted, exposure matched"] > ff["kept, exposure matched"] + 0.2, ff
+
+
+def test_the_aims_table_says_where_the_method_leads_each_baseline(tmp_path: Path) -> None:
+    """benchmarks/fill_tables.py --aims: the method's stage two against each baseline's at the held-out
+    views; ahead of (a)-(c) means ahead on masked PSNR and box SSIM both, and (d) may trail by the
+    measured spread, no more (an unmeasured spread counts as none)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fill_tables", ROOT / "benchmarks" / "fill_tables.py")
+    ft = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ft)
+
+    def s2(psnr, ssim):
+        return {"output": "stage2", "splits": {"eval": {"masked_psnr": psnr, "box_ssim": ssim}}}
+
+    (tmp_path / "sc" / "removal").mkdir(parents=True)
+    (tmp_path / "sc" / "removal" / "metrics.json").write_text(json.dumps({"methods": {
+        "nerase (stage two)": s2(25.0, 0.60),
+        "per-frame 2D inpainting (a), stage two": s2(24.9, 0.61),  # behind in PSNR only: not ahead
+        "skip render, no inpainting (b), stage two": s2(20.0, 0.50),
+        "no plane estimation (c), stage two": s2(25.1, 0.59),
+        "box on principal axes (d), stage two": s2(25.003, 0.6002),
+    }}))
+    cols = {c: i for i, c in enumerate(ft.AIMS_COLUMNS)}
+
+    def met(spread):
+        return {r[cols["baseline"]][:-len(", stage two")]: r[cols["met"]] for r in ft.aims_rows(tmp_path, ["sc"], spread)}
+
+    assert met([]) == {"per-frame 2D inpainting (a)": "no", "skip render, no inpainting (b)": "yes",
+                       "no plane estimation (c)": "no", "box on principal axes (d)": "no"}
+    spread = [["sc", "reported", "nerase (stage two)", 2, "", 25.0, 0.004, "", 0.001]]
+    assert met(spread)["box on principal axes (d)"] == "yes"  # 0.003 dB behind, spread 0.004
+    spread[0][6] = 0.002
+    assert met(spread)["box on principal axes (d)"] == "no"

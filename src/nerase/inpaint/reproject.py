@@ -70,7 +70,11 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
 
     First, when the capture has depth, each masked pixel is lifted to 3D at the depth the other
     photos' own depth maps give there (:func:`splat_depth`) and coloured by :func:`sample_sources`:
-    the field's depth is blurred or wrong behind an object (far walls, grazing views). The masked
+    the field's depth is blurred or wrong behind an object (far walls, grazing views); with
+    ``plane`` a splatted depth beyond the plane where the plane point lies under one of the object
+    ``boxes`` is refused (the support is there, unseen: the other photos saw what lies beyond it,
+    the floor below a table, which this frame cannot see; the never-seen area is left to its
+    painting). The masked
     pixels this leaves, with opacity > 0.5, are lifted with the skip render's depth (normalized by
     the opacity). With ``plane`` (normal, offset) that depth is clipped to the support plane: the
     support is solid, and under the object the field has learned nothing (a ray leaving the box
@@ -86,18 +90,21 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
     rgb = render["rgb"].copy()
     acc = render["acc"]
     filled = np.zeros_like(masks[i])
+    f = scene.frames[i]
     vs, us = np.nonzero(masks[i] & (acc > 0.5))
     z = z_field = render["depth"][vs, us] / acc[vs, us]
     if plane is not None:
-        f = scene.frames[i]
-        n, off = np.asarray(plane[0], float), float(plane[1])
-        denom = _z_rays(f, us, vs) @ n
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -(f.c2w[:3, 3] @ n + off) / denom
-        hit = np.isfinite(t) & (t > 0)
+        t, hit = _plane_z(f, us, vs, plane)
         z = np.where(hit, np.minimum(z, t), z)
     depth = splat_depth(scene, i, masks[i], masks, cache)
     sv, su = np.nonzero(depth > 0)
+    if plane is not None and boxes:
+        # under an object the support is there though no photo saw it: what the other photos saw
+        # beyond it along the ray (the floor below a table) is hidden from this frame by the support
+        t, hit = _plane_z(f, su, sv, plane)
+        beyond = hit & (depth[sv, su] > t * (1.0 + REPROJECT_DEPTH_REL))
+        beyond[beyond] = _under_boxes(f, su[beyond], sv[beyond], t[beyond], boxes)
+        sv, su = sv[~beyond], su[~beyond]
     col, good = sample_sources(scene, i, sv, su, depth[sv, su], masks, cache)
     rgb[sv[good], su[good]] = col[good]
     filled[sv[good], su[good]] = True
@@ -111,14 +118,31 @@ def reproject_fill(scene: Scene, i: int, render: dict, masks: list[np.ndarray], 
         # the clip puts what lies beyond it (the ground, a hedge) there: a pixel the clipped depth
         # did not colour is tried at the field's own depth, which the sources' depth must confirm
         retry = ~good & (z_field > z * (1.0 + REPROJECT_DEPTH_REL))
-        clipped = f.c2w[:3, 3] + _z_rays(f, us, vs) * z[:, None]
-        for b in boxes:
-            retry &= ~points_in_box(clipped, b, PLANE_TOLERANCE * float(np.max(b.half_extents)))
+        retry[retry] = ~_under_boxes(f, us[retry], vs[retry], z[retry], boxes)
         vs, us, z_field = vs[retry], us[retry], z_field[retry]
         col, good = sample_sources(scene, i, vs, us, z_field, masks, cache)
         rgb[vs[good], us[good]] = col[good]
         filled[vs[good], us[good]] = True
     return rgb, filled
+
+
+def _plane_z(f, us: np.ndarray, vs: np.ndarray, plane: tuple[np.ndarray, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The z-depth at which pixels ``(us, vs)`` of frame ``f`` meet ``plane`` (normal, offset), and
+    whether they do (in front of the camera)."""
+    n, off = np.asarray(plane[0], float), float(plane[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(f.c2w[:3, 3] @ n + off) / (_z_rays(f, us, vs) @ n)
+    return t, np.isfinite(t) & (t > 0)
+
+
+def _under_boxes(f, us: np.ndarray, vs: np.ndarray, z: np.ndarray, boxes: Sequence[Box]) -> np.ndarray:
+    """Whether the points of pixels ``(us, vs)`` of frame ``f`` at z-depth ``z`` lie in one of the
+    object ``boxes`` (grown by :data:`PLANE_TOLERANCE` of its largest half-extent)."""
+    pts = f.c2w[:3, 3] + _z_rays(f, us, vs) * np.asarray(z, np.float64)[:, None]
+    out = np.zeros(len(pts), bool)
+    for b in boxes:
+        out |= points_in_box(pts, b, PLANE_TOLERANCE * float(np.max(b.half_extents)))
+    return out
 
 
 def sample_sources(scene: Scene, i: int, vs: np.ndarray, us: np.ndarray, z: np.ndarray, masks: list[np.ndarray],
