@@ -631,17 +631,20 @@ def test_erase_variants_say_what_each_needs() -> None:
 def test_erase_variants_read_only_their_inpaint_options() -> None:
     """What each variant's rule params hold (and its code reads) of ``removal.inpaint``: the skip
     render only the box margin, baseline (a) only the 2D painter, baseline (e) both (its rest is
-    forced; its never-seen area's carried painting reads the depth weight), the method and (c), (d)
-    everything; an option the config does not set is not made up."""
-    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry", "depth_weight": 0.0}
+    forced; its never-seen area's carried painting reads the depth weight and where it is painted),
+    the method and (d) everything, (c) all but where a never-seen area is painted (it carries none);
+    an option the config does not set is not made up."""
+    full = {"method": "telea", "radius": 5, "model": None, "box_margin": "auto", "rest": "carry", "depth_weight": 0.0,
+            "nsa_paint": "plane"}
     assert set(full) == set(INPAINT_KEYS)
     assert {n: v.options(full) for n, v in VARIANTS.items()} == {
         "method": full,
         "per_frame": {"method": "telea", "model": None, "radius": 5},
         "skip": {"box_margin": "auto"},
-        "unrectified": full,
+        "unrectified": {k: v for k, v in full.items() if k != "nsa_paint"},  # it carries no never-seen area
         "pca_box": full,
-        "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto", "depth_weight": 0.0},
+        "rest_per_frame": {"method": "telea", "model": None, "radius": 5, "box_margin": "auto", "depth_weight": 0.0,
+                           "nsa_paint": "plane"},
     }
     assert VARIANTS["method"].options({"radius": 3, "box_margin": 0.1}) == {"radius": 3, "box_margin": 0.1}
     assert [n for n, v in VARIANTS.items() if v.paints] == ["method", "per_frame", "unrectified", "pca_box",
@@ -837,3 +840,50 @@ def test_sources_are_matched_to_the_frames_exposure(drifting_capture, sim_captur
     scene, root = sim_capture
     raw, matched = (_reprojected_psnr(scene, root, m, monkeypatch) for m in (False, True))
     assert abs(matched - raw) < 0.3, (raw, matched)
+
+
+def test_a_never_seen_area_painted_on_the_plane_continues_the_support(tmp_path: Path) -> None:
+    """A box on a checker floor, every photo's view of the floor around it known: painted in the
+    support plane's rectified picture from every photo (nsa_paint: plane), the never-seen footprint
+    continues the checker (the squares the same size everywhere there) closer to the truth than
+    painted in the reference frame's perspective (0.063 against 0.085 mean absolute error) and than
+    a smear of the floor's mean colour."""
+    from nerase.inpaint.carry import polygon_mask
+    from nerase.inpaint.mosaic import look_up
+
+    spec = red_box_spec(frames=16, size=(128, 96), objects=[{"name": "box", "shape": "box", "size": [0.2, 0.16, 0.1],
+                                                             "position": [0.0, 0.0], "yaw_deg": 20,
+                                                             "color": [0.9, 0.1, 0.1]}],
+                        path=orbit(radius=0.7, height=0.45, height_jitter=0.01, jitter=0.003, arc_deg=360))
+    scene = simulate_and_import(tmp_path, spec, "onplane")
+    scene_masks(tmp_path / "scene", tmp_path / "masks", tmp_path / "sheet.png", None)
+    removal_geometry(tmp_path / "scene", tmp_path / "masks", tmp_path / "geo")
+    nsas, boxes = load_nsas(tmp_path / "geo" / "nsa.json"), load_boxes(tmp_path / "geo" / "box.json")
+    plane = load_plane(tmp_path / "geo" / "plane.json")
+    masks = [scene.mask(i) for i in range(len(scene))]
+    truth = load_images(tmp_path / "gt" / "removed_all", scene.names)
+    nsa = [polygon_mask(nsas[0]["frame_polygons"].get(n, []), m.shape[1], m.shape[0]) & m
+           for m, n in zip(masks, scene.names, strict=True)]
+    filled = [m & ~a for m, a in zip(masks, nsa, strict=True)]  # the photos show all but the footprint
+    skipped = [np.where(a[..., None], 0.0, t).astype(np.float32) for a, t in zip(nsa, truth, strict=True)]
+
+    def depth(i):
+        return scene.depth(i, normalized=True)
+
+    errs = {}
+    outs = {}
+    for mode in (False, True):
+        out, rep = carry_nsa(scene, skipped, masks, plane, nsas, [b.center for b in boxes], "patch", filled=filled,
+                             validate=1, progress=False, photo_depth=depth, on_plane=mode)
+        assert rep["areas"][0].get("painted_on", "frame") == ("plane" if mode else "frame")
+        errs[mode] = float(np.mean([np.abs(o - t)[a].mean() for o, t, a in zip(out, truth, nsa, strict=True) if a.any()]))
+        outs[mode] = out
+    # and closer than a smear: the footprint filled with the mean colour of the floor around it
+    flat = []
+    for t_, a, m in zip(truth, nsa, masks, strict=True):
+        if a.any():
+            ring = dilate(m, 6) & ~dilate(m, 1)
+            flat.append(float(np.abs(t_[a] - t_[ring].mean(axis=0)).mean()))
+    errs["flat"] = float(np.mean(flat))
+    assert errs[True] < 0.85 * errs[False] and errs[True] < errs["flat"], errs
+    assert look_up(np.zeros((4, 4), np.float32), np.full((2, 2, 2), -9, np.float32)).shape == (2, 2)

@@ -11,7 +11,8 @@ import pytest
 from PIL import Image
 from tiny_scene import dome, orbit, simulate_and_import, tiny_spec
 
-from nerase.inpaint.shadow import PlaneSquare, cast_region, find_shadow, find_shadows, relight_frame
+from nerase.inpaint.mosaic import PlaneSquare
+from nerase.inpaint.shadow import cast_region, find_shadow, find_shadows, relight_frame
 from nerase.rays import Box
 from nerase.scene import load_masks
 

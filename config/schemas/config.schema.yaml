@@ -73,6 +73,15 @@ properties:
               the patch painter's depth term where what no photo saw is painted once and carried
               by depth (rest: carry): the weight of the squared log-depth difference against the
               squared colour difference (0: colour alone; nerase.inpaint.patch)
+          nsa_paint:
+            type: string
+            enum: [frame, plane]
+            default: frame
+            description: >
+              where each never-seen area is painted before it is carried: in its reference frame
+              (frame), or in the support plane's rectified picture from every photo (plane:
+              nerase.inpaint.mosaic; the texture the same size everywhere, every photo's view of
+              the support as context), then carried to every frame
           rest:
             type: string
             enum: [carry, inpaint, field]

@@ -33,6 +33,7 @@ from nerase.geometry.nsa import ON_PLANE_REL, points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.depth_carry import complete_depth
+from nerase.inpaint.mosaic import frame_cells, ground_cell, look_up, plane_mosaic, square_around
 from nerase.inpaint.patch import DEPTH_WEIGHT
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
 from nerase.inpaint.poisson import poisson_blend
@@ -142,14 +143,18 @@ def choose_reference(scene, nsa_polygon: np.ndarray, normal: np.ndarray, frames:
 
 class _CarryPlan(NamedTuple):
     """One NSA's plan: its reference frame, the hole painted there, per other frame the plane's
-    homography and the region the hole lands on, the reference's frontal score, and the rim error
-    of each candidate judged (frame name -> error; empty when none was)."""
+    homography and the region the hole lands on, the reference's frontal score, the rim error
+    of each candidate judged (frame name -> error; empty when none was), and the NSA's polygon
+    (M, 3) with the plane's normal (to the object's side) and offset."""
 
     ref: int
     hole: np.ndarray
     carry: dict[int, tuple[np.ndarray, np.ndarray]]
     score: float
     checked: dict[str, float]
+    polygon: np.ndarray
+    normal: np.ndarray
+    offset: float
 
 
 def plane_guide(K: np.ndarray, c2w: np.ndarray, region: np.ndarray, plane: PlaneFit,
@@ -189,6 +194,7 @@ def carry_nsa(
     paint_rest: Callable | None = None,
     photo_depth: Callable[[int], np.ndarray | None] | None = None,
     depth_weight: float = DEPTH_WEIGHT,
+    on_plane: bool = False,
 ) -> tuple[list[np.ndarray], dict]:
     """The full method: each object's NSA (``nsas``, as in ``nsa.json``; ``object_centers`` the
     matching box centres) painted once in its reference frame, carried to all frames by the plane
@@ -213,8 +219,16 @@ def carry_nsa(
 
     The patch painter (``patch``) paints a never-seen area from patches of the support around it
     (where the photo's own depth, ``photo_depth(i)``, puts a pixel on the plane) and is guided by
-    depth (its log-depth term weighing ``depth_weight``): :func:`plane_guide`."""
+    depth (its log-depth term weighing ``depth_weight``): :func:`plane_guide`.
+
+    ``on_plane``: each never-seen area is painted in the support plane's rectified picture from
+    every photo (:func:`paint_on_plane`) instead of in its reference frame, and blended into every
+    frame from there, the reference frame too (no candidate references are judged: none is painted);
+    where no photo gives it context (no depth to put pixels on the plane) its reference frame is
+    painted as without."""
     t0 = time.perf_counter()
+    if on_plane and photo_depth is not None:
+        validate = 1
     report: dict = {"method": method, "areas": []}
     names = [f.name for f in scene.frames]
 
@@ -255,7 +269,10 @@ def carry_nsa(
             out, rest = paint_rest(out, masks, filled)
             report.update(rest=rest, **rest_summary(rest))
     for plan in plans:
-        report["areas"].append(_paint_and_carry(scene, names, out, plan, grow, paint, progress))
+        area = None
+        if on_plane and photo_depth is not None:
+            area = paint_on_plane(scene, out, plan, masks, photo_depth, method, model, radius, grow, progress)
+        report["areas"].append(area or _paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
     report.update({k: v for k, v in first.items() if k != "carried_px"})
     report.update(seconds=time.perf_counter() - t0)
@@ -294,7 +311,7 @@ def _plan_nsa(scene: Scene, names: list[str], nsa: dict, center, plane: PlaneFit
             checked[names[cand]] = _rim_error(scene, paint(ctx[cand], hole, cand), hole, cand, carry, ctx, masks, filled)
         ref = names.index(min(checked, key=checked.get)) if checked else ref
     hole, carry = planned.get(ref) or _plan_carry(scene, ref, poly3d, normal, offset, grow, masks, filled)
-    return _CarryPlan(ref, hole, carry, float(scores[ref]), checked)
+    return _CarryPlan(ref, hole, carry, float(scores[ref]), checked, poly3d, normal, offset)
 
 
 def _known(filled: list[np.ndarray], plans: list[_CarryPlan]) -> list[np.ndarray]:
@@ -318,7 +335,7 @@ def _paint_and_carry(scene: Scene, names: list[str], out: list[np.ndarray], plan
     """Phase three, for one NSA: its hole painted once in the reference frame of ``out`` and, carried
     by each homography, Poisson-blended into the other frames (``out`` is updated in place).
     Returns the NSA's report."""
-    ref, hole, carry, score, checked = plan
+    ref, hole, carry, score, checked, *_ = plan
     t1 = time.perf_counter()
     painted = paint(out[ref], hole, ref)
     area = {"reference": names[ref], "reference_score": score, "reference_hole_px": int(hole.sum()),
@@ -329,6 +346,63 @@ def _paint_and_carry(scene: Scene, names: list[str], out: list[np.ndarray], plan
         out[i] = poisson_blend(out[i], warp_patch(painted, H, (f.width, f.height)), region)
     area.update(carried_frames=len(carry), carried_px={names[i]: int(r.sum()) for i, (_, r) in carry.items()})
     return area
+
+
+#: The plane's picture reaches this many times the never-seen area's radius beyond it (context for
+#: the painter), at least PLANE_CONTEXT_CELLS cells.
+PLANE_CONTEXT, PLANE_CONTEXT_CELLS = 1.0, 16
+
+
+def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks: list[np.ndarray],
+                   photo_depth: Callable[[int], np.ndarray | None], method: str, model, radius: int, grow: float,
+                   progress: bool = False) -> dict | None:
+    """Phase three for one NSA, painted on the plane: a square of the support around the NSA
+    (:func:`~nerase.inpaint.mosaic.square_around`, :data:`PLANE_CONTEXT` times its radius beyond
+    it, cells a pixel's footprint across) pictured from every photo
+    (:func:`~nerase.inpaint.mosaic.plane_mosaic`: the median of the frames whose own depth, or
+    ``photo_depth(i)`` for a frame without, puts the pixel on the plane, off the masks), its unseen cells painted once
+    (the never-seen area among them; the patch painter's patches from the seen cells only), and
+    every frame's region of the hole (the reference's hole, the carried regions) filled from that
+    picture along each pixel's ray and Poisson-blended in. ``out`` is updated in place. Returns the
+    NSA's report, or None (nothing changed) when no photo sees the square's support."""
+    t1 = time.perf_counter()
+    frames = scene.frames
+    centre = plan.polygon.mean(axis=0)
+    cell = ground_cell([f.K for f in frames], [f.c2w for f in frames], centre)
+    r = float(np.linalg.norm(plan.polygon - centre, axis=1).max())
+    sq = square_around(plan.polygon, plan.normal, plan.offset, cell,
+                       max(PLANE_CONTEXT * r, PLANE_CONTEXT_CELLS * cell) + grow)
+    photos = [scene.image(i) for i in range(len(scene))]
+
+    def depth(i: int) -> np.ndarray | None:
+        """The frame's own depth (its holes unknown: enough other frames see each cell), the
+        field's only for a frame without any (rendering it for every frame costs 2 s each)."""
+        own = scene.depth(i, normalized=True)
+        return own if own is not None else photo_depth(i)
+
+    mosaic, count = plane_mosaic(sq, photos, [f.K for f in frames], [f.c2w for f in frames], depth, masks)
+    unseen = ~np.isfinite(mosaic[..., 0])
+    if unseen.all():
+        log.warning("the never-seen area's support is seen by no photo: painted in its reference frame")
+        return None
+    picture = np.where(unseen[..., None], 0.0, mosaic / 255.0).astype(np.float32)
+    painted = inpaint(picture, unseen, method, radius, model, source=~unseen) if unseen.any() else picture
+    regions = {plan.ref: plan.hole, **{i: region for i, (_, region) in plan.carry.items()}}
+    carried = {}
+    for i, region in tqdm(regions.items(), desc="carry from the plane", disable=not progress, mininterval=5.0):
+        f = frames[i]
+        cells, hit = frame_cells(sq, f.K, f.c2w, f.width, f.height)
+        colours = look_up(painted, cells)
+        ok = region & hit & np.isfinite(colours[..., 0])
+        if ok.any():
+            source = np.where(np.isfinite(colours), colours, out[i])
+            out[i] = poisson_blend(out[i], source, ok)
+        carried[scene.names[i]] = int(ok.sum())
+    return {"reference": scene.names[plan.ref], "reference_score": plan.score, "reference_hole_px": int(plan.hole.sum()),
+            "hole_grow": grow, "painted_on": "plane", "plane_cells": sq.size, "plane_cell": sq.cell,
+            "plane_unseen_cells": int(unseen.sum()), "plane_views_median": float(np.median(count[~unseen])),
+            "inpaint_seconds": time.perf_counter() - t1, "rim_error": plan.checked,
+            "carried_frames": len(carried) - 1, "carried_px": carried}
 
 
 def _plan_carry(scene: Scene, ref: int, poly3d, normal, offset: float, grow: float, masks, filled):

@@ -6,7 +6,7 @@ the surface just behind the object is in its shadow in every photo, so the metho
 carries shadowed support into the hole. So before any variant erases, the shadow is found and the
 photos relit where it falls:
 
-1. **The plane's mosaic** (:func:`plane_mosaic`): a square of the support plane around each
+1. **The plane's mosaic** (:func:`~nerase.inpaint.mosaic.plane_mosaic`): a square of the support plane around each
    object's footprint (the box's corners dropped on the plane), ``reach`` times the object's
    height on each side, in cells about one pixel across; each cell takes the median colour over
    the training frames that see it (its depth agrees with the plane's within
@@ -41,9 +41,10 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
+from nerase.camera import camera_rays
 from nerase.geometry.nsa import ON_PLANE_REL
 from nerase.inpaint.depth_carry import nearest_depth
+from nerase.inpaint.mosaic import MAX_CELLS, PlaneSquare, ground_cell, look_up, plane_axes, plane_mosaic
 from nerase.morphology import dilate
 from nerase.rays import Box
 
@@ -78,12 +79,6 @@ EXPECT_PX = 3.5
 LIT_TOLERANCE = 0.8
 #: An umbra pixel's own ratio is within this share of the way from the umbra's ratio to 1.
 CORE_SHARP = 0.2
-#: At most this many cells on a side (memory: frames x cells^2 x 3 floats).
-MAX_CELLS = 480
-#: The mosaic is taken this many cells at a time (memory: frames x tile x 3 floats).
-MOSAIC_TILE = 16384
-#: A cell needs at least this many frames' samples to count.
-MIN_VIEWS = 3
 
 
 @dataclass(frozen=True)
@@ -99,30 +94,6 @@ class ShadowOptions:
     @classmethod
     def from_dict(cls, d: dict | None) -> ShadowOptions:
         return cls(**(d or {}))
-
-
-@dataclass
-class PlaneSquare:
-    """A square of the plane in cells: ``origin`` (3,) the world point of cell (0, 0), ``u``, ``v``
-    (3,) the in-plane unit axes (columns, rows), ``normal`` pointing up (to the object), ``cell``
-    its side (normalized units) and ``size`` the cells on a side."""
-
-    origin: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-    normal: np.ndarray
-    cell: float
-    size: int
-
-    def points(self) -> np.ndarray:
-        """(size, size, 3) the cells' centres."""
-        j, i = np.meshgrid(np.arange(self.size), np.arange(self.size))
-        return self.origin + (j[..., None] * self.u + i[..., None] * self.v) * self.cell
-
-    def cells_of(self, points: np.ndarray) -> np.ndarray:
-        """(N, 2) fractional (column, row) cell coordinates of world points on the plane."""
-        d = np.asarray(points, np.float64) - self.origin
-        return np.stack([d @ self.u, d @ self.v], axis=-1) / self.cell
 
 
 @dataclass
@@ -166,10 +137,7 @@ def square_for(box: Box, normal: np.ndarray, offset: float, ground_cell: float,
     height = float(max((corners @ n + offset).max(), 1e-9))
     foot = corners - np.outer(corners @ n + offset, n)
     centre = foot.mean(axis=0)
-    e = np.eye(3)[int(np.argmin(np.abs(n)))]
-    u = e - (e @ n) * n
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
+    u, v = plane_axes(n)
     half = reach * height + float(np.linalg.norm(foot - centre, axis=1).max())
     cell = max(float(ground_cell), 2 * half / MAX_CELLS)
     size = int(np.ceil(2 * half / cell)) + 1
@@ -189,45 +157,6 @@ def dropped(box: Box, square: PlaneSquare) -> tuple[np.ndarray, np.ndarray]:
     corners = box_corners(box)
     h = (corners - square.origin) @ square.normal
     return square.cells_of(corners - np.outer(h, square.normal)), h / square.cell
-
-
-def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], np.ndarray | None],
-                 masks: Sequence[np.ndarray], mask_grow: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The square's median colour over the frames that see each cell (float HxWx3 in the images'
-    units, NaN where fewer than :data:`MIN_VIEWS` did) and the count of frames per cell. A frame sees a cell
-    when it projects in the image, off the frame's mask grown by ``mask_grow`` pixels, and the
-    frame's depth there (``depth(i)``, normalized, 0 unknown) agrees with the cell's within
-    :data:`ON_PLANE_REL`; a frame without depth there does not count."""
-    pts = square.points().reshape(-1, 3)
-    frames = []  # per frame that can see the square: (index, image, depth, grown mask)
-    for i, img in enumerate(images):
-        if (np.asarray(c2ws[i])[:3, 3] - square.origin) @ square.normal <= 0:
-            continue  # the camera below the plane
-        d = depth(i)
-        if d is not None:
-            frames.append((i, np.asarray(img, np.float32), d, dilate(masks[i], mask_grow)))
-    med = np.full((len(pts), 3), np.nan, np.float32)
-    count = np.zeros(len(pts), np.int64)
-    for lo in range(0, len(pts), MOSAIC_TILE):  # in tiles of cells: frames x cells x 3 floats at once
-        tile = pts[lo:lo + MOSAIC_TILE]
-        samples = np.full((len(frames), len(tile), 3), np.nan, np.float32)
-        for k, (i, im, d, grown) in enumerate(frames):
-            h, w = im.shape[:2]
-            uv, z = project_points(tile, Ks[i], c2ws[i])
-            ok = in_image(uv, w, h) & (z > 0)
-            px = np.clip(np.round(uv).astype(np.int64), 0, [w - 1, h - 1])
-            dz = d[px[:, 1], px[:, 0]]
-            ok &= (dz > 0) & (np.abs(dz - z) <= ON_PLANE_REL * np.maximum(z, 1e-9))
-            ok &= ~grown[px[:, 1], px[:, 0]]
-            if ok.any():
-                samples[k, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
-        count[lo:lo + len(tile)] = np.isfinite(samples[..., 0]).sum(axis=0)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN cells: unseen
-            med[lo:lo + len(tile)] = np.nanmedian(samples, axis=0)
-    med[count < MIN_VIEWS] = np.nan
-    s = square.size
-    return med.reshape(s, s, 3), count.reshape(s, s)
 
 
 def _smooth(values: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray:
@@ -393,8 +322,7 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
         cells = sq.cells_of(pts.reshape(-1, 3)).reshape(h, w, 2).astype(np.float32)
 
         def look(a: np.ndarray, cells=cells) -> np.ndarray:
-            return cv2.remap(np.asarray(a, np.float32), cells[..., 0], cells[..., 1], cv2.INTER_LINEAR,
-                             borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+            return look_up(a, cells)
 
         prior = dilate(np.nan_to_num(look(sh.alpha)) > 0.05, PRIOR_PX) & on_plane
         if not prior.any():
@@ -422,13 +350,6 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
     changed = (factor != 1.0).any(axis=2)
     out = np.clip(img * factor + 0.5, 0, 255).astype(np.uint8)
     return np.where(changed[..., None], out, image), int(changed.sum())
-
-
-def ground_cell(Ks, c2ws, point: np.ndarray) -> float:
-    """The median over the frames of one pixel's footprint at ``point``'s distance (normalized
-    units): the mosaic's cell."""
-    sizes = [np.linalg.norm(np.asarray(c)[:3, 3] - point) / float(K[0, 0]) for K, c in zip(Ks, c2ws, strict=True)]
-    return float(np.median(sizes))
 
 
 def find_shadows(images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], np.ndarray | None],

@@ -201,7 +201,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
             scene, skipped, masks, plane, nsas, [b.center for b in boxes], method, model,
             opts["radius"], grow=margin, filled=filled if rest != "field" else None,
             paint_rest=by_depth if rest == "carry" else None,
-            photo_depth=photo_depth, depth_weight=depth_weight,
+            photo_depth=photo_depth, depth_weight=depth_weight, on_plane=opts.get("nsa_paint", "frame") == "plane",
         )
         report.update(rep)
     report["rest_mode"] = rest

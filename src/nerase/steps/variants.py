@@ -17,7 +17,7 @@ from dataclasses import dataclass
 METHOD = "method"
 
 #: The keys of the config's ``removal.inpaint`` section, in the order a variant's options list them.
-INPAINT_KEYS = ("method", "model", "radius", "box_margin", "rest", "depth_weight")
+INPAINT_KEYS = ("method", "model", "radius", "box_margin", "rest", "depth_weight", "nsa_paint")
 
 
 @dataclass(frozen=True)
@@ -76,10 +76,10 @@ class EraseVariant:
         when it reprojects and does not force it (what no photo saw: carried, painted per frame or
         the field's), ``depth_weight`` (the patch painter's depth term, in the paintings that are
         carried: the never-seen areas, and what no photo saw with ``rest: carry``) when it
-        reprojects."""
+        reprojects, ``nsa_paint`` (where a never-seen area is painted) when it carries them."""
         used = {"box_margin": self.field, "method": self.paints, "model": self.paints, "radius": self.paints,
                 "rest": self.reproject and self.rest is None,
-                "depth_weight": self.reproject}
+                "depth_weight": self.reproject, "nsa_paint": self.carry}
         return tuple(k for k in INPAINT_KEYS if used[k])
 
     def options(self, inpaint: dict) -> dict:
