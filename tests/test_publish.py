@@ -324,3 +324,25 @@ def test_the_aims_table_says_where_the_method_leads_each_baseline(tmp_path: Path
     assert met(spread)["box on principal axes (d)"] == "yes"  # 0.003 dB behind, spread 0.004
     spread[0][6] = 0.002
     assert met(spread)["box on principal axes (d)"] == "no"
+
+
+def test_the_plane_record_backs_the_never_seen_area_s_statements() -> None:
+    """method.md's reprojection (the support kept under the object: phone_shadow's dark patch) and
+    its plane painting (a checker continued under the object), tuning.md's nsa_paint row: the
+    record's erased frames and stage two say so."""
+    rec = json.loads((DOCS / "results" / "sims_plane.json").read_text())
+    rows = rec["tables"][0]
+    c = {k: i for i, k in enumerate(rows["columns"])}
+    score = {(r[c["scene"]], r[c["fill"]], r[c["method"]]): r[c["masked PSNR"]] for r in rows["rows"]}
+    erased, stage2 = "nerase (erased frames)", "nerase (stage two)"
+    before, frame, plane = "in a frame, before the support kept", "in a frame", "on the plane"
+    assert score["phone_shadow", frame, erased] > score["phone_shadow", before, erased] + 2.0
+    assert score["phone_shadow", frame, erased] > score["phone_shadow", frame, "per-frame 2D inpainting (a)"]
+    for s in ("multi_box", "multi_all"):  # checker floors
+        assert score[s, plane, erased] > score[s, frame, erased] + 1.5, s
+        assert score[s, plane, stage2] > score[s, frame, stage2] + 0.5, s
+    scenes = ("multi_box", "multi_all", "grazing", "tilted_far", "phone_box", "phone_shadow")
+    ahead = [s for s in scenes if score[s, plane, stage2] > score[s, frame, stage2]]
+    assert len(ahead) >= 4 and score["tilted_far", plane, stage2] < score["tilted_far", frame, stage2], ahead
+    spread = {r[0]: r[6] for r in rec["tables"][1]["rows"]}
+    assert set(spread) == {"phone_shadow", "multi_box", "tilted_far"} and max(spread.values()) < 0.1, spread
