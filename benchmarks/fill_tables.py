@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.publish import make_record, rounded, run_provenance, table, write_record  # noqa: E402
-from nerase.steps.variants import METHOD  # noqa: E402
+from nerase.steps.variants import METHOD, VARIANTS  # noqa: E402
 
 #: The scenes the fill's choices (painter, depth weight, carry) were made on; the rest are reported.
 TUNED = {"ff_bench", "ff_bench_rgb"}
@@ -146,8 +146,6 @@ def aims_rows(results: Path, scenes: list[str], spread: list[list]) -> list[list
     stage two against the baseline's at the held-out views (masked PSNR, box SSIM), the leads, the
     scene's measured run-to-run spread of the method's stage two (``spread``: :func:`spread_rows`;
     an unmeasured spread counts as 0) and whether the aim holds on both scores."""
-    from nerase.steps.variants import VARIANTS
-
     sc = {c: i for i, c in enumerate(SPREAD_COLUMNS)}
     rows = []
     for scene in scenes:

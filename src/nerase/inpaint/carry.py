@@ -227,7 +227,8 @@ def carry_nsa(
     where no photo gives it context (no depth to put pixels on the plane) its reference frame is
     painted as without."""
     t0 = time.perf_counter()
-    if on_plane and photo_depth is not None:
+    on_plane = on_plane and photo_depth is not None
+    if on_plane:
         validate = 1
     report: dict = {"method": method, "areas": []}
     names = [f.name for f in scene.frames]
@@ -241,6 +242,20 @@ def carry_nsa(
             guide, source = plane_guide(fr.K, fr.c2w, masks[i] | hole, plane, photo_depth(i) if photo_depth else None)
             return inpaint(image, hole, method, radius, model, depth=guide, depth_weight=depth_weight, source=source)
         return inpaint(image, hole, method, radius, model)
+
+    @functools.cache
+    def plane_views() -> tuple[list[np.ndarray], Callable[[int], np.ndarray | None]]:
+        """The photos and each one's depth for the plane's pictures (read once for every NSA): the
+        frame's own depth (its holes unknown: enough other frames see each cell), the field's only
+        for a frame without any (rendering it for every frame costs 2 s each)."""
+        photos = [scene.image(i) for i in range(len(scene))]
+
+        @functools.cache
+        def depth(i: int) -> np.ndarray | None:
+            own = scene.depth(i, normalized=True)
+            return own if own is not None else photo_depth(i)
+
+        return photos, depth
 
     @functools.cache
     def context() -> list[np.ndarray]:
@@ -269,9 +284,8 @@ def carry_nsa(
             out, rest = paint_rest(out, masks, filled)
             report.update(rest=rest, **rest_summary(rest))
     for plan in plans:
-        area = None
-        if on_plane and photo_depth is not None:
-            area = paint_on_plane(scene, out, plan, masks, photo_depth, method, model, radius, grow, progress)
+        area = paint_on_plane(scene, out, plan, masks, plane_views(), method, model, radius, grow, progress) \
+            if on_plane else None
         report["areas"].append(area or _paint_and_carry(scene, names, out, plan, grow, paint, progress))
     first = next((a for a in report["areas"] if a.get("reference")), {"reference": None})
     report.update({k: v for k, v in first.items() if k != "carried_px"})
@@ -354,33 +368,27 @@ PLANE_CONTEXT, PLANE_CONTEXT_CELLS = 1.0, 16
 
 
 def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks: list[np.ndarray],
-                   photo_depth: Callable[[int], np.ndarray | None], method: str, model, radius: int, grow: float,
-                   progress: bool = False) -> dict | None:
+                   views: tuple[list[np.ndarray], Callable[[int], np.ndarray | None]], method: str, model,
+                   radius: int, grow: float, progress: bool = False) -> dict | None:
     """Phase three for one NSA, painted on the plane: a square of the support around the NSA
     (:func:`~nerase.inpaint.mosaic.square_around`, :data:`PLANE_CONTEXT` times its radius beyond
     it, cells a pixel's footprint across) pictured from every photo
-    (:func:`~nerase.inpaint.mosaic.plane_mosaic`: the median of the frames whose own depth, or
-    ``photo_depth(i)`` for a frame without, puts the pixel on the plane, off the masks), its unseen cells painted once
+    (:func:`~nerase.inpaint.mosaic.plane_mosaic` of ``views``, the photos and ``depth(i)``: the
+    median of the frames whose depth puts the pixel on the plane, off the masks), its unseen cells painted once
     (the never-seen area among them; the patch painter's patches from the seen cells only), and
     every frame's region of the hole (the reference's hole, the carried regions) filled from that
     picture along each pixel's ray and Poisson-blended in. ``out`` is updated in place. Returns the
     NSA's report, or None (nothing changed) when no photo sees the square's support."""
     t1 = time.perf_counter()
     frames = scene.frames
+    Ks, c2ws = [f.K for f in frames], [f.c2w for f in frames]
     centre = plan.polygon.mean(axis=0)
-    cell = ground_cell([f.K for f in frames], [f.c2w for f in frames], centre)
+    cell = ground_cell(Ks, c2ws, centre)
     r = float(np.linalg.norm(plan.polygon - centre, axis=1).max())
     sq = square_around(plan.polygon, plan.normal, plan.offset, cell,
                        max(PLANE_CONTEXT * r, PLANE_CONTEXT_CELLS * cell) + grow)
-    photos = [scene.image(i) for i in range(len(scene))]
-
-    def depth(i: int) -> np.ndarray | None:
-        """The frame's own depth (its holes unknown: enough other frames see each cell), the
-        field's only for a frame without any (rendering it for every frame costs 2 s each)."""
-        own = scene.depth(i, normalized=True)
-        return own if own is not None else photo_depth(i)
-
-    mosaic, count = plane_mosaic(sq, photos, [f.K for f in frames], [f.c2w for f in frames], depth, masks)
+    photos, depth = views
+    mosaic, count = plane_mosaic(sq, photos, Ks, c2ws, depth, masks)
     unseen = ~np.isfinite(mosaic[..., 0])
     if unseen.all():
         log.warning("the never-seen area's support is seen by no photo: painted in its reference frame")
@@ -391,7 +399,7 @@ def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks:
     carried = {}
     for i, region in tqdm(regions.items(), desc="carry from the plane", disable=not progress, mininterval=5.0):
         f = frames[i]
-        cells, hit = frame_cells(sq, f.K, f.c2w, f.width, f.height)
+        cells, _, hit = frame_cells(sq, f.K, f.c2w, f.width, f.height)
         colours = look_up(painted, cells)
         ok = region & hit & np.isfinite(colours[..., 0])
         if ok.any():

@@ -127,16 +127,19 @@ def square_around(points: np.ndarray, normal, offset: float, cell: float, margin
     return PlaneSquare(centre - half * (u + v), u, v, n, cell, size)
 
 
-def frame_cells(square: PlaneSquare, K, c2w, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+def frame_cells(square: PlaneSquare, K, c2w, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per pixel of a ``width`` x ``height`` frame, the (column, row) cell of ``square`` its ray meets
-    the plane in (float32 HxWx2, for ``cv2.remap``) and whether it meets it in front of the camera."""
+    the plane in (float32 HxWx2, for ``cv2.remap``), that plane point's z-depth (0 where the ray
+    misses) and whether it meets the plane in front of the camera."""
     o, dirs, _ = camera_rays(K, c2w, width, height, dtype=np.float64)
     dirs = dirs.reshape(height, width, 3)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -((o[0] - square.origin) @ square.normal) / (dirs @ square.normal)
     hit = np.isfinite(t) & (t > 0)
-    pts = o[0] + dirs * np.where(hit, t, 0.0)[..., None]
-    return square.cells_of(pts.reshape(-1, 3)).reshape(height, width, 2).astype(np.float32), hit
+    t = np.where(hit, t, 0.0)
+    pts = o[0] + dirs * t[..., None]
+    z = t * (dirs @ np.asarray(c2w)[:3, 2])
+    return square.cells_of(pts.reshape(-1, 3)).reshape(height, width, 2).astype(np.float32), z, hit
 
 
 def look_up(image: np.ndarray, cells: np.ndarray) -> np.ndarray:

@@ -41,10 +41,9 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from nerase.camera import camera_rays
 from nerase.geometry.nsa import ON_PLANE_REL
 from nerase.inpaint.depth_carry import nearest_depth
-from nerase.inpaint.mosaic import MAX_CELLS, PlaneSquare, ground_cell, look_up, plane_axes, plane_mosaic
+from nerase.inpaint.mosaic import MAX_CELLS, PlaneSquare, frame_cells, ground_cell, look_up, plane_axes, plane_mosaic
 from nerase.morphology import dilate
 from nerase.rays import Box
 
@@ -307,27 +306,17 @@ def relight_frame(image: np.ndarray, K: np.ndarray, c2w: np.ndarray, depth: np.n
     img = np.asarray(image, np.float64)
     lum = img.mean(axis=2)
     factor = np.ones((h, w, 3), np.float64)
-    o, dirs, _ = camera_rays(K, c2w, w, h, dtype=np.float64)
-    dirs = dirs.reshape(h, w, 3)
+    centre = np.asarray(c2w, np.float64)[:3, 3]
     for sh in found:
         sq = sh.square
-        if (o[0] - sq.origin) @ sq.normal <= 0:
+        if (centre - sq.origin) @ sq.normal <= 0:
             continue  # the camera below the plane: it sees no shadow on it
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -((o[0] - sq.origin) @ sq.normal) / (dirs @ sq.normal)
-        hit = np.isfinite(t) & (t > 0)
-        pts = o[0] + dirs * np.where(hit, t, 0.0)[..., None]
-        z = np.where(hit, t, 0.0) * (dirs @ np.asarray(c2w)[:3, 2])  # the plane point's z-depth
+        cells, z, hit = frame_cells(sq, K, c2w, w, h)
         on_plane = hit & (np.abs(depth - z) <= ON_PLANE_REL * np.maximum(z, 1e-9)) & ~mask
-        cells = sq.cells_of(pts.reshape(-1, 3)).reshape(h, w, 2).astype(np.float32)
-
-        def look(a: np.ndarray, cells=cells) -> np.ndarray:
-            return look_up(a, cells)
-
-        prior = dilate(np.nan_to_num(look(sh.alpha)) > 0.05, PRIOR_PX) & on_plane
+        prior = dilate(np.nan_to_num(look_up(sh.alpha, cells)) > 0.05, PRIOR_PX) & on_plane
         if not prior.any():
             continue
-        lit = look(sh.lit_luminance())
+        lit = look_up(sh.lit_luminance(), cells)
         known = on_plane & np.isfinite(lit) & (lit > 0)
         around = known & dilate(prior, 2 * PRIOR_PX) & ~prior
         if around.sum() < 20:
