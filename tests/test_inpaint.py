@@ -887,3 +887,72 @@ def test_a_never_seen_area_painted_on_the_plane_continues_the_support(tmp_path: 
     errs["flat"] = float(np.mean(flat))
     assert errs[True] < 0.85 * errs[False] and errs[True] < errs["flat"], errs
     assert look_up(np.zeros((4, 4), np.float32), np.full((2, 2, 2), -9, np.float32)).shape == (2, 2)
+
+
+def _table_edge(outliers: float):
+    """Ten photos of a grey table top (z = 0 for x < 0.1) whose edge drops to a red floor 0.5
+    below, a flat 'object' covering the footprint x in [-0.12, 0.09], |y| < 0.08 (it reaches the
+    edge): the colours exact, the depth exact but for a share ``outliers`` of the floor's pixels
+    that see past the edge, whose depth continues the table's plane (as a depth estimated from
+    photos does where it smooths over an edge). Returns Ks, c2ws, images (0-255), depths, masks."""
+    from nerase.camera import camera_rays, look_at
+
+    rng = np.random.default_rng(3)
+    w, h = 96, 72
+    K = np.array([[80.0, 0, w / 2], [0, 80.0, h / 2], [0, 0, 1]])
+    Ks, c2ws, images, depths, masks = [], [], [], [], []
+    for a in np.radians(np.linspace(150, 210, 10)):
+        c2w = look_at(np.array([np.cos(a), np.sin(a), 0.7]), np.array([0.05, 0.0, 0.0]))
+        o, d, _ = camera_rays(K, c2w, w, h, dtype=np.float64)
+        d = d.reshape(h, w, 3)
+        t_plane = -o[0, 2] / d[..., 2]
+        p = o[0] + d * t_plane[..., None]
+        table = p[..., 0] < 0.1
+        wrong = ~table & (rng.random(table.shape) < outliers)
+        t = np.where(table, t_plane, (-0.5 - o[0, 2]) / d[..., 2])
+        p = o[0] + d * t[..., None]
+        grey = 0.5 + 0.08 * np.sin(40 * p[..., 0]) * np.cos(40 * p[..., 1])
+        img = np.where(table[..., None], np.stack([grey] * 3, -1), np.array([0.8, 0.2, 0.1]))
+        z = np.where(wrong, t_plane, t) * (d @ c2w[:3, 2])
+        Ks.append(K)
+        c2ws.append(c2w)
+        images.append((img * 255).astype(np.float32))
+        depths.append(z)
+        masks.append(table & (p[..., 0] > -0.12) & (np.abs(p[..., 1]) < 0.08))
+    return Ks, c2ws, images, depths, masks
+
+
+def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
+    """A never-seen footprint at a table's edge, a third of the depth past the edge wrong (on the
+    plane): the cells past the edge are open air (more photos see through them to the floor than
+    on them), none on the table is, and the footprint painted on the plane takes the table's grey,
+    not the floor's red that the wrong depth put on the plane past the edge."""
+    from nerase.inpaint import carry
+    from nerase.inpaint.mosaic import square_around
+
+    foot = np.array([[-0.12, -0.08, 0], [0.09, -0.08, 0], [0.09, 0.08, 0], [-0.12, 0.08, 0]])
+    Ks, c2ws, images, depths, masks = _table_edge(outliers=0.35)
+    sq = square_around(foot, np.array([0, 0, 1.0]), 0.0, 0.006, 0.12)
+    pts = sq.points()
+    mosaic, count, past = carry.plane_mosaic(sq, images, Ks, c2ws, lambda i: depths[i], masks)
+    air = carry.open_air(count, past)
+    x = pts[..., 0]
+    assert not air[x < 0.09].any()
+    assert air[x > 0.14].mean() > 0.9, air[x > 0.14].mean()
+    red = (mosaic[..., 0] - mosaic[..., 1]) > 100  # the floor's colour, put on the plane by the smoothed depth
+    assert red[~air].any()  # the case the rule is for: without it these cells are the support's context
+    inside = (x > -0.12) & (x < 0.09) & (np.abs(pts[..., 1]) < 0.08)
+    assert not np.isfinite(mosaic[inside][:, 0]).any()  # never seen
+
+    def redness(method):
+        painted, support, _ = carry.plane_picture(mosaic, count, past, method)
+        return float((painted[..., 0] - painted[..., 1])[inside].mean())
+
+    # measured: Telea 0.028 (0.055 with the rule off), the patch painter 0.000 either way
+    for method in ("telea", "patch"):
+        assert redness(method) < 0.04, (method, redness(method))
+    _, _, _, exact, _ = _table_edge(outliers=0.0)
+    _, n_on, n_past = carry.plane_mosaic(sq, images, Ks, c2ws, lambda i: exact[i], masks)
+    assert not carry.open_air(n_on, n_past)[x < 0.09].any()  # exact depth: the table (to a cell from its edge) is the support
+    monkeypatch.setattr(carry, "open_air", lambda count, past: np.zeros(count.shape, bool))
+    assert redness("telea") > 0.05  # the rule off: the floor's red bleeds into the footprint

@@ -33,7 +33,7 @@ from nerase.geometry.nsa import ON_PLANE_REL, points_in_polygon, project_polygon
 from nerase.geometry.plane import PlaneFit
 from nerase.inpaint.backends import inpaint
 from nerase.inpaint.depth_carry import complete_depth
-from nerase.inpaint.mosaic import frame_cells, ground_cell, look_up, plane_mosaic, square_around
+from nerase.inpaint.mosaic import frame_cells, ground_cell, look_up, open_air, plane_mosaic, square_around
 from nerase.inpaint.patch import DEPTH_WEIGHT
 from nerase.inpaint.per_frame import fully_masked_report, inpaint_rest
 from nerase.inpaint.poisson import poisson_blend
@@ -375,9 +375,10 @@ def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks:
     it, cells a pixel's footprint across) pictured from every photo
     (:func:`~nerase.inpaint.mosaic.plane_mosaic` of ``views``, the photos and ``depth(i)``: the
     median of the frames whose depth puts the pixel on the plane, off the masks), its unseen cells painted once
-    (the never-seen area among them; the patch painter's patches from the seen cells only), and
+    (the never-seen area among them; :func:`plane_picture`: the patches from the support only), and
     every frame's region of the hole (the reference's hole, the carried regions) filled from that
-    picture along each pixel's ray and Poisson-blended in. ``out`` is updated in place. Returns the
+    picture along each pixel's ray and Poisson-blended in, but where the ray meets the plane past
+    the support's end (those pixels keep the frame's own painting). ``out`` is updated in place. Returns the
     NSA's report, or None (nothing changed) when no photo sees the square's support."""
     t1 = time.perf_counter()
     frames = scene.frames
@@ -388,29 +389,46 @@ def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks:
     sq = square_around(plan.polygon, plan.normal, plan.offset, cell,
                        max(PLANE_CONTEXT * r, PLANE_CONTEXT_CELLS * cell) + grow)
     photos, depth = views
-    mosaic, count = plane_mosaic(sq, photos, Ks, c2ws, depth, masks)
-    unseen = ~np.isfinite(mosaic[..., 0])
-    if unseen.all():
+    mosaic, count, past = plane_mosaic(sq, photos, Ks, c2ws, depth, masks)
+    painted, support, air = plane_picture(mosaic, count, past, method, radius, model)
+    if not support.any():
         log.warning("the never-seen area's support is seen by no photo: painted in its reference frame")
         return None
-    picture = np.where(unseen[..., None], 0.0, mosaic / 255.0).astype(np.float32)
-    painted = inpaint(picture, unseen, method, radius, model, source=~unseen) if unseen.any() else picture
     regions = {plan.ref: plan.hole, **{i: region for i, (_, region) in plan.carry.items()}}
-    carried = {}
+    carried, off_support = {}, 0
     for i, region in tqdm(regions.items(), desc="carry from the plane", disable=not progress, mininterval=5.0):
         f = frames[i]
         cells, _, hit = frame_cells(sq, f.K, f.c2w, f.width, f.height)
         colours = look_up(painted, cells)
+        beyond = look_up(air.astype(np.float32), cells) > 0.5  # past the support's end: left as painted in the frame
         ok = region & hit & np.isfinite(colours[..., 0])
+        off_support += int((ok & beyond).sum())
+        ok &= ~beyond
         if ok.any():
             source = np.where(np.isfinite(colours), colours, out[i])
             out[i] = poisson_blend(out[i], source, ok)
         carried[scene.names[i]] = int(ok.sum())
     return {"reference": scene.names[plan.ref], "reference_score": plan.score, "reference_hole_px": int(plan.hole.sum()),
             "hole_grow": grow, "painted_on": "plane", "plane_cells": sq.size, "plane_cell": sq.cell,
-            "plane_unseen_cells": int(unseen.sum()), "plane_views_median": float(np.median(count[~unseen])),
+            "plane_unseen_cells": int((~support & ~air).sum()), "plane_air_cells": int(air.sum()),
+            "off_support_px": off_support, "plane_views_median": float(np.median(count[support])),
             "inpaint_seconds": time.perf_counter() - t1, "rim_error": plan.checked,
             "carried_frames": len(carried) - 1, "carried_px": carried}
+
+
+def plane_picture(mosaic: np.ndarray, count: np.ndarray, past: np.ndarray, method: str, radius: int = 5,
+                  model=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The support's picture (:func:`~nerase.inpaint.mosaic.plane_mosaic`'s ``mosaic`` in 0-255 and
+    its counts) with every cell that is not the support painted (float 0-1), which cells are the
+    support (seen on the plane, not :func:`~nerase.inpaint.mosaic.open_air`) and which are past its
+    end. Patches come from the support only: past its end (a bench's back edge, a table's rim) the
+    few colours a smoothed depth puts on the plane are a wall's or a floor's."""
+    air = open_air(count, past)
+    support = np.isfinite(mosaic[..., 0]) & ~air
+    picture = np.where(support[..., None], mosaic / 255.0, 0.0).astype(np.float32)
+    if not support.any() or support.all():
+        return picture, support, air
+    return inpaint(picture, ~support, method, radius, model, source=support), support, air
 
 
 def _plan_carry(scene: Scene, ref: int, poly3d, normal, offset: float, grow: float, masks, filled):

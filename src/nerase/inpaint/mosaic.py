@@ -3,7 +3,8 @@
 :class:`PlaneSquare` is a square of the plane in cells about one pixel's footprint across
 (:func:`ground_cell`); :func:`plane_mosaic` gives each cell the median colour over the frames that
 see it there (their depth agrees with the plane's, off the objects' masks): one image of the
-support, noise and exposure drift averaged out, free of perspective. The shadows step finds cast
+support, noise and exposure drift averaged out, free of perspective; :func:`open_air` says which
+cells are past the support's end (more photos see through them than on them). The shadows step finds cast
 shadows in it (:mod:`nerase.inpaint.shadow`); the never-seen area under an object can be painted in
 it (:mod:`nerase.inpaint.carry`), where the support's texture is the same size everywhere and every
 photo's view of it is context; :func:`frame_cells` says which cell each pixel of a frame sees.
@@ -26,6 +27,8 @@ from nerase.morphology import dilate
 MOSAIC_TILE = 16384
 #: A cell needs at least this many frames' samples to count.
 MIN_VIEWS = 3
+#: A cell is past the support's end where this share of its frames see through it (:func:`open_air`).
+AIR_SHARE = 1 / 3
 #: At most this many cells on a side (memory: frames x cells^2 x 3 floats).
 MAX_CELLS = 480
 
@@ -55,12 +58,14 @@ class PlaneSquare:
 
 
 def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], np.ndarray | None],
-                 masks: Sequence[np.ndarray], mask_grow: int = 2) -> tuple[np.ndarray, np.ndarray]:
+                 masks: Sequence[np.ndarray], mask_grow: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The square's median colour over the frames that see each cell (float HxWx3 in the images'
-    units, NaN where fewer than :data:`MIN_VIEWS` did) and the count of frames per cell. A frame sees a cell
-    when it projects in the image, off the frame's mask grown by ``mask_grow`` pixels, and the
-    frame's depth there (``depth(i)``, normalized, 0 unknown) agrees with the cell's within
-    :data:`ON_PLANE_REL`; a frame without depth there does not count."""
+    units, NaN where fewer than :data:`MIN_VIEWS` did), the count of those frames per cell and the
+    count of frames that see past it. A frame sees a cell when it projects in the image, off the
+    frame's mask grown by ``mask_grow`` pixels, and the frame's depth there (``depth(i)``,
+    normalized, 0 unknown) agrees with the cell's within :data:`ON_PLANE_REL`; it sees past the cell
+    where that depth lies farther than the cell by more than that (no plane there: the ray went
+    through); a frame without depth there does not count."""
     pts = square.points().reshape(-1, 3)
     frames = []  # per frame that can see the square: (index, image, depth, grown mask)
     for i, img in enumerate(images):
@@ -71,6 +76,7 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
             frames.append((i, np.asarray(img, np.float32), d, dilate(masks[i], mask_grow)))
     med = np.full((len(pts), 3), np.nan, np.float32)
     count = np.zeros(len(pts), np.int64)
+    past = np.zeros(len(pts), np.int64)
     for lo in range(0, len(pts), MOSAIC_TILE):  # in tiles of cells: frames x cells x 3 floats at once
         tile = pts[lo:lo + MOSAIC_TILE]
         samples = np.full((len(frames), len(tile), 3), np.nan, np.float32)
@@ -80,8 +86,10 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
             ok = in_image(uv, w, h) & (z > 0)
             px = np.clip(np.round(uv).astype(np.int64), 0, [w - 1, h - 1])
             dz = d[px[:, 1], px[:, 0]]
-            ok &= (dz > 0) & (np.abs(dz - z) <= ON_PLANE_REL * np.maximum(z, 1e-9))
-            ok &= ~grown[px[:, 1], px[:, 0]]
+            ok &= (dz > 0) & ~grown[px[:, 1], px[:, 0]]
+            tol = ON_PLANE_REL * np.maximum(z, 1e-9)
+            past[lo:lo + len(tile)] += ok & (dz - z > tol)
+            ok &= np.abs(dz - z) <= tol
             if ok.any():
                 samples[k, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
         count[lo:lo + len(tile)] = np.isfinite(samples[..., 0]).sum(axis=0)
@@ -90,7 +98,17 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
             med[lo:lo + len(tile)] = np.nanmedian(samples, axis=0)
     med[count < MIN_VIEWS] = np.nan
     s = square.size
-    return med.reshape(s, s, 3), count.reshape(s, s)
+    return med.reshape(s, s, 3), count.reshape(s, s), past.reshape(s, s)
+
+
+def open_air(count: np.ndarray, past: np.ndarray) -> np.ndarray:
+    """The cells past the support's end (:func:`plane_mosaic`'s counts): at least :data:`AIR_SHARE`
+    of the frames that judge a cell (on it or past it), and two at least, see through it. A support
+    is seen on the plane by nearly every frame (exact depth: at most one frame's rounding sees past
+    a cell of a table); what some frames' depth puts on the plane past its end (a depth estimated
+    from photos smoothed over a bench's edge, with the wall or floor behind it) is not the
+    support."""
+    return (past >= 2) & (past >= AIR_SHARE * (past + count))
 
 
 def ground_cell(Ks, c2ws, point: np.ndarray) -> float:

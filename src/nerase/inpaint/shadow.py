@@ -348,7 +348,7 @@ def find_shadows(images: Sequence[np.ndarray], Ks, c2ws, depth: Callable[[int], 
     out = []
     for k, b in enumerate(boxes):
         sq, foot, heights = square_for(b, normal, offset, ground_cell(Ks, c2ws, np.asarray(b.center)), options.reach)
-        mosaic, _ = plane_mosaic(sq, images, Ks, c2ws, depth, masks)
+        mosaic, _, _ = plane_mosaic(sq, images, Ks, c2ws, depth, masks)
         others = [dropped(o, sq) for j, o in enumerate(boxes) if j != k]
         out.append(find_shadow(sq, mosaic, foot, heights, options.dark, options.other_dark, others))
     return out
