@@ -924,9 +924,11 @@ def _table_edge(outliers: float):
 
 def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
     """A never-seen footprint at a table's edge, a third of the depth past the edge wrong (on the
-    plane): the cells past the edge are open air (more photos see through them to the floor than
-    on them), none on the table is, and the footprint painted on the plane takes the table's grey,
-    not the floor's red that the wrong depth put on the plane past the edge."""
+    plane): the cells past the edge are open air (at least half as many photos see through them
+    to the floor as on them), none on the table is, and hardly any under 6 % depth noise; the footprint
+    painted on the plane takes the table's grey, not the floor's red that the wrong depth put on
+    the plane past the edge, and a hole pixel whose ray meets the plane past the edge keeps its
+    frame's own painting."""
     from nerase.inpaint import carry
     from nerase.inpaint.mosaic import square_around
 
@@ -939,7 +941,7 @@ def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
     x = pts[..., 0]
     assert not air[x < 0.09].any()
     assert air[x > 0.14].mean() > 0.9, air[x > 0.14].mean()
-    red = (mosaic[..., 0] - mosaic[..., 1]) > 100  # the floor's colour, put on the plane by the smoothed depth
+    red = (mosaic[..., 0] - mosaic[..., 1]) > 100  # the floor's colour, put on the plane by the wrong depth
     assert red[~air].any()  # the case the rule is for: without it these cells are the support's context
     inside = (x > -0.12) & (x < 0.09) & (np.abs(pts[..., 1]) < 0.08)
     assert not np.isfinite(mosaic[inside][:, 0]).any()  # never seen
@@ -951,8 +953,40 @@ def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
     # measured: Telea 0.028 (0.055 with the rule off), the patch painter 0.000 either way
     for method in ("telea", "patch"):
         assert redness(method) < 0.04, (method, redness(method))
+
+    # a depth with 6 % noise on the exact table: 0.5 % of its seen cells taken for air (3.6 % seen
+    # through, most of them not joined to the square's border)
     _, _, _, exact, _ = _table_edge(outliers=0.0)
-    _, n_on, n_past = carry.plane_mosaic(sq, images, Ks, c2ws, lambda i: exact[i], masks)
-    assert not carry.open_air(n_on, n_past)[x < 0.09].any()  # exact depth: the table (to a cell from its edge) is the support
+    rng = np.random.default_rng(0)
+    noisy = [d * (1 + 0.06 * rng.standard_normal(d.shape)) for d in exact]
+    for dep, most in ((exact, 0.0), (noisy, 0.01)):
+        med, n_on, n_past = carry.plane_mosaic(sq, images, Ks, c2ws, lambda i, dep=dep: dep[i], masks)
+        table = np.isfinite(med[..., 0]) & (x < 0.09)
+        assert carry.open_air(n_on, n_past)[table].mean() <= most, carry.open_air(n_on, n_past)[table].mean()
+
+    # the whole step: every frame's hole, the footprint grown past the edge, filled from the picture
+    from nerase.camera import camera_rays
+
+    h, w = masks[0].shape
+    frames = [SimpleNamespace(K=K, c2w=c, width=w, height=h) for K, c in zip(Ks, c2ws, strict=True)]
+    scene = SimpleNamespace(frames=frames, names=[f"f{i}" for i in range(len(frames))])
+    regions, beyond = [], []
+    for f in frames:
+        o, d, _ = camera_rays(f.K, f.c2w, w, h, dtype=np.float64)
+        p = o[0] + d.reshape(h, w, 3) * (-o[0, 2] / d.reshape(h, w, 3)[..., 2])[..., None]
+        regions.append((p[..., 0] > -0.14) & (p[..., 0] < 0.25) & (np.abs(p[..., 1]) < 0.1))
+        beyond.append(p[..., 0] > 0.16)
+    plan = carry._CarryPlan(0, regions[0], {i: (None, r) for i, r in enumerate(regions) if i}, 0.0, {}, foot,
+                            np.array([0, 0, 1.0]), 0.0)
+    blue = np.array([0.1, 0.2, 0.9], np.float32)
+    out = [np.where(r[..., None], blue, im / 255).astype(np.float32) for r, im in zip(regions, images, strict=True)]
+    rep = carry.paint_on_plane(scene, out, plan, masks, (images, lambda i: depths[i]), "telea", None, 5, 0.1)
+    assert rep["plane_air_cells"] > 0 and rep["off_support_px"] > 0
+    kept = np.concatenate([(o == blue).all(axis=2)[r & b] for o, r, b in zip(out, regions, beyond, strict=True)])
+    # (blue: the frames' own painting of their holes)
+    table = np.concatenate([o[r & m][:, 2] for o, r, m in zip(out, regions, masks, strict=True)])
+    assert kept.mean() > 0.95, kept.mean()  # past the edge: the frame's own
+    assert np.median(table) < 0.7  # on the table: the picture's grey (blue channel 0.42-0.58), not the frame's blue
+
     monkeypatch.setattr(carry, "open_air", lambda count, past: np.zeros(count.shape, bool))
     assert redness("telea") > 0.05  # the rule off: the floor's red bleeds into the footprint

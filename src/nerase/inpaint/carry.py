@@ -379,7 +379,10 @@ def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks:
     every frame's region of the hole (the reference's hole, the carried regions) filled from that
     picture along each pixel's ray and Poisson-blended in, but where the ray meets the plane past
     the support's end (those pixels keep the frame's own painting). ``out`` is updated in place. Returns the
-    NSA's report, or None (nothing changed) when no photo sees the square's support."""
+    NSA's report (``plane_unseen_cells``: neither seen on the plane nor past the support's end;
+    ``plane_air_cells``: past it; ``off_support_px``: the hole pixels left to their frame's painting
+    for that), or None (nothing changed) when no photo sees the square's support on the plane
+    (or all it sees there is past the support's end)."""
     t1 = time.perf_counter()
     frames = scene.frames
     Ks, c2ws = [f.K for f in frames], [f.c2w for f in frames]
@@ -392,7 +395,8 @@ def paint_on_plane(scene: Scene, out: list[np.ndarray], plan: _CarryPlan, masks:
     mosaic, count, past = plane_mosaic(sq, photos, Ks, c2ws, depth, masks)
     painted, support, air = plane_picture(mosaic, count, past, method, radius, model)
     if not support.any():
-        log.warning("the never-seen area's support is seen by no photo: painted in its reference frame")
+        log.warning("the never-seen area's support is seen on the plane by no photo (or only past its end): "
+                    "painted in its reference frame")
         return None
     regions = {plan.ref: plan.hole, **{i: region for i, (_, region) in plan.carry.items()}}
     carried, off_support = {}, 0

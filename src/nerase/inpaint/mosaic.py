@@ -4,7 +4,7 @@
 (:func:`ground_cell`); :func:`plane_mosaic` gives each cell the median colour over the frames that
 see it there (their depth agrees with the plane's, off the objects' masks): one image of the
 support, noise and exposure drift averaged out, free of perspective; :func:`open_air` says which
-cells are past the support's end (more photos see through them than on them). The shadows step finds cast
+cells are past the support's end (many photos see through them). The shadows step finds cast
 shadows in it (:mod:`nerase.inpaint.shadow`); the never-seen area under an object can be painted in
 it (:mod:`nerase.inpaint.carry`), where the support's texture is the same size everywhere and every
 photo's view of it is context; :func:`frame_cells` says which cell each pixel of a frame sees.
@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from nerase.camera import camera_rays, in_image, project_points, sample_bilinear
 from nerase.geometry.nsa import ON_PLANE_REL
@@ -27,6 +28,10 @@ from nerase.morphology import dilate
 MOSAIC_TILE = 16384
 #: A cell needs at least this many frames' samples to count.
 MIN_VIEWS = 3
+#: A frame sees past a cell where its depth there is farther than the cell by this share of the
+#: cell's depth: twice the on-plane tolerance (estimated depth errs by a few percent; a support's
+#: end drops by far more: a bench's 0.45 m to the paving).
+PAST_REL = 2 * ON_PLANE_REL
 #: A cell is past the support's end where this share of its frames see through it (:func:`open_air`).
 AIR_SHARE = 1 / 3
 #: At most this many cells on a side (memory: frames x cells^2 x 3 floats).
@@ -64,8 +69,8 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
     count of frames that see past it. A frame sees a cell when it projects in the image, off the
     frame's mask grown by ``mask_grow`` pixels, and the frame's depth there (``depth(i)``,
     normalized, 0 unknown) agrees with the cell's within :data:`ON_PLANE_REL`; it sees past the cell
-    where that depth lies farther than the cell by more than that (no plane there: the ray went
-    through); a frame without depth there does not count."""
+    where that depth lies farther than the cell by more than :data:`PAST_REL` of it (no plane
+    there: the ray went through); a frame without depth there does not count."""
     pts = square.points().reshape(-1, 3)
     frames = []  # per frame that can see the square: (index, image, depth, grown mask)
     for i, img in enumerate(images):
@@ -88,7 +93,7 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
             dz = d[px[:, 1], px[:, 0]]
             ok &= (dz > 0) & ~grown[px[:, 1], px[:, 0]]
             tol = ON_PLANE_REL * np.maximum(z, 1e-9)
-            past[lo:lo + len(tile)] += ok & (dz - z > tol)
+            past[lo:lo + len(tile)] += ok & (dz - z > PAST_REL * np.maximum(z, 1e-9))
             ok &= np.abs(dz - z) <= tol
             if ok.any():
                 samples[k, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
@@ -102,13 +107,17 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
 
 
 def open_air(count: np.ndarray, past: np.ndarray) -> np.ndarray:
-    """The cells past the support's end (:func:`plane_mosaic`'s counts): at least :data:`AIR_SHARE`
-    of the frames that judge a cell (on it or past it), and two at least, see through it. A support
-    is seen on the plane by nearly every frame (exact depth: at most one frame's rounding sees past
-    a cell of a table); what some frames' depth puts on the plane past its end (a depth estimated
-    from photos smoothed over a bench's edge, with the wall or floor behind it) is not the
-    support."""
-    return (past >= 2) & (past >= AIR_SHARE * (past + count))
+    """The cells past the support's end (:func:`plane_mosaic`'s counts): those that at least
+    :data:`AIR_SHARE` of the frames judging them (on the plane or past it), and two at least, see
+    through, as far as they join the square's border (the support ends across the square and the
+    air runs on to its side; a few cells that a noisy depth sees through inside the support stay
+    the support: 6 % depth noise on a table top left 3.6 % of its cells seen through, 0.5 % joined
+    to the border). What some frames' depth puts on the plane past the end (a depth estimated from
+    photos smoothed over a bench's edge: the wall or floor behind) is not the support."""
+    through = (past >= 2) & (past >= AIR_SHARE * (past + count))
+    labels, _ = ndimage.label(through, structure=np.ones((3, 3), bool))
+    rim = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    return np.isin(labels, rim[rim > 0])
 
 
 def ground_cell(Ks, c2ws, point: np.ndarray) -> float:
