@@ -62,6 +62,14 @@ SIMS = {
                                  "poses (phone_*: simulated tracking noise)"],
                    "note": "phone_* also bring exposure and white-balance drift, mild blur and cast shadows."},
     },
+    "demo": {
+        "scenes": ("demo",),
+        "summary": "The demo (config/config.yaml's scene, config/sim/demo.yaml): a textured box on a wooden-looking "
+                   "table, 60 views orbiting it, every 10th (5, 15, ..., 55) held out, scored against the simulator's "
+                   "object-free truth inside its object masks; the fill was not tuned on it.",
+        "inputs": {"perfect": ["poses", "depth (exact sensor depth)"], "estimated": ["masks (one click)"],
+                   "note": "clean rendering: no noise, drift, blur or shadows."},
+    },
 }
 COLUMNS = ["scene", "scenes' role", "fill", "method", "scored on", "masked PSNR", "masked PSNR train", "box SSIM",
            "texture ratio", "texture distance", "flicker"]
