@@ -346,3 +346,26 @@ def test_the_plane_record_backs_the_never_seen_area_s_statements() -> None:
     assert len(ahead) >= 4 and score["tilted_far", plane, stage2] < score["tilted_far", frame, stage2], ahead
     spread = {r[0]: r[6] for r in rec["tables"][1]["rows"]}
     assert set(spread) == {"phone_shadow", "multi_box", "tilted_far"} and max(spread.values()) < 0.1, spread
+
+
+def test_the_demo_fill_record_backs_its_statements() -> None:
+    """The demo's fill record: the method's erased frames with the default fill ahead of (c) and
+    (d) (the issue's complaint no longer holds), the plane and the patch painter behind the
+    default in stage two and in the erased frames, the patch painter's texture nearer the truth's
+    (the record's notes and tuning.md's rows say so)."""
+    rec = json.loads((DOCS / "results" / "demo_fill.json").read_text())
+    rows = rec["tables"][0]
+    c = {k: i for i, k in enumerate(rows["columns"])}
+    row = {(r[c["fill"]], r[c["method"]]): r for r in rows["rows"]}
+    erased, stage2 = "nerase (erased frames)", "nerase (stage two)"
+    telea, plane, patch = "Telea, in a frame", "Telea, on the plane", "patch, carried, on the plane"
+
+    def psnr(fill, method):
+        return row[fill, method][c["masked PSNR"]]
+
+    for other in ("no plane estimation (c)", "box on principal axes (d)", "per-frame 2D inpainting (a)"):
+        assert psnr(telea, erased) > psnr(telea, other) + 0.5, other
+    for fill in (plane, patch):
+        assert psnr(fill, stage2) < psnr(telea, stage2) and psnr(fill, erased) < psnr(telea, erased), fill
+    assert row[patch, erased][c["texture distance"]] < row[telea, erased][c["texture distance"]]
+    assert row[patch, erased][c["box SSIM"]] < row[telea, erased][c["box SSIM"]]
