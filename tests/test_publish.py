@@ -369,3 +369,21 @@ def test_the_demo_fill_record_backs_its_statements() -> None:
         assert psnr(fill, stage2) < psnr(telea, stage2) and psnr(fill, erased) < psnr(telea, erased), fill
     assert row[patch, erased][c["texture distance"]] < row[telea, erased][c["texture distance"]]
     assert row[patch, erased][c["box SSIM"]] < row[telea, erased][c["box SSIM"]]
+
+
+def test_the_forward_facing_plane_record_backs_its_statements() -> None:
+    """method.md's and tuning.md's forward-facing numbers for nsa_paint: the plane a little ahead
+    of the frame in stage two on both sims, the erased frames level; the aims table's rows."""
+    rec = json.loads((DOCS / "results" / "ff_plane.json").read_text())
+    rows = rec["tables"][0]
+    c = {k: i for i, k in enumerate(rows["columns"])}
+    score = {(r[c["scene"]], r[c["fill"]], r[c["method"]]): r[c["masked PSNR"]] for r in rows["rows"]}
+    erased, stage2 = "nerase (erased frames)", "nerase (stage two)"
+    for s in ("ff_bench_b_own", "ff_bench_phone_own"):
+        lead = score[s, "on the plane", stage2] - score[s, "in a frame", stage2]
+        assert 0 < lead < 0.1, (s, lead)
+        assert abs(score[s, "on the plane", erased] - score[s, "in a frame", erased]) < 0.05, s
+    aims = rec["tables"][1]
+    met = {(r[0], r[2][:20]): r[-1] for r in aims["rows"]}
+    assert all(v == "yes" for (s, _), v in met.items() if s == "ff_bench_phone_own"), met
+    assert met["ff_bench_b_own", "no plane estimation "] == "no", met
