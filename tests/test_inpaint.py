@@ -894,19 +894,21 @@ def _table_edge(outliers: float):
     below, a flat 'object' covering the footprint x in [-0.12, 0.09], |y| < 0.08 (it reaches the
     edge): the colours exact, the depth exact but for a share ``outliers`` of the floor's pixels
     that see past the edge, whose depth continues the table's plane (as a depth estimated from
-    photos does where it smooths over an edge). Returns Ks, c2ws, images (0-255), depths, masks."""
+    photos does where it smooths over an edge). Returns Ks, c2ws, images (0-255), depths, masks and
+    each pixel's ray's point on the table's plane (x, y)."""
     from nerase.camera import camera_rays, look_at
 
     rng = np.random.default_rng(3)
     w, h = 96, 72
     K = np.array([[80.0, 0, w / 2], [0, 80.0, h / 2], [0, 0, 1]])
-    Ks, c2ws, images, depths, masks = [], [], [], [], []
+    Ks, c2ws, images, depths, masks, on_plane = [], [], [], [], [], []
     for a in np.radians(np.linspace(150, 210, 10)):
         c2w = look_at(np.array([np.cos(a), np.sin(a), 0.7]), np.array([0.05, 0.0, 0.0]))
         o, d, _ = camera_rays(K, c2w, w, h, dtype=np.float64)
         d = d.reshape(h, w, 3)
         t_plane = -o[0, 2] / d[..., 2]
         p = o[0] + d * t_plane[..., None]
+        on_plane.append(p[..., :2])
         table = p[..., 0] < 0.1
         wrong = ~table & (rng.random(table.shape) < outliers)
         t = np.where(table, t_plane, (-0.5 - o[0, 2]) / d[..., 2])
@@ -919,7 +921,7 @@ def _table_edge(outliers: float):
         images.append((img * 255).astype(np.float32))
         depths.append(z)
         masks.append(table & (p[..., 0] > -0.12) & (np.abs(p[..., 1]) < 0.08))
-    return Ks, c2ws, images, depths, masks
+    return Ks, c2ws, images, depths, masks, on_plane
 
 
 def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
@@ -933,7 +935,7 @@ def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
     from nerase.inpaint.mosaic import square_around
 
     foot = np.array([[-0.12, -0.08, 0], [0.09, -0.08, 0], [0.09, 0.08, 0], [-0.12, 0.08, 0]])
-    Ks, c2ws, images, depths, masks = _table_edge(outliers=0.35)
+    Ks, c2ws, images, depths, masks, on_plane = _table_edge(outliers=0.35)
     sq = square_around(foot, np.array([0, 0, 1.0]), 0.0, 0.006, 0.12)
     pts = sq.points()
     mosaic, count, past = carry.plane_mosaic(sq, images, Ks, c2ws, lambda i: depths[i], masks)
@@ -956,7 +958,7 @@ def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
 
     # a depth with 6 % noise on the exact table: 0.5 % of its seen cells taken for air (3.6 % seen
     # through, most of them not joined to the square's border)
-    _, _, _, exact, _ = _table_edge(outliers=0.0)
+    exact = _table_edge(outliers=0.0)[3]
     rng = np.random.default_rng(0)
     noisy = [d * (1 + 0.06 * rng.standard_normal(d.shape)) for d in exact]
     for dep, most in ((exact, 0.0), (noisy, 0.01)):
@@ -965,25 +967,18 @@ def test_the_plane_picture_stops_where_the_support_ends(monkeypatch) -> None:
         assert carry.open_air(n_on, n_past)[table].mean() <= most, carry.open_air(n_on, n_past)[table].mean()
 
     # the whole step: every frame's hole, the footprint grown past the edge, filled from the picture
-    from nerase.camera import camera_rays
-
     h, w = masks[0].shape
     frames = [SimpleNamespace(K=K, c2w=c, width=w, height=h) for K, c in zip(Ks, c2ws, strict=True)]
     scene = SimpleNamespace(frames=frames, names=[f"f{i}" for i in range(len(frames))])
-    regions, beyond = [], []
-    for f in frames:
-        o, d, _ = camera_rays(f.K, f.c2w, w, h, dtype=np.float64)
-        p = o[0] + d.reshape(h, w, 3) * (-o[0, 2] / d.reshape(h, w, 3)[..., 2])[..., None]
-        regions.append((p[..., 0] > -0.14) & (p[..., 0] < 0.25) & (np.abs(p[..., 1]) < 0.1))
-        beyond.append(p[..., 0] > 0.16)
+    regions = [(p[..., 0] > -0.14) & (p[..., 0] < 0.25) & (np.abs(p[..., 1]) < 0.1) for p in on_plane]
+    beyond = [p[..., 0] > 0.16 for p in on_plane]
     plan = carry._CarryPlan(0, regions[0], {i: (None, r) for i, r in enumerate(regions) if i}, 0.0, {}, foot,
                             np.array([0, 0, 1.0]), 0.0)
-    blue = np.array([0.1, 0.2, 0.9], np.float32)
+    blue = np.array([0.1, 0.2, 0.9], np.float32)  # the frames' own painting of their holes
     out = [np.where(r[..., None], blue, im / 255).astype(np.float32) for r, im in zip(regions, images, strict=True)]
     rep = carry.paint_on_plane(scene, out, plan, masks, (images, lambda i: depths[i]), "telea", None, 5, 0.1)
     assert rep["plane_air_cells"] > 0 and rep["off_support_px"] > 0
     kept = np.concatenate([(o == blue).all(axis=2)[r & b] for o, r, b in zip(out, regions, beyond, strict=True)])
-    # (blue: the frames' own painting of their holes)
     table = np.concatenate([o[r & m][:, 2] for o, r, m in zip(out, regions, masks, strict=True)])
     assert kept.mean() > 0.95, kept.mean()  # past the edge: the frame's own
     assert np.median(table) < 0.7  # on the table: the picture's grey (blue channel 0.42-0.58), not the frame's blue

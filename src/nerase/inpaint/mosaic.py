@@ -92,9 +92,9 @@ def plane_mosaic(square: PlaneSquare, images: Sequence[np.ndarray], Ks, c2ws, de
             px = np.clip(np.round(uv).astype(np.int64), 0, [w - 1, h - 1])
             dz = d[px[:, 1], px[:, 0]]
             ok &= (dz > 0) & ~grown[px[:, 1], px[:, 0]]
-            tol = ON_PLANE_REL * np.maximum(z, 1e-9)
-            past[lo:lo + len(tile)] += ok & (dz - z > PAST_REL * np.maximum(z, 1e-9))
-            ok &= np.abs(dz - z) <= tol
+            zs = np.maximum(z, 1e-9)
+            past[lo:lo + len(tile)] += ok & (dz - z > PAST_REL * zs)
+            ok &= np.abs(dz - z) <= ON_PLANE_REL * zs
             if ok.any():
                 samples[k, ok] = np.stack([sample_bilinear(im[..., c], uv[ok]) for c in range(3)], axis=1)
         count[lo:lo + len(tile)] = np.isfinite(samples[..., 0]).sum(axis=0)
