@@ -4,6 +4,8 @@
     .venv/bin/python benchmarks/field_bench.py lego         # white background, every 8th held out
     .venv/bin/python benchmarks/field_bench.py labelfusion  # with vs without depth supervision
     .venv/bin/python benchmarks/field_bench.py statue --set pose_refinement=off   # LLFF (COLMAP) poses
+    .venv/bin/python benchmarks/field_bench.py ff_free_b --scene-dir results_ff_field/ff_free_b/scene \
+        --depth-dir results_ff_field/ff_free_b/depth --time 300   # a pipeline's scene, its estimated depth
 
 Fox: ../shared/data/fox, images /8 (135x240, PIL bicubic), the 50 frames with images sorted by
 name, every 8th held out (0001, 0012, 0027, 0042, 0073, 0089, 0110), 43 train; held-out PSNR and
@@ -28,11 +30,12 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from nerase.camera import FAR_T, NEAR_T, camera_rays  # noqa: E402
 from nerase.field.config import make_config  # noqa: E402
+from nerase.field.evaluate import evaluate  # noqa: E402
 from nerase.field.render import render_view  # noqa: E402
 from nerase.field.train import train  # noqa: E402
 from nerase.importers import import_scene  # noqa: E402
 from nerase.io import describe_machine  # noqa: E402
-from nerase.scene import Scene  # noqa: E402
+from nerase.scene import Scene, open_scene  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 NERFACTO_FOX = {"5min": 13.2, "10min": 16.2, "24min": 17.55, "ssim_24min": 0.50, "s_per_step_4096": 5.96}
@@ -86,7 +89,14 @@ def depth_error(fld, scene: Scene, cfg) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", choices=sorted(SCENES))
+    ap.add_argument("scene", help=f"{', '.join(sorted(SCENES))}, or a name for --scene-dir")
+    ap.add_argument("--scene-dir", type=Path, default=None,
+                    help="an imported scene folder (a pipeline's results/SCENE/scene) to train on instead")
+    ap.add_argument("--depth-dir", type=Path, default=None,
+                    help="with --scene-dir: the depth step's folder (results/SCENE/depth): its estimated depth")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="train this many steps (no time budget: runs beside others compare)")
+
     ap.add_argument("--preset", default="balanced")
     ap.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "out" / "scenes")
     ap.add_argument("--out", type=Path, default=None)
@@ -96,10 +106,16 @@ def main() -> None:
     ap.add_argument("--variant", default=None, help="labelfusion: run only this variant (depth, no_depth)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    if not (SHARED / args.scene).is_dir():
+    if args.scene_dir is not None:
+        scene = open_scene(args.scene_dir, "estimated" if args.depth_dir else "sensor", args.depth_dir)
+        targs = {"max_time_s": 300.0, "eval_at_s": [60, 150, 300], "eval_max_views": 1000}
+    elif args.scene not in SCENES:
+        sys.exit(f"unknown scene {args.scene!r}: one of {', '.join(sorted(SCENES))}, or give --scene-dir")
+    elif not (SHARED / args.scene).is_dir():
         sys.exit(f"{SHARED / args.scene} not present")
-    scene = prepare(args.scene, args.work)
-    targs = dict(SCENES[args.scene]["train"])
+    else:
+        scene = prepare(args.scene, args.work)
+        targs = dict(SCENES[args.scene]["train"])
     for kv in args.set:
         k, _, v = kv.partition("=")
         v = yaml.safe_load(v)
@@ -111,6 +127,8 @@ def main() -> None:
     if args.time:
         targs["max_time_s"] = args.time
         targs["eval_at_s"] = [t for t in targs["eval_at_s"] if t < args.time] + [args.time]
+    if args.steps:
+        targs.update(max_steps=args.steps, max_time_s=1e9, eval_at_s=[1e9])
     result = {"scene": args.scene, "preset": args.preset, "machine": describe_machine(), "runs": []}
     variants = [("depth", {}), ("no_depth", {"depth_weight": 0.0})] if args.scene == "labelfusion" else [("", {})]
     if args.variant:
@@ -125,7 +143,9 @@ def main() -> None:
                "pose_refinement": rep["pose_refinement"] and {k: v for k, v in rep["pose_refinement"].items()
                                                               if k != "frames"},
                "occupancy": rep["occupancy"],
-               "render": render_speed(fld, scene), "config": rep["config"]}
+               "render": render_speed(fld, scene), "config": rep["config"],
+               # the field's fit: every 6th training view (the held-out aim: within 3 dB of these)
+               "train_views": evaluate(fld, scene, scene.indices("train")[::6], cfg)}
         if scene.meta["has_depth"]:
             run["heldout_depth_error"] = depth_error(fld, scene, cfg)
         result["runs"].append(run)

@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from nerase.camera import (
     FAR_T,
+    FORWARD_SPREAD_DEG,
     NEAR,
     NEAR_T,
+    axis_spread_deg,
     camera_rays,
     camera_to_pixels,
+    faces_forward,
     in_image,
     lift_depth,
     look_at,
@@ -366,3 +372,52 @@ def test_smooth_path_degenerate_inputs():
         smooth_path(np.zeros((0, 4, 4)), 3)
     with pytest.raises(ValueError, match="needs cameras"):
         smooth_path(orbit(3), 0)
+
+
+def test_forward_facing_cameras_are_told_from_an_orbit() -> None:
+    """A 40-degree sweep aimed at a point faces forward (spread 20 degrees); an orbit looking down
+    at an object does not, nor a closed ring looking outward (its axes cancel: 180); the spread
+    is the largest angle to the mean axis whatever the sweep's position in the world."""
+    target = np.array([0.3, -0.2, 0.1])
+
+    def ring(arc_deg, n=41, height=0.2, radius=0.5):
+        a = np.radians(np.linspace(-arc_deg / 2, arc_deg / 2, n, endpoint=arc_deg < 360))
+        eyes = target + np.stack([radius * np.cos(a), radius * np.sin(a), np.full(n, height)], 1)
+        return [look_at(e, target) for e in eyes]
+
+    sweep = ring(40.0, height=0.0)
+    assert axis_spread_deg(sweep) == pytest.approx(20.0, abs=0.01)
+    assert faces_forward(sweep) and faces_forward(ring(30.0, height=0.2))
+    orbit = ring(360.0, n=60, height=0.5)
+    assert axis_spread_deg(orbit) > FORWARD_SPREAD_DEG and not faces_forward(orbit)
+    outward = [m.copy() for m in ring(360.0, n=60, height=0.0)]
+    for m in outward:
+        m[:3, :3] = m[:3, :3] @ np.diag([-1.0, 1.0, -1.0])  # turned around: looking away from the target
+    assert axis_spread_deg(outward) == pytest.approx(180.0)
+    shifted = [m.copy() for m in sweep]
+    for m in shifted:
+        m[:3, 3] += [1e4, -3e3, 50.0]
+    assert axis_spread_deg(shifted) == pytest.approx(axis_spread_deg(sweep), abs=1e-9)
+
+
+def test_the_captures_face_as_the_docs_say() -> None:
+    """docs/field.md: the forward-facing sims and the statue face forward; the demo's orbit, fox
+    and lego do not (the shared captures' part skips where ../shared/data is absent)."""
+    from conftest import SHARED
+
+    from nerase.sim.camera import OrbitPath
+    from nerase.sim.spec import load_spec
+
+    root = Path(__file__).resolve().parents[1] / "config" / "sim"
+    for name, forward in (("ff_bench_b", True), ("ff_bench_phone", True), ("ff_bench_b_free", True), ("demo", False)):
+        spec = load_spec(root / f"{name}.yaml")
+        look = spec["path"]["look_at"] or [*np.mean([o["position"] for o in spec["objects"]], axis=0), 0.1]
+        path = OrbitPath(spec["path"], spec["frames"], np.asarray(look, float), spec["seed"])
+        assert faces_forward([path.pose(float(t)) for t in range(spec["frames"])]) == forward, name
+    if not SHARED.is_dir():
+        pytest.skip(f"{SHARED} absent")
+    llff = np.load(SHARED / "statue" / "poses_bounds.npy")[:, :15].reshape(-1, 3, 5)
+    assert faces_forward([np.vstack([p[:, :4], [0, 0, 0, 1]]) for p in llff])
+    for name in ("fox", "lego"):
+        frames = [f for t in sorted((SHARED / name).glob("transforms*.json")) for f in json.loads(t.read_text())["frames"]]
+        assert frames and not faces_forward([np.asarray(f["transform_matrix"]) for f in frames]), name

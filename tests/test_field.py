@@ -22,7 +22,7 @@ from nerase.field.grid import FieldSpec, VoxelField, load_checkpoint, save_check
 from nerase.field.ray_bank import RayBank
 from nerase.field.render import render_camera, render_view
 from nerase.field.torch_field import TorchVoxelField, distortion, render_torch
-from nerase.field.train import train
+from nerase.field.train import lr_scale, train
 from nerase.io import InputError
 from nerase.metrics import psnr
 from nerase.scene import Scene
@@ -205,10 +205,18 @@ def test_nan_loss_stops_with_step_and_keeps_last_good(tiny_scene: Scene, tmp_pat
 
 
 def test_estimated_depth_supervises_only_when_asked(tiny_scene: Scene) -> None:
-    """depth_supervision auto: the capture's own depth supervises, estimated depth does not (it cost
-    held-out PSNR on the real captures); on: any depth; off: none. Same rays either way."""
+    """depth_supervision auto: the capture's own depth supervises, estimated depth does not, on an
+    orbit as on a forward-facing capture (it cost held-out PSNR on fox's half orbit and on the
+    statue; docs/depth.md); on: any depth; off: none. Same rays either way. The training report
+    says how the cameras face."""
     estimated = copy.copy(tiny_scene)
     estimated.depth_origin = "estimated"
+    # the orbit's training frames near the first one's view: a forward-facing capture
+    axis0 = tiny_scene.frames[tiny_scene.indices("train")[0]].c2w[:3, 2]
+    near0 = [i for i in tiny_scene.indices("train") if tiny_scene.frames[i].c2w[:3, 2] @ axis0 > np.cos(np.radians(30))]
+    forward = copy.copy(estimated)
+    forward.frames = [f if f.split != "train" or i in near0 else replace(f, split="eval") for i, f in enumerate(forward.frames)]
+    assert 2 <= len(near0) < len(tiny_scene.indices("train"))
     cfg = make_config("fast", **{**FAST, "max_steps": 3})
     runs = {(origin, choice): train(scene, replace(cfg, depth_supervision=choice), progress=False)[1]
             for origin, scene in (("sensor", tiny_scene), ("estimated", estimated)) for choice in ("auto", "on", "off")}
@@ -216,6 +224,10 @@ def test_estimated_depth_supervises_only_when_asked(tiny_scene: Scene) -> None:
         ("sensor", "auto"): True, ("sensor", "on"): True, ("sensor", "off"): False,
         ("estimated", "auto"): False, ("estimated", "on"): True, ("estimated", "off"): False,
     }
+    assert not runs["estimated", "auto"]["cameras"]["faces_forward"]
+    ahead = {choice: train(forward, replace(cfg, depth_supervision=choice), progress=False)[1] for choice in ("auto", "on")}
+    assert ahead["auto"]["cameras"]["faces_forward"] and ahead["auto"]["cameras"]["axis_spread_deg"] < 30
+    assert not ahead["auto"]["depth_supervision"] and ahead["on"]["depth_supervision"]
     assert len({r["rays"] for r in runs.values()}) == 1
     with pytest.raises(ValueError, match="depth_supervision must be auto, on or off"):
         make_config("fast", depth_supervision="sometimes")
@@ -241,6 +253,23 @@ def test_cameras_that_see_nothing_of_the_box_are_an_error(tiny_scene: Scene, tmp
     (bad / "cameras.json").write_text(json.dumps(meta))
     with pytest.raises(InputError, match="no training camera sees any part of the scene box"):
         train(Scene(bad), make_config("fast", **FAST), progress=False)
+
+
+def test_the_rates_decay_over_the_schedule_then_hold_while_time_is_left() -> None:
+    """A preset's step cap is no budget (the time is): its rates decay over ``lr_decay_steps`` and
+    then hold at the final ratio; a run by steps (``max_steps`` below it) decays over its own steps,
+    as every run did before the cap was lifted."""
+    bal = make_config("balanced")
+    assert bal.max_steps >= 3 * bal.lr_decay_steps  # the time budget, not the cap, ends it on 2 cores
+    assert lr_scale(bal, 0) == 1.0
+    assert lr_scale(bal, bal.lr_decay_steps // 2) == pytest.approx(bal.lr_final_ratio ** 0.5)
+    assert lr_scale(bal, bal.lr_decay_steps) == lr_scale(bal, 2 * bal.lr_decay_steps) == pytest.approx(bal.lr_final_ratio)
+    by_steps = make_config("balanced", max_steps=900, max_time_s=3600)
+    for step in (0, 300, 899):
+        assert lr_scale(by_steps, step) == pytest.approx(by_steps.lr_final_ratio ** (step / 900))
+    q = make_config("quality")
+    assert q.lr_decay_steps == 2 * bal.lr_decay_steps and q.max_steps > q.lr_decay_steps
+    assert lr_scale(q, q.lr_decay_steps) == pytest.approx(q.lr_final_ratio)
 
 
 def test_unknown_options_and_presets_are_errors() -> None:

@@ -387,3 +387,24 @@ def test_the_forward_facing_plane_record_backs_its_statements() -> None:
     met = {(r[0], r[2][:20]): r[-1] for r in aims["rows"]}
     assert all(v == "yes" for (s, _), v in met.items() if s == "ff_bench_phone_own"), met
     assert met["ff_bench_b_own", "no plane estimation "] == "no", met
+
+
+def test_the_forward_facing_field_record_backs_its_statements() -> None:
+    """depth.md's forward-facing numbers: the estimate lifts the object-free sims' second-sweep views
+    by 1.0-1.4 dB at 5 minutes (1.0-2.4 at 1 minute) and costs the statue 0.9 dB (0.56 at a tenth
+    of the weight), which is why depth_supervision auto keeps it out there too."""
+    rec = json.loads((DOCS / "results" / "ff_field.json").read_text())
+    t = rec["tables"][0]
+    c = {k: i for i, k in enumerate(t["columns"])}
+    scene, rows = "", {}
+    for r in t["rows"]:
+        scene = r[c["scene"]] or scene
+        rows[scene, r[c["run"]]] = r
+    off, on, light = "no depth", "estimated depth", "estimated depth, weight 0.01"
+    for s, lo, hi in (("ff_free_b", 1.3, 1.5), ("ff_free_phone", 0.9, 1.1)):
+        assert lo < rows[s, on][c["5 min"]] - rows[s, off][c["5 min"]] < hi, s
+        assert 0.9 < rows[s, on][c["1 min"]] - rows[s, off][c["1 min"]] < 2.5, s
+        assert rows[s, on][c["gap (dB)"]] < rows[s, off][c["gap (dB)"]], s
+    assert 0.8 < rows["statue", off][c["5 min"]] - rows["statue", on][c["5 min"]] < 1.0
+    assert 0.5 < rows["statue", off][c["5 min"]] - rows["statue", light][c["5 min"]] < 0.6
+    assert (DOCS / "results" / "ff_field_ff_free_phone.jpg").is_file()

@@ -113,7 +113,7 @@ def test_schema_is_valid_draft7():
 def test_builtin_specs_validate(path):
     spec = load_spec(path)
     assert spec["name"] == path.stem
-    assert spec["objects"] and spec["image"]["width"] > 0
+    assert (spec["objects"] or spec["path"]["look_at"] is not None) and spec["image"]["width"] > 0
 
 
 def test_builtin_scenes_are_all_there():
@@ -151,6 +151,7 @@ def test_defaults_are_filled():
         ({"name": "x", "objects": [{"name": "b", "shape": "sphere", "radius": 0.1}], "bogus": 1}, "bogus"),
         ({"name": "x", "objects": [{"name": "b", "shape": "sphere", "radius": 0.1}], "effects": {"blur": {}}}, "blur"),
         ({"name": "x", "objects": [{"name": "b", "shape": "sphere", "radius": 0.1}] * 2}, "unique"),
+        ({"name": "x", "objects": []}, "look_at"),
     ],
 )
 def test_bad_specs_name_the_file(tmp_path, bad, words):
@@ -667,6 +668,29 @@ def test_free_sweep_writes_object_free_views_their_test_masks_and_their_truth(tm
     cap2, _, _ = run(plain, tmp_path / "plain")
     for n in names(spec):
         np.testing.assert_array_equal(rgb(cap / f"{n}.color.png"), rgb(cap2 / f"{n}.color.png"))
+
+
+@pytest.mark.parametrize("layout", ["ff_bench_b", "ff_bench_phone"])
+def test_an_object_free_spec_is_its_scene_without_the_object(tmp_path: Path, layout: str) -> None:
+    """The field benchmark's object-free forward-facing specs (config/ff_field.yaml) photograph the
+    box scene's own object-free truth: every photo and pose of the capture and of its second sweep
+    equals the box scene's ``removed_all`` image and pose, phone effects included."""
+    cams = {}
+    for name in (layout, f"{layout}_free"):
+        spec = load_spec(ROOT / "config" / "sim" / f"{name}.yaml")
+        spec["frames"], spec["image"]["width"], spec["image"]["height"] = 3, 48, 36
+        spec["free_sweep"]["frames"] = 2
+        cams[name] = run(spec, tmp_path / name)
+    (cap, gt, _), (free, free_gt, _) = cams[layout], cams[f"{layout}_free"]
+    shots = ["a-free-000000", "a-free-000001"] + names(spec, 3)
+    assert sorted(p.name.split(".")[0] for p in free.glob("*.color.png")) == shots
+    for n in shots:
+        photo = rgb(free / f"{n}.color.png")
+        np.testing.assert_array_equal(photo, rgb(gt / "removed_all" / f"{n}.png"))
+        np.testing.assert_array_equal(np.loadtxt(free / f"{n}.pose.txt"), np.loadtxt(cap / f"{n}.pose.txt"))
+        if n.startswith("frame-"):
+            assert not gray(free / f"{n}.mask.png").any() and gray(cap / f"{n}.mask.png").any()
+    assert json.loads((free_gt / "scene.json").read_text())["nsa"] == []
 
 
 def test_free_sweep_path_fields_are_checked(tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ properties:
     description: "fast (1.5 min), balanced (5 min), quality (15 min, up to 192^3) on 2 CPU cores"
   max_time_s: {type: number, exclusiveMinimum: 0, description: "training time budget"}
   max_steps: {type: integer, minimum: 1}
+  lr_decay_steps: {type: integer, minimum: 1, description: "the learning rates decay to lr_final_ratio over min(this, max_steps) steps, then hold"}
   batch_rays: {type: integer, minimum: 64}
   resolution_schedule:
     type: array

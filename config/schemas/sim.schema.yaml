@@ -238,9 +238,9 @@ properties:
       margin: {description: "grid margin around the footprint (m); null = from the footprint radius, grown while the NSA reaches the grid edge, up to 1.5 x max(footprint radius, height)", oneOf: [{type: "null"}, {type: number, minimum: 0}], default: null}
 
   objects:
-    description: the objects, in label order (segm.png value k = k-th object)
+    description: the objects, in label order (segm.png value k = k-th object); none (a field benchmark's object-free capture) needs path.look_at
     type: array
-    minItems: 1
+    minItems: 0
     maxItems: 255
     items: {$ref: "#/definitions/object"}
 

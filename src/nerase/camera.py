@@ -1,7 +1,7 @@
 """Camera math, the ground floor every package builds on: pixel-to-ray lift, z-depth lift,
 projection (world to camera to pixels), image sampling, plane-induced homographies, rotations
 (the cross-product matrix, Rodrigues' formula, the rotation between two directions), look-at
-poses, smoothed camera paths and the default ray bounds.
+poses, smoothed camera paths, the default ray bounds and whether cameras all face one way.
 
 Conventions (those of :mod:`nerase.scene`):
 
@@ -299,3 +299,27 @@ def smooth_path(c2ws: np.ndarray, n: int, smooth: float = 3.0) -> np.ndarray:
     out[:, :3, :3] = rot
     out[:, :3, 3] = pos
     return out
+
+
+#: Cameras whose optical axes all lie within this angle of their mean axis face one way (a
+#: forward-facing capture: LLFF's 10-20 degrees, a 30-40 degree sweep aimed at a point); an orbit
+#: around an object spreads them over 90 degrees and more.
+FORWARD_SPREAD_DEG = 45.0
+
+
+def axis_spread_deg(c2ws) -> float:
+    """The largest angle (degrees) between a camera's optical axis and the cameras' mean axis;
+    180 when the axes cancel out (a closed orbit)."""
+    axes = np.asarray([np.asarray(m, np.float64)[:3, 2] for m in c2ws])
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    mean = axes.sum(axis=0)
+    norm = np.linalg.norm(mean)
+    if norm < 1e-9 * len(axes):
+        return 180.0
+    cos = np.clip(axes @ (mean / norm), -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos.min())))
+
+
+def faces_forward(c2ws, spread_deg: float = FORWARD_SPREAD_DEG) -> bool:
+    """Whether the cameras all face one way (:func:`axis_spread_deg` at most ``spread_deg``)."""
+    return axis_spread_deg(c2ws) <= spread_deg

@@ -31,7 +31,7 @@ NAME_RE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
 #: Field options that set a training's budget: a preset run takes its preset's own.
-BUDGET_KEYS = ("max_time_s", "max_steps")
+BUDGET_KEYS = ("max_time_s", "max_steps", "lr_decay_steps")
 
 #: Scene options the import reads (``nerase.importers``: the format readers and ``write_scene``;
 #: the COLMAP accuracy check reads the scene's own poses through the same readers). ``format`` is

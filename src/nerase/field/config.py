@@ -1,6 +1,6 @@
 """The field's training options: :class:`TrainConfig` (every option), :data:`PRESETS` (``fast``:
 ``balanced`` cut at 90 s; ``balanced``; ``quality``: ``balanced``'s schedule grown to 192^3 at step
-1800, with more steps and time), :func:`make_config` (a preset, then explicit options) and what
+1800, with a longer decay and more time; each ends at its time budget, not at a step cap), :func:`make_config` (a preset, then explicit options) and what
 the choices among them resolve to for a scene (depth supervision, pose refinement, background).
 What each default was measured against: docs/field.md."""
 
@@ -19,11 +19,16 @@ class TrainConfig:
     resolution_schedule: list[list[int]] = field(default_factory=lambda: [[0, 64], [300, 96], [900, 128]])
     sh_degree: int = 1
     batch_rays: int = 4096
-    max_steps: int = 3000
+    #: a cap the time budget reaches first on 2 cores (a run by steps sets both: ``max_steps`` and a
+    #: ``max_time_s`` it does not reach)
+    max_steps: int = 10000
     max_time_s: float = 300.0  # optimisation seconds (the first step, which compiles the kernels, is off the clock)
     lr_density: float = 0.4  # Adam's starting rate on the densities (lr_color: on the colour coefficients)
     lr_color: float = 0.16
-    lr_final_ratio: float = 0.1  # learning rates decay exponentially to this fraction at max_steps
+    #: learning rates decay exponentially to this fraction over ``min(lr_decay_steps, max_steps)``
+    #: steps, and stay there while time is left
+    lr_final_ratio: float = 0.1
+    lr_decay_steps: int = 3000
     tv_density: float = 0.0
     tv_color: float = 0.0
     #: mip-NeRF 360's distortion loss (weights pulled together along each ray, against floaters),
@@ -73,10 +78,11 @@ PRESETS: dict[str, dict] = {
     # balanced cut at 90 s
     "fast": {"max_time_s": 90.0},
     "balanced": {},
-    # balanced's schedule grown to 192^3 at step 1800, twice the steps and three times the time
+    # balanced's schedule grown to 192^3 at step 1800, twice the decay and three times the time
     "quality": {
         "resolution_schedule": [[0, 64], [300, 96], [900, 128], [1800, 192]],
-        "max_steps": 6000,
+        "lr_decay_steps": 6000,
+        "max_steps": 20000,
         "max_time_s": 900.0,
     },
 }
@@ -119,7 +125,8 @@ def refines_poses(choice: str, fmt: str | None) -> bool:
 
 def supervises(choice: str, origin: str) -> bool:
     """Whether a scene's depth of ``origin`` (``sensor``, ``estimated``) supervises the field under
-    ``depth_supervision`` = ``choice`` (``auto``: sensor depth only; ``on``; ``off``)."""
+    ``depth_supervision`` = ``choice`` (``auto``: sensor depth only; ``on``; ``off``). Why ``auto``
+    leaves estimated depth out, on forward-facing captures too: docs/depth.md."""
     if choice not in ("auto", "on", "off"):
         raise ValueError(f"depth_supervision must be auto, on or off, got {choice!r}")
     return choice == "on" or (choice == "auto" and origin == "sensor")

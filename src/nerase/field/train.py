@@ -2,7 +2,8 @@
 rays (:mod:`nerase.field.ray_bank`), the colour loss, the depth loss where ``depth_supervision``
 lets depth in (``auto``: the capture's own sensor depth only; ``on``: estimated depth too, weighted
 by its confidence; ``off``: none), mip-NeRF 360's distortion loss (``distortion_weight``), Adam
-with the rates decayed by the steps to ``lr_final_ratio``, the occupancy grid, pruning
+with the rates decayed by the steps to ``lr_final_ratio`` (over ``lr_decay_steps``, then held
+while the time budget lasts), the occupancy grid, pruning
 (``prune_weight``) and the resolution schedule, in the grid frame that ``content`` chooses
 (:mod:`nerase.field.content`), and the checkpoints. With ``pose_refinement`` a small SE(3)
 correction per training image is learned from the kernels' ray gradients (:mod:`nerase.field.poses`;
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from nerase.camera import in_image, project_points
+from nerase.camera import FORWARD_SPREAD_DEG, axis_spread_deg, in_image, project_points
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.config import TrainConfig, refines_poses, scene_background, supervises
 from nerase.field.content import content_cube, depth_points, field_points
@@ -52,6 +53,14 @@ def check_cameras_see_content(scene: Scene, indices: list[int]) -> None:
         if np.any((z > 1e-6) & in_image(uv, f.width, f.height)):
             return
     raise InputError(f"{scene.root}: no training camera sees any part of the scene box; check the poses")
+
+
+def lr_scale(cfg: TrainConfig, step: int) -> float:
+    """The learning rates' factor at ``step``: exponential from 1 to ``lr_final_ratio`` over
+    ``min(lr_decay_steps, max_steps)`` steps, then held (a run cut by its time budget before
+    then ends at a higher rate; one with time left trains on at the final one)."""
+    span = max(min(cfg.lr_decay_steps, cfg.max_steps), 1)
+    return cfg.lr_final_ratio ** min(step / span, 1.0)
 
 
 def _resolution_at(schedule: list[list[int]], step: int) -> int:
@@ -86,6 +95,8 @@ class _Setup:
     skip_boxes: list | None = None
     #: per synthetic view (the hook's key), its rays and target colours
     views: dict = field(default_factory=dict)
+    #: how the training cameras face: {"axis_spread_deg", "faces_forward"} (nerase.camera)
+    cameras: dict = field(default_factory=dict)
 
 
 def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None) -> _Setup:
@@ -97,6 +108,8 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
         raise InputError(f"{scene.root}: the scene has no training frames")
     check_cameras_see_content(scene, train_idx)
     bank = RayBank.from_scene(scene, train_idx, exclude_mask=cfg.exclude_mask)
+    spread = axis_spread_deg([scene.frames[i].c2w for i in train_idx])
+    cameras = {"axis_spread_deg": spread, "faces_forward": spread <= FORWARD_SPREAD_DEG}
     use_depth = supervises(cfg.depth_supervision, scene.depth_origin) and bank.depth is not None and cfg.depth_weight > 0
     spec = FieldSpec(
         resolution=cfg.resolution_schedule[0][1],
@@ -123,16 +136,17 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
         ray_near = skip_box_near(cfg.near, cfg.far, bank.origins, bank.dirs, skip_boxes)
         log.info("skip rendering: %d of %d training rays start past the box", int(np.sum(ray_near > cfg.near)), len(bank))
     log.info(
-        "training on %d rays from %d frames (%d held out), depth supervision %s, background %s",
-        len(bank), len(train_idx), len(eval_idx),
-        _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
+        "training on %d rays from %d frames (%d held out), cameras %s (axes within %.1f deg of their mean), "
+        "depth supervision %s, background %s",
+        len(bank), len(train_idx), len(eval_idx), "facing forward" if cameras["faces_forward"] else "around the scene",
+        spread, _supervision_note(use_depth, bank, cfg, scene.depth_origin), spec.background,
     )
     poses = PoseCorrections(len(scene), train_idx, lr=cfg.pose_lr) if refines_poses(cfg.pose_refinement, scene.meta.get("format")) else None
     if poses is not None:
         log.info("pose refinement on (scene format %s): per-image corrections from step %d, rate %g",
                  scene.meta.get("format"), cfg.pose_start, cfg.pose_lr)
     return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses,
-                  base_bank=bank, skip_boxes=skip_boxes)
+                  base_bank=bank, skip_boxes=skip_boxes, cameras=cameras)
 
 
 def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
@@ -254,10 +268,10 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         loss += depth_loss
     ray_grad = fld.backward(o, d, near, far, fwd, g_rgb, g_depth, np.zeros(cfg.batch_rays, np.float32), ray_grad=refine,
                             grad_dist=g_dist)
-    lr_scale = cfg.lr_final_ratio ** (step / max(cfg.max_steps, 1))
-    fld.adam(run.adam, lr_scale)
+    scale = lr_scale(cfg, step)
+    fld.adam(run.adam, scale)
     if refine:
-        run.poses.step(ray_grad, d, bank.image[idx], lr_scale)
+        run.poses.step(ray_grad, d, bank.image[idx], scale)
     run.since_weights += 1
     return loss, diff, fwd
 
@@ -363,6 +377,7 @@ def train(
         "pruned_cells": run.pruned,
         "samples_per_ray_last": spp_last,
         "depth_supervision": run.use_depth,
+        "cameras": run.cameras,
         "pose_refinement": None if run.poses is None else run.poses.summary([f.name for f in scene.frames], scene.scale),
         "curve": curve,
         "config": asdict(cfg),

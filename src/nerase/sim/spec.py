@@ -33,6 +33,9 @@ def validate_spec(spec: Any, source: str | os.PathLike = "<spec>", base_dir: str
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"{source}: object names must be unique, repeated: {', '.join(dup)}")
+    if not names and spec["path"]["look_at"] is None:
+        raise InputError(f"{source}: a scene without objects needs path.look_at (the cameras aim at the "
+                         "objects' centre by default)")
     free = spec.get("free_sweep") or {}
     unknown = sorted(set(free.get("path", {})) - set(load_schema()["properties"]["path"]["properties"]))
     if unknown:
