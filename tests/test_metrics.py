@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from scipy.ndimage import correlate
+from scipy.ndimage import correlate, gaussian_filter
 
 from nerase.metrics import SSIM_WIN, masked_psnr, psnr, ssim
 
@@ -340,3 +340,26 @@ def test_the_texture_ratio_scores_a_smear_and_as_much_noise_alike_and_a_shifted_
     assert np.isnan(texture_ratio(truth, truth, np.zeros_like(mask)))
     u8 = (truth * 255).round().astype(np.uint8)
     assert texture_ratio(u8, u8, mask) == pytest.approx(1.0)
+
+
+def test_a_colour_transform_fitted_on_one_half_scores_the_other() -> None:
+    """A photo whose exposure and white balance drifted from the render scores low plainly and
+    high once the transform fitted on the left half is put on the right; without drift the fit
+    changes next to nothing; a flat left half (nothing to fit) keeps the transform near the
+    identity, finite, instead of a wild one."""
+    from nerase.metrics import fit_colour_transform, half_fitted_scores
+
+    rng = np.random.default_rng(3)
+    render = np.clip(gaussian_filter(rng.random((60, 80, 3)), (2, 2, 0)) * 1.6 - 0.3, 0.0, 1.0)
+    a = np.diag([0.8, 0.85, 0.75]) + 0.02
+    photo = np.clip(render @ a.T + [0.03, 0.0, 0.05], 0.0, 1.0)
+    got = half_fitted_scores(render, photo)
+    assert got["psnr_plain"] < 28.0 and got["psnr"] > 40.0 and got["ssim"] > got["ssim_plain"], got
+    same = half_fitted_scores(render, render)
+    assert same["psnr"] > 50.0 and same["ssim"] == pytest.approx(same["ssim_plain"], abs=1e-3)
+    flat = render.copy()
+    flat[:, :40] = 0.4
+    fa, fb = fit_colour_transform(flat[:, :40], photo[:, :40])
+    assert np.isfinite(fa).all() and np.abs(fa - np.eye(3)).max() < 0.5 and np.isfinite(half_fitted_scores(flat, photo)["psnr"])
+    with pytest.raises(ValueError, match="HxWx3"):
+        half_fitted_scores(render[..., 0], photo[..., 0])

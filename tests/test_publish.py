@@ -390,9 +390,10 @@ def test_the_forward_facing_plane_record_backs_its_statements() -> None:
 
 
 def test_the_forward_facing_field_record_backs_its_statements() -> None:
-    """depth.md's forward-facing numbers: the estimate lifts the object-free sims' second-sweep views
-    by 1.0-1.4 dB at 5 minutes (1.0-2.4 at 1 minute) and costs the statue 0.9 dB (0.56 at a tenth
-    of the weight), which is why depth_supervision auto keeps it out there too."""
+    """depth.md's and field.md's forward-facing numbers: the estimate lifts the object-free sims'
+    second-sweep views by 1.0-1.4 dB at 5 minutes (1.5-2.1 colour fitted, 1.0-2.4 at 1 minute) and
+    costs the statue 0.9 dB (0.6 fitted, 0.56 at a tenth of the weight), which is why
+    depth_supervision auto keeps it out there too; appearance codes gain 0-0.25 dB fitted."""
     rec = json.loads((DOCS / "results" / "ff_field.json").read_text())
     t = rec["tables"][0]
     c = {k: i for i, k in enumerate(t["columns"])}
@@ -400,11 +401,30 @@ def test_the_forward_facing_field_record_backs_its_statements() -> None:
     for r in t["rows"]:
         scene = r[c["scene"]] or scene
         rows[scene, r[c["run"]]] = r
-    off, on, light = "no depth", "estimated depth", "estimated depth, weight 0.01"
-    for s, lo, hi in (("ff_free_b", 1.3, 1.5), ("ff_free_phone", 0.9, 1.1)):
+    off, on, light, codes = "no depth", "estimated depth", "estimated depth, weight 0.01", "appearance codes"
+    fit = c["colour fitted PSNR"]
+    for s, lo, hi, flo, fhi in (("ff_free_b", 1.3, 1.5, 1.5, 1.6), ("ff_free_phone", 0.9, 1.1, 2.0, 2.1)):
         assert lo < rows[s, on][c["5 min"]] - rows[s, off][c["5 min"]] < hi, s
+        assert flo < rows[s, on][fit] - rows[s, off][fit] < fhi, s
         assert 0.9 < rows[s, on][c["1 min"]] - rows[s, off][c["1 min"]] < 2.5, s
         assert rows[s, on][c["gap (dB)"]] < rows[s, off][c["gap (dB)"]], s
     assert 0.8 < rows["statue", off][c["5 min"]] - rows["statue", on][c["5 min"]] < 1.0
+    assert 0.5 < rows["statue", off][fit] - rows["statue", on][fit] < 0.6
     assert 0.5 < rows["statue", off][c["5 min"]] - rows["statue", light][c["5 min"]] < 0.6
+    # appearance codes, scored fairly to them: nothing on the drifting phone sim, +0.2 elsewhere
+    assert abs(rows["ff_free_phone", codes][fit] - rows["ff_free_phone", off][fit]) < 0.02
+    for s in ("ff_free_b", "statue"):
+        assert 0.15 < rows[s, codes][fit] - rows[s, off][fit] < 0.3, s
     assert (DOCS / "results" / "ff_field_ff_free_phone.jpg").is_file()
+
+
+def test_the_demo_budget_record_backs_field_md() -> None:
+    """field.md: the demo's stage one under the old cap made 2898 steps in 240 s and 2824 in 300 s,
+    just short of the cap (3000), about 260 in the first minute and ten times as many by the fourth."""
+    rec = json.loads((DOCS / "results" / "demo_budget.json").read_text())
+    t = rec["tables"][0]
+    c = {k: i for i, k in enumerate(t["columns"])}
+    steps = [r[c["steps"]] for r in t["rows"]]
+    assert steps == [2898, 2824] and all(2800 <= s < 3000 for s in steps)
+    assert "2898 steps in 240 s and 2824 in 300 s" in (DOCS / "field.md").read_text()
+    assert "270 and 259 in the first minute" in " ".join(rec["notes"])

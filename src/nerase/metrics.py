@@ -1,4 +1,6 @@
-"""Image metrics: PSNR (whole image or inside an object mask) and SSIM.
+"""Image metrics: PSNR (whole image or inside an object mask), SSIM, texture energy, and a held-out
+view's scores with a colour transform fitted on one half and scored on the other
+(:func:`half_fitted_scores`: fair to per-photo appearance codes and to exposure drift).
 
 Conventions:
 
@@ -216,3 +218,37 @@ def pooled_texture_ratio(fill: float, truth: float, px: int) -> float:
     """The texture ratio of :func:`texture_sums`' sums (added over frames): ``fill / truth``, NaN
     without a textured pixel."""
     return fill / truth if px and truth > 0 else float("nan")
+
+
+#: Ridge weight of :func:`fit_colour_transform` toward the identity, per pixel of the fit (a
+#: nearly flat half image still gives a transform near the identity, not a wild one).
+COLOUR_FIT_RIDGE = 1e-3
+
+
+def fit_colour_transform(src, dst) -> tuple[np.ndarray, np.ndarray]:
+    """The affine colour transform ``dst ~ src @ A.T + b`` (A 3x3, b 3) over pixels (..., 3),
+    least squares with a small ridge toward the identity (:data:`COLOUR_FIT_RIDGE`)."""
+    x = _as_float_image(src, "src").reshape(-1, 3)
+    y = _as_float_image(dst, "dst").reshape(-1, 3)
+    if len(x) != len(y):
+        raise ValueError(f"src and dst hold {len(x)} and {len(y)} pixels")
+    xh = np.concatenate([x, np.ones((len(x), 1))], axis=1)
+    lam = COLOUR_FIT_RIDGE * len(x)
+    prior = np.vstack([np.eye(3), np.zeros((1, 3))])  # the identity: A = I, b = 0
+    w = np.linalg.solve(xh.T @ xh + lam * np.eye(4), xh.T @ y + lam * prior)
+    return w[:3].T, w[3]
+
+
+def half_fitted_scores(render, photo) -> dict[str, float]:
+    """A held-out view scored fairly to a field with per-photo colour codes (or to a photo whose
+    exposure drifted): the colour transform from ``render`` to ``photo`` fitted on the left half
+    of the image and scored on the right half (``psnr``, ``ssim``), beside the right half's plain
+    scores (``psnr_plain``, ``ssim_plain``). No pixel the scores read chose the transform."""
+    r, p = _pair(render, photo)
+    if r.ndim != 3 or r.shape[-1] != 3:
+        raise ValueError(f"half_fitted_scores needs HxWx3 images, got {r.shape}")
+    half = r.shape[1] // 2
+    a, b = fit_colour_transform(r[:, :half], p[:, :half])
+    right = np.clip(r[:, half:] @ a.T + b, 0.0, 1.0)
+    return {"psnr": psnr(right, p[:, half:]), "ssim": ssim(right, p[:, half:]),
+            "psnr_plain": psnr(r[:, half:], p[:, half:]), "ssim_plain": ssim(r[:, half:], p[:, half:])}

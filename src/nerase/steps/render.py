@@ -13,7 +13,7 @@ from nerase.field.appearance import apply_code
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
 from nerase.field.render import render_view
 from nerase.io import atomic_dir
-from nerase.metrics import psnr, ssim
+from nerase.metrics import half_fitted_scores, psnr, ssim
 from nerase.rays import Box
 from nerase.scene import Scene
 
@@ -31,7 +31,8 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     the render times), render times, and means per split. The images are the field's own colours;
     a training view whose appearance code the checkpoint keeps is scored through that code (its
     photo's exposure and white balance as training fitted them: the field's fit), held-out views
-    through none."""
+    through none, and also through the colour transform fitted on the image's left half and scored
+    on its right (``psnr_fitted``, ``ssim_fitted``: :func:`nerase.metrics.half_fitted_scores`)."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     near, far = checkpoint_bounds(extra)
@@ -55,6 +56,10 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
                 code = codes.get(f.name)
                 seen = out["rgb"] if code is None else np.clip(apply_code(out["rgb"], code), 0.0, 1.0)
                 view.update(psnr=psnr(seen, gt), ssim=ssim(seen, gt), appearance=code is not None)
+                if f.split == "eval":  # fair to appearance codes and exposure drift: the colour
+                    # transform fitted on the left half, scored on the right
+                    fair = half_fitted_scores(np.clip(out["rgb"], 0.0, 1.0), gt)
+                    view.update(psnr_fitted=fair["psnr"], ssim_fitted=fair["ssim"])
             views.append(view)
     summary = {}
     keys = ("psnr", "ssim", "seconds") if score else ("seconds",)
@@ -62,5 +67,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
         vs = [v for v in views if v["split"] == split]
         if vs:
             summary[split] = {k: float(np.mean([v[k] for v in vs])) for k in keys}
+            if score and split == "eval":
+                summary[split].update({k: float(np.mean([v[k] for v in vs])) for k in ("psnr_fitted", "ssim_fitted")})
     return {"checkpoint": str(checkpoint), "views": views, "summary": summary,
             "image_size": [scene.frames[0].width, scene.frames[0].height] if scene.frames else None}
