@@ -76,7 +76,8 @@ def sheet(runs: list[tuple[Path, str]], scene: str, out: Path, views: int = 3) -
     """Held-out views (evenly spread) of every run side by side with the photo; returns the names."""
     first = runs[0][0] / scene / "stage1" / "render_metrics.json"
     names = [v["name"] for v in json.loads(first.read_text())["views"] if v["split"] == "eval"]
-    pick = [names[int(k)] for k in np.linspace(0, len(names) - 1, views + 2)[1:-1].round()]
+    spots = np.linspace(0, len(names) - 1, views + 2)[1:-1]
+    pick = [names[k] for k in dict.fromkeys(int(np.floor(x + 0.5)) for x in spots)]  # evenly spread, no view twice
     rows = []
     for n in pick:
         photo = next((runs[0][0] / scene / "scene" / "images").glob(f"{n}.*"))

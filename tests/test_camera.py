@@ -406,13 +406,14 @@ def test_the_captures_face_as_the_docs_say() -> None:
     from conftest import SHARED
 
     from nerase.sim.camera import OrbitPath
+    from nerase.sim.render import look_at_center
+    from nerase.sim.scene import build_scene
     from nerase.sim.spec import load_spec
 
     root = Path(__file__).resolve().parents[1] / "config" / "sim"
     for name, forward in (("ff_bench_b", True), ("ff_bench_phone", True), ("ff_bench_b_free", True), ("demo", False)):
         spec = load_spec(root / f"{name}.yaml")
-        look = spec["path"]["look_at"] or [*np.mean([o["position"] for o in spec["objects"]], axis=0), 0.1]
-        path = OrbitPath(spec["path"], spec["frames"], np.asarray(look, float), spec["seed"])
+        path = OrbitPath(spec["path"], spec["frames"], look_at_center(spec, build_scene(spec)), spec["seed"])
         assert faces_forward([path.pose(float(t)) for t in range(spec["frames"])]) == forward, name
     if not SHARED.is_dir():
         pytest.skip(f"{SHARED} absent")

@@ -12,6 +12,7 @@ from nerase.discovery import (
     GEOMETRY_TAU,
     IMPORT_OPTIONS,
     SceneSpec,
+    discover,
     edit_targets,
     removal_methods,
     stage2_variants,
@@ -241,3 +242,13 @@ def test_stage2_variants() -> None:
     assert stage2_variants({"baselines": ["skip", "per_frame", "unrectified"],
                             "stage2_baselines": ["unrectified", "per_frame", "pca_box"]}) == ["method", "per_frame",
                                                                                               "unrectified"]
+
+
+def test_an_object_free_simulated_scene_must_not_remove() -> None:
+    """A field benchmark's object-free sim (config/ff_field.yaml's) has nothing to remove: without
+    remove: false discovery says so before any job, naming the scene and its spec."""
+    sim = str(ROOT / "config" / "sim" / "ff_bench_b_free.yaml")
+    with pytest.raises(InputError, match=r"scene free: simulator spec .*ff_bench_b_free.yaml has no objects.*remove: false"):
+        discover({"scenes": {"demo": {"enabled": False}, "free": {"simulate": sim}}}, ROOT)
+    got = discover({"scenes": {"demo": {"enabled": False}, "free": {"simulate": sim, "remove": False}}}, ROOT)
+    assert not got["free"].removes

@@ -393,7 +393,7 @@ def test_the_forward_facing_field_record_backs_its_statements() -> None:
     """depth.md's and field.md's forward-facing numbers: the estimate lifts the object-free sims'
     second-sweep views by 1.0-1.4 dB at 5 minutes (1.5-2.1 colour fitted, 1.0-2.4 at 1 minute) and
     costs the statue 0.9 dB (0.6 fitted, 0.56 at a tenth of the weight), which is why
-    depth_supervision auto keeps it out there too; appearance codes gain 0-0.25 dB fitted."""
+    depth_supervision auto keeps it out there too; appearance codes gain 0.2 dB fitted."""
     rec = json.loads((DOCS / "results" / "ff_field.json").read_text())
     t = rec["tables"][0]
     c = {k: i for i, k in enumerate(t["columns"])}
@@ -411,10 +411,12 @@ def test_the_forward_facing_field_record_backs_its_statements() -> None:
     assert 0.8 < rows["statue", off][c["5 min"]] - rows["statue", on][c["5 min"]] < 1.0
     assert 0.5 < rows["statue", off][fit] - rows["statue", on][fit] < 0.6
     assert 0.5 < rows["statue", off][c["5 min"]] - rows["statue", light][c["5 min"]] < 0.6
-    # appearance codes, scored fairly to them: nothing on the drifting phone sim, +0.2 elsewhere
-    assert abs(rows["ff_free_phone", codes][fit] - rows["ff_free_phone", off][fit]) < 0.02
+    # appearance codes, scored fairly to them: +0.2 on ff_free_b and the statue; ff_free_phone
+    # trained with codes in every run (its spec drifts in exposure), so its two rows are one config
     for s in ("ff_free_b", "statue"):
         assert 0.15 < rows[s, codes][fit] - rows[s, off][fit] < 0.3, s
+    assert abs(rows["ff_free_phone", codes][fit] - rows["ff_free_phone", off][fit]) < 0.05
+    assert "repeats its no-depth row" in " ".join(rec["notes"])
     assert (DOCS / "results" / "ff_field_ff_free_phone.jpg").is_file()
 
 

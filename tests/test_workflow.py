@@ -191,7 +191,8 @@ def test_default_config_simulates_imports_trains_and_renders_the_demo(tmp_path: 
     # at 80 steps: 24.6 / 24.5; an untrained field: 13.8 dB)
     assert len(metrics["views"]) == 30
     assert metrics["summary"]["train"]["psnr"] > 21.0 and metrics["summary"]["eval"]["psnr"] > 21.0, metrics["summary"]
-    assert metrics["summary"]["eval"]["psnr_fitted"] > 20.0 and "psnr_fitted" not in metrics["summary"]["train"]
+    assert metrics["summary"]["eval"]["psnr_fitted"] > 20.0 and metrics["summary"]["eval"]["psnr_right"] > 20.0
+    assert "psnr_fitted" not in metrics["summary"]["train"]
     assert len(list((res / "demo" / "stage1" / "renders" / "rgb").glob("*.png"))) == 30
     # the removal chain: erased frames of the method and the baselines (the 27 training frames; the 3
     # held-out ones copied through), stage two, the metrics table

@@ -321,5 +321,6 @@ def axis_spread_deg(c2ws) -> float:
 
 
 def faces_forward(c2ws, spread_deg: float = FORWARD_SPREAD_DEG) -> bool:
-    """Whether the cameras all face one way (:func:`axis_spread_deg` at most ``spread_deg``)."""
+    """Whether the cameras all face one way (:func:`axis_spread_deg` at most ``spread_deg``). The
+    spread is the largest angle, so one camera turned away decides it (fox's half orbit: 53 degrees)."""
     return axis_spread_deg(c2ws) <= spread_deg

@@ -434,6 +434,9 @@ def discover(config: dict, base: Path | str = ".") -> dict[str, SceneSpec]:
             if not spec.is_file():
                 raise InputError(f"scene {name}: simulator spec {spec} does not exist")
             sim = load_spec(spec)  # schema errors name the spec file before any job starts
+            if not sim["objects"] and opts.get("remove", True):
+                raise InputError(f"scene {name}: simulator spec {spec} has no objects, nothing to remove: "
+                                 "set remove: false (a field benchmark's object-free capture)")
             if "exposure" in (sim.get("effects") or {}):
                 # the capture's exposure drifts: train per-image appearance codes unless told otherwise
                 opts["field"] = {"appearance": True, **(opts.get("field") or {})}

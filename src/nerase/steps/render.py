@@ -32,7 +32,8 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
     a training view whose appearance code the checkpoint keeps is scored through that code (its
     photo's exposure and white balance as training fitted them: the field's fit), held-out views
     through none, and also through the colour transform fitted on the image's left half and scored
-    on its right (``psnr_fitted``, ``ssim_fitted``: :func:`nerase.metrics.half_fitted_scores`)."""
+    on its right (``psnr_fitted``, ``ssim_fitted``: :func:`nerase.metrics.half_fitted_scores`),
+    beside the right half's plain scores (``psnr_right``, ``ssim_right``: the same pixels)."""
     scene = Scene(scene_dir)
     fld, extra = load_checkpoint(checkpoint, threads=threads)
     near, far = checkpoint_bounds(extra)
@@ -59,7 +60,8 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
                 if f.split == "eval":  # fair to appearance codes and exposure drift: the colour
                     # transform fitted on the left half, scored on the right
                     fair = half_fitted_scores(np.clip(out["rgb"], 0.0, 1.0), gt)
-                    view.update(psnr_fitted=fair["psnr"], ssim_fitted=fair["ssim"])
+                    view.update(psnr_fitted=fair["psnr"], ssim_fitted=fair["ssim"],
+                                psnr_right=fair["psnr_plain"], ssim_right=fair["ssim_plain"])
             views.append(view)
     summary = {}
     keys = ("psnr", "ssim", "seconds") if score else ("seconds",)
@@ -68,6 +70,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
         if vs:
             summary[split] = {k: float(np.mean([v[k] for v in vs])) for k in keys}
             if score and split == "eval":
-                summary[split].update({k: float(np.mean([v[k] for v in vs])) for k in ("psnr_fitted", "ssim_fitted")})
+                summary[split].update({k: float(np.mean([v[k] for v in vs]))
+                                       for k in ("psnr_fitted", "ssim_fitted", "psnr_right", "ssim_right")})
     return {"checkpoint": str(checkpoint), "views": views, "summary": summary,
             "image_size": [scene.frames[0].width, scene.frames[0].height] if scene.frames else None}
