@@ -126,11 +126,12 @@ def main() -> None:
         return
     figures = []
     for s in args.scenes:
-        if runs and all((r / s / "stage1" / "renders").is_dir() for r, _ in runs):
+        have = [(r, label) for r, label in runs if (r / s / "stage1" / "renders").is_dir()]
+        if have:
             name = f"{args.publish}_{s}.jpg"
-            pick = sheet(runs, s, OUT / name)
+            pick = sheet(have, s, OUT / name)
             figures.append({"file": name, "caption": f"{s}: held-out views {', '.join(pick)} (rows); the photo, then "
-                                                     + ", ".join(label for _, label in runs) + " (columns)."})
+                                                     + ", ".join(label for _, label in have) + " (columns)."})
     code, date, host = run_provenance(runs[-1][0] if runs else ROOT / "results", checkout=True)
     summary = args.summary or (
         "Stage one alone (no masks, no removal), balanced at 5 minutes on 2 cores, every held-out view "
