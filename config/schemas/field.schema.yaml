@@ -30,6 +30,10 @@ properties:
     description: "per-image camera corrections learned with the field: auto (where COLMAP made the poses), on, off"
   pose_lr: {type: number, exclusiveMinimum: 0, description: "Adam's rate on the pose corrections"}
   pose_start: {type: integer, minimum: 0, description: "steps before the pose corrections learn"}
+  rig_offset:
+    enum: [auto, "on", "off", true, false]
+    description: "the colour camera's rigid offset and focal scale, one for every frame, learned with the field: auto (sensor depth), on, off"
+  rig_lr: {type: number, exclusiveMinimum: 0, description: "Adam's rate on the colour camera's offset"}
   sh_degree: {type: integer, enum: [0, 1, 2]}
   lr_density: {type: number, exclusiveMinimum: 0}
   lr_color: {type: number, exclusiveMinimum: 0}

@@ -270,6 +270,13 @@ properties:
         properties:
           rot_deg: {type: number, minimum: 0, default: 0.2}
           trans_m: {type: number, minimum: 0, default: 0.005}
+      colour_offset:
+        description: "an RGB-D rig: the written poses are the depth camera's, c2w_colour @ inv(T), while the photos and their registered depth are the colour camera's; T: rotation vector rotation_deg (degrees), then translation_m, in the depth camera's axes (OpenCV)"
+        type: object
+        additionalProperties: false
+        properties:
+          rotation_deg: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.6, -0.7, 0.3]}
+          translation_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.025, 0.004, -0.008]}
       exposure:
         description: smooth per-frame gain and white-balance drift (log-normal, these are the sigmas)
         type: object

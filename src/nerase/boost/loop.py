@@ -296,7 +296,7 @@ def continuation_config(train_cfg: TrainConfig, cfg: BoostConfig, resolution: in
     return replace(train_cfg, resolution_schedule=[[0, resolution]], max_steps=cfg.steps, max_time_s=math.inf,
                    lr_density=train_cfg.lr_density * cfg.lr_ratio, lr_color=train_cfg.lr_color * cfg.lr_ratio,
                    lr_final_ratio=1.0, eval_at_s=None, eval_every_s=math.inf, seed=train_cfg.seed + cfg.seed,
-                   pose_refinement="off", appearance=False)
+                   pose_refinement="off", rig_offset="off", appearance=False)
 
 
 @dataclass

@@ -65,6 +65,13 @@ class TrainConfig:
     pose_refinement: str = "off"
     pose_lr: float = 1e-4  # Adam's rate on the corrections (radians and normalized units per step)
     pose_start: int = 100  # steps of the field alone before the corrections learn
+    #: the colour camera's rigid offset and focal scale, shared by every frame, learned with the field
+    #: (:mod:`nerase.field.rig`; from ``pose_start``): ``auto`` on where the depth is a sensor's
+    #: (RGB-D captures, whose poses are the depth camera's), ``on``, ``off``
+    rig_offset: str = "off"
+    #: Adam's rate on the offset: every ray informs its seven numbers, so it can move faster than
+    #: one image's correction
+    rig_lr: float = 3e-4
     eval_every_s: float = 30.0
     eval_at_s: list[float] | None = None  # explicit evaluation times (training seconds); else every eval_every_s
     eval_max_views: int = 8
@@ -97,7 +104,7 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     if bad:
         raise ValueError(f"unknown field options: {', '.join(bad)}")
     opts = {k: v for k, v in overrides.items() if v is not None}
-    for key in ("depth_supervision", "pose_refinement"):
+    for key in ("depth_supervision", "pose_refinement", "rig_offset"):
         if isinstance(opts.get(key), bool):  # YAML reads a bare on / off as a boolean
             opts[key] = "on" if opts[key] else "off"
     if opts.get("content") is False:
@@ -107,6 +114,7 @@ def make_config(preset: str = "balanced", **overrides) -> TrainConfig:
     if cfg.content not in CONTENT_CHOICES:
         raise ValueError(f"content must be one of {', '.join(CONTENT_CHOICES)}, got {cfg.content!r}")
     refines_poses(cfg.pose_refinement, None)  # a bad choice fails here, before any work
+    fits_rig(cfg.rig_offset, None)
     return cfg
 
 
@@ -121,6 +129,14 @@ def refines_poses(choice: str, fmt: str | None) -> bool:
     if choice not in ("auto", "on", "off"):
         raise ValueError(f"pose_refinement must be auto, on or off, got {choice!r}")
     return choice == "on" or (choice == "auto" and fmt in COLMAP_FORMATS)
+
+
+def fits_rig(choice: str, origin: str | None) -> bool:
+    """Whether ``rig_offset`` = ``choice`` learns the colour camera's offset on a scene whose depth is
+    of ``origin`` (``sensor``, ``estimated``, None; ``auto``: sensor depth, an RGB-D capture)."""
+    if choice not in ("auto", "on", "off"):
+        raise ValueError(f"rig_offset must be auto, on or off, got {choice!r}")
+    return choice == "on" or (choice == "auto" and origin == "sensor")
 
 
 def supervises(choice: str, origin: str) -> bool:

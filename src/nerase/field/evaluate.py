@@ -18,12 +18,14 @@ from nerase.metrics import psnr, ssim
 from nerase.scene import Scene
 
 
-def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None) -> dict[str, float]:
+def evaluate(fld: VoxelField, scene: Scene, indices: list[int], cfg: TrainConfig, boxes=None,
+             rig: dict | None = None) -> dict[str, float]:
     """Mean PSNR and SSIM of ``fld``'s renders of the views ``indices`` (their own poses: a
-    held-out view has no learned correction; ``boxes`` skipped) against the photos."""
+    held-out view has no learned correction of its own; ``boxes`` skipped; ``rig``: the colour
+    camera's offset, every frame's, :mod:`nerase.field.rig`) against the photos."""
     ps, ss = [], []
     for i in indices:
-        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes)  # held out: no correction learned
+        out = render_view(fld, scene, i, cfg.near, cfg.far, boxes, rig=rig)  # held out: no correction learned
         gt = scene.image(i).astype(np.float32) / 255.0
         ps.append(psnr(out["rgb"], gt))
         ss.append(ssim(out["rgb"], gt))

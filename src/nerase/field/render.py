@@ -14,6 +14,7 @@ import numpy as np
 from nerase.camera import FAR_T, NEAR_T, camera_rays
 from nerase.field.grid import VoxelField, checkpoint_bounds, load_checkpoint
 from nerase.field.poses import corrected_c2w
+from nerase.field.rig import rig_camera
 from nerase.rays import skip_box_near
 from nerase.scene import Scene
 
@@ -63,11 +64,12 @@ OPAQUE = 0.5
 
 
 def opaque_depth(fld: VoxelField, scene: Scene, i: int, near: float, far: float,
-                 corrections: dict | None = None) -> np.ndarray:
+                 corrections: dict | None = None, rig: dict | None = None) -> np.ndarray:
     """Frame ``i``'s normalized z-depth rendered by ``fld`` between ``near`` and ``far`` (a
     checkpoint's ray bounds), 0 where the opacity is below :data:`OPAQUE`: the field's depth of
-    every pixel, for steps that need depth where the capture has none."""
-    out = render_view(fld, scene, i, near, far, corrections=corrections)
+    every pixel, for steps that need depth where the capture has none (``corrections``, ``rig``:
+    :func:`render_view`'s)."""
+    out = render_view(fld, scene, i, near, far, corrections=corrections, rig=rig)
     return np.where(out["acc"] >= OPAQUE, out["depth"], 0.0).astype(np.float32)
 
 
@@ -80,19 +82,20 @@ def field_depth(scene: Scene, checkpoint, threads: int | None = None):
 
     @functools.cache
     def depth_fn(i: int) -> np.ndarray:
-        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"))
+        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"), extra.get("rig_offset"))
 
     return depth_fn
 
 
 def render_view(fld: VoxelField, scene: Scene, i: int, near: float = NEAR_T, far: float = FAR_T, boxes=None,
-                pixels=None, corrections: dict | None = None) -> dict:
+                pixels=None, corrections: dict | None = None, rig: dict | None = None) -> dict:
     """Render frame ``i`` of ``scene`` with its own camera (only ``pixels``, when given).
-    ``corrections``: a checkpoint's ``pose_corrections`` (frame name -> the correction training
-    learned, :mod:`nerase.field.poses`); a frame listed there is rendered from its corrected pose,
-    where the field saw its photo."""
+    ``rig``: a checkpoint's ``rig_offset`` (the colour camera's offset from the given poses, every
+    frame's, :mod:`nerase.field.rig`), applied first; ``corrections``: its ``pose_corrections``
+    (frame name -> the correction training learned, :mod:`nerase.field.poses`); a frame listed
+    there is rendered from its corrected pose, where the field saw its photo."""
     f = scene.frames[i]
-    c2w = f.c2w
+    K, c2w = rig_camera(f.K, f.c2w, rig)
     if corrections and f.name in corrections:
         c2w = corrected_c2w(c2w, corrections[f.name])
-    return render_camera(fld, f.K, c2w, f.width, f.height, near, far, boxes, pixels=pixels)
+    return render_camera(fld, K, c2w, f.width, f.height, near, far, boxes, pixels=pixels)

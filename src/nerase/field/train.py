@@ -9,6 +9,9 @@ while the time budget lasts), the occupancy grid, pruning
 correction per training image is learned from the kernels' ray gradients (:mod:`nerase.field.poses`;
 ``auto``: on where COLMAP made the poses, the colmap and llff formats); the held-out views are
 rendered from their own poses, the stage-one renders of the training views use the corrected ones.
+With ``rig_offset`` the colour camera's offset from the given poses, one rigid transform and focal
+scale for every frame, is learned the same way (:mod:`nerase.field.rig`), before the per-image
+corrections; every view, held out too, is rendered through it.
 Every ``eval_every_s`` training seconds (or at ``eval_at_s``) the held-out views are scored into
 the accuracy-versus-time log (:mod:`nerase.field.evaluate`). The options: :mod:`nerase.field.config`;
 the device and kernels: :mod:`nerase.field.device`.
@@ -27,7 +30,7 @@ from tqdm import tqdm
 
 from nerase.camera import FORWARD_SPREAD_DEG, axis_spread_deg, in_image, project_points
 from nerase.field.appearance import AppearanceCodes
-from nerase.field.config import TrainConfig, refines_poses, scene_background, supervises
+from nerase.field.config import TrainConfig, fits_rig, refines_poses, scene_background, supervises
 from nerase.field.content import content_cube, depth_points, field_points
 from nerase.field.device import field_on_device, make_field
 from nerase.field.evaluate import EvalClock, evaluate, write_curve
@@ -35,6 +38,7 @@ from nerase.field.grid import AdamConfig, FieldSpec, VoxelField, save_checkpoint
 from nerase.field.losses import depth_huber_loss, rgb_loss
 from nerase.field.poses import PoseCorrections
 from nerase.field.ray_bank import RayBank
+from nerase.field.rig import RigOffset
 from nerase.field.torch_field import TorchVoxelField
 from nerase.io import InputError
 from nerase.rays import Box, skip_box_near
@@ -97,6 +101,8 @@ class _Setup:
     views: dict = field(default_factory=dict)
     #: how the training cameras face: {"axis_spread_deg", "faces_forward"} (nerase.camera)
     cameras: dict = field(default_factory=dict)
+    #: the colour camera's offset shared by every frame (nerase.field.rig), None when off
+    rig: RigOffset | None = None
 
 
 def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None) -> _Setup:
@@ -145,17 +151,22 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
     if poses is not None:
         log.info("pose refinement on (scene format %s): per-image corrections from step %d, rate %g",
                  scene.meta.get("format"), cfg.pose_start, cfg.pose_lr)
+    rig = None
+    if fits_rig(cfg.rig_offset, scene.depth_origin if bank.depth is not None else None):
+        rig = RigOffset(np.stack([f.c2w[:3, :3] for f in scene.frames]), lr=cfg.rig_lr)
+        log.info("colour camera offset on (%s depth): one rigid offset and focal scale for every frame from "
+                 "step %d, rate %g", scene.depth_origin, cfg.pose_start, cfg.rig_lr)
     return _Setup(train_idx, eval_idx, bank, use_depth, fld, adam, codes, ray_near, content, refit, poses=poses,
-                  base_bank=bank, skip_boxes=skip_boxes, cameras=cameras)
+                  base_bank=bank, skip_boxes=skip_boxes, cameras=cameras, rig=rig)
 
 
 def _place_views(run: _Setup, cfg: TrainConfig, views: dict) -> None:
     """Put the hook's synthetic views (key -> ``(origins, dirs, rgb)`` or ``(origins, dirs, rgb,
     weight)``, :meth:`RayBank.with_views`; a key again replaces that view's rays and targets, a key
     mapped to None removes it) into the training rays."""
-    if run.codes is not None or run.poses is not None:
+    if run.codes is not None or run.poses is not None or run.rig is not None:
         raise ValueError("synthetic training views have no photo of their own: they cannot train with "
-                         "appearance codes or pose refinement")
+                         "appearance codes, pose refinement or the colour camera's offset")
     for key, view in views.items():
         if view is None:
             run.views.pop(key, None)
@@ -223,6 +234,10 @@ def _non_finite_loss(step: int, loss: float, fwd: dict, diff: np.ndarray, fld, l
     return FloatingPointError(f"step {step}: training loss is {loss} ({cause}){kept}")
 
 
+def _rig(run: _Setup) -> dict | None:
+    return None if run.rig is None else run.rig.as_dict()
+
+
 def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: np.ndarray, far: np.ndarray,
                 step: int, last_good: str | None) -> tuple[float, np.ndarray, dict]:
     """One optimisation step on a random batch of rays (resolution schedule, ray starts jittered or
@@ -238,7 +253,10 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
         run.since_weights = 0
     idx = rng.integers(0, len(bank), cfg.batch_rays)
     o, d, gt = bank.origins[idx], bank.dirs[idx], bank.rgb[idx]
-    refine = run.poses is not None and step >= cfg.pose_start
+    refine = (run.poses is not None or run.rig is not None) and step >= cfg.pose_start
+    rig_cache = None
+    if run.rig is not None:  # the colour camera first (in the given camera's axes), then each image's own
+        o, d, rig_cache = run.rig.apply(o, d, bank.image[idx])
     if run.poses is not None:
         o, d = run.poses.apply(o, d, bank.image[idx])
     base = cfg.near if run.ray_near is None else run.ray_near[idx]
@@ -270,7 +288,12 @@ def _train_step(run: _Setup, cfg: TrainConfig, rng: np.random.Generator, near: n
                             grad_dist=g_dist)
     scale = lr_scale(cfg, step)
     fld.adam(run.adam, scale)
-    if refine:
+    if refine and run.rig is not None:
+        g_d = ray_grad[:, 3:]
+        if run.poses is not None:  # back through each image's turn: dL/dd_rig = R_w^T dL/dd'
+            g_d = np.einsum("nji,nj->ni", run.poses.rotations(bank.image[idx]), g_d.astype(np.float64))
+        run.rig.step(ray_grad[:, :3], g_d, rig_cache, scale)
+    if refine and run.poses is not None:
         run.poses.step(ray_grad, d, bank.image[idx], scale)
     run.since_weights += 1
     return loss, diff, fwd
@@ -345,7 +368,7 @@ def train(
             bar.set_postfix(loss=f"{loss:.4f}", psnr=f"{-10 * math.log10(max(np.mean(diff**2), 1e-10)):.2f}",
                             res=fld.n, occ=f"{fld.occ.mean():.3f}", spp=f"{fwd['samples'].mean():.1f}")
         if eval_idx and train_time >= clock.next:
-            curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": loss})
+            curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes, _rig(run)), "loss": loss})
             log.info("eval at %.0f s (step %d): PSNR %.2f dB, SSIM %.3f", train_time, step, curve[-1]["psnr"], curve[-1]["ssim"])
             clock.advance()
             if curve_csv:
@@ -358,7 +381,7 @@ def train(
         hook(fld, step)
         hook_time += time.perf_counter() - t0
     if eval_idx and (not curve or curve[-1]["step"] != step):
-        curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes), "loss": last_loss})
+        curve.append({"step": step, "train_time_s": train_time, **evaluate(fld, scene, eval_idx, cfg, skip_boxes, _rig(run)), "loss": last_loss})
     if curve_csv:
         write_curve(curve_csv, curve)
     report = {
@@ -379,12 +402,15 @@ def train(
         "depth_supervision": run.use_depth,
         "cameras": run.cameras,
         "pose_refinement": None if run.poses is None else run.poses.summary([f.name for f in scene.frames], scene.scale),
+        "rig_offset": None if run.rig is None else run.rig.summary(scene.scale),
         "curve": curve,
         "config": asdict(cfg),
     }
     if checkpoint:
         if run.codes:
             extra["appearance"] = {scene.frames[i].name: run.codes.params[i].tolist() for i in run.train_idx}
+        if run.rig:
+            extra["rig_offset"] = run.rig.as_dict()
         if run.poses:
             extra["pose_corrections"] = {scene.frames[i].name: run.poses.params[i].tolist() for i in run.train_idx}
         save_checkpoint(checkpoint, fld, {**extra, "report": report})

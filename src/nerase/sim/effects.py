@@ -81,6 +81,21 @@ def perturb_pose(c2w: np.ndarray, params: dict, gen: np.random.Generator) -> np.
     return out
 
 
+def colour_offset(params: dict) -> np.ndarray:
+    """The colour camera in the depth camera's axes (4x4, OpenCV axes): rotation vector
+    ``rotation_deg`` (degrees), then translation ``translation_m``: ``c2w_colour = c2w_depth @ T``."""
+    T = np.eye(4)
+    T[:3, :3], _ = cv2.Rodrigues(np.deg2rad(np.asarray(params["rotation_deg"], float)))
+    T[:3, 3] = params["translation_m"]
+    return T
+
+
+def depth_camera_pose(c2w_colour: np.ndarray, params: dict) -> np.ndarray:
+    """The pose an RGB-D capture writes for a colour photo taken at ``c2w_colour``: its depth
+    camera's, ``c2w_colour @ T^-1`` (:func:`colour_offset`)."""
+    return c2w_colour @ np.linalg.inv(colour_offset(params))
+
+
 def exposure_factors(frames: int, params: dict | None, gen: np.random.Generator) -> np.ndarray:
     """Per-frame linear RGB multipliers (frames, 3): smooth log-normal gain times white-balance drift."""
     if params is None:

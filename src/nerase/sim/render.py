@@ -7,7 +7,8 @@ Layout written by :func:`simulate` (frame names are ``frame-%06d``):
                              and k1 k2 p1 p2 k3 with the lens_distortion effect
     ``frame-*.color.png``    8-bit RGB
     ``frame-*.depth.png``    uint16 z-depth, metres = value * depth_scale, 0 = no depth
-    ``frame-*.pose.txt``     4x4 camera-to-world (OpenCV axes), '%.17g'; noisy with pose_noise
+    ``frame-*.pose.txt``     4x4 camera-to-world (OpenCV axes), '%.17g'; noisy with pose_noise; the
+                             depth camera's with colour_offset (the images are the colour camera's)
     ``frame-*.mask.png``     uint8 0/255, union of all objects
     ``frame-*.segm.png``     uint8 labels: 0 background, k = k-th object (1-based, spec order)
     ``objects.json``         [{"id": k, "name": ...}]
@@ -49,7 +50,14 @@ from tqdm import tqdm
 
 from nerase.io import atomic_dir, write_json
 from nerase.sim.camera import Intrinsics, OrbitPath
-from nerase.sim.effects import exposure_factors, noisy_depth, perturb_pose, purpose_rng, shutter_offsets
+from nerase.sim.effects import (
+    depth_camera_pose,
+    exposure_factors,
+    noisy_depth,
+    perturb_pose,
+    purpose_rng,
+    shutter_offsets,
+)
 from nerase.sim.frame import FrameRender, FrameRenderer
 from nerase.sim.nsa import true_never_seen_area
 from nerase.sim.scene import BACKGROUND, SUPPORT, SimScene, build_scene
@@ -230,6 +238,12 @@ def _make_folders(cap: Path, gt: Path, c: _Capture) -> None:
     write_json(cap / "objects.json", [{"id": k + 1, "name": n} for k, n in enumerate(c.names)])
 
 
+def _given_pose(c2w: np.ndarray, effects: dict) -> np.ndarray:
+    """The pose written for a photo taken at ``c2w``: the depth camera's under ``colour_offset``
+    (the photo and its registered depth are the colour camera's), else ``c2w`` itself."""
+    return depth_camera_pose(c2w, effects["colour_offset"]) if "colour_offset" in effects else c2w
+
+
 def _render_frames(spec: dict, c: _Capture, cap: Path, gt: Path, progress: bool) -> tuple[float, float]:
     """Render and write every frame (noisy depth and pose when those effects are on); return the
     seconds spent rendering and writing."""
@@ -244,9 +258,9 @@ def _render_frames(spec: dict, c: _Capture, cap: Path, gt: Path, progress: bool)
         depth_cap = fr.depth
         if "depth_noise" in effects:
             depth_cap = noisy_depth(fr.depth, effects["depth_noise"], purpose_rng(seed, "depth_noise", i))
-        pose_written = c.poses_world[i]
+        pose_written = _given_pose(c.poses_world[i], effects)
         if "pose_noise" in effects:
-            pose_written = perturb_pose(c.poses_world[i], effects["pose_noise"], purpose_rng(seed, "pose_noise", i))
+            pose_written = perturb_pose(pose_written, effects["pose_noise"], purpose_rng(seed, "pose_noise", i))
         t1 = time.perf_counter()
         _write_frame(i, fr, cap, gt, c.names, c.gains[i], depth_cap, c.depth_scale, pose_written, c.shader.shadows)
         t_render += t1 - t0
@@ -271,9 +285,9 @@ def _render_free(spec: dict, c: _Capture, cap: Path, gt: Path) -> float:
         depth_cap = depth
         if "depth_noise" in effects:
             depth_cap = noisy_depth(depth, effects["depth_noise"], purpose_rng(seed, "depth_noise_free", i))
-        pose_written = c.free_world[i]
+        pose_written = _given_pose(c.free_world[i], effects)
         if "pose_noise" in effects:
-            pose_written = perturb_pose(c.free_world[i], effects["pose_noise"], purpose_rng(seed, "pose_noise_free", i))
+            pose_written = perturb_pose(pose_written, effects["pose_noise"], purpose_rng(seed, "pose_noise_free", i))
         name = free_name(i)
         rgb = to_srgb8(fr.removed_all * c.free_gains[i])
         _png(cap / f"{name}.color.png", rgb)

@@ -60,6 +60,9 @@ def start_field(checkpoint: str | Path, device: str = "auto", threads: int | Non
     start, extra = load_checkpoint(checkpoint, threads=threads)
     if "train_config" not in extra:
         raise InputError(f"{checkpoint}: no train_config in the checkpoint (not a field training wrote?)")
+    if extra.get("rig_offset"):
+        raise InputError(f"{checkpoint}: the field was trained with the colour camera's offset (rig_offset), which "
+                         "boosting's walked views do not follow; train stage one with field.rig_offset: off to boost it")
     known = TrainConfig.__dataclass_fields__
     train_cfg = TrainConfig(**{k: v for k, v in extra["train_config"].items() if k in known})
     train_cfg.device, train_cfg.threads = device, threads

@@ -178,7 +178,8 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     depth_weight = opts.get("depth_weight", DEPTH_WEIGHT)
 
     near, far = checkpoint_bounds(extra)
-    photo_depth = depth_or_field(scene, lambda i: opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections")))
+    photo_depth = depth_or_field(scene, lambda i: opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"),
+                                                               extra.get("rig_offset")))
 
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
@@ -256,7 +257,7 @@ def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld,
 
     def render(i, b):
         renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i],
-                                              corrections=extra.get("pose_corrections"))
+                                              corrections=extra.get("pose_corrections"), rig=extra.get("rig_offset"))
         return renders[scene.names[i]]
 
     return render, renders

@@ -46,7 +46,8 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             (tmp / sub).mkdir()
         for i, f in enumerate(tqdm(scene.frames, desc="render", mininterval=5.0)):
             t0 = time.perf_counter()
-            out = render_view(fld, scene, i, near, far, boxes=boxes, corrections=extra.get("pose_corrections"))
+            out = render_view(fld, scene, i, near, far, boxes=boxes, corrections=extra.get("pose_corrections"),
+                              rig=extra.get("rig_offset"))
             seconds = time.perf_counter() - t0
             Image.fromarray(to_u8(out["rgb"])).save(tmp / "rgb" / f"{f.name}.png")
             np.save(tmp / "depth" / f"{f.name}.npy", (out["depth"] / scene.scale).astype(np.float32))
