@@ -7,10 +7,12 @@ cameras put the surface points from where the true colour cameras see them (pixe
         --cores 2 --configfile config/rig_field.yaml
     .venv/bin/snakemake results_rig_field_on/{room,room_rig,labelfusion}/stage1/render_metrics.json \\
         --cores 2 --configfile config/rig_field.yaml config/rig_field_on.yaml
+    .venv/bin/snakemake results_rig_field_both/{room_rig,labelfusion}/stage1/render_metrics.json \\
+        --cores 2 --configfile config/rig_field.yaml config/rig_field_both.yaml
     .venv/bin/python benchmarks/rig_field.py [--publish rig_field]
 
-Publishes docs/results/ID.json and ID_SCENE.jpg (rows: training views; columns: the photo, the
-field without the offset, with it).
+Publishes docs/results/ID.json and ID_SCENE.jpg (rows: training views; columns: the photo, then
+each run's render).
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ from nerase.sim.effects import colour_offset  # noqa: E402
 from nerase.sim.spec import load_spec  # noqa: E402
 
 SCENES = ("room", "room_rig", "labelfusion")
-RUNS = (("results_rig_field", "offset off"), ("results_rig_field_on", "offset learned"))
+RUNS = (("results_rig_field", "offset off"), ("results_rig_field_on", "offset learned"),
+        ("results_rig_field_both", "offset and per-frame corrections"))
 WHAT = {"room": "the demo's room, exact poses (config/sim/demo.yaml)",
         "room_rig": "the same room by an RGB-D rig: poses of the depth camera, photos and registered depth "
                     "2.6 cm and 1 degree away (config/sim/demo_rig.yaml)",
@@ -60,22 +63,22 @@ def row(results: Path, scene: str) -> dict | None:
     out = {"train": summary["train"], "eval": summary["eval"], "steps": report["steps"],
            "seconds": report["train_time_s"], "rig": rig, "pixels": None}
     T = true_offset(scene)
-    if T is not None:
+    if T is not None and report.get("pose_refinement") is None:  # the error counts no per-frame correction
         out["pixels"] = reprojection_error(Scene(results / scene / "scene"), T, rig)
     return out
 
 
-def sheet(scene: str, out: Path, views: int = 3) -> list[str]:
+def sheet(scene: str, runs: list[tuple[str, str]], out: Path, views: int = 3) -> list[str]:
     """Training views (evenly spread) of each run side by side with the photo; returns the names."""
-    first = ROOT / RUNS[0][0] / scene / "stage1" / "render_metrics.json"
+    first = ROOT / runs[0][0] / scene / "stage1" / "render_metrics.json"
     names = [v["name"] for v in json.loads(first.read_text())["views"] if v["split"] == "train"]
     pick = [names[k] for k in dict.fromkeys(int(x) for x in np.linspace(0, len(names) - 1, views + 2)[1:-1])]
     rows = []
     for n in pick:
-        photo = next((ROOT / RUNS[0][0] / scene / "scene" / "images").glob(f"{n}.*"))
+        photo = next((ROOT / runs[0][0] / scene / "scene" / "images").glob(f"{n}.*"))
         cols = [np.asarray(Image.open(photo).convert("RGB"))]
         cols += [np.asarray(Image.open(ROOT / r / scene / "stage1" / "renders" / "rgb" / f"{n}.png").convert("RGB"))
-                 for r, _ in RUNS]
+                 for r, _ in runs]
         rows.append(np.concatenate(cols, 1))
     img = Image.fromarray(np.concatenate(rows, 0))
     if img.width > 1200:
@@ -107,17 +110,18 @@ def main() -> None:
         return
     figures = []
     for s in SCENES:
-        if all((ROOT / r / s / "stage1" / "renders").is_dir() for r, _ in RUNS):
+        have = [(r, label) for r, label in RUNS if (ROOT / r / s / "stage1" / "renders").is_dir()]
+        if have:
             name = f"{args.publish}_{s}.jpg"
-            pick = sheet(s, OUT / name)
-            figures.append({"file": name, "caption": f"{s}: training views {', '.join(pick)} (rows); the photo, "
-                                                     "the field without the offset, with it learned (columns)."})
+            pick = sheet(s, have, OUT / name)
+            figures.append({"file": name, "caption": f"{s}: training views {', '.join(pick)} (rows); the photo, then "
+                                                     + ", ".join(label for _, label in have) + " (columns)."})
     code, date, host = run_provenance(ROOT / RUNS[-1][0], checkout=True)
     summary = ("Stage one alone, 2000 steps of balanced for every run (the same work on a loaded machine), "
                "sensor depth supervising; the training views (render_stage1: the field's fit to its own photos) "
                "and every held-out view; pixels off: the mean distance, over the training frames' surface points, "
                "between where the true colour cameras see them and where the given poses (offset off) or the "
-               "learned offset put them (simulated scenes only); rotation, translation (capture units, cm) and "
+               "learned offset put them (simulated scenes only, and only without per-frame corrections); rotation, translation (capture units, cm) and "
                "focal scale: the learned offset. Scenes: " + "; ".join(f"{s}: {WHAT[s]}" for s in SCENES) + ".")
     rec = make_record(
         args.publish, "The colour camera's offset on RGB-D captures", summary,

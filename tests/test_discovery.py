@@ -252,3 +252,16 @@ def test_an_object_free_simulated_scene_must_not_remove() -> None:
         discover({"scenes": {"demo": {"enabled": False}, "free": {"simulate": sim}}}, ROOT)
     got = discover({"scenes": {"demo": {"enabled": False}, "free": {"simulate": sim, "remove": False}}}, ROOT)
     assert not got["free"].removes
+
+
+def test_the_colour_camera_offset_is_refused_where_an_object_is_placed() -> None:
+    """rig_offset (the field's colour camera offset) with the removal chain is refused when the
+    field options are asked for (before any job); a field-only scene takes it."""
+    sim = str(ROOT / "config" / "sim" / "demo_rig.yaml")
+    got = discover({"scenes": {"demo": {"enabled": False}, "rig": {"simulate": sim},
+                              "plain": {"simulate": sim, "remove": False}}}, ROOT)
+    assert got["rig"].field_options({"preset": "balanced"})["preset"] == "balanced"
+    with pytest.raises(InputError, match=r"scene rig: field rig_offset 'on' with the object removed.*rig_offset: off"):
+        got["rig"].field_options({"preset": "balanced", "rig_offset": "on"})
+    assert got["plain"].field_options({"rig_offset": "on"})["rig_offset"] == "on"
+    assert got["rig"].field_options({"rig_offset": "off"})["rig_offset"] == "off"

@@ -15,7 +15,7 @@ from tiny_scene import floor, orbit, simulate_and_import, tiny_spec
 from nerase.camera import camera_rays
 from nerase.field.config import fits_rig, make_config
 from nerase.field.grid import save_checkpoint
-from nerase.field.poses import corrected_c2w
+from nerase.field.poses import PoseCorrections, corrected_c2w
 from nerase.field.render import render_camera, render_view
 from nerase.field.rig import RigOffset, reprojection_error, rig_camera
 from nerase.field.train import train
@@ -27,7 +27,7 @@ from nerase.steps.boost import start_field
 
 def _cameras(n: int, seed: int = 0):
     rng = np.random.default_rng(seed)
-    K = np.array([[50.0, 0, 31.5], [0, 52.0, 23.5], [0, 0, 1]])
+    K = np.array([[50.0, 0.4, 31.5], [0, 52.0, 23.5], [0, 0, 1]])  # a little skew
     c2w = np.tile(np.eye(4), (n, 1, 1))
     c2w[:, :3, :3] = Rotation.from_rotvec(rng.normal(0, 1.0, (n, 3))).as_matrix()
     c2w[:, :3, 3] = rng.normal(0, 1.0, (n, 3))
@@ -102,6 +102,35 @@ def test_rig_gradient_is_the_derivative_of_the_loss() -> None:
         fd = (loss(plus) - loss(minus)) / (2 * eps)
         assert g[k] == pytest.approx(fd, rel=2e-2, abs=0.05), (k, g[k], fd)
     assert np.abs(g).max() > 1.0
+
+
+def test_an_adam_step_turns_the_offset_on_the_left_and_poses_compose_after_it() -> None:
+    """A step composes its rotation on the left of the current one (the gradient's perturbation);
+    training's rays (the offset, then each image's correction) are the rays of render_view's camera
+    (rig_camera, then corrected_c2w)."""
+    K, c2w = _cameras(2, seed=3)
+    rig = RigOffset(c2w[:, :3, :3], lr=1e-2)
+    rig.params[:] = PARAMS
+    o, d, _ = camera_rays(K, c2w[0], 8, 6, dtype=np.float64)
+    img = np.zeros(len(o), int)
+    _, _, cache = rig.apply(o, d, img)
+    rng = np.random.default_rng(5)
+    go, gd = rng.normal(size=o.shape), rng.normal(size=d.shape)
+    g = rig.gradient(go, gd, cache)
+    before = Rotation.from_rotvec(rig.params[:3])
+    rig.step(go, gd, cache)
+    delta = -1e-2 * g / (np.abs(g) + 1e-12)  # Adam's first step: lr times the gradient's sign
+    want = (Rotation.from_rotvec(delta[:3]) * before).as_rotvec()
+    np.testing.assert_allclose(rig.params[:3], want, atol=1e-12)
+    np.testing.assert_allclose(rig.params[3:], np.array(PARAMS[3:]) + delta[3:], atol=1e-12)
+    corr = PoseCorrections(2, [0, 1])
+    corr.params[0] = [0.02, -0.01, 0.03, 0.05, 0.0, -0.02]
+    ro, rd, _ = rig.apply(o, d, img)
+    to, td = corr.apply(ro, rd, img)
+    K2, c2 = rig_camera(K, c2w[0], rig.as_dict())
+    wo, wd, _ = camera_rays(K2, corrected_c2w(c2, corr.params[0]), 8, 6, dtype=np.float64)
+    np.testing.assert_allclose(to, wo, atol=1e-5)
+    np.testing.assert_allclose(td, wd, atol=1e-5)
 
 
 def test_rig_choice_and_report() -> None:

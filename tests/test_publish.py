@@ -430,3 +430,33 @@ def test_the_demo_budget_record_backs_field_md() -> None:
     assert steps == [2898, 2824] and all(2800 <= s < 3000 for s in steps)
     assert "2898 steps in 240 s and 2824 in 300 s" in (DOCS / "field.md").read_text()
     assert "270 and 259 in the first minute" in " ".join(rec["notes"])
+
+
+def test_the_rig_field_record_backs_field_md() -> None:
+    """field.md's colour camera offset: on the simulated rig the learned offset lifts the training
+    views 1.3 dB (to within 0.1 dB of the same room with exact poses) and the held-out views 2.8,
+    and brings the photos' surface points from 3.4 px to under half a pixel; on exact poses and on
+    LabelFusion it changes the held-out views by 0.03 and 0.12 dB."""
+    rec = json.loads((DOCS / "results" / "rig_field.json").read_text())
+    t = rec["tables"][0]
+    c = {k: i for i, k in enumerate(t["columns"])}
+    scene, rows = "", {}
+    for r in t["rows"]:
+        scene = r[c["scene"]] or scene
+        rows[scene, r[c["run"]]] = r
+    off, on = "offset off", "offset learned"
+    tr, ho, px = c["training views PSNR"], c["held-out PSNR"], c["pixels off"]
+    assert 1.2 < rows["room_rig", on][tr] - rows["room_rig", off][tr] < 1.4
+    assert 2.7 < rows["room_rig", on][ho] - rows["room_rig", off][ho] < 2.9
+    assert abs(rows["room_rig", on][tr] - rows["room", off][tr]) < 0.1  # the issue's aim: within 2 dB
+    assert rows["room_rig", off][px] > 3.4 and rows["room_rig", on][px] < 0.45
+    assert 0.0 < rows["room", on][ho] - rows["room", off][ho] < 0.05
+    assert 0.1 < rows["labelfusion", on][ho] - rows["labelfusion", off][ho] < 0.15
+    both = "offset and per-frame corrections"  # fit the photos, not the held-out views
+    assert rows["labelfusion", both][tr] - rows["labelfusion", on][tr] > 1.5
+    assert rows["labelfusion", both][ho] < rows["labelfusion", on][ho]
+    assert rows["room_rig", both][ho] < rows["room_rig", on][ho]
+    text = (DOCS / "field.md").read_text()
+    for quoted in ("31.63", "30.32", "31.32", "28.54", "3.43 px", "0.44 px", "18.39 against 18.28", "24.93 dB against 23.19"):
+        assert quoted in text, quoted
+    assert (DOCS / "results" / "rig_field_room_rig.jpg").is_file()

@@ -276,8 +276,21 @@ class SceneSpec:
         return {**copy.deepcopy(own), "preset": preset}
 
     def field_options(self, field_config: dict) -> dict:
-        """The config's field section, overridden by the scene's own field options."""
-        return merge(field_config, self.options.get("field") or {})
+        """The config's field section, overridden by the scene's own field options.
+
+        Raises:
+            InputError: the colour camera's offset (``rig_offset`` other than off) on a scene that
+                removes, isolates or boosts an object: those steps place the object through the
+                given poses, which the offset's field no longer follows.
+        """
+        opts = merge(field_config, self.options.get("field") or {})
+        rig = opts.get("rig_offset", "off")
+        if rig not in ("off", False, None) and (self.removes or self.isolates or self.boosts):
+            raise InputError(f"scene {self.name}: field rig_offset {rig!r} with the object removed, isolated or "
+                             "boosted: those steps place the object through the given poses, which a field "
+                             "trained with the colour camera's offset does not follow; set rig_offset: off or "
+                             "remove: false (and no isolate / boost)")
+        return opts
 
 
 def trained_baselines(baselines: list[str], stage2_baselines: bool | list[str]) -> list[str]:

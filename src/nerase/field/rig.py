@@ -41,8 +41,7 @@ def rig_camera(K: np.ndarray, c2w: np.ndarray, offset: dict | None) -> tuple[np.
     out[:3, :3] = R @ Rotation.from_rotvec(offset["rotvec"]).as_matrix()
     out[:3, 3] = out[:3, 3] + R @ np.asarray(offset["translation"], np.float64)
     k = np.array(K, np.float64)
-    k[0, 0] *= np.exp(offset["log_focal"])
-    k[1, 1] *= np.exp(offset["log_focal"])
+    k[:, :2] *= np.exp(offset["log_focal"])  # K diag(e^u, e^u, 1): the focal lengths (and any skew)
     return k, out
 
 
@@ -123,7 +122,8 @@ def reprojection_error(scene, true_offset: np.ndarray, offset: dict | None, indi
     which the field follows (on an orbit a rotation about its axis is both such a motion and a
     camera-frame offset, so the learned offset may hold some of it at no cost). The true colour
     camera is each given pose times ``true_offset`` (4x4, translation in the capture's units;
-    :func:`nerase.sim.effects.colour_offset`); the points are the frames' depth (``indices``:
+    :func:`nerase.sim.effects.colour_offset`: a simulated rig whose given poses are exact, without
+    ``pose_noise``; per-image corrections are not counted); the points are the frames' depth (``indices``:
     default the training frames), ``points_per_frame`` of them (a fixed draw), seen through it."""
     T = np.array(true_offset, np.float64)
     T[:3, 3] *= scene.scale  # normalized units
