@@ -389,18 +389,25 @@ def test_the_forward_facing_plane_record_backs_its_statements() -> None:
     assert met["ff_bench_b_own", "no plane estimation "] == "no", met
 
 
-def test_the_forward_facing_field_record_backs_its_statements() -> None:
-    """depth.md's and field.md's forward-facing numbers: the estimate lifts the object-free sims'
-    second-sweep views by 1.0-1.4 dB at 5 minutes (1.5-2.1 colour fitted, 1.0-2.4 at 1 minute) and
-    costs the statue 0.9 dB (0.6 fitted, 0.56 at a tenth of the weight), which is why
-    depth_supervision auto keeps it out there too; appearance codes gain 0.2 dB fitted."""
-    rec = json.loads((DOCS / "results" / "ff_field.json").read_text())
+def scene_run_rows(rid: str) -> tuple[dict, dict, dict]:
+    """A field record, its first table's column indices and its rows by (scene, run) (a blank
+    scene cell continues the row above's)."""
+    rec = json.loads((DOCS / "results" / f"{rid}.json").read_text())
     t = rec["tables"][0]
     c = {k: i for i, k in enumerate(t["columns"])}
     scene, rows = "", {}
     for r in t["rows"]:
         scene = r[c["scene"]] or scene
         rows[scene, r[c["run"]]] = r
+    return rec, c, rows
+
+
+def test_the_forward_facing_field_record_backs_its_statements() -> None:
+    """depth.md's and field.md's forward-facing numbers: the estimate lifts the object-free sims'
+    second-sweep views by 1.0-1.4 dB at 5 minutes (1.5-2.1 colour fitted, 1.0-2.4 at 1 minute) and
+    costs the statue 0.9 dB (0.6 fitted, 0.56 at a tenth of the weight), which is why
+    depth_supervision auto keeps it out there too; appearance codes gain 0.2 dB fitted."""
+    rec, c, rows = scene_run_rows("ff_field")
     off, on, light, codes = "no depth", "estimated depth", "estimated depth, weight 0.01", "appearance codes"
     fit = c["colour fitted PSNR"]
     for s, lo, hi, flo, fhi in (("ff_free_b", 1.3, 1.5, 1.5, 1.6), ("ff_free_phone", 0.9, 1.1, 2.0, 2.1)):
@@ -437,13 +444,7 @@ def test_the_rig_field_record_backs_field_md() -> None:
     views 1.3 dB (to within 0.1 dB of the same room with exact poses) and the held-out views 2.8,
     and brings the photos' surface points from 3.4 px to under half a pixel; on exact poses and on
     LabelFusion it changes the held-out views by 0.03 and 0.12 dB."""
-    rec = json.loads((DOCS / "results" / "rig_field.json").read_text())
-    t = rec["tables"][0]
-    c = {k: i for i, k in enumerate(t["columns"])}
-    scene, rows = "", {}
-    for r in t["rows"]:
-        scene = r[c["scene"]] or scene
-        rows[scene, r[c["run"]]] = r
+    rec, c, rows = scene_run_rows("rig_field")
     off, on = "offset off", "offset learned"
     tr, ho, px = c["training views PSNR"], c["held-out PSNR"], c["pixels off"]
     assert 1.2 < rows["room_rig", on][tr] - rows["room_rig", off][tr] < 1.4
