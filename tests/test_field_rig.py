@@ -151,10 +151,11 @@ TRUE_OFFSET = {"rotation_deg": [0.8, -1.0, 0.4], "translation_m": [0.03, 0.0, -0
 
 def test_simulated_rig_writes_the_depth_cameras_poses(tmp_path) -> None:
     """With colour_offset the written pose is the colour camera's true pose times T^-1, T the
-    offset: the colour camera is the written pose's camera moved by T in its own axes."""
+    offset: the colour camera is the written pose's camera moved by T in its own axes, on the free
+    sweep too; pose_noise then perturbs that written pose."""
     from nerase.sim.render import simulate
 
-    spec = tiny_spec(frames=3, effects={"colour_offset": TRUE_OFFSET})
+    spec = tiny_spec(frames=3, effects={"colour_offset": TRUE_OFFSET}, free_sweep={"frames": 2})
     simulate(spec, tmp_path / "capture", tmp_path / "gt", progress=False)
     truth = read_json(tmp_path / "gt" / "cameras.json")
     T = colour_offset(TRUE_OFFSET)
@@ -165,6 +166,16 @@ def test_simulated_rig_writes_the_depth_cameras_poses(tmp_path) -> None:
         np.testing.assert_allclose(written @ T, true_c2w, atol=1e-9)
         np.testing.assert_allclose(written, depth_camera_pose(true_c2w, TRUE_OFFSET), atol=1e-12)
         assert np.linalg.norm(written[:3, 3] - true_c2w[:3, 3]) == pytest.approx(np.hypot(0.03, 0.01), abs=1e-9)
+    assert sum(fr["name"].startswith("a-free-") for fr in truth["frames"]) == 2  # the free sweep's too
+    # pose noise perturbs the written (depth camera's) pose: the offset still holds to within it
+    noisy = tiny_spec(frames=2, effects={"colour_offset": TRUE_OFFSET, "pose_noise": {"rot_deg": 0.0, "trans_m": 1e-3}})
+    simulate(noisy, tmp_path / "ncap", tmp_path / "ngt", progress=False)
+    for fr in read_json(tmp_path / "ngt" / "cameras.json")["frames"]:
+        written = np.loadtxt(tmp_path / "ncap" / f"{fr['name']}.pose.txt")
+        moved = np.linalg.norm(written[:3, 3] - depth_camera_pose(np.asarray(fr["c2w"], float), TRUE_OFFSET)[:3, 3])
+        assert 0 < moved < 1e-2
+        np.testing.assert_allclose(written[:3, :3], depth_camera_pose(np.asarray(fr["c2w"], float), TRUE_OFFSET)[:3, :3],
+                                   atol=1e-12)
 
 
 FAST = {"resolution_schedule": [[0, 32], [40, 48]], "batch_rays": 2048, "max_steps": 160, "max_time_s": 600,
