@@ -72,10 +72,11 @@ def bench_row(path: Path) -> tuple[str, dict]:
                            "seconds": run["train_time_s"]}
 
 
-def sheet(runs: list[tuple[Path, str]], scene: str, out: Path, views: int = 3) -> list[str]:
-    """Held-out views (evenly spread) of every run side by side with the photo; returns the names."""
+def sheet(runs: list[tuple[Path, str]], scene: str, out: Path, views: int = 3, split: str = "eval") -> list[str]:
+    """Views of ``split`` (held-out by default; evenly spread) of every run's stage one side by side
+    with the photo; returns the names."""
     first = runs[0][0] / scene / "stage1" / "render_metrics.json"
-    names = [v["name"] for v in json.loads(first.read_text())["views"] if v["split"] == "eval"]
+    names = [v["name"] for v in json.loads(first.read_text())["views"] if v["split"] == split]
     spots = np.linspace(0, len(names) - 1, views + 2)[1:-1]
     pick = [names[k] for k in dict.fromkeys(int(np.floor(x + 0.5)) for x in spots)]  # evenly spread, no view twice
     rows = []

@@ -23,10 +23,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+
+from ff_field import sheet  # noqa: E402
 
 from nerase.field.rig import reprojection_error  # noqa: E402
 from nerase.publish import make_record, run_provenance, table, write_record  # noqa: E402
@@ -68,25 +69,6 @@ def row(results: Path, scene: str) -> dict | None:
     return out
 
 
-def sheet(scene: str, runs: list[tuple[str, str]], out: Path, views: int = 3) -> list[str]:
-    """Training views (evenly spread) of each run side by side with the photo; returns the names."""
-    first = ROOT / runs[0][0] / scene / "stage1" / "render_metrics.json"
-    names = [v["name"] for v in json.loads(first.read_text())["views"] if v["split"] == "train"]
-    pick = [names[k] for k in dict.fromkeys(int(x) for x in np.linspace(0, len(names) - 1, views + 2)[1:-1])]
-    rows = []
-    for n in pick:
-        photo = next((ROOT / runs[0][0] / scene / "scene" / "images").glob(f"{n}.*"))
-        cols = [np.asarray(Image.open(photo).convert("RGB"))]
-        cols += [np.asarray(Image.open(ROOT / r / scene / "stage1" / "renders" / "rgb" / f"{n}.png").convert("RGB"))
-                 for r, _ in runs]
-        rows.append(np.concatenate(cols, 1))
-    img = Image.fromarray(np.concatenate(rows, 0))
-    if img.width > 1200:
-        img = img.resize((img.width // 2, img.height // 2), Image.LANCZOS)
-    img.save(out, quality=88)
-    return pick
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--publish", default=None, metavar="ID")
@@ -113,7 +95,7 @@ def main() -> None:
         have = [(r, label) for r, label in RUNS if (ROOT / r / s / "stage1" / "renders").is_dir()]
         if have:
             name = f"{args.publish}_{s}.jpg"
-            pick = sheet(s, have, OUT / name)
+            pick = sheet([(ROOT / r, label) for r, label in have], s, OUT / name, split="train")
             figures.append({"file": name, "caption": f"{s}: training views {', '.join(pick)} (rows); the photo, then "
                                                      + ", ".join(label for _, label in have) + " (columns)."})
     code, date, host = run_provenance(ROOT / RUNS[-1][0], checkout=True)

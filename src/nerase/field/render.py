@@ -73,6 +73,13 @@ def opaque_depth(fld: VoxelField, scene: Scene, i: int, near: float, far: float,
     return np.where(out["acc"] >= OPAQUE, out["depth"], 0.0).astype(np.float32)
 
 
+def learned_cameras(extra: dict) -> dict:
+    """The keywords of :func:`render_view` (and :func:`opaque_depth`) that render a checkpoint's
+    views where its field saw the photos: its ``pose_corrections`` and ``rig_offset`` (None where
+    training learned none)."""
+    return {"corrections": extra.get("pose_corrections"), "rig": extra.get("rig_offset")}
+
+
 def field_depth(scene: Scene, checkpoint, threads: int | None = None):
     """``depth_fn(i)``: frame ``i``'s normalized z-depth rendered by the stage-one field saved at
     ``checkpoint`` (:func:`opaque_depth`, between the ray bounds it was trained with; 0 where its
@@ -82,7 +89,7 @@ def field_depth(scene: Scene, checkpoint, threads: int | None = None):
 
     @functools.cache
     def depth_fn(i: int) -> np.ndarray:
-        return opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"), extra.get("rig_offset"))
+        return opaque_depth(fld, scene, i, near, far, **learned_cameras(extra))
 
     return depth_fn
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from nerase.camera import FORWARD_SPREAD_DEG, axis_spread_deg, in_image, project_points
+from nerase.camera import axis_spread_deg, faces_forward, in_image, project_points
 from nerase.field.appearance import AppearanceCodes
 from nerase.field.config import TrainConfig, fits_rig, refines_poses, scene_background, supervises
 from nerase.field.content import content_cube, depth_points, field_points
@@ -114,8 +114,9 @@ def _prepare(scene: Scene, cfg: TrainConfig, skip_boxes: list | None, init=None)
         raise InputError(f"{scene.root}: the scene has no training frames")
     check_cameras_see_content(scene, train_idx)
     bank = RayBank.from_scene(scene, train_idx, exclude_mask=cfg.exclude_mask)
-    spread = axis_spread_deg([scene.frames[i].c2w for i in train_idx])
-    cameras = {"axis_spread_deg": spread, "faces_forward": spread <= FORWARD_SPREAD_DEG}
+    c2ws = [scene.frames[i].c2w for i in train_idx]
+    spread = axis_spread_deg(c2ws)
+    cameras = {"axis_spread_deg": spread, "faces_forward": faces_forward(c2ws)}
     use_depth = supervises(cfg.depth_supervision, scene.depth_origin) and bank.depth is not None and cfg.depth_weight > 0
     spec = FieldSpec(
         resolution=cfg.resolution_schedule[0][1],

@@ -65,7 +65,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import opaque_depth, render_view
+from nerase.field.render import learned_cameras, opaque_depth, render_view
 from nerase.geometry.box import skip_box_for
 from nerase.geometry.plane import PlaneFit
 from nerase.geometry.records import load_boxes, load_nsas, load_plane
@@ -178,8 +178,7 @@ def _erase_with_field(v: EraseVariant, scene: Scene, masks: list[np.ndarray], op
     depth_weight = opts.get("depth_weight", DEPTH_WEIGHT)
 
     near, far = checkpoint_bounds(extra)
-    photo_depth = depth_or_field(scene, lambda i: opaque_depth(fld, scene, i, near, far, extra.get("pose_corrections"),
-                                                               extra.get("rig_offset")))
+    photo_depth = depth_or_field(scene, lambda i: opaque_depth(fld, scene, i, near, far, **learned_cameras(extra)))
 
     def by_depth(images, ms, known):
         """What no photo saw, painted once and carried to the other frames by depth."""
@@ -256,8 +255,7 @@ def _field_renderer(v: EraseVariant, scene: Scene, masks: list[np.ndarray], fld,
     renders = {}
 
     def render(i, b):
-        renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i],
-                                              corrections=extra.get("pose_corrections"), rig=extra.get("rig_offset"))
+        renders[scene.names[i]] = render_view(fld, scene, i, near, far, b, pixels=masks[i], **learned_cameras(extra))
         return renders[scene.names[i]]
 
     return render, renders

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from nerase.field.appearance import apply_code
 from nerase.field.grid import checkpoint_bounds, load_checkpoint
-from nerase.field.render import render_view
+from nerase.field.render import learned_cameras, render_view
 from nerase.io import atomic_dir
 from nerase.metrics import half_fitted_scores, psnr, ssim
 from nerase.rays import Box
@@ -46,8 +46,7 @@ def render_scene_views(scene_dir, checkpoint, out_dir, threads: int | None = Non
             (tmp / sub).mkdir()
         for i, f in enumerate(tqdm(scene.frames, desc="render", mininterval=5.0)):
             t0 = time.perf_counter()
-            out = render_view(fld, scene, i, near, far, boxes=boxes, corrections=extra.get("pose_corrections"),
-                              rig=extra.get("rig_offset"))
+            out = render_view(fld, scene, i, near, far, boxes=boxes, **learned_cameras(extra))
             seconds = time.perf_counter() - t0
             Image.fromarray(to_u8(out["rgb"])).save(tmp / "rgb" / f"{f.name}.png")
             np.save(tmp / "depth" / f"{f.name}.npy", (out["depth"] / scene.scale).astype(np.float32))
